@@ -1,0 +1,1 @@
+//! afsmc: robustness studies of the AFSMC controller on batches of perturbed two-link arms.
