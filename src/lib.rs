@@ -1,1 +1,6 @@
 //! afsmc: robustness studies of the AFSMC controller on batches of perturbed two-link arms.
+
+pub mod control;
+pub mod model;
+pub mod real;
+pub mod sim;

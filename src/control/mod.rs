@@ -1,0 +1,362 @@
+//! The three control laws of the paper (MODEL.md, eqs. 9–30), generic over the scalar.
+//!
+//! ```text
+//! e = q − q_d,  s = ė + Λ e,  q̇_r = q̇_d − Λ e,  q̈_r = q̈_d − Λ ė
+//! τ0 = M̂ q̈_r + Ĉ q̇_r + Ĝ − A s − K̂
+//!   smc-fixed: K̂_i = K_i sgn(s_i)                                   (eq. 12)
+//!   smc-fuzzy: K̂_i = ξ(s_i)ᵀ θ_i,  θ̇_i = η s_i ξ(s_i)                 (eqs. 22, 24, 25)
+//!   afsmc:     τ = τ0 + τ_r,  τ_r = −β̂² s / (β̂‖s‖ + ε),  β̂ = ρ μ̂,
+//!              ρ = max(1, ‖e‖, ‖e‖²),  μ̂̇ = +γ ρ ‖s‖                   (eqs. 26–30)
+//! ```
+//!
+//! The controller sees the plant only through its own model ([`Dyn`], the parameters it
+//! believes) and the measured `q`, `q̇`. Twin: `control_law` in `shaders/afsmc.wgsl`; the
+//! two must keep the same operation order (the parity tests hold them together).
+
+use crate::model::kinematics::RefSample;
+use crate::model::{Dyn, Pose};
+use crate::real::Real;
+use serde::{Deserialize, Serialize};
+
+/// Number of fuzzy sets per joint (NM, NS, ZO, PS, PM).
+pub const NSETS: usize = 5;
+
+/// Which law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// eq. 12: fixed switching gain `K sgn(s)`.
+    SmcFixed,
+    /// eq. 25: fuzzy adaptive switching gain, no robust term.
+    SmcFuzzy,
+    /// eq. 30: fuzzy adaptive gain plus the adaptive robust term.
+    Afsmc,
+}
+
+impl ControllerKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerKind::SmcFixed => "smc-fixed",
+            ControllerKind::SmcFuzzy => "smc-fuzzy",
+            ControllerKind::Afsmc => "afsmc",
+        }
+    }
+    /// The WGSL kernel's integer code for this kind.
+    pub fn code(&self) -> u32 {
+        match self {
+            ControllerKind::SmcFixed => 0,
+            ControllerKind::SmcFuzzy => 1,
+            ControllerKind::Afsmc => 2,
+        }
+    }
+    pub fn uses_fuzzy(&self) -> bool {
+        !matches!(self, ControllerKind::SmcFixed)
+    }
+    pub fn uses_robust(&self) -> bool {
+        matches!(self, ControllerKind::Afsmc)
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "smc-fixed" => Ok(ControllerKind::SmcFixed),
+            "smc-fuzzy" => Ok(ControllerKind::SmcFuzzy),
+            "afsmc" => Ok(ControllerKind::Afsmc),
+            _ => Err(format!(
+                "unknown controller '{s}' (expected smc-fixed, smc-fuzzy or afsmc)"
+            )),
+        }
+    }
+}
+
+/// Host-side controller parameters (f64, units in the field docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GainSpec {
+    /// Sliding-surface slope Λ per joint, 1/s.
+    pub lambda: [f64; 2],
+    /// Linear feedback A per joint, N·m·s/rad.
+    pub a: [f64; 2],
+    /// Fixed switching gain K per joint (smc-fixed), N·m.
+    pub k: [f64; 2],
+    /// Centres of the five Gaussian sets NM..PM, in units of s (rad/s).
+    pub centres: [f64; NSETS],
+    /// Width σ of every set (eq. 21), rad/s.
+    pub sigma: f64,
+    /// Initial consequents θ_i(0) per joint, NM..PM, N·m.
+    pub theta0: [[f64; NSETS]; 2],
+    /// Fuzzy adaptation rate η (eq. 24).
+    pub eta: f64,
+    /// Robust adaptation rate γ (eq. 28).
+    pub gamma: f64,
+    /// Robust boundary ε (eq. 29), > 0.
+    pub eps: f64,
+    /// Initial robust estimate μ̂(0) ≥ 0.
+    pub mu0: f64,
+}
+
+impl GainSpec {
+    /// Section 4 of the paper (Λ, A, γ, ε) and the project's documented defaults for what the
+    /// paper leaves open (see `studies/paper-nominal.toml`).
+    pub fn paper_defaults() -> Self {
+        GainSpec {
+            lambda: [10.0, 10.0],
+            a: [150.0, 150.0],
+            k: [15.0, 15.0],
+            centres: [-0.04, -0.02, 0.0, 0.02, 0.04],
+            sigma: 0.02,
+            theta0: [[-2.0, -1.0, 0.0, 1.0, 2.0]; 2],
+            eta: 1.0,
+            gamma: 2.0,
+            eps: 0.01,
+            mu0: 0.5,
+        }
+    }
+
+    pub fn to<T: Real>(&self, model: Dyn<T>) -> Gains<T> {
+        let c2 = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
+        let c5 = |x: [f64; NSETS]| x.map(T::c);
+        Gains {
+            model,
+            lambda: c2(self.lambda),
+            a: c2(self.a),
+            k: c2(self.k),
+            centres: c5(self.centres),
+            inv_sigma: T::c(1.0 / self.sigma),
+            theta0: [c5(self.theta0[0]), c5(self.theta0[1])],
+            eta: T::c(self.eta),
+            gamma: T::c(self.gamma),
+            eps: T::c(self.eps),
+            mu0: T::c(self.mu0),
+        }
+    }
+
+    /// Check that every value is usable; the error names the field.
+    pub fn validate(&self, prefix: &str) -> Result<(), String> {
+        let pos2 = [("lambda", self.lambda), ("A", self.a)];
+        for (name, v) in pos2 {
+            for (j, x) in v.iter().enumerate() {
+                if !x.is_finite() || *x <= 0.0 {
+                    return Err(format!(
+                        "{prefix}.{name}[{j}]: must be a finite number > 0 (got {x})"
+                    ));
+                }
+            }
+        }
+        for (j, x) in self.k.iter().enumerate() {
+            if !x.is_finite() || *x < 0.0 {
+                return Err(format!(
+                    "{prefix}.K[{j}]: must be a finite number ≥ 0 (got {x})"
+                ));
+            }
+        }
+        for (j, x) in self.centres.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(format!("{prefix}.centres[{j}]: must be finite (got {x})"));
+            }
+        }
+        if self.centres.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(format!(
+                "{prefix}.centres: must be strictly increasing NM < NS < ZO < PS < PM (got {:?})",
+                self.centres
+            ));
+        }
+        if !self.sigma.is_finite() || self.sigma <= 0.0 {
+            return Err(format!(
+                "{prefix}.sigma: width must be a finite number > 0 (got {})",
+                self.sigma
+            ));
+        }
+        for (i, row) in self.theta0.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                if !x.is_finite() {
+                    return Err(format!(
+                        "{prefix}.theta0[{i}][{j}]: must be finite (got {x})"
+                    ));
+                }
+            }
+        }
+        let nonneg = [("eta", self.eta), ("gamma", self.gamma), ("mu0", self.mu0)];
+        for (name, x) in nonneg {
+            if !x.is_finite() || x < 0.0 {
+                return Err(format!(
+                    "{prefix}.{name}: must be a finite number ≥ 0 (got {x})"
+                ));
+            }
+        }
+        if !self.eps.is_finite() || self.eps <= 0.0 {
+            return Err(format!(
+                "{prefix}.eps: must be a finite number > 0 (got {})",
+                self.eps
+            ));
+        }
+        Ok(())
+    }
+
+    /// Largest slope `|dk/ds|` of the fuzzy gain at the initial consequents (per joint, max),
+    /// scanned over the span of the sets: the fuzzy term's contribution to the closed loop's
+    /// fast mode.
+    pub fn fuzzy_slope(&self) -> f64 {
+        let g: Gains<f64> = self.to(crate::model::ArmParams::paper().dyn_coeffs().to());
+        let lo = self.centres[0] - 4.0 * self.sigma;
+        let hi = self.centres[NSETS - 1] + 4.0 * self.sigma;
+        let n = 4000;
+        let h = (hi - lo) / n as f64;
+        let mut slope = 0.0f64;
+        for th in &g.theta0 {
+            let k = |s: f64| dot5(&fuzzy_basis(s, &g.centres, g.inv_sigma), th);
+            for i in 0..n {
+                let s = lo + i as f64 * h;
+                slope = slope.max(((k(s + h) - k(s)) / h).abs());
+            }
+        }
+        slope
+    }
+
+    /// Slope of the robust term at `s = 0` at the initial estimate: `β̂²/ε` with `ρ = 1`.
+    pub fn robust_slope(&self) -> f64 {
+        self.mu0 * self.mu0 / self.eps
+    }
+}
+
+/// Controller parameters in the simulation scalar. `#[repr(C)]`, all fields `T`: for
+/// `T = f32` it is the `Gains` struct of the WGSL kernel.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains<T> {
+    /// The controller's own model `M̂, Ĉ, Ĝ`.
+    pub model: Dyn<T>,
+    pub lambda: [T; 2],
+    pub a: [T; 2],
+    pub k: [T; 2],
+    pub centres: [T; NSETS],
+    /// 1/σ.
+    pub inv_sigma: T,
+    pub theta0: [[T; NSETS]; 2],
+    pub eta: T,
+    pub gamma: T,
+    pub eps: T,
+    pub mu0: T,
+}
+
+/// The adaptive states: fuzzy consequents θ per joint and the robust estimate μ̂.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adapt<T> {
+    pub theta: [[T; NSETS]; 2],
+    pub mu: T,
+}
+
+impl<T: Real> Adapt<T> {
+    pub fn initial(g: &Gains<T>) -> Self {
+        Adapt {
+            theta: g.theta0,
+            mu: g.mu0,
+        }
+    }
+}
+
+/// What the law returns: the torque, the adaptive rates, and its parts (for traces).
+#[derive(Debug, Clone, Copy)]
+pub struct LawOut<T> {
+    pub tau: [T; 2],
+    pub dtheta: [[T; NSETS]; 2],
+    pub dmu: T,
+    pub s: [T; 2],
+    /// The switching term `K̂` (fixed or fuzzy) per joint.
+    pub k: [T; 2],
+    /// The robust term `τ_r` per joint.
+    pub tau_r: [T; 2],
+}
+
+#[inline(always)]
+fn dot5<T: Real>(a: &[T; NSETS], b: &[T; NSETS]) -> T {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4]
+}
+
+/// The normalized firing strengths `ξ_l(s) = μ_l(s) / Σ_j μ_j(s)` (eq. 20), computed as a
+/// softmax of `−((s − α_l)/σ)²` with the largest exponent subtracted first: the same function,
+/// finite for every finite `s` (the plain ratio is 0/0 once all Gaussians underflow).
+/// Twin: `fuzzy_basis` in the shader.
+#[inline(always)]
+pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSETS] {
+    let mut z = [T::c(0.0); NSETS];
+    for l in 0..NSETS {
+        let u = (s - centres[l]) * inv_sigma;
+        z[l] = -(u * u);
+    }
+    let zmax = z[0].max(z[1]).max(z[2]).max(z[3]).max(z[4]);
+    let mut w = [T::c(0.0); NSETS];
+    for l in 0..NSETS {
+        w[l] = (z[l] - zmax).exp();
+    }
+    let inv = T::c(1.0) / (w[0] + w[1] + w[2] + w[3] + w[4]);
+    w.map(|x| x * inv)
+}
+
+/// The control law at one instant. `pose` is `Pose::new(q)` of the measured `q`.
+/// Twin: `control_law` in the shader.
+#[inline(always)]
+pub fn control_law<T: Real>(
+    kind: ControllerKind,
+    g: &Gains<T>,
+    ad: &Adapt<T>,
+    pose: &Pose<T>,
+    qdot: [T; 2],
+    e: [T; 2],
+    ed: [T; 2],
+    r: &RefSample<T>,
+) -> LawOut<T> {
+    let z = T::c(0.0);
+    let s = [ed[0] + g.lambda[0] * e[0], ed[1] + g.lambda[1] * e[1]];
+    let qr_d = [r.qd[0] - g.lambda[0] * e[0], r.qd[1] - g.lambda[1] * e[1]];
+    let qr_dd = [
+        r.qdd[0] - g.lambda[0] * ed[0],
+        r.qdd[1] - g.lambda[1] * ed[1],
+    ];
+    let m = g.model.torque(pose, qdot, qr_d, qr_dd);
+    let mut tau = [m[0] - g.a[0] * s[0], m[1] - g.a[1] * s[1]];
+    let mut dtheta = [[z; NSETS]; 2];
+    let mut dmu = z;
+    let mut k = [z, z];
+    let mut tau_r = [z, z];
+    match kind {
+        ControllerKind::SmcFixed => {
+            k = [g.k[0] * s[0].sgn(), g.k[1] * s[1].sgn()];
+        }
+        ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
+            for i in 0..2 {
+                let xi = fuzzy_basis(s[i], &g.centres, g.inv_sigma);
+                k[i] = dot5(&xi, &ad.theta[i]);
+                let rate = g.eta * s[i];
+                dtheta[i] = xi.map(|x| rate * x);
+            }
+            if kind == ControllerKind::Afsmc {
+                let en = (e[0] * e[0] + e[1] * e[1]).sqrt();
+                let rho = T::c(1.0).max(en).max(en * en);
+                let sn = (s[0] * s[0] + s[1] * s[1]).sqrt();
+                let beta = rho * ad.mu;
+                let f = -(beta * beta) / (beta * sn + g.eps);
+                tau_r = [f * s[0], f * s[1]];
+                dmu = g.gamma * rho * sn;
+            }
+        }
+    }
+    tau[0] = tau[0] - k[0] + tau_r[0];
+    tau[1] = tau[1] - k[1] + tau_r[1];
+    LawOut {
+        tau,
+        dtheta,
+        dmu,
+        s,
+        k,
+        tau_r,
+    }
+}

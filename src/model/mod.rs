@@ -1,0 +1,425 @@
+//! The robot: a two-link arm in a vertical plane (MODEL.md, eq. 5 and eq. 31).
+//!
+//! `M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) = τ + d(t)`. Physical parameters ([`ArmParams`], f64,
+//! SI units) are folded on the host into five dynamic coefficients ([`Dyn`]) so that the
+//! generic code (f64, f32, SIMD lanes, and the WGSL twin in `shaders/afsmc.wgsl`) evaluates
+//! the same few products:
+//!
+//! ```text
+//! M11 = p1 + 2 p3 cos q2,  M12 = p2 + p3 cos q2,  M22 = p2,   h = p3 sin q2
+//! C   = [[-h q̇2, -h (q̇1 + q̇2)], [h q̇1, 0]]      (Christoffel factorization: Ṁ − 2C skew)
+//! G1  = ga cos q1 + gb cos(q1 + q2),  G2 = gb cos(q1 + q2)
+//! ```
+//!
+//! This module knows nothing of controllers. The controller's own model (`M̂`, `Ĉ`, `Ĝ`) is
+//! another [`Dyn`] built from the parameters the controller believes.
+
+pub mod kinematics;
+
+use crate::real::Real;
+use serde::{Deserialize, Serialize};
+
+/// Which gravity vector to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Gravity {
+    /// `G1 = (m1 s1 + m2 l1) g cos q1 + m2 s2 g cos(q1+q2)`, `G2 = m2 s2 g cos(q1+q2)`.
+    #[default]
+    Physical,
+    /// The printed eq. 31 (dimensionally inconsistent; kept to show the difference).
+    PaperEq31,
+}
+
+/// Physical parameters of one arm (SI units). `I1`, `I2` are about each link's centre of mass.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArmParams {
+    /// Link masses, kg.
+    pub m1: f64,
+    pub m2: f64,
+    /// Link lengths, m.
+    pub l1: f64,
+    pub l2: f64,
+    /// Joint-to-centre-of-mass distances, m.
+    pub s1: f64,
+    pub s2: f64,
+    /// Link inertias about the centre of mass, kg·m².
+    pub i1: f64,
+    pub i2: f64,
+    /// Gravitational acceleration, m/s².
+    pub g: f64,
+    /// Point payload at the tip of link 2, kg.
+    pub payload: f64,
+    pub gravity: Gravity,
+}
+
+impl ArmParams {
+    /// Table 2 of the paper.
+    pub fn paper() -> Self {
+        ArmParams {
+            m1: 0.8,
+            m2: 0.8,
+            l1: 0.25,
+            l2: 0.25,
+            s1: 0.125,
+            s2: 0.125,
+            i1: 0.05,
+            i2: 0.05,
+            g: 9.8,
+            payload: 0.0,
+            gravity: Gravity::Physical,
+        }
+    }
+
+    /// Link 2 with the tip payload folded in (parallel-axis theorem): the same arm with a
+    /// heavier second link whose centre of mass moves toward the tip.
+    pub fn with_payload_folded(&self) -> ArmParams {
+        if self.payload == 0.0 {
+            return *self;
+        }
+        let (m2, mp) = (self.m2, self.payload);
+        let m = m2 + mp;
+        let s = (m2 * self.s2 + mp * self.l2) / m;
+        let i = self.i2 + m2 * (self.s2 - s).powi(2) + mp * (self.l2 - s).powi(2);
+        ArmParams {
+            m2: m,
+            s2: s,
+            i2: i,
+            payload: 0.0,
+            ..*self
+        }
+    }
+
+    /// The five dynamic coefficients (computed in f64, rounded once to `T`).
+    pub fn dyn_coeffs(&self) -> DynCoeffs {
+        let a = self.with_payload_folded();
+        let p1 = a.m1 * a.s1 * a.s1 + a.m2 * (a.l1 * a.l1 + a.s2 * a.s2) + a.i1 + a.i2;
+        let p2 = a.m2 * a.s2 * a.s2 + a.i2;
+        let p3 = a.m2 * a.l1 * a.s2;
+        let (ga, gb) = match a.gravity {
+            Gravity::Physical => ((a.m1 * a.s1 + a.m2 * a.l1) * a.g, a.m2 * a.s2 * a.g),
+            Gravity::PaperEq31 => (
+                (a.m1 * a.s1 * a.s1 + a.m2 * a.l1 * a.l1 + a.m1 * a.l1 * a.s1 - a.m1 * a.l1 * a.l1)
+                    * a.g,
+                2.0 * a.m2 * a.l1 * a.s2 * a.g,
+            ),
+        };
+        DynCoeffs { p1, p2, p3, ga, gb }
+    }
+
+    /// Smallest eigenvalue of `M(q)` over all `q` (it depends on `q2` only), by a fine scan.
+    pub fn min_mass_eigenvalue(&self) -> f64 {
+        self.dyn_coeffs().mass_eigen_bounds().0
+    }
+
+    /// Check that every parameter is physical; the error names the field.
+    pub fn validate(&self, prefix: &str) -> Result<(), String> {
+        let pos = [
+            ("m1", self.m1),
+            ("m2", self.m2),
+            ("l1", self.l1),
+            ("l2", self.l2),
+            ("s1", self.s1),
+            ("s2", self.s2),
+            ("I1", self.i1),
+            ("I2", self.i2),
+        ];
+        for (name, v) in pos {
+            if !v.is_finite() || v <= 0.0 {
+                return Err(format!(
+                    "{prefix}.{name}: must be a finite number > 0 (got {v})"
+                ));
+            }
+        }
+        if !self.g.is_finite() || self.g < 0.0 {
+            return Err(format!(
+                "{prefix}.g: must be a finite number ≥ 0 (got {})",
+                self.g
+            ));
+        }
+        if !self.payload.is_finite() || self.payload < 0.0 {
+            return Err(format!(
+                "{prefix}.payload: must be a finite number ≥ 0 (got {})",
+                self.payload
+            ));
+        }
+        if self.s1 > self.l1 {
+            return Err(format!(
+                "{prefix}.s1: centre of mass beyond the link (s1 = {} > l1 = {})",
+                self.s1, self.l1
+            ));
+        }
+        if self.s2 > self.l2 {
+            return Err(format!(
+                "{prefix}.s2: centre of mass beyond the link (s2 = {} > l2 = {})",
+                self.s2, self.l2
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The dynamic coefficients in f64 (host side).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DynCoeffs {
+    pub p1: f64,
+    pub p2: f64,
+    pub p3: f64,
+    pub ga: f64,
+    pub gb: f64,
+}
+
+impl DynCoeffs {
+    pub fn to<T: Real>(&self) -> Dyn<T> {
+        Dyn {
+            p1: T::c(self.p1),
+            p2: T::c(self.p2),
+            p3: T::c(self.p3),
+            ga: T::c(self.ga),
+            gb: T::c(self.gb),
+        }
+    }
+
+    /// `(κm, κM)` of eq. 6: min and max eigenvalue of `M(q)` over `q2` (scan of 4096 points,
+    /// refined by the closed form of a 2×2 symmetric matrix at each point).
+    pub fn mass_eigen_bounds(&self) -> (f64, f64) {
+        let mut lo = f64::INFINITY;
+        let mut hi = 0.0f64;
+        let n = 4096;
+        for i in 0..=n {
+            let q2 = std::f64::consts::TAU * i as f64 / n as f64;
+            let (a, b, d) = self.to::<f64>().mass(q2.cos());
+            let tr = a + d;
+            let disc = ((a - d) * (a - d) + 4.0 * b * b).sqrt();
+            lo = lo.min(0.5 * (tr - disc));
+            hi = hi.max(0.5 * (tr + disc));
+        }
+        (lo, hi)
+    }
+}
+
+/// Dynamic coefficients in the simulation scalar. Twin: `struct Dyn` in `shaders/afsmc.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dyn<T> {
+    pub p1: T,
+    pub p2: T,
+    pub p3: T,
+    pub ga: T,
+    pub gb: T,
+}
+
+/// Trigonometric functions of one configuration, computed once per RK4 stage and shared by
+/// the plant and the controller (both see the same `q`).
+#[derive(Debug, Clone, Copy)]
+pub struct Pose<T> {
+    pub c1: T,
+    pub c12: T,
+    pub c2: T,
+    pub s2: T,
+}
+
+impl<T: Real> Pose<T> {
+    #[inline(always)]
+    pub fn new(q: [T; 2]) -> Self {
+        Pose {
+            c1: q[0].cos(),
+            c12: (q[0] + q[1]).cos(),
+            c2: q[1].cos(),
+            s2: q[1].sin(),
+        }
+    }
+}
+
+impl<T: Real> Dyn<T> {
+    /// `(M11, M12, M22)` at `cos q2`.
+    #[inline(always)]
+    pub fn mass(&self, c2: T) -> (T, T, T) {
+        let m12 = self.p2 + self.p3 * c2;
+        (self.p1 + T::c(2.0) * self.p3 * c2, m12, self.p2)
+    }
+
+    /// `C(q, q̇) v` for the Christoffel factorization (MODEL.md).
+    #[inline(always)]
+    pub fn coriolis_times(&self, s2: T, qdot: [T; 2], v: [T; 2]) -> [T; 2] {
+        let h = self.p3 * s2;
+        [
+            -h * qdot[1] * v[0] - h * (qdot[0] + qdot[1]) * v[1],
+            h * qdot[0] * v[0],
+        ]
+    }
+
+    /// `G(q)`.
+    #[inline(always)]
+    pub fn gravity(&self, c1: T, c12: T) -> [T; 2] {
+        let g2 = self.gb * c12;
+        [self.ga * c1 + g2, g2]
+    }
+
+    /// `M(q) a + C(q, q̇) v + G(q)`: the model-based torque (`v = q̇` gives the inverse dynamics).
+    #[inline(always)]
+    pub fn torque(&self, pose: &Pose<T>, qdot: [T; 2], v: [T; 2], a: [T; 2]) -> [T; 2] {
+        let (m11, m12, m22) = self.mass(pose.c2);
+        let cv = self.coriolis_times(pose.s2, qdot, v);
+        let g = self.gravity(pose.c1, pose.c12);
+        [
+            m11 * a[0] + m12 * a[1] + cv[0] + g[0],
+            m12 * a[0] + m22 * a[1] + cv[1] + g[1],
+        ]
+    }
+
+    /// Solve `M(q) x = b` (2×2, Cramer's rule; `M` is positive definite).
+    #[inline(always)]
+    pub fn solve_mass(&self, c2: T, b: [T; 2]) -> [T; 2] {
+        let (m11, m12, m22) = self.mass(c2);
+        let inv_det = T::c(1.0) / (m11 * m22 - m12 * m12);
+        [
+            (m22 * b[0] - m12 * b[1]) * inv_det,
+            (m11 * b[1] - m12 * b[0]) * inv_det,
+        ]
+    }
+}
+
+/// Everything about one perturbed plant that the simulation reads. `#[repr(C)]` and all
+/// fields `T`: for `T = f32` it is the `Plant` struct of the WGSL kernel, field for field.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plant<T> {
+    pub dynamics: Dyn<T>,
+    /// Viscous friction per joint, N·m·s/rad.
+    pub viscous: [T; 2],
+    /// Coulomb friction level per joint, N·m (smoothed: `fc · v / sqrt(v² + vs²)`).
+    pub coulomb: [T; 2],
+    /// Coulomb smoothing velocity, rad/s (> 0).
+    pub coulomb_vs: T,
+    /// Disturbance `a sin(2π (f t + φ))` per joint: amplitude N·m, frequency Hz, phase in cycles.
+    pub dist_amp: [T; 2],
+    pub dist_freq: [T; 2],
+    pub dist_phase: [T; 2],
+    /// Initial error `e(0) = q(0) − q_d(0)`, rad, and `ė(0)`, rad/s.
+    pub e0: [T; 2],
+    pub ed0: [T; 2],
+}
+
+impl<T: Real> Plant<T> {
+    /// Friction torque `F(q̇)`.
+    #[inline(always)]
+    pub fn friction(&self, qdot: [T; 2]) -> [T; 2] {
+        let vs2 = self.coulomb_vs * self.coulomb_vs;
+        let f = |i: usize| {
+            self.viscous[i] * qdot[i] + self.coulomb[i] * qdot[i] / (qdot[i] * qdot[i] + vs2).sqrt()
+        };
+        [f(0), f(1)]
+    }
+
+    /// The disturbance `d(t)`; the phase is reduced with `fract` before the `2π` so f32 and
+    /// f64 agree at large `t`.
+    #[inline(always)]
+    pub fn disturbance(&self, t: T) -> [T; 2] {
+        let tau = T::c(std::f64::consts::TAU);
+        let d = |i: usize| {
+            self.dist_amp[i] * (tau * (self.dist_freq[i] * t + self.dist_phase[i]).fract()).sin()
+        };
+        [d(0), d(1)]
+    }
+
+    /// Joint acceleration `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`.
+    #[inline(always)]
+    pub fn accel(&self, pose: &Pose<T>, qdot: [T; 2], tau: [T; 2], t: T) -> [T; 2] {
+        let z = T::c(0.0);
+        let bias = self.dynamics.torque(pose, qdot, qdot, [z, z]);
+        let d = self.disturbance(t);
+        let f = self.friction(qdot);
+        self.dynamics.solve_mass(
+            pose.c2,
+            [
+                tau[0] + d[0] - bias[0] - f[0],
+                tau[1] + d[1] - bias[1] - f[1],
+            ],
+        )
+    }
+}
+
+/// Host-side description of one plant (f64, physical units): what a study samples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlantSpec {
+    pub arm: ArmParams,
+    pub viscous: [f64; 2],
+    pub coulomb: [f64; 2],
+    pub coulomb_vs: f64,
+    pub dist_amp: [f64; 2],
+    pub dist_freq: [f64; 2],
+    pub dist_phase: [f64; 2],
+    pub e0: [f64; 2],
+    pub ed0: [f64; 2],
+}
+
+impl PlantSpec {
+    /// The paper's plant: Table 2, no friction, `d1 = sin(πt)`, `d2 = sin(2πt)`.
+    pub fn paper() -> Self {
+        PlantSpec {
+            arm: ArmParams::paper(),
+            viscous: [0.0; 2],
+            coulomb: [0.0; 2],
+            coulomb_vs: 0.01,
+            dist_amp: [1.0, 1.0],
+            dist_freq: [0.5, 1.0],
+            dist_phase: [0.0, 0.0],
+            e0: [0.0; 2],
+            ed0: [0.0; 2],
+        }
+    }
+
+    pub fn to<T: Real>(&self) -> Plant<T> {
+        let c2 = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
+        Plant {
+            dynamics: self.arm.dyn_coeffs().to(),
+            viscous: c2(self.viscous),
+            coulomb: c2(self.coulomb),
+            coulomb_vs: T::c(self.coulomb_vs),
+            dist_amp: c2(self.dist_amp),
+            dist_freq: c2(self.dist_freq),
+            dist_phase: c2(self.dist_phase),
+            e0: c2(self.e0),
+            ed0: c2(self.ed0),
+        }
+    }
+
+    /// Check that every value is physical; the error names the field.
+    pub fn validate(&self, prefix: &str) -> Result<(), String> {
+        self.arm.validate(prefix)?;
+        let nonneg = [
+            ("viscous", self.viscous),
+            ("coulomb", self.coulomb),
+            ("dist_amp", self.dist_amp),
+            ("dist_freq", self.dist_freq),
+        ];
+        for (name, v) in nonneg {
+            for (j, x) in v.iter().enumerate() {
+                if !x.is_finite() || *x < 0.0 {
+                    return Err(format!(
+                        "{prefix}.{name}[{j}]: must be a finite number ≥ 0 (got {x})"
+                    ));
+                }
+            }
+        }
+        let finite = [
+            ("dist_phase", self.dist_phase),
+            ("e0", self.e0),
+            ("ed0", self.ed0),
+        ];
+        for (name, v) in finite {
+            for (j, x) in v.iter().enumerate() {
+                if !x.is_finite() {
+                    return Err(format!("{prefix}.{name}[{j}]: must be finite (got {x})"));
+                }
+            }
+        }
+        if !self.coulomb_vs.is_finite() || self.coulomb_vs <= 0.0 {
+            return Err(format!(
+                "{prefix}.coulomb_vs: must be a finite number > 0 (got {})",
+                self.coulomb_vs
+            ));
+        }
+        Ok(())
+    }
+}

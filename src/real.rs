@@ -1,0 +1,176 @@
+//! The scalar the physics and the control law are written over.
+//!
+//! One generic implementation of the plant, the law and the RK4 step serves `f64` (the
+//! reference), `f32` (the twin of the WGSL kernel) and SIMD lanes (`wide::f32x8`, eight
+//! plants at once). Branches are written as lane-wise selects so the same code vectorizes;
+//! constants come in through [`Real::c`].
+
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A real scalar, or a pack of lanes of one. `Mask` is the result of a comparison.
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// Comparison result: `bool` for plain floats, a lane mask for SIMD.
+    type Mask: Copy;
+    /// Number of lanes (1 for plain floats).
+    const LANES: usize;
+    /// A constant from an `f64` (rounded to the scalar's precision).
+    fn c(x: f64) -> Self;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn exp(self) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn floor(self) -> Self;
+    fn max(self, o: Self) -> Self;
+    fn min(self, o: Self) -> Self;
+    fn lt(self, o: Self) -> Self::Mask;
+    fn gt(self, o: Self) -> Self::Mask;
+    /// Lane-wise `if m { a } else { b }`.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Lane-wise "is finite".
+    fn finite(self) -> Self::Mask;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    fn not(a: Self::Mask) -> Self::Mask;
+    /// True when every lane of the mask is set.
+    fn all(m: Self::Mask) -> bool;
+    /// True when any lane of the mask is set.
+    fn any(m: Self::Mask) -> bool;
+    /// Lane `i` as `f64` (lane 0 for plain floats).
+    fn lane(self, i: usize) -> f64;
+    /// Build from per-lane `f64` values (`xs.len() == LANES`).
+    fn from_lanes(xs: &[f64]) -> Self;
+
+    /// `sgn(x)` with `sgn(0) = 0`, as WGSL's `sign`.
+    #[inline(always)]
+    fn sgn(self) -> Self {
+        let z = Self::c(0.0);
+        Self::select(
+            self.gt(z),
+            Self::c(1.0),
+            Self::select(self.lt(z), Self::c(-1.0), z),
+        )
+    }
+    /// `x − floor(x)`, as WGSL's `fract`.
+    #[inline(always)]
+    fn fract(self) -> Self {
+        self - self.floor()
+    }
+}
+
+macro_rules! impl_real_float {
+    ($t:ty) => {
+        impl Real for $t {
+            type Mask = bool;
+            const LANES: usize = 1;
+            #[inline(always)]
+            fn c(x: f64) -> Self {
+                x as $t
+            }
+            #[inline(always)]
+            fn sin(self) -> Self {
+                <$t>::sin(self)
+            }
+            #[inline(always)]
+            fn cos(self) -> Self {
+                <$t>::cos(self)
+            }
+            #[inline(always)]
+            fn exp(self) -> Self {
+                <$t>::exp(self)
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            #[inline(always)]
+            fn floor(self) -> Self {
+                <$t>::floor(self)
+            }
+            // WGSL's max/min: written as selects so a NaN argument propagates the same way.
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                if self > o {
+                    self
+                } else {
+                    o
+                }
+            }
+            #[inline(always)]
+            fn min(self, o: Self) -> Self {
+                if self < o {
+                    self
+                } else {
+                    o
+                }
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> bool {
+                self < o
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> bool {
+                self > o
+            }
+            #[inline(always)]
+            fn select(m: bool, a: Self, b: Self) -> Self {
+                if m {
+                    a
+                } else {
+                    b
+                }
+            }
+            #[inline(always)]
+            fn finite(self) -> bool {
+                self.is_finite()
+            }
+            #[inline(always)]
+            fn and(a: bool, b: bool) -> bool {
+                a && b
+            }
+            #[inline(always)]
+            fn or(a: bool, b: bool) -> bool {
+                a || b
+            }
+            #[inline(always)]
+            fn not(a: bool) -> bool {
+                !a
+            }
+            #[inline(always)]
+            fn all(m: bool) -> bool {
+                m
+            }
+            #[inline(always)]
+            fn any(m: bool) -> bool {
+                m
+            }
+            #[inline(always)]
+            fn lane(self, _i: usize) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn from_lanes(xs: &[f64]) -> Self {
+                xs[0] as $t
+            }
+        }
+    };
+}
+impl_real_float!(f32);
+impl_real_float!(f64);

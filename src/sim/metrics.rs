@@ -1,0 +1,228 @@
+//! The metrics of one run, accumulated while stepping (no stored trajectory).
+//!
+//! At every step end `t_{k+1}` the step accumulates [`NQ`] non-negative quantities: their
+//! running maximum, their (blocked) sum and sum of squares. From those: max, mean and RMS
+//! of each joint's position and velocity error, of each task-space axis's position and
+//! velocity error (and of the Euclidean norm), torque RMS and max |τ| per joint, and the
+//! chattering index: the total variation per second of the torque actually applied.
+
+use super::State;
+use crate::control::NSETS;
+use crate::real::Real;
+use serde::Serialize;
+
+/// Number of accumulated quantities.
+pub const NQ: usize = 14;
+/// Index of each quantity in the accumulators (shared with the shader's `Q_*` constants).
+pub mod q {
+    pub const E1: usize = 0;
+    pub const E2: usize = 1;
+    pub const ED1: usize = 2;
+    pub const ED2: usize = 3;
+    pub const TAU1: usize = 4;
+    pub const TAU2: usize = 5;
+    pub const PX: usize = 6;
+    pub const PY: usize = 7;
+    pub const PN: usize = 8;
+    pub const VX: usize = 9;
+    pub const VY: usize = 10;
+    pub const VN: usize = 11;
+    pub const DTAU1: usize = 12;
+    pub const DTAU2: usize = 13;
+}
+
+/// Max, mean of |x| and RMS of one quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Stat3 {
+    pub max: f64,
+    pub mean: f64,
+    pub rms: f64,
+}
+
+/// Metrics of one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct JointMetrics {
+    /// Position error `e`, rad.
+    pub pos: Stat3,
+    /// Velocity error `ė`, rad/s.
+    pub vel: Stat3,
+    /// Applied torque, N·m (max |τ| and RMS; mean |τ| too).
+    pub tau: Stat3,
+    /// Total variation of the applied torque per second, N·m/s (chattering index).
+    pub tv: f64,
+}
+
+/// Metrics of one task-space axis (x, y, or the Euclidean norm).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct AxisMetrics {
+    /// Position error, m.
+    pub pos: Stat3,
+    /// Velocity error, m/s.
+    pub vel: Stat3,
+}
+
+/// The record a backend returns for one plant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    pub joint: [JointMetrics; 2],
+    /// x, y, and norm.
+    pub task: [AxisMetrics; 3],
+    pub theta: [[f64; NSETS]; 2],
+    pub mu: f64,
+    pub diverged: bool,
+    /// Time of divergence, s.
+    pub diverged_at: Option<f64>,
+    /// Steps accumulated (all of them unless diverged).
+    pub steps: u64,
+}
+
+/// The names of the scalar metrics a study can put a spec on or rank by.
+pub const METRIC_NAMES: &[&str] = &[
+    "task.pos.max",
+    "task.pos.mean",
+    "task.pos.rms",
+    "task.x.pos.max",
+    "task.x.pos.mean",
+    "task.x.pos.rms",
+    "task.y.pos.max",
+    "task.y.pos.mean",
+    "task.y.pos.rms",
+    "task.vel.max",
+    "task.vel.mean",
+    "task.vel.rms",
+    "task.x.vel.max",
+    "task.x.vel.rms",
+    "task.y.vel.max",
+    "task.y.vel.rms",
+    "joint1.pos.max",
+    "joint1.pos.mean",
+    "joint1.pos.rms",
+    "joint2.pos.max",
+    "joint2.pos.mean",
+    "joint2.pos.rms",
+    "joint1.vel.max",
+    "joint1.vel.rms",
+    "joint2.vel.max",
+    "joint2.vel.rms",
+    "joint1.tau.max",
+    "joint1.tau.rms",
+    "joint2.tau.max",
+    "joint2.tau.rms",
+    "tau.max",
+    "tau.rms",
+    "joint1.tv",
+    "joint2.tv",
+    "tv",
+    "mu",
+];
+
+impl Metrics {
+    /// Finalize the accumulators of lane `lane` of a state after `steps` requested steps.
+    /// `theta0`, `mu0`: the controller's initial adaptive states (the state holds deviations).
+    pub fn from_state<T: Real>(
+        st: &State<T>,
+        lane: usize,
+        steps: u64,
+        dt: f64,
+        theta0: &[[f64; NSETS]; 2],
+        mu0: f64,
+    ) -> Metrics {
+        let l = |x: T| x.lane(lane);
+        let diverged = l(st.diverged) > 0.5;
+        let t_div = l(st.t_div);
+        let n = if diverged {
+            ((t_div / dt).round() as u64).saturating_sub(1)
+        } else {
+            steps
+        };
+        let nf = (n.max(1)) as f64;
+        let stat = |j: usize| {
+            let sum = l(st.sum_hi[j]) + l(st.sum_lo[j]);
+            let sq = l(st.sq_hi[j]) + l(st.sq_lo[j]);
+            Stat3 {
+                max: l(st.max[j]),
+                mean: sum / nf,
+                rms: (sq / nf).max(0.0).sqrt(),
+            }
+        };
+        let tv = |j: usize| (l(st.sum_hi[j]) + l(st.sum_lo[j])) / (nf * dt);
+        let joint = |i: usize| JointMetrics {
+            pos: stat(q::E1 + i),
+            vel: stat(q::ED1 + i),
+            tau: stat(q::TAU1 + i),
+            tv: tv(q::DTAU1 + i),
+        };
+        let axis = |p: usize, v: usize| AxisMetrics {
+            pos: stat(p),
+            vel: stat(v),
+        };
+        let mut theta = [[0.0; NSETS]; 2];
+        for (i, row) in theta.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = theta0[i][j] + l(st.y[4 + i * NSETS + j]);
+            }
+        }
+        Metrics {
+            joint: [joint(0), joint(1)],
+            task: [axis(q::PX, q::VX), axis(q::PY, q::VY), axis(q::PN, q::VN)],
+            theta,
+            mu: mu0 + l(st.y[super::NY - 1]),
+            diverged,
+            diverged_at: diverged.then_some(t_div),
+            steps: n,
+        }
+    }
+
+    /// A scalar metric by name (see [`METRIC_NAMES`]); units: m, m/s, rad, rad/s, N·m, N·m/s.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        let j = &self.joint;
+        let t = &self.task;
+        Some(match name {
+            "task.pos.max" => t[2].pos.max,
+            "task.pos.mean" => t[2].pos.mean,
+            "task.pos.rms" => t[2].pos.rms,
+            "task.x.pos.max" => t[0].pos.max,
+            "task.x.pos.mean" => t[0].pos.mean,
+            "task.x.pos.rms" => t[0].pos.rms,
+            "task.y.pos.max" => t[1].pos.max,
+            "task.y.pos.mean" => t[1].pos.mean,
+            "task.y.pos.rms" => t[1].pos.rms,
+            "task.vel.max" => t[2].vel.max,
+            "task.vel.mean" => t[2].vel.mean,
+            "task.vel.rms" => t[2].vel.rms,
+            "task.x.vel.max" => t[0].vel.max,
+            "task.x.vel.rms" => t[0].vel.rms,
+            "task.y.vel.max" => t[1].vel.max,
+            "task.y.vel.rms" => t[1].vel.rms,
+            "joint1.pos.max" => j[0].pos.max,
+            "joint1.pos.mean" => j[0].pos.mean,
+            "joint1.pos.rms" => j[0].pos.rms,
+            "joint2.pos.max" => j[1].pos.max,
+            "joint2.pos.mean" => j[1].pos.mean,
+            "joint2.pos.rms" => j[1].pos.rms,
+            "joint1.vel.max" => j[0].vel.max,
+            "joint1.vel.rms" => j[0].vel.rms,
+            "joint2.vel.max" => j[1].vel.max,
+            "joint2.vel.rms" => j[1].vel.rms,
+            "joint1.tau.max" => j[0].tau.max,
+            "joint1.tau.rms" => j[0].tau.rms,
+            "joint2.tau.max" => j[1].tau.max,
+            "joint2.tau.rms" => j[1].tau.rms,
+            "tau.max" => j[0].tau.max.max(j[1].tau.max),
+            "tau.rms" => (0.5 * (j[0].tau.rms.powi(2) + j[1].tau.rms.powi(2))).sqrt(),
+            "joint1.tv" => j[0].tv,
+            "joint2.tv" => j[1].tv,
+            "tv" => j[0].tv + j[1].tv,
+            "mu" => self.mu,
+            _ => return None,
+        })
+    }
+
+    /// Every scalar metric as (name, value), in [`METRIC_NAMES`] order.
+    pub fn all(&self) -> Vec<(&'static str, f64)> {
+        METRIC_NAMES
+            .iter()
+            .map(|n| (*n, self.get(n).expect("every listed name resolves")))
+            .collect()
+    }
+}

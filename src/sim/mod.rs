@@ -1,0 +1,596 @@
+//! Stepping: the RK4 step of one plant under one law, the metrics accumulated while stepping,
+//! the [`Batch`] a study hands to a backend, and the [`Backend`]s.
+//!
+//! The integrated state is the deviation from the reference (`e = q − q_d`, `ė`) plus the
+//! adaptive states, so f32 keeps its digits where the metrics live (MODEL.md, numerical
+//! notes). Time is `k·dt`, never an accumulated sum. Two controller modes:
+//! `continuous` (the law inside every RK4 stage, adaptive states integrated with the plant;
+//! the torque applied over a step is the RK4-weighted `(τ1 + 2τ2 + 2τ3 + τ4)/6`) and `sampled`
+//! (a digital controller every `every` plant steps, its torque held, its adaptive states
+//! updated at its own rate by forward Euler). Twin: `step` in `shaders/afsmc.wgsl`.
+
+pub mod cpu;
+pub mod metrics;
+pub mod stability;
+
+use crate::control::{control_law, Adapt, ControllerKind, GainSpec, Gains, NSETS};
+use crate::model::kinematics::{task_error, Geometry, RefSample, Reference};
+use crate::model::{ArmParams, Plant, PlantSpec, Pose};
+use crate::real::Real;
+pub use metrics::{Metrics, NQ};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// Number of integrated components: e (2), ė (2), Δθ (2 × 5), Δμ̂ (1). The adaptive states
+/// are integrated as deviations from their initial values (`θ = θ0 + Δθ`, `μ̂ = μ0 + Δμ̂`):
+/// their per-step increments (~10⁻⁷) are below the f32 spacing of θ itself (~2·10⁻⁷ at 2),
+/// and adding them to θ directly would round most of them away.
+pub const NY: usize = 4 + 2 * NSETS + 1;
+/// Steps per block of the two-level (blocked) metric sums: partial sums are folded into the
+/// totals every `BLOCK` steps (by step index, so chunking cannot change the result), which
+/// keeps f32 sums over 10⁵ steps accurate to a few ulps.
+pub const BLOCK: u32 = 1024;
+
+/// How the controller is connected to the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "mode")]
+pub enum Mode {
+    /// The law inside every RK4 stage (the paper's ODE reading).
+    Continuous,
+    /// A digital controller every `every` plant steps, torque held in between.
+    Sampled { every: u32 },
+}
+
+impl Mode {
+    pub fn code(&self) -> u32 {
+        match self {
+            Mode::Continuous => 0,
+            Mode::Sampled { every } => *every,
+        }
+    }
+}
+
+/// What the controller is: its gains and the arm it believes it drives.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ControllerSpec {
+    pub gains: GainSpec,
+    pub model: ArmParams,
+}
+
+impl ControllerSpec {
+    pub fn to<T: Real>(&self) -> Gains<T> {
+        self.gains.to(self.model.dyn_coeffs().to())
+    }
+}
+
+/// When a plant counts as diverged (besides any non-finite state).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Bounds {
+    /// |e_i| above this, rad.
+    pub e_max: f64,
+    /// |ė_i| above this, rad/s.
+    pub ed_max: f64,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Bounds {
+            e_max: 1.0,
+            ed_max: 100.0,
+        }
+    }
+}
+
+/// Everything a backend needs: a pure description, all randomness already resolved.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    pub kind: ControllerKind,
+    pub mode: Mode,
+    pub dt: f64,
+    pub steps: u64,
+    pub geometry: Geometry,
+    /// Shared by every plant: sampled at every half step.
+    pub reference: Arc<Reference>,
+    pub plants: Vec<PlantSpec>,
+    /// One controller for all plants, or one per plant (tuning puts candidates side by side).
+    pub controllers: Vec<ControllerSpec>,
+    pub bounds: Bounds,
+}
+
+impl Batch {
+    pub fn controller_for(&self, i: usize) -> &ControllerSpec {
+        if self.controllers.len() == 1 {
+            &self.controllers[0]
+        } else {
+            &self.controllers[i]
+        }
+    }
+
+    pub fn check(&self) -> Result<(), SimError> {
+        if self.controllers.len() != 1 && self.controllers.len() != self.plants.len() {
+            return Err(SimError::Invalid(format!(
+                "batch has {} plants but {} controllers (need 1 or one per plant)",
+                self.plants.len(),
+                self.controllers.len()
+            )));
+        }
+        if self.reference.steps < self.steps || (self.reference.dt - self.dt).abs() > 0.0 {
+            return Err(SimError::Invalid(
+                "reference table does not cover the batch's horizon and step".into(),
+            ));
+        }
+        if let Mode::Sampled { every } = self.mode {
+            if every == 0 {
+                return Err(SimError::Invalid("sampled mode needs every ≥ 1".into()));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn plant_steps(&self) -> u64 {
+        self.plants.len() as u64 * self.steps
+    }
+}
+
+/// Errors of a backend run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("invalid batch: {0}")]
+    Invalid(String),
+    #[error("GPU: {0}")]
+    Gpu(String),
+}
+
+/// A backend maps a batch to one metrics record per plant, in order.
+pub trait Backend {
+    fn name(&self) -> String;
+    fn run(&self, batch: &Batch, progress: &(dyn Fn(u64) + Sync))
+        -> Result<Vec<Metrics>, SimError>;
+}
+
+/// The per-plant simulation state. `#[repr(C)]`, all fields `T`: for `T = f32` it is the
+/// `State` struct of the WGSL kernel, field for field (see the layout test).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State<T> {
+    /// Integrated components: `[e1, e2, ė1, ė2, Δθ1 (5), Δθ2 (5), Δμ̂]`.
+    pub y: [T; NY],
+    /// The digital controller's held torque (sampled mode).
+    pub held: [T; 2],
+    /// The torque applied over the previous step (for the total variation).
+    pub prev_tau: [T; 2],
+    /// 0 while alive, 1 once diverged.
+    pub diverged: T,
+    /// Time of divergence, s (0 while alive).
+    pub t_div: T,
+    /// Running maxima of the metric quantities (see [`metrics`]).
+    pub max: [T; NQ],
+    /// Blocked sums: `sum_hi` holds completed blocks, `sum_lo` the current one.
+    pub sum_hi: [T; NQ],
+    pub sum_lo: [T; NQ],
+    pub sq_hi: [T; NQ],
+    pub sq_lo: [T; NQ],
+    pub _pad: [T; 3],
+}
+
+impl<T: Real> State<T> {
+    pub fn initial(plant: &Plant<T>, gains: &Gains<T>) -> Self {
+        let z = T::c(0.0);
+        let _ = gains;
+        let mut y = [z; NY];
+        y[0] = plant.e0[0];
+        y[1] = plant.e0[1];
+        y[2] = plant.ed0[0];
+        y[3] = plant.ed0[1];
+        State {
+            y,
+            held: [z; 2],
+            prev_tau: [z; 2],
+            diverged: z,
+            t_div: z,
+            max: [z; NQ],
+            sum_hi: [z; NQ],
+            sum_lo: [z; NQ],
+            sq_hi: [z; NQ],
+            sq_lo: [z; NQ],
+            _pad: [z; 3],
+        }
+    }
+
+    pub fn adapt(&self, gains: &Gains<T>) -> Adapt<T> {
+        adapt_of(gains, &self.y)
+    }
+}
+
+/// `θ = θ0 + Δθ`, `μ̂ = μ0 + Δμ̂`.
+#[inline(always)]
+fn adapt_of<T: Real>(g: &Gains<T>, y: &[T; NY]) -> Adapt<T> {
+    let mut theta = g.theta0;
+    for i in 0..2 {
+        for l in 0..NSETS {
+            theta[i][l] += y[4 + i * NSETS + l];
+        }
+    }
+    Adapt {
+        theta,
+        mu: g.mu0 + y[NY - 1],
+    }
+}
+
+/// The per-batch constants of a step, in the simulation scalar. Twin: `Params` uniform.
+#[derive(Debug, Clone, Copy)]
+pub struct StepConsts<T> {
+    pub kind: ControllerKind,
+    /// 0 = continuous, n = sampled every n steps.
+    pub every: u32,
+    pub dt: T,
+    pub half_dt: T,
+    pub sixth_dt: T,
+    /// Control period (sampled mode), s.
+    pub t_ctrl: T,
+    pub l1: T,
+    pub l2: T,
+    pub e_max: T,
+    pub ed_max: T,
+}
+
+impl<T: Real> StepConsts<T> {
+    pub fn of(batch: &Batch) -> Self {
+        let every = batch.mode.code();
+        StepConsts {
+            kind: batch.kind,
+            every,
+            dt: T::c(batch.dt),
+            half_dt: T::c(batch.dt * 0.5),
+            sixth_dt: T::c(batch.dt / 6.0),
+            t_ctrl: T::c(batch.dt * every as f64),
+            l1: T::c(batch.geometry.l1),
+            l2: T::c(batch.geometry.l2),
+            e_max: T::c(batch.bounds.e_max),
+            ed_max: T::c(batch.bounds.ed_max),
+        }
+    }
+}
+
+/// Time of half-step `j` (`t = j·dt/2`), computed as the shader does: `(k + frac)·dt`.
+#[inline(always)]
+fn stage_time<T: Real>(k: u32, half: bool, dt: T) -> T {
+    let kk = T::c(k as f64);
+    if half {
+        (kk + T::c(0.5)) * dt
+    } else {
+        kk * dt
+    }
+}
+
+/// What a stage of the closed loop gives: `ẏ` and the torque applied.
+/// With `held = Some(τ)` (sampled mode) the law is not evaluated and the adaptive rates are 0.
+#[inline(always)]
+fn deriv<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    gains: &Gains<T>,
+    y: &[T; NY],
+    t: T,
+    r: &RefSample<T>,
+    held: Option<[T; 2]>,
+) -> ([T; NY], [T; 2]) {
+    let z = T::c(0.0);
+    let e = [y[0], y[1]];
+    let ed = [y[2], y[3]];
+    let q = [r.q[0] + e[0], r.q[1] + e[1]];
+    let qdot = [r.qd[0] + ed[0], r.qd[1] + ed[1]];
+    let pose = Pose::new(q);
+    let mut dy = [z; NY];
+    let tau = match held {
+        Some(tau) => tau,
+        None => {
+            let out = control_law(c.kind, gains, &adapt_of(gains, y), &pose, qdot, e, ed, r);
+            for i in 0..2 {
+                for l in 0..NSETS {
+                    dy[4 + i * NSETS + l] = out.dtheta[i][l];
+                }
+            }
+            dy[NY - 1] = out.dmu;
+            out.tau
+        }
+    };
+    let qdd = plant.accel(&pose, qdot, tau, t);
+    dy[0] = ed[0];
+    dy[1] = ed[1];
+    dy[2] = qdd[0] - r.qdd[0];
+    dy[3] = qdd[1] - r.qdd[1];
+    (dy, tau)
+}
+
+#[inline(always)]
+fn axpy<T: Real>(y: &[T; NY], h: T, k: &[T; NY]) -> [T; NY] {
+    let mut o = *y;
+    for i in 0..NY {
+        o[i] = y[i] + h * k[i];
+    }
+    o
+}
+
+/// One RK4 step `k → k+1` of one plant (or one pack of lanes), accumulating the metrics at
+/// `t_{k+1}`. `r0, rh, r1` are the reference at `t_k`, `t_k + dt/2`, `t_{k+1}`. A lane that
+/// diverges keeps its last finite state and stops accumulating. Twin: `step` in the shader.
+#[inline(always)]
+pub fn step<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    gains: &Gains<T>,
+    st: &mut State<T>,
+    k: u32,
+    r0: &RefSample<T>,
+    rh: &RefSample<T>,
+    r1: &RefSample<T>,
+) {
+    let zero = T::c(0.0);
+    let alive = st.diverged.lt(T::c(0.5));
+    if !T::any(alive) {
+        return;
+    }
+    let t0 = stage_time(k, false, c.dt);
+    let th = stage_time(k, true, c.dt);
+    let t1 = stage_time(k + 1, false, c.dt);
+    let mut y0 = st.y;
+    let mut held = st.held;
+    let mut sampled = None;
+    if c.every > 0 {
+        if k % c.every == 0 {
+            // The digital controller samples the state, holds its torque, and updates its
+            // adaptive states at its own rate (forward Euler).
+            let e = [y0[0], y0[1]];
+            let ed = [y0[2], y0[3]];
+            let q = [r0.q[0] + e[0], r0.q[1] + e[1]];
+            let qdot = [r0.qd[0] + ed[0], r0.qd[1] + ed[1]];
+            let pose = Pose::new(q);
+            let out = control_law(c.kind, gains, &adapt_of(gains, &y0), &pose, qdot, e, ed, r0);
+            held = out.tau;
+            for i in 0..2 {
+                for l in 0..NSETS {
+                    let j = 4 + i * NSETS + l;
+                    y0[j] += c.t_ctrl * out.dtheta[i][l];
+                }
+            }
+            y0[NY - 1] += c.t_ctrl * out.dmu;
+        }
+        sampled = Some(held);
+    }
+    let (k1, tau1) = deriv(c, plant, gains, &y0, t0, r0, sampled);
+    let (k2, tau2) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k1), th, rh, sampled);
+    let (k3, tau3) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k2), th, rh, sampled);
+    let (k4, tau4) = deriv(c, plant, gains, &axpy(&y0, c.dt, &k3), t1, r1, sampled);
+    let two = T::c(2.0);
+    let sixth = T::c(1.0 / 6.0);
+    let mut y1 = y0;
+    for i in 0..NY {
+        y1[i] = y0[i] + c.sixth_dt * (k1[i] + two * (k2[i] + k3[i]) + k4[i]);
+    }
+    let tau = [
+        (tau1[0] + two * (tau2[0] + tau3[0]) + tau4[0]) * sixth,
+        (tau1[1] + two * (tau2[1] + tau3[1]) + tau4[1]) * sixth,
+    ];
+
+    // Divergence: any non-finite component, or an error past the bounds.
+    let mut ok = T::and(tau[0].finite(), tau[1].finite());
+    for v in y1.iter() {
+        ok = T::and(ok, v.finite());
+    }
+    for i in 0..2 {
+        ok = T::and(ok, T::not(y1[i].abs().gt(c.e_max)));
+        ok = T::and(ok, T::not(y1[2 + i].abs().gt(c.ed_max)));
+    }
+    let keep = T::and(alive, ok);
+    let newly = T::and(alive, T::not(ok));
+    st.diverged = T::select(newly, T::c(1.0), st.diverged);
+    st.t_div = T::select(newly, t1, st.t_div);
+
+    // Metric quantities at t_{k+1}.
+    let e = [y1[0], y1[1]];
+    let ed = [y1[2], y1[3]];
+    let (dp, dv) = task_error(c.l1, c.l2, r1, e, ed);
+    let first = k == 0;
+    let dtau = |i: usize| {
+        if first {
+            zero
+        } else {
+            (tau[i] - st.prev_tau[i]).abs()
+        }
+    };
+    let qv: [T; NQ] = [
+        e[0].abs(),
+        e[1].abs(),
+        ed[0].abs(),
+        ed[1].abs(),
+        tau[0].abs(),
+        tau[1].abs(),
+        dp[0].abs(),
+        dp[1].abs(),
+        (dp[0] * dp[0] + dp[1] * dp[1]).sqrt(),
+        dv[0].abs(),
+        dv[1].abs(),
+        (dv[0] * dv[0] + dv[1] * dv[1]).sqrt(),
+        dtau(0),
+        dtau(1),
+    ];
+    let flush = (k + 1) % BLOCK == 0;
+    for j in 0..NQ {
+        let x = qv[j];
+        st.max[j] = T::select(keep, st.max[j].max(x), st.max[j]);
+        let lo = st.sum_lo[j] + x;
+        let sq = st.sq_lo[j] + x * x;
+        if flush {
+            st.sum_hi[j] = T::select(keep, st.sum_hi[j] + lo, st.sum_hi[j]);
+            st.sq_hi[j] = T::select(keep, st.sq_hi[j] + sq, st.sq_hi[j]);
+            st.sum_lo[j] = T::select(keep, zero, st.sum_lo[j]);
+            st.sq_lo[j] = T::select(keep, zero, st.sq_lo[j]);
+        } else {
+            st.sum_lo[j] = T::select(keep, lo, st.sum_lo[j]);
+            st.sq_lo[j] = T::select(keep, sq, st.sq_lo[j]);
+        }
+    }
+    for i in 0..NY {
+        st.y[i] = T::select(keep, y1[i], st.y[i]);
+    }
+    for i in 0..2 {
+        st.prev_tau[i] = T::select(keep, tau[i], st.prev_tau[i]);
+        st.held[i] = T::select(keep, held[i], st.held[i]);
+    }
+}
+
+/// One sample of a single-plant trace (f64 replay, for figures).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TracePoint {
+    pub t: f64,
+    pub q: [f64; 2],
+    pub q_ref: [f64; 2],
+    pub qd: [f64; 2],
+    pub qd_ref: [f64; 2],
+    pub e: [f64; 2],
+    pub ed: [f64; 2],
+    /// Torque applied over the step that ends here (RK4-weighted or held).
+    pub tau: [f64; 2],
+    /// The law evaluated at the step boundary: sliding variable, switching and robust terms.
+    pub s: [f64; 2],
+    pub k: [f64; 2],
+    pub tau_r: [f64; 2],
+    pub xi: [[f64; NSETS]; 2],
+    pub theta: [[f64; NSETS]; 2],
+    pub mu: f64,
+    pub x: [f64; 2],
+    pub x_ref: [f64; 2],
+}
+
+/// A single plant stepped in `T` from `k = 0` to `batch.steps` (no chunking), with an
+/// optional trace every `trace_every` steps. Returns the metrics and the trace.
+pub fn run_single<T: Real>(
+    batch: &Batch,
+    i: usize,
+    trace_every: Option<u64>,
+) -> (Metrics, Vec<TracePoint>) {
+    let c = StepConsts::<T>::of(batch);
+    let plant = batch.plants[i].to::<T>();
+    let gains = batch.controller_for(i).to::<T>();
+    let mut st = State::initial(&plant, &gains);
+    let mut trace = Vec::new();
+    let refs = &batch.reference;
+    let push = |trace: &mut Vec<TracePoint>, st: &State<T>, k: u64| {
+        trace.push(trace_point(batch, &gains, st, k));
+    };
+    if trace_every.is_some() {
+        push(&mut trace, &st, 0);
+    }
+    for k in 0..batch.steps {
+        let j = 2 * k as usize;
+        step(
+            &c,
+            &plant,
+            &gains,
+            &mut st,
+            k as u32,
+            &refs.sample(j),
+            &refs.sample(j + 1),
+            &refs.sample(j + 2),
+        );
+        if let Some(n) = trace_every {
+            if (k + 1) % n.max(1) == 0 && st.diverged.lane(0) < 0.5 {
+                push(&mut trace, &st, k + 1);
+            }
+        }
+    }
+    (
+        {
+            let g = &batch.controller_for(i).gains;
+            Metrics::from_state(&st, 0, batch.steps, batch.dt, &g.theta0, g.mu0)
+        },
+        trace,
+    )
+}
+
+fn trace_point<T: Real>(batch: &Batch, gains: &Gains<T>, st: &State<T>, k: u64) -> TracePoint {
+    let r = batch.reference.points[2 * k as usize];
+    let l = |x: T| x.lane(0);
+    let e = [l(st.y[0]), l(st.y[1])];
+    let ed = [l(st.y[2]), l(st.y[3])];
+    let q = [r.q[0] + e[0], r.q[1] + e[1]];
+    let qd = [r.qd[0] + ed[0], r.qd[1] + ed[1]];
+    // The law at the boundary, in f64, for its parts.
+    let g64: Gains<f64> = Gains::<f64> {
+        model: crate::model::Dyn {
+            p1: l(gains.model.p1),
+            p2: l(gains.model.p2),
+            p3: l(gains.model.p3),
+            ga: l(gains.model.ga),
+            gb: l(gains.model.gb),
+        },
+        lambda: gains.lambda.map(l),
+        a: gains.a.map(l),
+        k: gains.k.map(l),
+        centres: gains.centres.map(l),
+        inv_sigma: l(gains.inv_sigma),
+        theta0: gains.theta0.map(|r| r.map(l)),
+        eta: l(gains.eta),
+        gamma: l(gains.gamma),
+        eps: l(gains.eps),
+        mu0: l(gains.mu0),
+    };
+    let ad = adapt_of(&g64, &st.y.map(l));
+    let rs = RefSample::<f64>::from_point(&r);
+    let out = control_law(batch.kind, &g64, &ad, &Pose::new(q), qd, e, ed, &rs);
+    let xi = [
+        crate::control::fuzzy_basis(out.s[0], &g64.centres, g64.inv_sigma),
+        crate::control::fuzzy_basis(out.s[1], &g64.centres, g64.inv_sigma),
+    ];
+    let geo = &batch.geometry;
+    TracePoint {
+        t: k as f64 * batch.dt,
+        q,
+        q_ref: r.q,
+        qd,
+        qd_ref: r.qd,
+        e,
+        ed,
+        tau: if k == 0 { out.tau } else { st.prev_tau.map(l) },
+        s: out.s,
+        k: out.k,
+        tau_r: out.tau_r,
+        xi,
+        theta: ad.theta,
+        mu: ad.mu,
+        x: crate::model::kinematics::fk(geo, q),
+        x_ref: crate::model::kinematics::fk(geo, r.q),
+    }
+}
+
+impl Batch {
+    /// The paper's nominal case (section 4, Table 2) with the project's defaults for what the
+    /// paper leaves open: one plant, the controller knowing it exactly. For tests and benches;
+    /// studies build batches from study files.
+    pub fn paper(
+        kind: ControllerKind,
+        mode: Mode,
+        dt: f64,
+        horizon: f64,
+    ) -> Result<Batch, crate::model::kinematics::KinematicsError> {
+        let geometry = Geometry { l1: 0.25, l2: 0.25 };
+        let steps = (horizon / dt).round() as u64;
+        let path = crate::model::kinematics::CosinePath::paper();
+        let reference = Arc::new(Reference::build(&geometry, &path, dt, steps, 0.05)?);
+        Ok(Batch {
+            kind,
+            mode,
+            dt,
+            steps,
+            geometry,
+            reference,
+            plants: vec![PlantSpec::paper()],
+            controllers: vec![ControllerSpec {
+                gains: GainSpec::paper_defaults(),
+                model: ArmParams::paper(),
+            }],
+            bounds: Bounds::default(),
+        })
+    }
+}
