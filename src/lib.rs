@@ -1,1 +1,2 @@
 //! afsmc: robustness studies of the AFSMC controller on batches of perturbed two-link arms.
+pub mod stats;

@@ -1,0 +1,153 @@
+//! Statistics of Monte Carlo samples: the numbers a robustness study reports.
+//!
+//! This module owns every statistical computation of `afsmc`, as pure functions on
+//! `&[f64]` (no I/O, no printing, no global state):
+//!
+//! - [`summarize`]: count, mean, sample standard deviation, min/max, the 1/5/25/50/75/95/99 %
+//!   quantiles and the Student-t 95 % confidence interval of the mean ([`Summary`]);
+//! - [`quantile_sorted`]: one quantile of sorted data;
+//! - [`clopper_pearson`]: the exact confidence interval of a proportion, e.g. the fraction
+//!   of plants that diverged or missed a tracking spec ([`Proportion`]);
+//! - [`ranks`] and [`spearman`]: rank correlation between a perturbed parameter and a
+//!   performance metric, with ties ([`Correlation`]);
+//! - [`paired_difference`]: paired comparison of two controllers on the same plants
+//!   ([`PairedDiff`]);
+//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]).
+//!
+//! # Conventions
+//!
+//! - **Quantiles** are Hyndman–Fan type 7 (the default of numpy, R and Excel's
+//!   `PERCENTILE.INC`): for sorted `x[0..n]` and `p` in `[0, 1]`, with `h = (n − 1)·p`,
+//!   `Q(p) = x[⌊h⌋] + (h − ⌊h⌋)·(x[⌊h⌋+1] − x[⌊h⌋])`.
+//! - **Standard deviations** are sample standard deviations (divisor `n − 1`), computed
+//!   with a corrected two-pass algorithm on data scaled by an exact power of two, so that
+//!   values up to `f64::MAX` neither overflow in intermediate sums nor lose precision to
+//!   cancellation.
+//! - **Non-finite input is rejected, never propagated.** The caller is expected to filter
+//!   diverged samples before calling, but every function here checks: any NaN or ±∞ in
+//!   the input makes it return `None` (there is no silent skipping, so a diverged sample
+//!   cannot hide). Likewise a result that would not be a finite `f64` (overflow of the
+//!   standard deviation of values near `±f64::MAX`) gives `None`. No function panics on
+//!   any input and none returns NaN.
+
+mod descriptive;
+
+pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
+
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+/// True when every value is finite (neither NaN nor ±∞).
+fn all_finite(xs: &[f64]) -> bool {
+    xs.iter().all(|x| x.is_finite())
+}
+
+/// Mean and sample standard deviation (divisor `n − 1`; 0 for `n = 1`) of finite data.
+///
+/// `None` for empty input or when a result is not finite. The data are divided by an exact
+/// power of two (`2^e ≤ max |x|`) so that sums cannot overflow; the mean is then corrected
+/// by the mean of the residuals (corrected two-pass algorithm). Constant data give their
+/// value and 0 exactly.
+fn mean_sd(xs: &[f64]) -> Option<(f64, f64)> {
+    let first = *xs.first()?;
+    if !all_finite(xs) {
+        return None;
+    }
+    if xs.iter().all(|&x| x == first) {
+        return Some((first, 0.0));
+    }
+    let n = xs.len() as f64;
+    let amax = xs.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    // 2^e with e the binary exponent of amax (amax > 1 is a normal number): exact scaling.
+    let scale = if amax > 1.0 {
+        f64::from_bits(amax.to_bits() & 0x7ff0_0000_0000_0000)
+    } else {
+        1.0
+    };
+    let mean0 = xs.iter().map(|x| x / scale).sum::<f64>() / n;
+    let (s1, s2) = xs.iter().fold((0.0, 0.0), |(s1, s2), x| {
+        let d = x / scale - mean0;
+        (s1 + d, s2 + d * d)
+    });
+    let mean = (mean0 + s1 / n) * scale;
+    let m2 = (s2 - s1 * s1 / n).max(0.0);
+    let sd = (m2 / (n - 1.0)).sqrt() * scale;
+    (mean.is_finite() && sd.is_finite()).then_some((mean, sd))
+}
+
+/// Quantile `p` of Student's t with `dof` degrees of freedom; `None` if undefined.
+fn t_quantile(p: f64, dof: f64) -> Option<f64> {
+    if !(p > 0.0 && p < 1.0) {
+        return None;
+    }
+    let t = StudentsT::new(0.0, 1.0, dof).ok()?.inverse_cdf(p);
+    t.is_finite().then_some(t)
+}
+
+/// Two-sided p-value `P(|T| ≥ |t|)` for Student's t with `dof` degrees of freedom.
+///
+/// `t = ±∞` gives 0; NaN `t` or invalid `dof` give `None`.
+fn t_two_sided_p(t: f64, dof: f64) -> Option<f64> {
+    if t.is_nan() {
+        return None;
+    }
+    let dist = StudentsT::new(0.0, 1.0, dof).ok()?;
+    if t.is_infinite() {
+        return Some(0.0);
+    }
+    let p = 2.0 * dist.sf(t.abs());
+    p.is_finite().then(|| p.clamp(0.0, 1.0))
+}
+
+/// Half-width of the two-sided 95 % Student-t interval for a mean with standard error
+/// `se` and `dof` degrees of freedom.
+fn t_half_width_95(se: f64, dof: f64) -> Option<f64> {
+    if se == 0.0 {
+        return Some(0.0);
+    }
+    let h = t_quantile(0.975, dof)? * se;
+    h.is_finite().then_some(h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_sd_hand_case_and_edges() {
+        // [2,4,4,4,5,5,7,9]: mean 5, squared deviations sum to 32, sd = sqrt(32/7).
+        let (m, s) = mean_sd(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]).unwrap();
+        assert_eq!(m, 5.0);
+        assert!((s - (32.0_f64 / 7.0).sqrt()).abs() < 1e-14);
+        assert_eq!(mean_sd(&[]), None);
+        assert_eq!(mean_sd(&[f64::NAN, 1.0]), None);
+        assert_eq!(mean_sd(&[0.1, 0.1, 0.1]), Some((0.1, 0.0)));
+        // Large offset: naive sum of squares would cancel catastrophically.
+        let (m, s) = mean_sd(&[1e9 + 1.0, 1e9 + 2.0, 1e9 + 3.0]).unwrap();
+        assert_eq!(m, 1e9 + 2.0);
+        assert!((s - 1.0).abs() < 1e-6);
+        // Near f64::MAX: no overflow in the sums.
+        let big = f64::MAX / 2.0;
+        let (m, s) = mean_sd(&[big, big * 0.5]).unwrap();
+        assert!((m / (big * 0.75) - 1.0).abs() < 1e-15);
+        assert!((s / (big * 0.5 / 2.0_f64.sqrt()) - 1.0).abs() < 1e-15);
+        // sd of ±f64::MAX overflows: None, not ∞.
+        assert_eq!(mean_sd(&[f64::MAX, -f64::MAX]), None);
+    }
+
+    #[test]
+    fn t_helpers_against_closed_forms() {
+        // dof 1 (Cauchy): t_0.975 = tan(0.475π); dof 2: t_p = (2p−1)/sqrt(2p(1−p)).
+        let t1 = (0.475 * std::f64::consts::PI).tan();
+        assert!((t_quantile(0.975, 1.0).unwrap() - t1).abs() < 1e-9);
+        let t2 = 0.95 / (2.0_f64 * 0.975 * 0.025).sqrt();
+        assert!((t_quantile(0.975, 2.0).unwrap() - t2).abs() < 1e-9);
+        // Two-sided p for dof 2: 1 − |t|/sqrt(2 + t²).
+        let p = t_two_sided_p(1.5, 2.0).unwrap();
+        assert!((p - (1.0 - 1.5 / (2.0_f64 + 2.25).sqrt())).abs() < 1e-12);
+        assert_eq!(t_two_sided_p(0.0, 5.0), Some(1.0));
+        assert_eq!(t_two_sided_p(f64::INFINITY, 5.0), Some(0.0));
+        assert_eq!(t_two_sided_p(1e300, 5.0), Some(0.0));
+        assert_eq!(t_two_sided_p(f64::NAN, 5.0), None);
+        assert_eq!(t_quantile(0.975, 0.0), None);
+    }
+}
