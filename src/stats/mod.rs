@@ -31,8 +31,10 @@
 //!   any input and none returns NaN.
 
 mod descriptive;
+mod proportion;
 
 pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
+pub use proportion::{clopper_pearson, Proportion};
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
