@@ -32,9 +32,11 @@
 
 mod descriptive;
 mod proportion;
+mod rank;
 
 pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
 pub use proportion::{clopper_pearson, Proportion};
+pub use rank::{ranks, spearman, Correlation};
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
