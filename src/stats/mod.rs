@@ -31,10 +31,12 @@
 //!   any input and none returns NaN.
 
 mod descriptive;
+mod paired;
 mod proportion;
 mod rank;
 
 pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
+pub use paired::{paired_difference, PairedDiff};
 pub use proportion::{clopper_pearson, Proportion};
 pub use rank::{ranks, spearman, Correlation};
 
