@@ -4,3 +4,4 @@ pub mod control;
 pub mod model;
 pub mod real;
 pub mod sim;
+pub mod stats;
