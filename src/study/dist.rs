@@ -1,0 +1,1417 @@
+//! The distribution of one perturbable plant parameter.
+//!
+//! In a study file each perturbable parameter is either a bare number (fixed) or an
+//! inline table with exactly one *kind* key:
+//!
+//! ```toml
+//! m1 = 0.8                                   # fixed
+//! m2 = { uniform = [0.64, 0.96] }            # lo < hi
+//! I1 = { pct = 20 }                          # ± 20 % of the nominal value (uniform)
+//! s1 = { normal = [0.125, 0.01] }            # mean, sd > 0
+//! s2 = { normal = [0.125, 0.01], min = 0.1, max = 0.15 }   # truncated normal
+//! payload = { lognormal = [0.2, 0.5] }       # median > 0, sigma (of ln) > 0
+//! fixed = { fixed = 0.3 }                    # also accepted
+//! ```
+//!
+//! [`Dist::from_toml`] parses such a value by hand (not through serde) so that every
+//! error is a single line `field: problem`. `pct` is resolved against the nominal
+//! value into a [`Dist::Uniform`] (or a [`Dist::Fixed`] for `pct = 0`), so the
+//! [`Display`](std::fmt::Display) form, which writes the TOML back, echoes the
+//! resolved study.
+//!
+//! A truncated normal is accepted only if the retained probability mass is at least
+//! [`MIN_TRUNCATED_MASS`]; its moments use the closed forms in φ and Φ, except for
+//! windows narrower than one standard deviation, where those forms cancel badly and
+//! a 16-point Gauss–Legendre quadrature of the density is used instead.
+
+use std::f64::consts::{FRAC_1_SQRT_2, PI};
+use std::fmt;
+
+use statrs::distribution::{ContinuousCDF, Normal as StatrsNormal};
+use statrs::function::erf::erfc;
+
+/// The distribution kinds a table may name, in the order error messages list them.
+pub const KINDS: [&str; 5] = ["fixed", "uniform", "pct", "normal", "lognormal"];
+
+/// Smallest probability mass a truncated normal may keep inside `[min, max]`.
+pub const MIN_TRUNCATED_MASS: f64 = 1e-9;
+
+/// `u` is clamped into `[U_MIN, U_MAX]` before inversion, so that the inverse CDF of
+/// an unbounded distribution stays finite (about ±37 sd below, ±8.2 sd above).
+const U_MIN: f64 = 1e-300;
+/// The largest `f64` below 1.
+const U_MAX: f64 = 1.0 - f64::EPSILON / 2.0;
+/// Standardised normal quantiles are clamped to ±`Z_MAX` (probability < 1e-300).
+const Z_MAX: f64 = 40.0;
+/// Truncation windows narrower than this (in sd) use quadrature for the moments.
+const NARROW: f64 = 1.0;
+
+/// The distribution of one perturbable parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Dist {
+    /// Always this value.
+    Fixed(f64),
+    /// Uniform on `[lo, hi]`, `lo < hi`.
+    Uniform { lo: f64, hi: f64 },
+    /// Normal with `sd > 0`, truncated to `[min, max]` where either bound is given.
+    Normal {
+        mean: f64,
+        sd: f64,
+        min: Option<f64>,
+        max: Option<f64>,
+    },
+    /// Log-normal: `ln X ~ N(ln median, sigma²)`, `median > 0`, `sigma > 0`.
+    LogNormal { median: f64, sigma: f64 },
+}
+
+/// A malformed or out-of-range distribution, displayed on one line as
+/// `{field}: {message}`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct DistError {
+    /// The parameter's path in the study file, e.g. `plant.m2`.
+    pub field: String,
+    /// What is wrong, one line.
+    pub message: String,
+}
+
+impl DistError {
+    fn new(field: &str, message: impl Into<String>) -> Self {
+        DistError {
+            field: field.to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+impl Dist {
+    /// Parses a study-file value: a bare number (fixed) or an inline table with exactly
+    /// one of the keys `fixed`, `uniform`, `pct`, `normal`, `lognormal` (plus optional
+    /// `min` / `max` for `normal`). `nominal` is the parameter's nominal value, needed
+    /// only by `pct`. `field` names the parameter in error messages.
+    pub fn from_toml(
+        value: &toml::Value,
+        nominal: Option<f64>,
+        field: &str,
+    ) -> Result<Dist, DistError> {
+        let dist = match value {
+            toml::Value::Integer(i) => Dist::Fixed(*i as f64),
+            toml::Value::Float(x) => Dist::Fixed(finite(*x, "", field)?),
+            toml::Value::Table(table) => parse_table(table, nominal, field)?,
+            other => {
+                let msg = format!(
+                    "expected a number or an inline table such as {{ uniform = [lo, hi] }}, got {}",
+                    describe(other)
+                );
+                return Err(DistError::new(field, msg));
+            }
+        };
+        // The parameters may each be finite and still overflow the moments (e.g. a
+        // uniform over [-1e308, 1e308]); such a distribution cannot be summarised.
+        if !(dist.mean().is_finite() && dist.variance().is_finite()) {
+            return Err(DistError::new(
+                field,
+                format!(
+                    "{} parameters are too large: the mean or variance overflows f64 (got {dist})",
+                    dist.kind()
+                ),
+            ));
+        }
+        Ok(dist)
+    }
+
+    /// Checks that the whole support lies in the parameter's physical range: above `lo`
+    /// (inclusive if `lo_inclusive`, e.g. `lo = 0, lo_inclusive = false` for a mass) and
+    /// at most `hi` (inclusive; `f64::INFINITY` for no upper limit, `f64::NEG_INFINITY`
+    /// for `lo` for no lower limit).
+    pub fn validate_range(
+        &self,
+        field: &str,
+        lo: f64,
+        hi: f64,
+        lo_inclusive: bool,
+    ) -> Result<(), DistError> {
+        let range = describe_range(lo, hi, lo_inclusive);
+        let (s_lo, s_hi) = self.support();
+        let below_ok = |x: f64| if lo_inclusive { x >= lo } else { x > lo };
+        let fail = |msg: String| Err(DistError::new(field, msg));
+        match *self {
+            Dist::Fixed(v) => {
+                if !(below_ok(v) && v <= hi) {
+                    return fail(format!("value {} is out of range: must be {range}", num(v)));
+                }
+            }
+            Dist::Uniform { .. } => {
+                if !(below_ok(s_lo) && s_hi <= hi) {
+                    return fail(format!(
+                        "{self} reaches outside the allowed range: values must be {range}"
+                    ));
+                }
+            }
+            Dist::Normal { min, max, .. } => {
+                if !below_ok(s_lo) {
+                    return fail(match min {
+                        None => format!(
+                            "{self} is unbounded below but values must be {range}; add `min = …` to truncate it"
+                        ),
+                        Some(m) => format!(
+                            "{self} reaches min = {} but values must be {range}; raise `min`",
+                            num(m)
+                        ),
+                    });
+                }
+                if s_hi > hi {
+                    return fail(match max {
+                        None => format!(
+                            "{self} is unbounded above but values must be {range}; add `max = …` to truncate it"
+                        ),
+                        Some(m) => format!(
+                            "{self} reaches max = {} but values must be {range}; lower `max`",
+                            num(m)
+                        ),
+                    });
+                }
+            }
+            Dist::LogNormal { .. } => {
+                // Support (0, inf): the lower end is open.
+                if s_lo < lo {
+                    return fail(format!(
+                        "{self} takes every value above 0 but values must be {range}; use a truncated normal or a uniform"
+                    ));
+                }
+                if s_hi > hi {
+                    return fail(format!(
+                        "{self} is unbounded above but values must be {range}; use a truncated normal or a uniform"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The quantile function at `u`. `u` is clamped into `[1e-300, 1 - 2⁻⁵³]`, so the
+    /// result is finite for every finite-parameter distribution; it always lies in
+    /// [`support`](Self::support) (for a log-normal, at least `f64::MIN_POSITIVE`). NaN
+    /// gives NaN.
+    pub fn inverse_cdf(&self, u: f64) -> f64 {
+        if u.is_nan() {
+            return f64::NAN;
+        }
+        let u = u.clamp(U_MIN, U_MAX);
+        match *self {
+            Dist::Fixed(v) => v,
+            Dist::Uniform { lo, hi } => (lo + u * (hi - lo)).clamp(lo, hi),
+            Dist::Normal {
+                mean,
+                sd,
+                min: None,
+                max: None,
+            } => mean + sd * std_inverse_cdf(u),
+            Dist::Normal { mean, sd, min, max } => {
+                let t = Trunc::new(mean, sd, min, max);
+                let u = if t.mirrored { 1.0 - u } else { u };
+                let p = (t.pa + u * t.z).clamp(t.pa, t.pb);
+                let z = std_inverse_cdf(p).clamp(t.a, t.b);
+                let x = t.unstandardise(z);
+                clamp_opt(x, min, max)
+            }
+            Dist::LogNormal { median, sigma } => {
+                (median * (sigma * std_inverse_cdf(u)).exp()).clamp(f64::MIN_POSITIVE, f64::MAX)
+            }
+        }
+    }
+
+    /// The cumulative distribution function at `x`.
+    pub fn cdf(&self, x: f64) -> f64 {
+        if x.is_nan() {
+            return f64::NAN;
+        }
+        let p = match *self {
+            Dist::Fixed(v) => {
+                if x < v {
+                    0.0
+                } else {
+                    1.0
+                }
+            }
+            Dist::Uniform { lo, hi } => (x - lo) / (hi - lo),
+            Dist::Normal {
+                mean,
+                sd,
+                min: None,
+                max: None,
+            } => std_cdf((x - mean) / sd),
+            Dist::Normal { mean, sd, min, max } => {
+                let t = Trunc::new(mean, sd, min, max);
+                let mut xi = (x - mean) / sd;
+                if t.mirrored {
+                    xi = -xi;
+                }
+                let f = (std_cdf(xi.clamp(t.a, t.b)) - t.pa) / t.z;
+                if t.mirrored {
+                    1.0 - f
+                } else {
+                    f
+                }
+            }
+            Dist::LogNormal { median, sigma } => {
+                if x <= 0.0 {
+                    0.0
+                } else {
+                    std_cdf((x.ln() - median.ln()) / sigma)
+                }
+            }
+        };
+        p.clamp(0.0, 1.0)
+    }
+
+    /// The mean.
+    pub fn mean(&self) -> f64 {
+        match *self {
+            Dist::Fixed(v) => v,
+            Dist::Uniform { lo, hi } => lo / 2.0 + hi / 2.0,
+            Dist::Normal {
+                mean,
+                min: None,
+                max: None,
+                ..
+            } => mean,
+            Dist::Normal { mean, sd, min, max } => {
+                let t = Trunc::new(mean, sd, min, max);
+                let (m, _) = t.std_moments();
+                let (lo, hi) = self.support();
+                t.unstandardise(m).clamp(lo, hi)
+            }
+            Dist::LogNormal { median, sigma } => median * (sigma * sigma / 2.0).exp(),
+        }
+    }
+
+    /// The variance.
+    pub fn variance(&self) -> f64 {
+        match *self {
+            Dist::Fixed(_) => 0.0,
+            Dist::Uniform { lo, hi } => (hi - lo).powi(2) / 12.0,
+            Dist::Normal {
+                sd,
+                min: None,
+                max: None,
+                ..
+            } => sd * sd,
+            Dist::Normal { mean, sd, min, max } => {
+                let (_, v) = Trunc::new(mean, sd, min, max).std_moments();
+                sd * sd * v
+            }
+            Dist::LogNormal { sigma, .. } => {
+                // median² e^{σ²} (e^{σ²} − 1) = mean² · expm1(σ²)
+                self.mean().powi(2) * (sigma * sigma).exp_m1()
+            }
+        }
+    }
+
+    /// True for [`Dist::Fixed`].
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, Dist::Fixed(_))
+    }
+
+    /// The support `(lo, hi)`; infinite where unbounded. For a log-normal it is
+    /// `(0, inf)` with 0 itself excluded; for the other kinds the bounds are attainable.
+    pub fn support(&self) -> (f64, f64) {
+        match *self {
+            Dist::Fixed(v) => (v, v),
+            Dist::Uniform { lo, hi } => (lo, hi),
+            Dist::Normal { min, max, .. } => (
+                min.unwrap_or(f64::NEG_INFINITY),
+                max.unwrap_or(f64::INFINITY),
+            ),
+            Dist::LogNormal { .. } => (0.0, f64::INFINITY),
+        }
+    }
+
+    /// The kind's name as in the study file (`fixed`, `uniform`, `normal`, `lognormal`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Dist::Fixed(_) => "fixed",
+            Dist::Uniform { .. } => "uniform",
+            Dist::Normal { .. } => "normal",
+            Dist::LogNormal { .. } => "lognormal",
+        }
+    }
+}
+
+/// Writes the distribution back in study-file TOML form: `0.8`,
+/// `{ uniform = [0.64, 0.96] }`, `{ normal = [0.125, 0.01], min = 0.1 }`, ….
+impl fmt::Display for Dist {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Dist::Fixed(v) => write!(f, "{}", num(v)),
+            Dist::Uniform { lo, hi } => write!(f, "{{ uniform = [{}, {}] }}", num(lo), num(hi)),
+            Dist::Normal { mean, sd, min, max } => {
+                write!(f, "{{ normal = [{}, {}]", num(mean), num(sd))?;
+                if let Some(m) = min {
+                    write!(f, ", min = {}", num(m))?;
+                }
+                if let Some(m) = max {
+                    write!(f, ", max = {}", num(m))?;
+                }
+                write!(f, " }}")
+            }
+            Dist::LogNormal { median, sigma } => {
+                write!(f, "{{ lognormal = [{}, {}] }}", num(median), num(sigma))
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Parsing
+
+/// Every number read here has passed [`number`], so it is finite: plain comparisons
+/// are exact (no NaN to slip through).
+fn parse_table(table: &toml::Table, nominal: Option<f64>, field: &str) -> Result<Dist, DistError> {
+    for key in table.keys() {
+        if !KINDS.contains(&key.as_str()) && key != "min" && key != "max" {
+            return Err(DistError::new(
+                field,
+                format!(
+                    "unknown distribution key {} (expected one of {})",
+                    quote(key),
+                    KINDS.join(", ")
+                ),
+            ));
+        }
+    }
+    let kinds: Vec<&str> = KINDS
+        .iter()
+        .copied()
+        .filter(|k| table.contains_key(*k))
+        .collect();
+    let kind = match kinds.as_slice() {
+        [k] => *k,
+        [] => {
+            return Err(DistError::new(
+                field,
+                format!(
+                    "no distribution kind given (expected one of {})",
+                    KINDS.join(", ")
+                ),
+            ))
+        }
+        several => {
+            return Err(DistError::new(
+                field,
+                format!(
+                    "several distribution kinds given ({}); give exactly one",
+                    several.join(", ")
+                ),
+            ))
+        }
+    };
+    let value = &table[kind];
+    let (has_min, has_max) = (table.contains_key("min"), table.contains_key("max"));
+    if kind != "normal" && (has_min || has_max) {
+        let which = match (has_min, has_max) {
+            (true, true) => "'min' and 'max' apply",
+            (true, false) => "'min' applies",
+            _ => "'max' applies",
+        };
+        return Err(DistError::new(
+            field,
+            format!("{which} only to normal, not to {kind}"),
+        ));
+    }
+    let min = table
+        .get("min")
+        .map(|v| number(v, "normal min", field))
+        .transpose()?;
+    let max = table
+        .get("max")
+        .map(|v| number(v, "normal max", field))
+        .transpose()?;
+    match kind {
+        "fixed" => Ok(Dist::Fixed(number(value, "fixed value", field)?)),
+        "uniform" => {
+            let (lo, hi) = pair(value, "uniform", ["lo", "hi"], field)?;
+            if lo >= hi {
+                return Err(DistError::new(
+                    field,
+                    format!("uniform needs lo < hi (got [{}, {}])", num(lo), num(hi)),
+                ));
+            }
+            Ok(Dist::Uniform { lo, hi })
+        }
+        "pct" => {
+            let pct = number(value, "pct", field)?;
+            if !(0.0..100.0).contains(&pct) {
+                return Err(DistError::new(
+                    field,
+                    format!("pct must be in [0, 100) (got {})", num(pct)),
+                ));
+            }
+            let nom = match nominal {
+                None => {
+                    return Err(DistError::new(
+                        field,
+                        "pct needs the parameter's nominal value, and none is known here; use { uniform = [lo, hi] }",
+                    ))
+                }
+                Some(n) if !n.is_finite() => {
+                    return Err(DistError::new(
+                        field,
+                        format!("pct needs a finite nominal value (nominal is {})", num(n)),
+                    ))
+                }
+                Some(n) => n,
+            };
+            if pct == 0.0 {
+                return Ok(Dist::Fixed(nom));
+            }
+            let p = pct / 100.0;
+            let (a, b) = (nom * (1.0 - p), nom * (1.0 + p));
+            let (lo, hi) = (a.min(b), a.max(b));
+            if lo >= hi {
+                return Err(DistError::new(
+                    field,
+                    format!(
+                        "pct = {} of the nominal value {} is an empty range; use {{ uniform = [lo, hi] }}",
+                        num(pct),
+                        num(nom)
+                    ),
+                ));
+            }
+            Ok(Dist::Uniform { lo, hi })
+        }
+        "normal" => {
+            let (mean, sd) = pair(value, "normal", ["mean", "sd"], field)?;
+            if sd <= 0.0 {
+                return Err(DistError::new(
+                    field,
+                    format!("normal sd must be > 0 (got {})", num(sd)),
+                ));
+            }
+            if let (Some(a), Some(b)) = (min, max) {
+                if a >= b {
+                    return Err(DistError::new(
+                        field,
+                        format!(
+                            "normal needs min < max (got min = {}, max = {})",
+                            num(a),
+                            num(b)
+                        ),
+                    ));
+                }
+            }
+            let dist = Dist::Normal { mean, sd, min, max };
+            if min.is_some() || max.is_some() {
+                let mass = Trunc::new(mean, sd, min, max).z;
+                if mass.is_nan() || mass < MIN_TRUNCATED_MASS {
+                    return Err(DistError::new(
+                        field,
+                        format!(
+                            "{dist} keeps only {} of the probability mass inside [min, max] (needs at least {}); move min/max towards the mean or widen sd",
+                            num(mass),
+                            num(MIN_TRUNCATED_MASS)
+                        ),
+                    ));
+                }
+            }
+            Ok(dist)
+        }
+        "lognormal" => {
+            let (median, sigma) = pair(value, "lognormal", ["median", "sigma"], field)?;
+            if median <= 0.0 {
+                return Err(DistError::new(
+                    field,
+                    format!("lognormal median must be > 0 (got {})", num(median)),
+                ));
+            }
+            if sigma <= 0.0 {
+                return Err(DistError::new(
+                    field,
+                    format!("lognormal sigma must be > 0 (got {})", num(sigma)),
+                ));
+            }
+            Ok(Dist::LogNormal { median, sigma })
+        }
+        _ => unreachable!("kind is one of KINDS"),
+    }
+}
+
+/// A finite number (TOML integer or float); `what` names it in the message.
+fn number(value: &toml::Value, what: &str, field: &str) -> Result<f64, DistError> {
+    match value {
+        toml::Value::Integer(i) => Ok(*i as f64),
+        toml::Value::Float(x) => finite(*x, what, field),
+        other => Err(DistError::new(
+            field,
+            format!("{what} must be a number (got {})", describe(other)),
+        )),
+    }
+}
+
+fn finite(x: f64, what: &str, field: &str) -> Result<f64, DistError> {
+    let suffix = if what.is_empty() {
+        String::new()
+    } else {
+        format!(" (in {what})")
+    };
+    if x.is_nan() {
+        Err(DistError::new(field, format!("NaN is not allowed{suffix}")))
+    } else if x.is_infinite() {
+        Err(DistError::new(
+            field,
+            format!("infinite values are not allowed{suffix} (got {})", num(x)),
+        ))
+    } else {
+        Ok(x)
+    }
+}
+
+/// A two-number array `[a, b]` for `kind`, whose elements are called `names`.
+fn pair(
+    value: &toml::Value,
+    kind: &str,
+    names: [&str; 2],
+    field: &str,
+) -> Result<(f64, f64), DistError> {
+    let expected = format!(
+        "{kind} expects [{}, {}], an array of 2 numbers",
+        names[0], names[1]
+    );
+    match value {
+        toml::Value::Array(items) if items.len() == 2 => {
+            let a = number(&items[0], &format!("{kind} {}", names[0]), field)?;
+            let b = number(&items[1], &format!("{kind} {}", names[1]), field)?;
+            Ok((a, b))
+        }
+        other => Err(DistError::new(
+            field,
+            format!("{expected} (got {})", describe(other)),
+        )),
+    }
+}
+
+/// A short, one-line description of a value for error messages.
+fn describe(value: &toml::Value) -> String {
+    match value {
+        toml::Value::String(s) => format!("the string {}", quote_str(s)),
+        toml::Value::Integer(i) => format!("the integer {i}"),
+        toml::Value::Float(x) => format!("the number {}", num(*x)),
+        toml::Value::Boolean(b) => format!("the boolean {b}"),
+        toml::Value::Datetime(d) => format!("the datetime {d}"),
+        toml::Value::Array(a) => match a.len() {
+            1 => "an array of 1 element".to_string(),
+            n => format!("an array of {n} elements"),
+        },
+        toml::Value::Table(_) => "a table".to_string(),
+    }
+}
+
+const QUOTE_MAX: usize = 40;
+
+/// `'key'`, escaped onto one line and shortened if long.
+fn quote(s: &str) -> String {
+    format!("'{}'", shorten(s))
+}
+
+fn quote_str(s: &str) -> String {
+    format!("\"{}\"", shorten(s))
+}
+
+fn shorten(s: &str) -> String {
+    let mut out: String = s.chars().take(QUOTE_MAX).collect::<String>();
+    let cut = out.len() < s.len();
+    out = out.escape_debug().to_string();
+    if cut {
+        out.push('…');
+    }
+    out
+}
+
+fn describe_range(lo: f64, hi: f64, lo_inclusive: bool) -> String {
+    let lo_op = if lo_inclusive { "≥" } else { ">" };
+    match (lo > f64::NEG_INFINITY, hi < f64::INFINITY) {
+        (true, true) => format!(
+            "in {}{}, {}]",
+            if lo_inclusive { "[" } else { "(" },
+            num(lo),
+            num(hi)
+        ),
+        (true, false) => format!("{lo_op} {}", num(lo)),
+        (false, true) => format!("≤ {}", num(hi)),
+        (false, false) => "finite".to_string(),
+    }
+}
+
+/// Formats a number the way TOML reads it back exactly: shortest round-trip digits,
+/// exponent form for very large or small magnitudes, `nan` / `inf` spelled as TOML.
+pub(crate) fn num(x: f64) -> String {
+    if x.is_nan() {
+        "nan".to_string()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf" } else { "-inf" }.to_string()
+    } else if x == 0.0 || (1e-4..1e15).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Normal helpers
+
+/// Φ, accurate in the lower tail.
+fn std_cdf(x: f64) -> f64 {
+    0.5 * erfc(-x * FRAC_1_SQRT_2)
+}
+
+/// φ, with φ(±inf) = 0.
+fn std_pdf(x: f64) -> f64 {
+    (-0.5 * x * x).exp() / (2.0 * PI).sqrt()
+}
+
+/// Φ⁻¹ via statrs, clamped to ±`Z_MAX`; NaN outside [0, 1] (statrs would panic).
+fn std_inverse_cdf(p: f64) -> f64 {
+    if !(0.0..=1.0).contains(&p) {
+        return f64::NAN;
+    }
+    StatrsNormal::standard().inverse_cdf(p).clamp(-Z_MAX, Z_MAX)
+}
+
+fn clamp_opt(x: f64, min: Option<f64>, max: Option<f64>) -> f64 {
+    let x = min.map_or(x, |m| x.max(m));
+    max.map_or(x, |m| x.min(m))
+}
+
+/// A truncated normal in standardised coordinates. If the window lies mostly above
+/// the mean it is mirrored (z → −z) so that Φ is evaluated in its accurate lower
+/// tail; `a < b` are the (possibly mirrored) standardised bounds.
+struct Trunc {
+    mean: f64,
+    sd: f64,
+    mirrored: bool,
+    a: f64,
+    b: f64,
+    pa: f64,
+    pb: f64,
+    /// Probability mass inside the window.
+    z: f64,
+}
+
+impl Trunc {
+    fn new(mean: f64, sd: f64, min: Option<f64>, max: Option<f64>) -> Trunc {
+        let a = min.map_or(f64::NEG_INFINITY, |m| (m - mean) / sd);
+        let b = max.map_or(f64::INFINITY, |m| (m - mean) / sd);
+        // NaN (both infinite) compares false: not mirrored.
+        let mirrored = a + b > 0.0;
+        let (a, b) = if mirrored { (-b, -a) } else { (a, b) };
+        let pa = std_cdf(a);
+        let pb = std_cdf(b);
+        Trunc {
+            mean,
+            sd,
+            mirrored,
+            a,
+            b,
+            pa,
+            pb,
+            z: pb - pa,
+        }
+    }
+
+    fn unstandardise(&self, z: f64) -> f64 {
+        if self.mirrored {
+            self.mean - self.sd * z
+        } else {
+            self.mean + self.sd * z
+        }
+    }
+
+    /// Mean and variance of the standardised truncated variable, in the (possibly
+    /// mirrored) coordinates of `a`, `b`: map the mean back with `unstandardise`.
+    fn std_moments(&self) -> (f64, f64) {
+        let (m, v) = if self.b - self.a < NARROW {
+            self.quadrature_moments()
+        } else {
+            let (fa, fb) = (std_pdf(self.a), std_pdf(self.b));
+            let afa = if self.a.is_finite() { self.a * fa } else { 0.0 };
+            let bfb = if self.b.is_finite() { self.b * fb } else { 0.0 };
+            let m = (fa - fb) / self.z;
+            (m, 1.0 + (afa - bfb) / self.z - m * m)
+        };
+        (m, v.max(0.0))
+    }
+
+    /// Moments over a narrow finite window by 16-point Gauss–Legendre quadrature of
+    /// the density relative to its value at the window's centre.
+    fn quadrature_moments(&self) -> (f64, f64) {
+        let c = self.a / 2.0 + self.b / 2.0;
+        let h = self.b / 2.0 - self.a / 2.0;
+        let (mut i0, mut i1, mut i2) = (0.0, 0.0, 0.0);
+        for (t, w) in gauss_legendre_16() {
+            let d = h * t; // x − c
+            let f = w * (-0.5 * d * (2.0 * c + d)).exp(); // φ(x)/φ(c)
+            i0 += f;
+            i1 += f * d;
+            i2 += f * d * d;
+        }
+        let dm = i1 / i0;
+        (c + dm, i2 / i0 - dm * dm)
+    }
+}
+
+/// Nodes and weights of the 16-point Gauss–Legendre rule on [−1, 1], by Newton's
+/// method on the Legendre polynomial P₁₆.
+fn gauss_legendre_16() -> [(f64, f64); 16] {
+    const N: usize = 16;
+    let mut out = [(0.0, 0.0); N];
+    for i in 0..N / 2 {
+        let mut x = (PI * (i as f64 + 0.75) / (N as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, x);
+            for k in 2..=N {
+                let kf = k as f64;
+                let p2 = ((2.0 * kf - 1.0) * x * p1 - (kf - 1.0) * p0) / kf;
+                p0 = p1;
+                p1 = p2;
+            }
+            dp = N as f64 * (x * p1 - p0) / (x * x - 1.0);
+            let dx = p1 / dp;
+            x -= dx;
+            if dx.abs() < 1e-16 {
+                break;
+            }
+        }
+        let w = 2.0 / ((1.0 - x * x) * dp * dp);
+        out[i] = (x, w);
+        out[N - 1 - i] = (-x, w);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::sample::{sample_matrix, sample_row, Method};
+    use proptest::prelude::*;
+
+    fn val(src: &str) -> toml::Value {
+        let table: toml::Table = format!("x = {src}").parse().expect("test TOML parses");
+        table["x"].clone()
+    }
+
+    fn parse(src: &str, nominal: Option<f64>) -> Result<Dist, DistError> {
+        Dist::from_toml(&val(src), nominal, "plant.x")
+    }
+
+    fn normal(mean: f64, sd: f64, min: Option<f64>, max: Option<f64>) -> Dist {
+        Dist::Normal { mean, sd, min, max }
+    }
+
+    #[test]
+    fn parses_every_documented_form() {
+        let cases: Vec<(&str, Dist)> = vec![
+            ("0.8", Dist::Fixed(0.8)),
+            ("3", Dist::Fixed(3.0)),
+            ("{ fixed = 0.3 }", Dist::Fixed(0.3)),
+            ("{ fixed = 2 }", Dist::Fixed(2.0)),
+            (
+                "{ uniform = [0.64, 0.96] }",
+                Dist::Uniform { lo: 0.64, hi: 0.96 },
+            ),
+            ("{ uniform = [0, 1] }", Dist::Uniform { lo: 0.0, hi: 1.0 }),
+            (
+                "{ normal = [0.125, 0.01] }",
+                normal(0.125, 0.01, None, None),
+            ),
+            (
+                "{ normal = [0.125, 0.01], min = 0.1, max = 0.15 }",
+                normal(0.125, 0.01, Some(0.1), Some(0.15)),
+            ),
+            (
+                "{ normal = [0.125, 0.01], min = 0.1 }",
+                normal(0.125, 0.01, Some(0.1), None),
+            ),
+            (
+                "{ normal = [0.125, 0.01], max = 0.13 }",
+                normal(0.125, 0.01, None, Some(0.13)),
+            ),
+            (
+                "{ lognormal = [0.2, 0.5] }",
+                Dist::LogNormal {
+                    median: 0.2,
+                    sigma: 0.5,
+                },
+            ),
+        ];
+        for (src, want) in cases {
+            assert_eq!(parse(src, None).unwrap(), want, "{src}");
+        }
+    }
+
+    #[test]
+    fn pct_resolves_against_the_nominal() {
+        assert_eq!(
+            parse("{ pct = 20 }", Some(0.5)).unwrap(),
+            Dist::Uniform {
+                lo: 0.5 * 0.8,
+                hi: 0.5 * 1.2
+            }
+        );
+        // A negative nominal still gives lo < hi.
+        assert_eq!(
+            parse("{ pct = 10.0 }", Some(-2.0)).unwrap(),
+            Dist::Uniform {
+                lo: -2.0 * 1.1,
+                hi: -2.0 * 0.9
+            }
+        );
+        assert_eq!(parse("{ pct = 0 }", Some(0.7)).unwrap(), Dist::Fixed(0.7));
+        assert_eq!(
+            parse("{ pct = 20 }", Some(0.5)).unwrap().to_string(),
+            "{ uniform = [0.4, 0.6] }"
+        );
+    }
+
+    #[test]
+    fn display_writes_toml_back() {
+        let cases = [
+            ("0.8", "0.8"),
+            ("{ fixed = 2 }", "2"),
+            ("{ uniform = [0.64, 0.96] }", "{ uniform = [0.64, 0.96] }"),
+            (
+                "{ normal = [0.125, 0.01], min = 0.1, max = 0.15 }",
+                "{ normal = [0.125, 0.01], min = 0.1, max = 0.15 }",
+            ),
+            (
+                "{ normal = [0.125, 0.01], max = 0.15 }",
+                "{ normal = [0.125, 0.01], max = 0.15 }",
+            ),
+            ("{ lognormal = [0.2, 0.5] }", "{ lognormal = [0.2, 0.5] }"),
+            ("{ uniform = [1e-7, 1e20] }", "{ uniform = [1e-7, 1e20] }"),
+        ];
+        for (src, want) in cases {
+            let d = parse(src, None).unwrap();
+            assert_eq!(d.to_string(), want);
+            assert_eq!(parse(&d.to_string(), None).unwrap(), d);
+        }
+    }
+
+    /// Every malformed input is an error whose Display is one line that starts with the
+    /// field name and names the problem.
+    #[test]
+    fn malformed_inputs_give_one_line_errors() {
+        let nominal = Some(0.5);
+        let cases: Vec<(&str, Option<f64>, &str)> = vec![
+            ("nan", nominal, "NaN is not allowed"),
+            ("-nan", nominal, "NaN is not allowed"),
+            ("inf", nominal, "infinite values are not allowed (got inf)"),
+            ("-inf", nominal, "infinite values are not allowed (got -inf)"),
+            ("\"0.8\"", nominal, "got the string \"0.8\""),
+            ("true", nominal, "got the boolean true"),
+            ("1979-05-27", nominal, "got the datetime 1979-05-27"),
+            ("[0.64, 0.96]", nominal, "got an array of 2 elements"),
+            (
+                "{ uniform = [0.96, 0.64] }",
+                nominal,
+                "uniform needs lo < hi (got [0.96, 0.64])",
+            ),
+            ("{ uniform = [1, 1] }", nominal, "uniform needs lo < hi (got [1, 1])"),
+            (
+                "{ uniform = [1] }",
+                nominal,
+                "uniform expects [lo, hi], an array of 2 numbers (got an array of 1 element)",
+            ),
+            ("{ uniform = [1, 2, 3] }", nominal, "(got an array of 3 elements)"),
+            ("{ uniform = [] }", nominal, "(got an array of 0 elements)"),
+            ("{ uniform = 1.5 }", nominal, "uniform expects [lo, hi]"),
+            ("{ uniform = { lo = 1, hi = 2 } }", nominal, "(got a table)"),
+            (
+                "{ uniform = [1, \"2\"] }",
+                nominal,
+                "uniform hi must be a number (got the string \"2\")",
+            ),
+            ("{ uniform = [nan, 1] }", nominal, "NaN is not allowed (in uniform lo)"),
+            ("{ uniform = [0, inf] }", nominal, "infinite values are not allowed (in uniform hi)"),
+            ("{ uniform = [true, 1] }", nominal, "uniform lo must be a number"),
+            (
+                "{ uniform = [-1e308, 1e308] }",
+                nominal,
+                "uniform parameters are too large",
+            ),
+            (
+                "{ unifrom = [0.64, 0.96] }",
+                nominal,
+                "unknown distribution key 'unifrom' (expected one of fixed, uniform, pct, normal, lognormal)",
+            ),
+            ("{ uniform = [0, 1], sd = 2 }", nominal, "unknown distribution key 'sd'"),
+            ("{ \"a\\nb\" = 1 }", nominal, "unknown distribution key 'a\\nb'"),
+            ("{}", nominal, "no distribution kind given (expected one of fixed"),
+            ("{ min = 0.1 }", nominal, "no distribution kind given"),
+            (
+                "{ uniform = [0, 1], normal = [0.5, 0.1] }",
+                nominal,
+                "several distribution kinds given (uniform, normal); give exactly one",
+            ),
+            ("{ fixed = 1, pct = 2 }", nominal, "several distribution kinds given (fixed, pct)"),
+            ("{ uniform = [0, 1], min = 0.1 }", nominal, "'min' applies only to normal, not to uniform"),
+            ("{ lognormal = [1, 1], max = 3 }", nominal, "'max' applies only to normal"),
+            ("{ pct = -1 }", nominal, "pct must be in [0, 100) (got -1)"),
+            ("{ pct = 100 }", nominal, "pct must be in [0, 100) (got 100)"),
+            ("{ pct = 250.5 }", nominal, "pct must be in [0, 100) (got 250.5)"),
+            ("{ pct = nan }", nominal, "NaN is not allowed (in pct)"),
+            ("{ pct = \"20\" }", nominal, "pct must be a number (got the string \"20\")"),
+            ("{ pct = [20] }", nominal, "pct must be a number (got an array of 1 element)"),
+            ("{ pct = 20 }", None, "pct needs the parameter's nominal value"),
+            ("{ pct = 20 }", Some(0.0), "is an empty range"),
+            ("{ pct = 20 }", Some(f64::NAN), "pct needs a finite nominal value"),
+            ("{ normal = [0.125, -1] }", nominal, "normal sd must be > 0 (got -1)"),
+            ("{ normal = [0.125, 0] }", nominal, "normal sd must be > 0 (got 0)"),
+            ("{ normal = [0.125, -0.0] }", nominal, "normal sd must be > 0 (got -0)"),
+            ("{ normal = [0.125] }", nominal, "normal expects [mean, sd], an array of 2 numbers"),
+            ("{ normal = [1, 1e200] }", nominal, "normal parameters are too large"),
+            (
+                "{ normal = [0.125, 0.01], min = 0.2, max = 0.1 }",
+                nominal,
+                "normal needs min < max (got min = 0.2, max = 0.1)",
+            ),
+            ("{ normal = [0, 1], min = 1, max = 1 }", nominal, "normal needs min < max"),
+            ("{ normal = [0, 1], min = 10 }", nominal, "of the probability mass inside [min, max]"),
+            ("{ normal = [0, 1], max = -7 }", nominal, "of the probability mass"),
+            ("{ normal = [0, 1], min = 6.5, max = 7 }", nominal, "(needs at least 1e-9)"),
+            ("{ normal = [0, 1], min = 0, max = 1e-12 }", nominal, "of the probability mass"),
+            ("{ normal = [0, 1], min = -inf }", nominal, "infinite values are not allowed (in normal min)"),
+            ("{ normal = [0, 1], max = \"1\" }", nominal, "normal max must be a number"),
+            ("{ lognormal = [0, 0.5] }", nominal, "lognormal median must be > 0 (got 0)"),
+            ("{ lognormal = [-1, 0.5] }", nominal, "lognormal median must be > 0 (got -1)"),
+            ("{ lognormal = [1, 0] }", nominal, "lognormal sigma must be > 0 (got 0)"),
+            ("{ lognormal = [1, 40] }", nominal, "lognormal parameters are too large"),
+            ("{ lognormal = [1e300, 3] }", nominal, "lognormal parameters are too large"),
+            ("{ fixed = \"a\" }", nominal, "fixed value must be a number (got the string \"a\")"),
+            ("{ fixed = nan }", nominal, "NaN is not allowed (in fixed value)"),
+            ("{ fixed = [1, 2] }", nominal, "fixed value must be a number"),
+        ];
+        for (src, nom, want) in cases {
+            let err = match Dist::from_toml(&val(src), nom, "plant.x") {
+                Ok(d) => panic!("{src} was accepted as {d:?}"),
+                Err(e) => e.to_string(),
+            };
+            assert!(err.starts_with("plant.x: "), "{src}: {err}");
+            assert!(err.contains(want), "{src}: {err:?} lacks {want:?}");
+            assert!(!err.contains('\n'), "{src}: {err:?} spans lines");
+        }
+        // The brief's exact examples.
+        let e = |s: &str, f: &str| Dist::from_toml(&val(s), None, f).unwrap_err().to_string();
+        assert_eq!(
+            e("{ uniform = [0.96, 0.64] }", "plant.m2"),
+            "plant.m2: uniform needs lo < hi (got [0.96, 0.64])"
+        );
+        assert_eq!(
+            e("{ unifrom = 20 }", "plant.I1"),
+            "plant.I1: unknown distribution key 'unifrom' (expected one of fixed, uniform, pct, normal, lognormal)"
+        );
+        assert_eq!(e("nan", "plant.m1"), "plant.m1: NaN is not allowed");
+        assert_eq!(
+            e("{ normal = [0.125, -1] }", "plant.s1"),
+            "plant.s1: normal sd must be > 0 (got -1)"
+        );
+        // Long strings are shortened, not echoed whole.
+        let long = format!("\"{}\"", "y".repeat(10_000));
+        assert!(e(&long, "plant.m1").len() < 200);
+    }
+
+    #[test]
+    fn validate_range_checks_the_whole_support() {
+        let pos = |s: &str| {
+            parse(s, None)
+                .unwrap()
+                .validate_range("plant.m", 0.0, f64::INFINITY, false)
+        };
+        assert!(pos("0.8").is_ok());
+        assert!(pos("{ uniform = [0.64, 0.96] }").is_ok());
+        assert!(pos("{ normal = [0.125, 0.01], min = 0.1 }").is_ok());
+        assert!(pos("{ lognormal = [0.2, 0.5] }").is_ok());
+
+        let err = |s: &str| pos(s).unwrap_err().to_string();
+        assert_eq!(
+            err("{ uniform = [-0.1, 1] }"),
+            "plant.m: { uniform = [-0.1, 1] } reaches outside the allowed range: values must be > 0"
+        );
+        assert!(err("{ uniform = [0, 1] }").contains("values must be > 0"));
+        assert_eq!(
+            err("{ normal = [0.8, 0.1] }"),
+            "plant.m: { normal = [0.8, 0.1] } is unbounded below but values must be > 0; add `min = …` to truncate it"
+        );
+        assert!(err("{ normal = [0.8, 0.1], min = 0 }").contains("reaches min = 0"));
+        assert!(err("{ normal = [0.8, 0.1], max = 1 }").contains("add `min = …`"));
+        assert!(err("0").contains("value 0 is out of range: must be > 0"));
+        assert!(err("-0.0").contains("out of range"));
+        assert!(err("-3").contains("out of range"));
+
+        // Inclusive lower bound and a finite upper bound (a phase in [0, 2π]).
+        let tau = 2.0 * PI;
+        let phase = |s: &str| {
+            parse(s, None)
+                .unwrap()
+                .validate_range("dist.phase", 0.0, tau, true)
+        };
+        assert!(phase("{ uniform = [0, 6.2] }").is_ok());
+        assert!(phase("0").is_ok());
+        assert!(phase("{ normal = [3, 0.5], min = 0, max = 6 }").is_ok());
+        let e = phase("{ uniform = [0, 7] }").unwrap_err().to_string();
+        assert!(
+            e.contains("values must be in [0, 6.283185307179586]"),
+            "{e}"
+        );
+        let e = phase("{ normal = [3, 0.5], min = 0 }")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unbounded above") && e.contains("add `max = …`"),
+            "{e}"
+        );
+        let e = phase("{ lognormal = [1, 0.1] }").unwrap_err().to_string();
+        assert!(e.contains("unbounded above"), "{e}");
+        let e = Dist::LogNormal {
+            median: 1.0,
+            sigma: 0.1,
+        }
+        .validate_range("plant.x", 0.5, f64::INFINITY, false)
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("values must be > 0.5"), "{e}");
+    }
+
+    #[test]
+    fn truncated_normal_moments_match_known_values() {
+        let tol = 1e-12;
+        // Half-normal: mean sqrt(2/π), variance 1 − 2/π, on either side.
+        let upper = normal(0.0, 1.0, Some(0.0), None);
+        assert!((upper.mean() - (2.0 / PI).sqrt()).abs() < tol);
+        assert!((upper.variance() - (1.0 - 2.0 / PI)).abs() < tol);
+        let lower = normal(0.0, 1.0, None, Some(0.0));
+        assert!((lower.mean() + (2.0 / PI).sqrt()).abs() < tol);
+        assert!((lower.variance() - (1.0 - 2.0 / PI)).abs() < tol);
+        // Scaled and shifted.
+        let d = normal(2.0, 3.0, Some(2.0), None);
+        assert!((d.mean() - (2.0 + 3.0 * (2.0 / PI).sqrt())).abs() < 1e-11);
+        assert!((d.variance() - 9.0 * (1.0 - 2.0 / PI)).abs() < 1e-11);
+        // Symmetric window: mean is the centre.
+        let d = normal(0.125, 0.01, Some(0.1), Some(0.15));
+        assert!((d.mean() - 0.125).abs() < 1e-15);
+    }
+
+    /// Moments against a fine Simpson integration of the truncated density, on both
+    /// the closed-form and the quadrature (narrow window) paths and near the switch.
+    #[test]
+    fn truncated_normal_moments_match_numerical_integration() {
+        let windows = [
+            (-1.0, 2.0),
+            (0.3, 5.0),
+            (-5.0, -0.2),
+            (4.0, 6.0),
+            (-6.0, -4.5),
+            (0.1, 1.099),
+            (0.1, 1.101),
+            (2.0, 2.01),
+            (-3.0, -2.9999),
+            (-0.001, 0.0),
+        ];
+        for (a, b) in windows {
+            let d = normal(1.0, 2.0, Some(1.0 + 2.0 * a), Some(1.0 + 2.0 * b));
+            let n = 20_000;
+            let h = (b - a) / n as f64;
+            let (mut i0, mut i1, mut i2) = (0.0, 0.0, 0.0);
+            let c = (a + b) / 2.0;
+            for k in 0..=n {
+                let x = a + k as f64 * h;
+                let w = if k == 0 || k == n {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
+                let f = w * (-0.5 * (x * x - c * c)).exp();
+                i0 += f;
+                i1 += f * (x - c);
+                i2 += f * (x - c) * (x - c);
+            }
+            let m = c + i1 / i0;
+            let v = i2 / i0 - (i1 / i0).powi(2);
+            let (dm, dv) = ((d.mean() - 1.0) / 2.0, d.variance() / 4.0);
+            assert!(
+                (dm - m).abs() < 1e-9 * (1.0 + m.abs()),
+                "[{a}, {b}]: mean {dm} vs {m}"
+            );
+            assert!(
+                (dv - v).abs() < 1e-7 * v,
+                "[{a}, {b}]: variance {dv} vs {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn inverse_cdf_inverts_cdf_and_stays_in_support() {
+        let dists = [
+            Dist::Fixed(0.3),
+            Dist::Uniform { lo: 0.64, hi: 0.96 },
+            normal(0.125, 0.01, None, None),
+            normal(0.125, 0.01, Some(0.1), Some(0.15)),
+            normal(0.125, 0.01, Some(0.13), None),
+            normal(0.125, 0.01, None, Some(0.11)),
+            normal(0.0, 1.0, Some(5.5), None),
+            Dist::LogNormal {
+                median: 0.2,
+                sigma: 0.5,
+            },
+        ];
+        for d in dists {
+            let (lo, hi) = d.support();
+            for u in [
+                0.0,
+                1e-300,
+                1e-12,
+                0.01,
+                0.25,
+                0.5,
+                0.75,
+                0.99,
+                1.0 - 1e-12,
+                1.0,
+            ] {
+                let x = d.inverse_cdf(u);
+                assert!(x.is_finite() && lo <= x && x <= hi, "{d}: u={u} x={x}");
+                if !d.is_fixed() && (1e-6..1.0 - 1e-6).contains(&u) {
+                    let back = d.cdf(x);
+                    assert!((back - u).abs() < 1e-9, "{d}: u={u} cdf(x)={back}");
+                }
+            }
+            assert!(d.inverse_cdf(f64::NAN).is_nan());
+        }
+        // Standard normal quantiles.
+        let n = normal(0.0, 1.0, None, None);
+        assert!((n.inverse_cdf(0.975) - 1.959963984540054).abs() < 1e-12);
+        let lg = Dist::LogNormal {
+            median: 0.2,
+            sigma: 0.5,
+        };
+        assert!((lg.inverse_cdf(0.5) - 0.2).abs() < 1e-15);
+    }
+
+    /// Empirical mean and variance of 20 000 random samples against `mean()` and
+    /// `variance()`. Tolerance: 5 standard errors, the SE of the mean being
+    /// sqrt(σ²/N) and that of the sample variance sqrt((μ₄ − s⁴)/N) with μ₄ the sample
+    /// fourth central moment (a fixed seed, so the test is deterministic; a correct
+    /// implementation fails a given 5-SE check with probability ~6e-7).
+    #[test]
+    fn random_samples_match_mean_and_variance() {
+        let dists = vec![
+            Dist::Uniform { lo: 0.64, hi: 0.96 },
+            normal(0.125, 0.01, None, None),
+            normal(0.125, 0.01, Some(0.1), Some(0.15)),
+            normal(0.125, 0.01, Some(0.118), Some(0.122)),
+            normal(0.125, 0.01, Some(0.13), None),
+            normal(0.125, 0.01, None, Some(0.12)),
+            normal(1.0, 0.5, Some(0.0), None),
+            Dist::LogNormal {
+                median: 0.2,
+                sigma: 0.5,
+            },
+            Dist::Fixed(0.3),
+        ];
+        let n = 20_000;
+        for method in [Method::Random, Method::LatinHypercube] {
+            let m = sample_matrix(&dists, n, 2024, method);
+            assert_eq!(m.len(), n);
+            for (j, d) in dists.iter().enumerate() {
+                let xs: Vec<f64> = m.iter().map(|row| row[j]).collect();
+                let (lo, hi) = d.support();
+                assert!(
+                    xs.iter().all(|&x| x.is_finite() && lo <= x && x <= hi),
+                    "{d}"
+                );
+                let nf = n as f64;
+                let mean = xs.iter().sum::<f64>() / nf;
+                let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (nf - 1.0);
+                let m4 = xs.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / nf;
+                let se_mean = (d.variance() / nf).sqrt();
+                let se_var = ((m4 - var * var).max(0.0) / nf).sqrt();
+                if d.is_fixed() {
+                    assert!(xs.iter().all(|&x| x == 0.3));
+                    continue;
+                }
+                assert!(
+                    (mean - d.mean()).abs() <= 5.0 * se_mean,
+                    "{method:?} {d}: mean {mean} vs {} (se {se_mean})",
+                    d.mean()
+                );
+                assert!(
+                    (var - d.variance()).abs() <= 5.0 * se_var,
+                    "{method:?} {d}: variance {var} vs {} (se {se_var})",
+                    d.variance()
+                );
+            }
+        }
+    }
+
+    // ------------------------------------------------------------------------------
+    // Property test: arbitrary TOML values never panic the parser, and whatever is
+    // accepted is a well-formed distribution.
+
+    fn float() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            any::<f64>(),
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(f64::NEG_INFINITY),
+            Just(1e308),
+            Just(-1e308),
+            Just(f64::MAX),
+            Just(-0.0),
+            Just(0.0),
+            Just(f64::MIN_POSITIVE),
+            Just(5e-324),
+            -10.0..10.0f64,
+            0.0..2.0f64,
+        ]
+    }
+
+    fn number_value() -> impl Strategy<Value = toml::Value> {
+        prop_oneof![
+            3 => float().prop_map(toml::Value::Float),
+            1 => any::<i64>().prop_map(toml::Value::Integer),
+            1 => (-200i64..200).prop_map(toml::Value::Integer),
+        ]
+    }
+
+    fn leaf() -> impl Strategy<Value = toml::Value> {
+        prop_oneof![
+            4 => number_value(),
+            1 => ".{0,12}".prop_map(toml::Value::String),
+            1 => any::<bool>().prop_map(toml::Value::Boolean),
+            1 => Just(val("1979-05-27T07:32:00Z")),
+        ]
+    }
+
+    fn key() -> impl Strategy<Value = String> {
+        prop_oneof![
+            4 => proptest::sample::select(vec![
+                "fixed", "uniform", "pct", "normal", "lognormal", "min", "max"
+            ])
+            .prop_map(String::from),
+            1 => ".{0,8}",
+        ]
+    }
+
+    fn any_value() -> impl Strategy<Value = toml::Value> {
+        leaf().prop_recursive(4, 64, 8, |inner| {
+            prop_oneof![
+                proptest::collection::vec(inner.clone(), 0..6).prop_map(toml::Value::Array),
+                proptest::collection::vec((key(), inner), 0..5)
+                    .prop_map(|kv| toml::Value::Table(kv.into_iter().collect())),
+            ]
+        })
+    }
+
+    /// Mostly sane magnitudes, sometimes anything.
+    fn sane_number() -> impl Strategy<Value = toml::Value> {
+        prop_oneof![
+            4 => (-3.0..3.0f64).prop_map(toml::Value::Float),
+            2 => (0.0..1.0f64).prop_map(toml::Value::Float),
+            1 => (-5i64..120).prop_map(toml::Value::Integer),
+            1 => number_value(),
+        ]
+    }
+
+    /// Tables that look like real entries, so that the accepting paths are exercised.
+    fn plausible_value() -> impl Strategy<Value = toml::Value> {
+        let kind = proptest::sample::select(vec!["fixed", "uniform", "pct", "normal", "lognormal"]);
+        let arg = prop_oneof![
+            6 => (sane_number(), sane_number())
+                .prop_map(|(a, b)| toml::Value::Array(vec![a, b])),
+            4 => sane_number(),
+            1 => proptest::collection::vec(number_value(), 0..4).prop_map(toml::Value::Array),
+            1 => proptest::collection::vec(number_value(), 0..3000).prop_map(toml::Value::Array),
+        ];
+        (
+            kind,
+            arg,
+            proptest::option::weighted(0.25, sane_number()),
+            proptest::option::weighted(0.25, sane_number()),
+        )
+            .prop_map(|(kind, arg, min, max)| {
+                let mut t = toml::Table::new();
+                t.insert(kind.to_string(), arg);
+                // Bounds mostly where they belong.
+                let bounds = kind == "normal" || (min.is_some() as u8 + max.is_some() as u8) == 2;
+                if let (Some(m), true) = (min, bounds) {
+                    t.insert("min".into(), m);
+                }
+                if let (Some(m), true) = (max, bounds) {
+                    t.insert("max".into(), m);
+                }
+                toml::Value::Table(t)
+            })
+    }
+
+    fn all_params_finite(d: &Dist) -> bool {
+        match *d {
+            Dist::Fixed(v) => v.is_finite(),
+            Dist::Uniform { lo, hi } => lo.is_finite() && hi.is_finite(),
+            Dist::Normal { mean, sd, min, max } => {
+                mean.is_finite()
+                    && sd.is_finite()
+                    && min.is_none_or(f64::is_finite)
+                    && max.is_none_or(f64::is_finite)
+            }
+            Dist::LogNormal { median, sigma } => median.is_finite() && sigma.is_finite(),
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        #[test]
+        fn from_toml_never_panics_and_accepts_only_sound_dists(
+            value in prop_oneof![1 => any_value(), 3 => plausible_value()],
+            nominal in proptest::option::weighted(0.8, prop_oneof![3 => -3.0..3.0f64, 1 => float()]),
+        ) {
+            match Dist::from_toml(&value, nominal, "plant.p") {
+                Err(e) => {
+                    let s = e.to_string();
+                    prop_assert!(s.starts_with("plant.p: "), "{}", s);
+                    prop_assert!(!s.contains('\n'), "{}", s);
+                    prop_assert!(s.len() < 400, "{}", s);
+                }
+                Ok(d) => {
+                    prop_assert!(all_params_finite(&d), "{:?}", d);
+                    let (lo, hi) = d.support();
+                    prop_assert!(lo <= hi, "{:?}", d);
+                    prop_assert!(lo < hi || d.is_fixed(), "{:?}", d);
+                    let (mean, var) = (d.mean(), d.variance());
+                    prop_assert!(mean.is_finite() && lo <= mean && mean <= hi, "{:?} mean {}", d, mean);
+                    prop_assert!(var.is_finite() && var >= 0.0, "{:?} var {}", d, var);
+                    for u in [0.0, 1e-300, 1e-9, 0.3, 0.5, 0.9, 1.0 - 1e-16, 1.0] {
+                        let x = d.inverse_cdf(u);
+                        prop_assert!(x.is_finite() && lo <= x && x <= hi, "{:?} u {} x {}", d, u, x);
+                        if matches!(d, Dist::LogNormal { .. }) {
+                            prop_assert!(x > 0.0);
+                        }
+                    }
+                    for i in 0..4 {
+                        let x = sample_row(&[d], i, 7)[0];
+                        prop_assert!(x.is_finite() && lo <= x && x <= hi, "{:?} sample {}", d, x);
+                    }
+                    // A strictly positive quantity: accepted iff the support stays above 0.
+                    let positive = d.validate_range("plant.p", 0.0, f64::INFINITY, false);
+                    let reaches_zero = lo <= 0.0 && !matches!(d, Dist::LogNormal { .. });
+                    prop_assert_eq!(positive.is_err(), reaches_zero, "{:?}", d);
+                    // The TOML echo reads back as the same distribution.
+                    let back = Dist::from_toml(&val(&d.to_string()), None, "plant.p");
+                    prop_assert_eq!(back, Ok(d));
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,14 @@
+//! Monte Carlo study inputs: how perturbable plant parameters are distributed,
+//! and how the perturbed plants are drawn from those distributions.
+//!
+//! - [`dist`]: the distribution of one parameter ([`dist::Dist`]), parsed from the
+//!   study file's TOML (a bare number, or an inline table such as
+//!   `{ uniform = [0.64, 0.96] }`), with one-line errors that name the field, range
+//!   checks against the parameter's physical domain, and the moments / CDF / inverse
+//!   CDF that sampling and reporting need.
+//! - [`sample`]: the sample matrix (row = plant, column = parameter), by plain random
+//!   sampling (each value a function of `(seed, sample, parameter)` alone, so a run
+//!   with fewer samples is a prefix of a larger one) or by Latin hypercube sampling.
+
+pub mod dist;
+pub mod sample;
