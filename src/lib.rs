@@ -5,3 +5,4 @@ pub mod model;
 pub mod real;
 pub mod sim;
 pub mod stats;
+pub mod study;
