@@ -1,6 +1,7 @@
 //! afsmc: robustness studies of the AFSMC controller on batches of perturbed two-link arms.
 
 pub mod control;
+pub mod mc;
 pub mod model;
 pub mod real;
 pub mod sim;

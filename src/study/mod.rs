@@ -6,9 +6,13 @@
 //!   `{ uniform = [0.64, 0.96] }`), with one-line errors that name the field, range
 //!   checks against the parameter's physical domain, and the moments / CDF / inverse
 //!   CDF that sampling and reporting need.
+//! - [`spec`]: the study file itself, parsed and validated into a [`Study`].
 //! - [`sample`]: the sample matrix (row = plant, column = parameter), by plain random
 //!   sampling (each value a function of `(seed, sample, parameter)` alone, so a run
 //!   with fewer samples is a prefix of a larger one) or by Latin hypercube sampling.
 
 pub mod dist;
 pub mod sample;
+pub mod spec;
+
+pub use spec::{NamedController, SpecLine, Study, StudyError, PARAMS};

@@ -1,0 +1,306 @@
+//! Monte Carlo robustness studies: sample the plants of a [`Study`], run every controller on
+//! the same plants (common random numbers), and reduce the records to a [`StudySummary`]:
+//! statistics of every metric over the plants that did not diverge, failure probabilities
+//! of the specs with exact intervals, Spearman sensitivities, paired comparisons, and the
+//! worst cases.
+//!
+//! Randomness is resolved here, before any backend runs (sample `i` is a function of
+//! `(seed, i)`); backends are pure functions of the batch.
+
+use crate::model::PlantSpec;
+use crate::sim::{Backend, Metrics, SimError};
+use crate::stats::{self, Correlation, PairedDiff, Proportion, Summary};
+use crate::study::{Study, PARAMS};
+use serde::Serialize;
+use std::sync::Arc;
+
+/// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
+#[derive(Debug, Clone)]
+pub struct StudyRun {
+    pub rows: Vec<Vec<f64>>,
+    pub plants: Vec<PlantSpec>,
+    /// `records[c][i]`: controller `c`, sample `i`.
+    pub records: Vec<Vec<Metrics>>,
+    pub backend: String,
+    pub seconds: f64,
+}
+
+/// Progress of a run: plant-steps done out of a total.
+pub type Progress<'a> = &'a (dyn Fn(u64, u64) + Sync);
+
+/// Run a study's `n` samples under every controller on `backend`.
+pub fn run_study(
+    study: &Study,
+    n: usize,
+    backend: &dyn Backend,
+    progress: Progress,
+) -> Result<StudyRun, SimError> {
+    let t0 = std::time::Instant::now();
+    let rows = study.sample_matrix(n);
+    let plants: Vec<PlantSpec> = rows.iter().map(|r| study.plant_from_row(r)).collect();
+    for (i, p) in plants.iter().enumerate() {
+        p.validate(&format!("sample {i}")).map_err(SimError::Invalid)?;
+    }
+    let reference = Arc::new(
+        study
+            .reference()
+            .map_err(|e| SimError::Invalid(e.to_string()))?,
+    );
+    let per = n as u64 * study.sim.steps;
+    let total = per * study.controllers.len() as u64;
+    let mut records = Vec::new();
+    for (ci, c) in study.controllers.iter().enumerate() {
+        let batch = study.batch(c, plants.clone(), reference.clone());
+        let base = ci as u64 * per;
+        let m = backend.run(&batch, &|d| progress(base + d, total))?;
+        records.push(m);
+    }
+    Ok(StudyRun {
+        rows,
+        plants,
+        records,
+        backend: backend.name(),
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Statistics of one metric under one controller.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricStats {
+    pub metric: String,
+    pub summary: Option<Summary>,
+}
+
+/// A spec's failure probability (a diverged plant fails every spec).
+#[derive(Debug, Clone, Serialize)]
+pub struct SpecResult {
+    pub label: String,
+    pub metric: String,
+    pub max: f64,
+    pub failures: u64,
+    pub probability: Option<Proportion>,
+}
+
+/// Spearman correlation of one sampled parameter with one metric.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sensitivity {
+    pub parameter: String,
+    pub metric: String,
+    pub correlation: Option<Correlation>,
+}
+
+/// One worst case.
+#[derive(Debug, Clone, Serialize)]
+pub struct WorstCase {
+    pub sample: usize,
+    pub value: f64,
+    pub parameters: Vec<(String, f64)>,
+}
+
+/// The summary of one controller over the study's plants.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerSummary {
+    pub name: String,
+    pub kind: String,
+    pub samples: usize,
+    pub diverged: usize,
+    pub diverged_ids: Vec<usize>,
+    pub metrics: Vec<MetricStats>,
+    pub specs: Vec<SpecResult>,
+    pub sensitivities: Vec<Sensitivity>,
+    pub worst: Vec<WorstCase>,
+}
+
+/// A paired comparison of two controllers on the same plants, on one metric.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub metric: String,
+    pub a: String,
+    pub b: String,
+    /// Statistics of `a − b` over plants where neither diverged.
+    pub difference: Option<PairedDiff>,
+}
+
+/// Everything `summary.json` holds besides the study echo.
+#[derive(Debug, Clone, Serialize)]
+pub struct StudySummary {
+    pub schema: &'static str,
+    pub study: String,
+    pub samples: usize,
+    pub seed: u64,
+    pub method: String,
+    pub backend: String,
+    pub seconds: f64,
+    pub headline: String,
+    pub varying_parameters: Vec<String>,
+    pub controllers: Vec<ControllerSummary>,
+    pub comparisons: Vec<Comparison>,
+}
+
+/// The schema tag of `summary.json`.
+pub const SUMMARY_SCHEMA: &str = "afsmc.summary/1";
+
+/// Metrics the sensitivity analysis and the comparisons look at, besides the headline.
+pub const KEY_METRICS: &[&str] = &["task.pos.max", "task.pos.rms", "task.vel.rms", "tau.rms", "tv"];
+
+fn key_metrics(headline: &str) -> Vec<String> {
+    let mut v = vec![headline.to_string()];
+    for m in KEY_METRICS {
+        if *m != headline {
+            v.push(m.to_string());
+        }
+    }
+    v
+}
+
+/// Reduce a run to its summary.
+pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
+    let n = run.rows.len();
+    let varying = study.varying();
+    let keys = key_metrics(&study.headline);
+    let mut controllers = Vec::new();
+    for (ci, c) in study.controllers.iter().enumerate() {
+        let recs = &run.records[ci];
+        let alive: Vec<usize> = (0..n).filter(|&i| !recs[i].diverged).collect();
+        let diverged_ids: Vec<usize> = (0..n).filter(|&i| recs[i].diverged).collect();
+        let col = |name: &str| -> Vec<f64> {
+            alive
+                .iter()
+                .map(|&i| recs[i].get(name).unwrap_or(f64::NAN))
+                .collect()
+        };
+        let metrics = crate::sim::metrics::METRIC_NAMES
+            .iter()
+            .map(|m| MetricStats {
+                metric: m.to_string(),
+                summary: stats::summarize(&col(m)),
+            })
+            .collect();
+        let specs = study
+            .specs
+            .iter()
+            .map(|s| {
+                let fails = (0..n)
+                    .filter(|&i| recs[i].diverged || recs[i].get(&s.metric).is_none_or(|v| v > s.max))
+                    .count() as u64;
+                SpecResult {
+                    label: s.label.clone(),
+                    metric: s.metric.clone(),
+                    max: s.max,
+                    failures: fails,
+                    probability: stats::clopper_pearson(fails, n as u64, 0.95),
+                }
+            })
+            .collect();
+        let mut sensitivities = Vec::new();
+        for m in &keys {
+            let y = col(m);
+            for &j in &varying {
+                let x: Vec<f64> = alive.iter().map(|&i| run.rows[i][j]).collect();
+                sensitivities.push(Sensitivity {
+                    parameter: PARAMS[j].0.to_string(),
+                    metric: m.clone(),
+                    correlation: stats::spearman(&x, &y),
+                });
+            }
+        }
+        let mut order: Vec<usize> = alive.clone();
+        let hv = |i: usize| recs[i].get(&study.headline).unwrap_or(f64::NAN);
+        order.sort_by(|&a, &b| hv(b).total_cmp(&hv(a)).then(a.cmp(&b)));
+        let worst = order
+            .iter()
+            .take(study.worst)
+            .map(|&i| WorstCase {
+                sample: i,
+                value: hv(i),
+                parameters: varying
+                    .iter()
+                    .map(|&j| (PARAMS[j].0.to_string(), run.rows[i][j]))
+                    .collect(),
+            })
+            .collect();
+        controllers.push(ControllerSummary {
+            name: c.name.clone(),
+            kind: c.kind.name().to_string(),
+            samples: n,
+            diverged: diverged_ids.len(),
+            diverged_ids,
+            metrics,
+            specs,
+            sensitivities,
+            worst,
+        });
+    }
+    let mut comparisons = Vec::new();
+    if study.controllers.len() > 1 {
+        let a = 0;
+        for b in 1..study.controllers.len() {
+            for m in &keys {
+                let both: Vec<usize> = (0..n)
+                    .filter(|&i| !run.records[a][i].diverged && !run.records[b][i].diverged)
+                    .collect();
+                let xa: Vec<f64> = both.iter().map(|&i| run.records[a][i].get(m).unwrap_or(f64::NAN)).collect();
+                let xb: Vec<f64> = both.iter().map(|&i| run.records[b][i].get(m).unwrap_or(f64::NAN)).collect();
+                comparisons.push(Comparison {
+                    metric: m.clone(),
+                    a: study.controllers[a].name.clone(),
+                    b: study.controllers[b].name.clone(),
+                    difference: stats::paired_difference(&xa, &xb),
+                });
+            }
+        }
+    }
+    StudySummary {
+        schema: SUMMARY_SCHEMA,
+        study: study.name.clone(),
+        samples: n,
+        seed: study.seed,
+        method: format!("{}", study.method),
+        backend: run.backend.clone(),
+        seconds: run.seconds,
+        headline: study.headline.clone(),
+        varying_parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
+        controllers,
+        comparisons,
+    }
+}
+
+/// `samples.csv`: one row per (controller, sample) with the parameters and every metric.
+pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let names = crate::sim::metrics::METRIC_NAMES;
+    let _ = write!(s, "controller,sample");
+    for p in PARAMS {
+        let _ = write!(s, ",{}", p.0);
+    }
+    let _ = write!(s, ",diverged,diverged_at");
+    for m in names {
+        let _ = write!(s, ",{m}");
+    }
+    s.push('\n');
+    for (ci, c) in study.controllers.iter().enumerate() {
+        for (i, row) in run.rows.iter().enumerate() {
+            let r = &run.records[ci][i];
+            let _ = write!(s, "{},{i}", c.name.replace(',', ";"));
+            for v in row {
+                let _ = write!(s, ",{v:e}");
+            }
+            let _ = write!(
+                s,
+                ",{},{}",
+                r.diverged as u8,
+                r.diverged_at.map(|t| format!("{t}")).unwrap_or_default()
+            );
+            for m in names {
+                if r.diverged {
+                    s.push(',');
+                } else {
+                    let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
+                }
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
