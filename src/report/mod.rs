@@ -8,3 +8,4 @@
 //!   file or the complete one.
 
 pub mod atomic;
+pub mod plot;
