@@ -1,9 +1,12 @@
 //! afsmc: robustness studies of the AFSMC controller on batches of perturbed two-link arms.
 
+pub mod backend;
+pub mod bench;
 pub mod control;
 pub mod mc;
 pub mod model;
 pub mod real;
+pub mod report;
 pub mod sim;
 pub mod stats;
 pub mod study;
