@@ -10,5 +10,3 @@
 pub mod atomic;
 pub mod plot;
 pub mod progress;
-pub mod reproduce;
-pub mod study;
