@@ -297,6 +297,20 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
     for l in 0..NSETS {
         w[l] = (z[l] - zmax).exp();
     }
+    // Once every exponent overflows to −∞ (|s − α|/σ ≳ 1.8·10¹⁹ in f32, 1.3·10¹⁵⁴ in f64),
+    // `z − zmax` is −∞ − (−∞) = NaN. The ratio's limit there is the nearest set (ties shared;
+    // `s` clamped to the span of the centres so that an end set wins beyond it even where
+    // `s − α` rounds to the same number for every α).
+    let lost = T::and(T::not(zmax.finite()), s.finite());
+    if T::any(lost) {
+        let sc = s.max(centres[0]).min(centres[NSETS - 1]);
+        let d = centres.map(|c| (sc - c).abs());
+        let dmin = d[0].min(d[1]).min(d[2]).min(d[3]).min(d[4]);
+        for l in 0..NSETS {
+            let near = T::select(d[l].gt(dmin), T::c(0.0), T::c(1.0));
+            w[l] = T::select(lost, near, w[l]);
+        }
+    }
     let inv = T::c(1.0) / (w[0] + w[1] + w[2] + w[3] + w[4]);
     w.map(|x| x * inv)
 }
