@@ -84,9 +84,9 @@ fn mass_matrix_is_spd_within_eigen_bounds() {
         let d = dynamics(&arm);
         let (km, k_m) = arm.dyn_coeffs().mass_eigen_bounds();
         assert!(km > 0.0 && km < k_m, "bounds ({km}, {k_m})");
-        // The eigenvalues depend on q2 only and are monotone in cos q2, so the extremes are
-        // at q2 = 0 and q2 = π: both are points of the 4096-point scan, so the bounds must be
-        // attained there to rounding.
+        // M is affine in c = cos q2, λmin(M) is concave and λmax(M) convex in M, so over
+        // c ∈ [−1, 1] the extremes are at q2 = 0 or π: both are points of the 4096-point
+        // scan, so the bounds must be attained there to rounding.
         let e0 = eig2_sym(&mass_matrix(&d, [0.3, 0.0]));
         let epi = eig2_sym(&mass_matrix(&d, [0.3, PI]));
         let lo = e0.0.min(epi.0);
