@@ -4,8 +4,10 @@
 //! depend on the thread count or on how rayon splits the batch.
 
 use super::{step, Backend, Batch, Metrics, SimError, State, StepConsts};
+use crate::control::Gains;
 use crate::model::kinematics::RefSample;
-use crate::real::Real;
+use crate::model::Plant;
+use crate::real::{f32x8, Real};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -16,6 +18,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub enum Precision {
     F32,
     F64,
+    /// f32 in SIMD lanes: eight plants per `f32x8`, the same generic step.
+    F32x8,
 }
 
 impl std::fmt::Display for Precision {
@@ -23,6 +27,7 @@ impl std::fmt::Display for Precision {
         f.write_str(match self {
             Precision::F32 => "f32",
             Precision::F64 => "f64",
+            Precision::F32x8 => "f32x8",
         })
     }
 }
@@ -95,6 +100,7 @@ impl Backend for CpuBackend {
         let go = || match self.precision {
             Precision::F32 => run_scalar::<f32>(batch, progress),
             Precision::F64 => run_scalar::<f64>(batch, progress),
+            Precision::F32x8 => run_simd(batch, progress),
         };
         Ok(match self.threads {
             None => go(),
@@ -105,4 +111,93 @@ impl Backend for CpuBackend {
                 .install(go),
         })
     }
+}
+
+/// A `#[repr(C)]` struct whose fields are all `f32` (`Self`) and its twin with every field an
+/// `f32x8` (`Wide`): lane `l` of field `j` of the wide struct is field `j` of the `l`-th
+/// scalar struct.
+///
+/// # Safety
+/// Both types must be `#[repr(C)]`, consist only of `f32` (resp. `f32x8`) fields in the same
+/// order, and have no padding, so that `size_of::<Wide>() == 8 * size_of::<Self>()`.
+unsafe trait Lanes: Copy {
+    type Wide: Copy;
+    fn pack(xs: &[Self; 8]) -> Self::Wide {
+        let n = std::mem::size_of::<Self>() / 4;
+        assert_eq!(
+            std::mem::size_of::<Self::Wide>(),
+            8 * std::mem::size_of::<Self>()
+        );
+        assert_eq!(std::mem::size_of::<Self>() % 4, 0);
+        let mut out = std::mem::MaybeUninit::<Self::Wide>::uninit();
+        let dst = out.as_mut_ptr() as *mut f32;
+        for (l, x) in xs.iter().enumerate() {
+            let src = x as *const Self as *const f32;
+            for j in 0..n {
+                // SAFETY: j < n and j·8 + l < 8n, inside both objects (trait contract).
+                unsafe { *dst.add(j * 8 + l) = *src.add(j) };
+            }
+        }
+        // SAFETY: every f32 of the wide struct was written above.
+        unsafe { out.assume_init() }
+    }
+}
+// SAFETY: `Plant`, `Gains` and `RefSample` are `#[repr(C)]` with only `T` fields (arrays of
+// `T` included) and no padding for `T = f32` or `f32x8` (asserted by `pack` at run time).
+unsafe impl Lanes for Plant<f32> {
+    type Wide = Plant<f32x8>;
+}
+unsafe impl Lanes for Gains<f32> {
+    type Wide = Gains<f32x8>;
+}
+unsafe impl Lanes for RefSample<f32> {
+    type Wide = RefSample<f32x8>;
+}
+
+/// Every plant of the batch, eight per SIMD pack (the last pack padded with copies of the
+/// last plant, whose results are dropped). Same generic `step` as the scalar path.
+pub fn run_simd(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Vec<Metrics> {
+    let c = StepConsts::<f32x8>::of(batch);
+    let refs: Vec<RefSample<f32x8>> = batch
+        .reference
+        .points
+        .iter()
+        .map(|p| {
+            let r = RefSample::<f32>::from_point(p);
+            RefSample::pack(&[r; 8])
+        })
+        .collect();
+    let n = batch.plants.len();
+    let done = AtomicU64::new(0);
+    let packs: Vec<Vec<Metrics>> = (0..n.div_ceil(8))
+        .into_par_iter()
+        .map(|g| {
+            let idx: [usize; 8] = std::array::from_fn(|l| (g * 8 + l).min(n - 1));
+            let plant = Plant::pack(&idx.map(|i| batch.plants[i].to::<f32>()));
+            let gains = Gains::pack(&idx.map(|i| batch.controller_for(i).to::<f32>()));
+            let mut st = State::initial(&plant, &gains);
+            for k in 0..batch.steps as usize {
+                step(
+                    &c,
+                    &plant,
+                    &gains,
+                    &mut st,
+                    k as u32,
+                    &refs[2 * k],
+                    &refs[2 * k + 1],
+                    &refs[2 * k + 2],
+                );
+            }
+            let lanes = (n - g * 8).min(8);
+            let d = done.fetch_add(batch.steps * lanes as u64, Ordering::Relaxed);
+            progress(d + batch.steps * lanes as u64);
+            (0..lanes)
+                .map(|l| {
+                    let gs = &batch.controller_for(idx[l]).gains;
+                    Metrics::from_state(&st, l, batch.steps, batch.dt, &gs.theta0, gs.mu0)
+                })
+                .collect()
+        })
+        .collect();
+    packs.into_iter().flatten().collect()
 }
