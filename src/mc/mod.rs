@@ -39,7 +39,8 @@ pub fn run_study(
     let rows = study.sample_matrix(n);
     let plants: Vec<PlantSpec> = rows.iter().map(|r| study.plant_from_row(r)).collect();
     for (i, p) in plants.iter().enumerate() {
-        p.validate(&format!("sample {i}")).map_err(SimError::Invalid)?;
+        p.validate(&format!("sample {i}"))
+            .map_err(SimError::Invalid)?;
     }
     let reference = Arc::new(
         study
@@ -141,7 +142,13 @@ pub struct StudySummary {
 pub const SUMMARY_SCHEMA: &str = "afsmc.summary/1";
 
 /// Metrics the sensitivity analysis and the comparisons look at, besides the headline.
-pub const KEY_METRICS: &[&str] = &["task.pos.max", "task.pos.rms", "task.vel.rms", "tau.rms", "tv"];
+pub const KEY_METRICS: &[&str] = &[
+    "task.pos.max",
+    "task.pos.rms",
+    "task.vel.rms",
+    "tau.rms",
+    "tv",
+];
 
 fn key_metrics(headline: &str) -> Vec<String> {
     let mut v = vec![headline.to_string()];
@@ -181,7 +188,9 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
             .iter()
             .map(|s| {
                 let fails = (0..n)
-                    .filter(|&i| recs[i].diverged || recs[i].get(&s.metric).is_none_or(|v| v > s.max))
+                    .filter(|&i| {
+                        recs[i].diverged || recs[i].get(&s.metric).is_none_or(|v| v > s.max)
+                    })
                     .count() as u64;
                 SpecResult {
                     label: s.label.clone(),
@@ -239,8 +248,14 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
                 let both: Vec<usize> = (0..n)
                     .filter(|&i| !run.records[a][i].diverged && !run.records[b][i].diverged)
                     .collect();
-                let xa: Vec<f64> = both.iter().map(|&i| run.records[a][i].get(m).unwrap_or(f64::NAN)).collect();
-                let xb: Vec<f64> = both.iter().map(|&i| run.records[b][i].get(m).unwrap_or(f64::NAN)).collect();
+                let xa: Vec<f64> = both
+                    .iter()
+                    .map(|&i| run.records[a][i].get(m).unwrap_or(f64::NAN))
+                    .collect();
+                let xb: Vec<f64> = both
+                    .iter()
+                    .map(|&i| run.records[b][i].get(m).unwrap_or(f64::NAN))
+                    .collect();
                 comparisons.push(Comparison {
                     metric: m.clone(),
                     a: study.controllers[a].name.clone(),

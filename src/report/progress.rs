@@ -44,7 +44,11 @@ impl Bar {
         } else if self.plain && total > 0 {
             let dec = done * 10 / total;
             if self.last_decile.fetch_max(dec, Ordering::Relaxed) < dec {
-                eprintln!("{}: {}% ({done} of {total} plant-steps)", self.label, dec * 10);
+                eprintln!(
+                    "{}: {}% ({done} of {total} plant-steps)",
+                    self.label,
+                    dec * 10
+                );
             }
         }
     }

@@ -246,7 +246,10 @@ fn finite_pos(field: &str, v: f64) -> Result<f64, StudyError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(StudyError::new(field, format!("must be a finite number > 0 (got {v})")))
+        Err(StudyError::new(
+            field,
+            format!("must be a finite number > 0 (got {v})"),
+        ))
     }
 }
 
@@ -389,7 +392,10 @@ impl Study {
             ("phy", path.phy),
         ] {
             if !v.is_finite() {
-                return Err(StudyError::new(format!("reference.{n}"), format!("must be finite (got {v})")));
+                return Err(StudyError::new(
+                    format!("reference.{n}"),
+                    format!("must be finite (got {v})"),
+                ));
             }
         }
 
@@ -417,7 +423,11 @@ impl Study {
         };
         model
             .validate("model")
-            .map_err(|m| StudyError { line: model_line, field: String::new(), message: m })
+            .map_err(|m| StudyError {
+                line: model_line,
+                field: String::new(),
+                message: m,
+            })
             .map_err(split_field)?;
 
         // [plant]
@@ -471,14 +481,21 @@ impl Study {
                         plant_gravity = parse_gravity(&field, s).map_err(|e| e.at(line))?
                     }
                     _ => {
-                        return Err(StudyError::new(field, "wrong type (a number for coulomb_vs, a string for gravity)")
-                            .at(line))
+                        return Err(StudyError::new(
+                            field,
+                            "wrong type (a number for coulomb_vs, a string for gravity)",
+                        )
+                        .at(line))
                     }
                 }
             }
         }
         if let Some((k, v)) = plant.into_iter().next() {
-            let names: Vec<&str> = PARAMS.iter().map(|p| p.0).chain(PLANT_SCALARS.iter().copied()).collect();
+            let names: Vec<&str> = PARAMS
+                .iter()
+                .map(|p| p.0)
+                .chain(PLANT_SCALARS.iter().copied())
+                .collect();
             return Err(StudyError::new(
                 format!("plant.{k}"),
                 format!("unknown key (expected one of {})", names.join(", ")),
@@ -490,7 +507,8 @@ impl Study {
         let base_line = span_line(raw.controller.span());
         let base = raw.controller.into_inner();
         let mut controllers = vec![];
-        let base_named = build_controller(&base, None, "controller").map_err(|e| e.at(base_line))?;
+        let base_named =
+            build_controller(&base, None, "controller").map_err(|e| e.at(base_line))?;
         match raw.compare {
             None => controllers.push(base_named),
             Some(list) => {
@@ -501,7 +519,10 @@ impl Study {
                     let line = span_line(v.span());
                     let c = build_controller(v.get_ref(), Some(&base), &format!("compare[{i}]"))
                         .map_err(|e| e.at(line))?;
-                    if controllers.iter().any(|o: &NamedController| o.name == c.name) {
+                    if controllers
+                        .iter()
+                        .any(|o: &NamedController| o.name == c.name)
+                    {
                         return Err(StudyError::new(
                             format!("compare[{i}].name"),
                             format!("duplicate controller name '{}'", c.name),
@@ -531,7 +552,11 @@ impl Study {
                 }
                 let seed = m.seed.unwrap_or(1);
                 if seed < 0 {
-                    return Err(StudyError::new("monte_carlo.seed", format!("must be ≥ 0 (got {seed})")).at(mc_line));
+                    return Err(StudyError::new(
+                        "monte_carlo.seed",
+                        format!("must be ≥ 0 (got {seed})"),
+                    )
+                    .at(mc_line));
                 }
                 let method = match m.method.as_deref().unwrap_or("random") {
                     "random" => Method::Random,
@@ -562,7 +587,9 @@ impl Study {
                 .at(line));
             }
             specs.push(SpecLine {
-                label: s.label.unwrap_or_else(|| format!("{} ≤ {}", s.metric, s.max)),
+                label: s
+                    .label
+                    .unwrap_or_else(|| format!("{} ≤ {}", s.metric, s.max)),
                 metric: s.metric,
                 max: s.max,
             });
@@ -580,11 +607,19 @@ impl Study {
         check_metric("report.headline", &headline).map_err(|e| e.at(rep_line))?;
         let worst = rep.as_ref().and_then(|r| r.worst).unwrap_or(3);
         if !(0..=100).contains(&worst) {
-            return Err(StudyError::new("report.worst", format!("must be in 0..=100 (got {worst})")).at(rep_line));
+            return Err(StudyError::new(
+                "report.worst",
+                format!("must be in 0..=100 (got {worst})"),
+            )
+            .at(rep_line));
         }
         let trace_every = rep.as_ref().and_then(|r| r.trace_every).unwrap_or(10);
         if trace_every < 1 {
-            return Err(StudyError::new("report.trace_every", format!("must be ≥ 1 (got {trace_every})")).at(rep_line));
+            return Err(StudyError::new(
+                "report.trace_every",
+                format!("must be ≥ 1 (got {trace_every})"),
+            )
+            .at(rep_line));
         }
 
         let study = Study {
@@ -609,11 +644,16 @@ impl Study {
         for c in &study.controllers {
             if let StepCheck::Error(m) = study.step_check(c, &study.model) {
                 let m = m.trim_start_matches("sim.dt: ");
-                return Err(StudyError::new("sim.dt", format!("{m} [controller '{}']", c.name)).at(sim_line));
+                return Err(
+                    StudyError::new("sim.dt", format!("{m} [controller '{}']", c.name))
+                        .at(sim_line),
+                );
             }
         }
         // The reference must be followable over the whole horizon.
-        study.reference().map_err(|e| StudyError::new("reference", e.to_string()))?;
+        study
+            .reference()
+            .map_err(|e| StudyError::new("reference", e.to_string()))?;
         Ok(study)
     }
 
@@ -664,7 +704,12 @@ impl Study {
 
     /// The plant of one sample row.
     pub fn plant_from_row(&self, row: &[f64]) -> PlantSpec {
-        let v = |name: &str| row[PARAMS.iter().position(|p| p.0 == name).expect("known param")];
+        let v = |name: &str| {
+            row[PARAMS
+                .iter()
+                .position(|p| p.0 == name)
+                .expect("known param")]
+        };
         PlantSpec {
             arm: ArmParams {
                 m1: v("m1"),
@@ -699,11 +744,18 @@ impl Study {
 
     /// Indices of the parameters that actually vary.
     pub fn varying(&self) -> Vec<usize> {
-        (0..PARAMS.len()).filter(|&j| !self.dists[j].is_fixed()).collect()
+        (0..PARAMS.len())
+            .filter(|&j| !self.dists[j].is_fixed())
+            .collect()
     }
 
     /// A batch of the given plants under controller `c` (one gain set for all).
-    pub fn batch(&self, c: &NamedController, plants: Vec<PlantSpec>, reference: Arc<Reference>) -> Batch {
+    pub fn batch(
+        &self,
+        c: &NamedController,
+        plants: Vec<PlantSpec>,
+        reference: Arc<Reference>,
+    ) -> Batch {
         Batch {
             kind: c.kind,
             mode: self.sim.mode,
@@ -727,18 +779,32 @@ impl Study {
         let mut s = String::new();
         let f2 = |x: [f64; 2]| format!("[{:?}, {:?}]", x[0], x[1]);
         let f5 = |x: [f64; NSETS]| {
-            format!("[{}]", x.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(", "))
+            format!(
+                "[{}]",
+                x.iter()
+                    .map(|v| format!("{v:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
         };
         let _ = writeln!(s, "# Resolved study: every default filled in.");
         let _ = writeln!(s, "name = {:?}", self.name);
         let _ = writeln!(s, "description = {:?}\n", self.description);
-        let _ = writeln!(s, "[sim]\nhorizon = {:?}\ndt = {:?}", self.sim.horizon, self.sim.dt);
+        let _ = writeln!(
+            s,
+            "[sim]\nhorizon = {:?}\ndt = {:?}",
+            self.sim.horizon, self.sim.dt
+        );
         match self.sim.mode {
             Mode::Continuous => {
                 let _ = writeln!(s, "mode = \"continuous\"");
             }
             Mode::Sampled { .. } => {
-                let _ = writeln!(s, "mode = \"sampled\"\ncontrol_rate = {:?}", self.sim.control_rate.unwrap_or(0.0));
+                let _ = writeln!(
+                    s,
+                    "mode = \"sampled\"\ncontrol_rate = {:?}",
+                    self.sim.control_rate.unwrap_or(0.0)
+                );
             }
         }
         let _ = writeln!(
@@ -762,7 +828,12 @@ impl Study {
         for (j, (name, what, unit)) in PARAMS.iter().enumerate() {
             let _ = writeln!(s, "{name} = {}    # {what}, {unit}", self.dists[j]);
         }
-        let _ = writeln!(s, "coulomb_vs = {:?}\ngravity = \"{}\"\n", self.coulomb_vs, gravity_name(self.plant_gravity));
+        let _ = writeln!(
+            s,
+            "coulomb_vs = {:?}\ngravity = \"{}\"\n",
+            self.coulomb_vs,
+            gravity_name(self.plant_gravity)
+        );
         let write_ctrl = |s: &mut String, c: &NamedController| {
             let g = &c.gains;
             let _ = writeln!(
@@ -801,7 +872,11 @@ impl Study {
             self.samples, self.seed
         );
         for sp in &self.specs {
-            let _ = writeln!(s, "[[spec]]\nmetric = {:?}\nmax = {:?}\nlabel = {:?}\n", sp.metric, sp.max, sp.label);
+            let _ = writeln!(
+                s,
+                "[[spec]]\nmetric = {:?}\nmax = {:?}\nlabel = {:?}\n",
+                sp.metric, sp.max, sp.label
+            );
         }
         let _ = writeln!(
             s,
@@ -837,7 +912,10 @@ fn check_metric(field: &str, name: &str) -> Result<(), StudyError> {
     } else {
         Err(StudyError::new(
             field,
-            format!("unknown metric '{name}' (expected one of {})", METRIC_NAMES.join(", ")),
+            format!(
+                "unknown metric '{name}' (expected one of {})",
+                METRIC_NAMES.join(", ")
+            ),
         ))
     }
 }
@@ -845,9 +923,13 @@ fn check_metric(field: &str, name: &str) -> Result<(), StudyError> {
 /// The physical range of each perturbable parameter.
 fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
     let r = match name {
-        "m1" | "m2" | "s1" | "s2" | "I1" | "I2" => d.validate_range(field, 0.0, f64::INFINITY, false),
-        "payload" | "viscous1" | "viscous2" | "coulomb1" | "coulomb2" | "dist_amp1" | "dist_amp2" | "dist_freq1"
-        | "dist_freq2" => d.validate_range(field, 0.0, f64::INFINITY, true),
+        "m1" | "m2" | "s1" | "s2" | "I1" | "I2" => {
+            d.validate_range(field, 0.0, f64::INFINITY, false)
+        }
+        "payload" | "viscous1" | "viscous2" | "coulomb1" | "coulomb2" | "dist_amp1"
+        | "dist_amp2" | "dist_freq1" | "dist_freq2" => {
+            d.validate_range(field, 0.0, f64::INFINITY, true)
+        }
         "e0_1" | "e0_2" => d.validate_range(field, -0.5, 0.5, true),
         _ => d.validate_range(field, f64::MIN, f64::MAX, true),
     };
@@ -864,13 +946,23 @@ fn build_controller(
         .kind
         .clone()
         .or_else(|| base.and_then(|b| b.kind.clone()))
-        .ok_or_else(|| StudyError::new(format!("{prefix}.kind"), "missing field (smc-fixed, smc-fuzzy or afsmc)"))?;
+        .ok_or_else(|| {
+            StudyError::new(
+                format!("{prefix}.kind"),
+                "missing field (smc-fixed, smc-fuzzy or afsmc)",
+            )
+        })?;
     let kind: ControllerKind = kind_s
         .parse()
         .map_err(|m: String| StudyError::new(format!("{prefix}.kind"), m))?;
     let d = GainSpec::paper_defaults();
-    let arr2 = |get: &dyn Fn(&RawController) -> Option<[f64; 2]>, def| get(c).or_else(|| base.and_then(get)).unwrap_or(def);
-    let theta_v = c.theta0.clone().or_else(|| base.and_then(|b| b.theta0.clone()));
+    let arr2 = |get: &dyn Fn(&RawController) -> Option<[f64; 2]>, def| {
+        get(c).or_else(|| base.and_then(get)).unwrap_or(def)
+    };
+    let theta_v = c
+        .theta0
+        .clone()
+        .or_else(|| base.and_then(|b| b.theta0.clone()));
     let theta0 = match theta_v {
         None => d.theta0,
         Some(v) => parse_theta0(&v).map_err(|m| StudyError::new(format!("{prefix}.theta0"), m))?,
@@ -879,7 +971,10 @@ fn build_controller(
         lambda: arr2(&|r| r.lambda, d.lambda),
         a: arr2(&|r| r.A, d.a),
         k: arr2(&|r| r.K, d.k),
-        centres: c.centres.or(base.and_then(|b| b.centres)).unwrap_or(d.centres),
+        centres: c
+            .centres
+            .or(base.and_then(|b| b.centres))
+            .unwrap_or(d.centres),
         sigma: pick(&|r| r.sigma).unwrap_or(d.sigma),
         theta0,
         eta: pick(&|r| r.eta).unwrap_or(d.eta),
@@ -915,7 +1010,9 @@ fn parse_theta0(v: &toml::Value) -> Result<[[f64; NSETS]; 2], String> {
         }
         Ok(r)
     };
-    let a = v.as_array().ok_or("expected [5 numbers] or [[5 numbers], [5 numbers]]")?;
+    let a = v
+        .as_array()
+        .ok_or("expected [5 numbers] or [[5 numbers], [5 numbers]]")?;
     if a.len() == 2 && a.iter().all(|x| x.is_array()) {
         Ok([row(&a[0])?, row(&a[1])?])
     } else {
