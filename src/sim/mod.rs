@@ -10,6 +10,7 @@
 //! updated at its own rate by forward Euler). Twin: `step` in `shaders/afsmc.wgsl`.
 
 pub mod cpu;
+pub mod gpu;
 pub mod metrics;
 pub mod stability;
 

@@ -1,0 +1,608 @@
+// afsmc.wgsl — the GPU twin of the Rust RK4 step (`src/sim/mod.rs::step` and what it calls).
+//
+// One invocation steps one plant through `params.nsteps` steps starting at global step
+// `params.k0`. Every function below has a Rust twin named in its comment and evaluates the
+// same floating-point operations in the same order; the parity tests (`tests/parity.rs`)
+// hold the two together, the layout test (`tests/layout.rs`) the structs. What can still
+// differ is the accuracy of the transcendental builtins (sin, cos, exp, sqrt, division) of
+// the driver, and whether it contracts a*b+c into a fused multiply-add.
+//
+// Rules kept from the Rust side:
+// - `max`/`min` are written as selects (`Real::max` is `if a > b {a} else {b}`), never
+//   WGSL's builtins, whose NaN behaviour is unspecified.
+// - `sgn` (Real::sgn) and "is finite" (Real::finite) are explicit, not `sign`/`isinf`.
+// - `fract(x)` is `x - floor(x)` (Real::fract), written out.
+// - time is `(f32(k) + 0.5) * dt` exactly like `stage_time`, never an accumulated sum.
+
+const NSETS: u32 = 5u;
+// e (2), ė (2), Δθ (2 × 5), Δμ̂ (1): `sim::NY`.
+const NY: u32 = 15u;
+// Metric quantities: `sim::metrics::NQ`.
+const NQ: u32 = 14u;
+// Blocked sums flush every BLOCK steps by global step index: `sim::BLOCK`.
+const BLOCK: u32 = 1024u;
+const WORKGROUP_SIZE: u32 = 64u;
+// `T::c(std::f64::consts::TAU)` and `T::c(1.0 / 6.0)`: abstract floats rounded once to f32.
+const TAU: f32 = 6.283185307179586476925;
+const SIXTH: f32 = 0.1666666666666666666667;
+
+// Indices of the metric quantities: `sim::metrics::q`.
+const Q_E1: u32 = 0u;
+const Q_E2: u32 = 1u;
+const Q_ED1: u32 = 2u;
+const Q_ED2: u32 = 3u;
+const Q_TAU1: u32 = 4u;
+const Q_TAU2: u32 = 5u;
+const Q_PX: u32 = 6u;
+const Q_PY: u32 = 7u;
+const Q_PN: u32 = 8u;
+const Q_VX: u32 = 9u;
+const Q_VY: u32 = 10u;
+const Q_VN: u32 = 11u;
+const Q_DTAU1: u32 = 12u;
+const Q_DTAU2: u32 = 13u;
+
+const KIND_SMC_FIXED: u32 = 0u;
+const KIND_SMC_FUZZY: u32 = 1u;
+const KIND_AFSMC: u32 = 2u;
+
+// Twin: `model::Dyn<f32>`.
+struct Dyn {
+    p1: f32,
+    p2: f32,
+    p3: f32,
+    ga: f32,
+    gb: f32,
+}
+
+// Twin: `model::Plant<f32>`.
+struct Plant {
+    dynamics: Dyn,
+    viscous: array<f32, 2>,
+    coulomb: array<f32, 2>,
+    coulomb_vs: f32,
+    dist_amp: array<f32, 2>,
+    dist_freq: array<f32, 2>,
+    dist_phase: array<f32, 2>,
+    e0: array<f32, 2>,
+    ed0: array<f32, 2>,
+}
+
+// Twin: `control::Gains<f32>`.
+struct Gains {
+    model: Dyn,
+    lambda: array<f32, 2>,
+    a: array<f32, 2>,
+    k: array<f32, 2>,
+    centres: array<f32, 5>,
+    inv_sigma: f32,
+    theta0: array<array<f32, 5>, 2>,
+    eta: f32,
+    gamma: f32,
+    eps: f32,
+    mu0: f32,
+}
+
+// Twin: `sim::State<f32>`.
+struct State {
+    y: array<f32, 15>,
+    held: array<f32, 2>,
+    prev_tau: array<f32, 2>,
+    diverged: f32,
+    t_div: f32,
+    max: array<f32, 14>,
+    sum_hi: array<f32, 14>,
+    sum_lo: array<f32, 14>,
+    sq_hi: array<f32, 14>,
+    sq_lo: array<f32, 14>,
+    _pad: array<f32, 3>,
+}
+
+// Twin: `model::kinematics::RefSample<f32>`.
+struct RefSample {
+    q: array<f32, 2>,
+    qd: array<f32, 2>,
+    qdd: array<f32, 2>,
+}
+
+// Twin: `sim::StepConsts<f32>` plus the dispatch's bookkeeping (`sim::gpu::layout::Params`).
+struct Params {
+    kind: u32,
+    // 0 = continuous, n = sampled every n steps (`Mode::code`).
+    every: u32,
+    dt: f32,
+    half_dt: f32,
+    sixth_dt: f32,
+    t_ctrl: f32,
+    l1: f32,
+    l2: f32,
+    e_max: f32,
+    ed_max: f32,
+    // Global index of the chunk's first step; `refs[0]` is the half-step sample 2·k0.
+    k0: u32,
+    // Steps in this chunk.
+    nsteps: u32,
+    n_plants: u32,
+    // 1: `gains[i]` for plant i; 0: `gains[0]` for all.
+    per_plant_gains: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Twin: `model::Pose<f32>`.
+struct Pose {
+    c1: f32,
+    c12: f32,
+    c2: f32,
+    s2: f32,
+}
+
+// Twin: `control::Adapt<f32>`.
+struct Adapt {
+    theta: array<array<f32, 5>, 2>,
+    mu: f32,
+}
+
+// Twin: `control::LawOut<f32>`.
+struct LawOut {
+    tau: array<f32, 2>,
+    dtheta: array<array<f32, 5>, 2>,
+    dmu: f32,
+    s: array<f32, 2>,
+    k: array<f32, 2>,
+    tau_r: array<f32, 2>,
+}
+
+// What `sim::deriv` returns: `(ẏ, τ)`.
+struct Deriv {
+    dy: array<f32, 15>,
+    tau: array<f32, 2>,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> plants: array<Plant>;
+@group(0) @binding(2) var<storage, read> gains: array<Gains>;
+@group(0) @binding(3) var<storage, read> refs: array<RefSample>;
+@group(0) @binding(4) var<storage, read_write> states: array<State>;
+
+// ---------------------------------------------------------------------------------------
+// Scalar helpers (`real::Real`).
+
+// Twin: `Real::max` (`if a > b {a} else {b}`).
+fn rmax(a: f32, b: f32) -> f32 {
+    return select(b, a, a > b);
+}
+
+// Twin: `Real::sgn` (sgn(0) = 0; NaN → 0 as the Rust selects give).
+fn sgn(x: f32) -> f32 {
+    return select(select(0.0, -1.0, x < 0.0), 1.0, x > 0.0);
+}
+
+// Twin: `Real::fract` (`x − floor(x)`).
+fn fract_r(x: f32) -> f32 {
+    return x - floor(x);
+}
+
+// Twin: `Real::finite` (`f32::is_finite`): the exponent bits are not all ones. Written on
+// the bits so that no driver's fast-math assumptions can fold it away.
+fn finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// ---------------------------------------------------------------------------------------
+// The plant (`src/model/mod.rs`).
+
+// Twin: `Pose::new`.
+fn pose_new(q: array<f32, 2>) -> Pose {
+    return Pose(cos(q[0]), cos(q[0] + q[1]), cos(q[1]), sin(q[1]));
+}
+
+// Twin: `Dyn::mass`: `(M11, M12, M22)` at `cos q2`.
+fn mass(d: Dyn, c2: f32) -> vec3<f32> {
+    let m12 = d.p2 + d.p3 * c2;
+    return vec3<f32>(d.p1 + 2.0 * d.p3 * c2, m12, d.p2);
+}
+
+// Twin: `Dyn::coriolis_times`: `C(q, q̇) v`.
+fn coriolis_times(d: Dyn, s2: f32, qdot: array<f32, 2>, v: array<f32, 2>) -> array<f32, 2> {
+    let h = d.p3 * s2;
+    return array<f32, 2>(
+        -h * qdot[1] * v[0] - h * (qdot[0] + qdot[1]) * v[1],
+        h * qdot[0] * v[0],
+    );
+}
+
+// Twin: `Dyn::gravity`.
+fn gravity(d: Dyn, c1: f32, c12: f32) -> array<f32, 2> {
+    let g2 = d.gb * c12;
+    return array<f32, 2>(d.ga * c1 + g2, g2);
+}
+
+// Twin: `Dyn::torque`: `M(q) a + C(q, q̇) v + G(q)`.
+fn torque(d: Dyn, pose: Pose, qdot: array<f32, 2>, v: array<f32, 2>, a: array<f32, 2>) -> array<f32, 2> {
+    let m = mass(d, pose.c2);
+    let m11 = m.x;
+    let m12 = m.y;
+    let m22 = m.z;
+    let cv = coriolis_times(d, pose.s2, qdot, v);
+    let g = gravity(d, pose.c1, pose.c12);
+    return array<f32, 2>(
+        m11 * a[0] + m12 * a[1] + cv[0] + g[0],
+        m12 * a[0] + m22 * a[1] + cv[1] + g[1],
+    );
+}
+
+// Twin: `Dyn::solve_mass` (Cramer's rule).
+fn solve_mass(d: Dyn, c2: f32, b: array<f32, 2>) -> array<f32, 2> {
+    let m = mass(d, c2);
+    let m11 = m.x;
+    let m12 = m.y;
+    let m22 = m.z;
+    let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+    return array<f32, 2>(
+        (m22 * b[0] - m12 * b[1]) * inv_det,
+        (m11 * b[1] - m12 * b[0]) * inv_det,
+    );
+}
+
+// Twin: `Plant::friction`.
+fn friction(p: Plant, qdot: array<f32, 2>) -> array<f32, 2> {
+    let vs2 = p.coulomb_vs * p.coulomb_vs;
+    var f: array<f32, 2>;
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        f[i] = p.viscous[i] * qdot[i] + p.coulomb[i] * qdot[i] / sqrt(qdot[i] * qdot[i] + vs2);
+    }
+    return f;
+}
+
+// Twin: `Plant::disturbance` (the phase is reduced with fract before the 2π).
+fn disturbance(p: Plant, t: f32) -> array<f32, 2> {
+    var d: array<f32, 2>;
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        d[i] = p.dist_amp[i] * sin(TAU * fract_r(p.dist_freq[i] * t + p.dist_phase[i]));
+    }
+    return d;
+}
+
+// Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`.
+fn accel(p: Plant, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, t: f32) -> array<f32, 2> {
+    let z = 0.0;
+    let bias = torque(p.dynamics, pose, qdot, qdot, array<f32, 2>(z, z));
+    let d = disturbance(p, t);
+    let f = friction(p, qdot);
+    return solve_mass(
+        p.dynamics,
+        pose.c2,
+        array<f32, 2>(
+            tau[0] + d[0] - bias[0] - f[0],
+            tau[1] + d[1] - bias[1] - f[1],
+        ),
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// Kinematics (`src/model/kinematics.rs`).
+
+// Twin: `kinematics::task_error`: `([Δx, Δy], [Δẋ, Δẏ])` packed as vec4 (dx, dy, dvx, dvy).
+fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2>) -> vec4<f32> {
+    let half = 0.5;
+    let two = 2.0;
+    let a1 = r.q[0];
+    let a12 = r.q[0] + r.q[1];
+    let e1 = e[0];
+    let e12 = e[0] + e[1];
+    let m1 = a1 + half * e1;
+    let m12 = a12 + half * e12;
+    let h1 = sin(half * e1);
+    let h12 = sin(half * e12);
+    let sm1 = sin(m1);
+    let cm1 = cos(m1);
+    let sm12 = sin(m12);
+    let cm12 = cos(m12);
+    let dc1 = -two * sm1 * h1;
+    let ds1 = two * cm1 * h1;
+    let dc12 = -two * sm12 * h12;
+    let ds12 = two * cm12 * h12;
+    let dx = l1 * dc1 + l2 * dc12;
+    let dy = l1 * ds1 + l2 * ds12;
+    let wd1 = r.qd[0];
+    let wd12 = r.qd[0] + r.qd[1];
+    let we1 = ed[0];
+    let we12 = ed[0] + ed[1];
+    let sa1 = sin(a1) + ds1;
+    let ca1 = cos(a1) + dc1;
+    let sa12 = sin(a12) + ds12;
+    let ca12 = cos(a12) + dc12;
+    let dvx = -(l1 * (sa1 * we1 + ds1 * wd1) + l2 * (sa12 * we12 + ds12 * wd12));
+    let dvy = l1 * (ca1 * we1 + dc1 * wd1) + l2 * (ca12 * we12 + dc12 * wd12);
+    return vec4<f32>(dx, dy, dvx, dvy);
+}
+
+// ---------------------------------------------------------------------------------------
+// The control laws (`src/control/mod.rs`).
+
+// Twin: `control::dot5`.
+fn dot5(a: array<f32, 5>, b: array<f32, 5>) -> f32 {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4];
+}
+
+// Twin: `control::fuzzy_basis` (softmax form, largest exponent subtracted first).
+fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> array<f32, 5> {
+    var z: array<f32, 5>;
+    for (var l = 0u; l < NSETS; l = l + 1u) {
+        let u = (s - centres[l]) * inv_sigma;
+        z[l] = -(u * u);
+    }
+    let zmax = rmax(rmax(rmax(rmax(z[0], z[1]), z[2]), z[3]), z[4]);
+    var w: array<f32, 5>;
+    for (var l = 0u; l < NSETS; l = l + 1u) {
+        w[l] = exp(z[l] - zmax);
+    }
+    let inv = 1.0 / (w[0] + w[1] + w[2] + w[3] + w[4]);
+    for (var l = 0u; l < NSETS; l = l + 1u) {
+        w[l] = w[l] * inv;
+    }
+    return w;
+}
+
+// Twin: `control::control_law` (kind codes from `ControllerKind::code`).
+fn control_law(
+    kind: u32,
+    g: Gains,
+    ad: Adapt,
+    pose: Pose,
+    qdot: array<f32, 2>,
+    e: array<f32, 2>,
+    ed: array<f32, 2>,
+    r: RefSample,
+) -> LawOut {
+    let z = 0.0;
+    let s = array<f32, 2>(ed[0] + g.lambda[0] * e[0], ed[1] + g.lambda[1] * e[1]);
+    let qr_d = array<f32, 2>(r.qd[0] - g.lambda[0] * e[0], r.qd[1] - g.lambda[1] * e[1]);
+    let qr_dd = array<f32, 2>(r.qdd[0] - g.lambda[0] * ed[0], r.qdd[1] - g.lambda[1] * ed[1]);
+    let m = torque(g.model, pose, qdot, qr_d, qr_dd);
+    var tau = array<f32, 2>(m[0] - g.a[0] * s[0], m[1] - g.a[1] * s[1]);
+    var dtheta: array<array<f32, 5>, 2>;
+    var dmu = z;
+    var k = array<f32, 2>(z, z);
+    var tau_r = array<f32, 2>(z, z);
+    if (kind == KIND_SMC_FIXED) {
+        k = array<f32, 2>(g.k[0] * sgn(s[0]), g.k[1] * sgn(s[1]));
+    } else {
+        for (var i = 0u; i < 2u; i = i + 1u) {
+            let xi = fuzzy_basis(s[i], g.centres, g.inv_sigma);
+            k[i] = dot5(xi, ad.theta[i]);
+            let rate = g.eta * s[i];
+            for (var l = 0u; l < NSETS; l = l + 1u) {
+                dtheta[i][l] = rate * xi[l];
+            }
+        }
+        if (kind == KIND_AFSMC) {
+            let en = sqrt(e[0] * e[0] + e[1] * e[1]);
+            let rho = rmax(rmax(1.0, en), en * en);
+            let sn = sqrt(s[0] * s[0] + s[1] * s[1]);
+            let beta = rho * ad.mu;
+            let f = -(beta * beta) / (beta * sn + g.eps);
+            tau_r = array<f32, 2>(f * s[0], f * s[1]);
+            dmu = g.gamma * rho * sn;
+        }
+    }
+    tau[0] = tau[0] - k[0] + tau_r[0];
+    tau[1] = tau[1] - k[1] + tau_r[1];
+    return LawOut(tau, dtheta, dmu, s, k, tau_r);
+}
+
+// ---------------------------------------------------------------------------------------
+// Stepping (`src/sim/mod.rs`).
+
+// Twin: `sim::adapt_of`: `θ = θ0 + Δθ`, `μ̂ = μ0 + Δμ̂`.
+fn adapt_of(g: Gains, y: array<f32, 15>) -> Adapt {
+    var theta = g.theta0;
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        for (var l = 0u; l < NSETS; l = l + 1u) {
+            theta[i][l] += y[4u + i * NSETS + l];
+        }
+    }
+    return Adapt(theta, g.mu0 + y[NY - 1u]);
+}
+
+// Twin: `sim::stage_time`: `(k + frac)·dt`.
+fn stage_time(k: u32, half: bool, dt: f32) -> f32 {
+    let kk = f32(k);
+    if (half) {
+        return (kk + 0.5) * dt;
+    }
+    return kk * dt;
+}
+
+// Twin: `sim::deriv`. `use_held` stands for `held = Some(τ)` (sampled mode): the law is not
+// evaluated and the adaptive rates are 0.
+fn deriv(
+    c: Params,
+    plant: Plant,
+    g: Gains,
+    y: array<f32, 15>,
+    t: f32,
+    r: RefSample,
+    use_held: bool,
+    held: array<f32, 2>,
+) -> Deriv {
+    let z = 0.0;
+    let e = array<f32, 2>(y[0], y[1]);
+    let ed = array<f32, 2>(y[2], y[3]);
+    let q = array<f32, 2>(r.q[0] + e[0], r.q[1] + e[1]);
+    let qdot = array<f32, 2>(r.qd[0] + ed[0], r.qd[1] + ed[1]);
+    let pose = pose_new(q);
+    var dy: array<f32, 15>;
+    var tau = held;
+    if (!use_held) {
+        let out = control_law(c.kind, g, adapt_of(g, y), pose, qdot, e, ed, r);
+        for (var i = 0u; i < 2u; i = i + 1u) {
+            for (var l = 0u; l < NSETS; l = l + 1u) {
+                dy[4u + i * NSETS + l] = out.dtheta[i][l];
+            }
+        }
+        dy[NY - 1u] = out.dmu;
+        tau = out.tau;
+    }
+    let qdd = accel(plant, pose, qdot, tau, t);
+    dy[0] = ed[0];
+    dy[1] = ed[1];
+    dy[2] = qdd[0] - r.qdd[0];
+    dy[3] = qdd[1] - r.qdd[1];
+    return Deriv(dy, tau);
+}
+
+// Twin: `sim::axpy`: `y + h k`.
+fn axpy(y: array<f32, 15>, h: f32, k: array<f32, 15>) -> array<f32, 15> {
+    var o = y;
+    for (var i = 0u; i < NY; i = i + 1u) {
+        o[i] = y[i] + h * k[i];
+    }
+    return o;
+}
+
+// Twin: `sim::step`: one RK4 step `k → k+1`, accumulating the metrics at `t_{k+1}`. A plant
+// that diverges keeps its last finite state and stops accumulating.
+fn step(
+    c: Params,
+    plant: Plant,
+    g: Gains,
+    st: ptr<function, State>,
+    k: u32,
+    r0: RefSample,
+    rh: RefSample,
+    r1: RefSample,
+) {
+    let zero = 0.0;
+    let alive = (*st).diverged < 0.5;
+    if (!alive) {
+        return;
+    }
+    let t0 = stage_time(k, false, c.dt);
+    let th = stage_time(k, true, c.dt);
+    let t1 = stage_time(k + 1u, false, c.dt);
+    var y0 = (*st).y;
+    var held = (*st).held;
+    let sampled = c.every > 0u;
+    if (sampled) {
+        if (k % c.every == 0u) {
+            // The digital controller samples the state, holds its torque, and updates its
+            // adaptive states at its own rate (forward Euler).
+            let e = array<f32, 2>(y0[0], y0[1]);
+            let ed = array<f32, 2>(y0[2], y0[3]);
+            let q = array<f32, 2>(r0.q[0] + e[0], r0.q[1] + e[1]);
+            let qdot = array<f32, 2>(r0.qd[0] + ed[0], r0.qd[1] + ed[1]);
+            let pose = pose_new(q);
+            let out = control_law(c.kind, g, adapt_of(g, y0), pose, qdot, e, ed, r0);
+            held = out.tau;
+            for (var i = 0u; i < 2u; i = i + 1u) {
+                for (var l = 0u; l < NSETS; l = l + 1u) {
+                    let j = 4u + i * NSETS + l;
+                    y0[j] += c.t_ctrl * out.dtheta[i][l];
+                }
+            }
+            y0[NY - 1u] += c.t_ctrl * out.dmu;
+        }
+    }
+    let d1 = deriv(c, plant, g, y0, t0, r0, sampled, held);
+    let d2 = deriv(c, plant, g, axpy(y0, c.half_dt, d1.dy), th, rh, sampled, held);
+    let d3 = deriv(c, plant, g, axpy(y0, c.half_dt, d2.dy), th, rh, sampled, held);
+    let d4 = deriv(c, plant, g, axpy(y0, c.dt, d3.dy), t1, r1, sampled, held);
+    let two = 2.0;
+    let sixth = SIXTH;
+    var y1 = y0;
+    for (var i = 0u; i < NY; i = i + 1u) {
+        y1[i] = y0[i] + c.sixth_dt * (d1.dy[i] + two * (d2.dy[i] + d3.dy[i]) + d4.dy[i]);
+    }
+    let tau = array<f32, 2>(
+        (d1.tau[0] + two * (d2.tau[0] + d3.tau[0]) + d4.tau[0]) * sixth,
+        (d1.tau[1] + two * (d2.tau[1] + d3.tau[1]) + d4.tau[1]) * sixth,
+    );
+
+    // Divergence: any non-finite component, or an error past the bounds.
+    var ok = finite(tau[0]) && finite(tau[1]);
+    for (var i = 0u; i < NY; i = i + 1u) {
+        ok = ok && finite(y1[i]);
+    }
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        ok = ok && !(abs(y1[i]) > c.e_max);
+        ok = ok && !(abs(y1[2u + i]) > c.ed_max);
+    }
+    let keep = alive && ok;
+    let newly = alive && !ok;
+    (*st).diverged = select((*st).diverged, 1.0, newly);
+    (*st).t_div = select((*st).t_div, t1, newly);
+
+    // Metric quantities at t_{k+1}.
+    let e = array<f32, 2>(y1[0], y1[1]);
+    let ed = array<f32, 2>(y1[2], y1[3]);
+    let te = task_error(c.l1, c.l2, r1, e, ed);
+    let dp = te.xy;
+    let dv = te.zw;
+    let first = k == 0u;
+    var dtau = array<f32, 2>(zero, zero);
+    if (!first) {
+        dtau = array<f32, 2>(abs(tau[0] - (*st).prev_tau[0]), abs(tau[1] - (*st).prev_tau[1]));
+    }
+    var qv: array<f32, 14>;
+    qv[Q_E1] = abs(e[0]);
+    qv[Q_E2] = abs(e[1]);
+    qv[Q_ED1] = abs(ed[0]);
+    qv[Q_ED2] = abs(ed[1]);
+    qv[Q_TAU1] = abs(tau[0]);
+    qv[Q_TAU2] = abs(tau[1]);
+    qv[Q_PX] = abs(dp.x);
+    qv[Q_PY] = abs(dp.y);
+    qv[Q_PN] = sqrt(dp.x * dp.x + dp.y * dp.y);
+    qv[Q_VX] = abs(dv.x);
+    qv[Q_VY] = abs(dv.y);
+    qv[Q_VN] = sqrt(dv.x * dv.x + dv.y * dv.y);
+    qv[Q_DTAU1] = dtau[0];
+    qv[Q_DTAU2] = dtau[1];
+    let flush = (k + 1u) % BLOCK == 0u;
+    for (var j = 0u; j < NQ; j = j + 1u) {
+        let x = qv[j];
+        (*st).max[j] = select((*st).max[j], rmax((*st).max[j], x), keep);
+        let lo = (*st).sum_lo[j] + x;
+        let sq = (*st).sq_lo[j] + x * x;
+        if (flush) {
+            (*st).sum_hi[j] = select((*st).sum_hi[j], (*st).sum_hi[j] + lo, keep);
+            (*st).sq_hi[j] = select((*st).sq_hi[j], (*st).sq_hi[j] + sq, keep);
+            (*st).sum_lo[j] = select((*st).sum_lo[j], zero, keep);
+            (*st).sq_lo[j] = select((*st).sq_lo[j], zero, keep);
+        } else {
+            (*st).sum_lo[j] = select((*st).sum_lo[j], lo, keep);
+            (*st).sq_lo[j] = select((*st).sq_lo[j], sq, keep);
+        }
+    }
+    for (var i = 0u; i < NY; i = i + 1u) {
+        (*st).y[i] = select((*st).y[i], y1[i], keep);
+    }
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        (*st).prev_tau[i] = select((*st).prev_tau[i], tau[i], keep);
+        (*st).held[i] = select((*st).held[i], held[i], keep);
+    }
+}
+
+// One invocation per plant: the state is read once, stepped in registers through the
+// chunk, and written once. Twin: the per-plant loop of `sim::cpu::run_scalar`.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.n_plants) {
+        return;
+    }
+    let c = params;
+    let plant = plants[i];
+    let g = gains[select(0u, i, c.per_plant_gains != 0u)];
+    var st = states[i];
+    for (var n = 0u; n < c.nsteps; n = n + 1u) {
+        if (!(st.diverged < 0.5)) {
+            break;
+        }
+        let j = 2u * n;
+        step(c, plant, g, &st, c.k0 + n, refs[j], refs[j + 1u], refs[j + 2u]);
+    }
+    states[i] = st;
+}

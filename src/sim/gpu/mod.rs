@@ -1,0 +1,773 @@
+//! The GPU backend: `shaders/afsmc.wgsl` (the twin of [`crate::sim::step`]) driven by wgpu.
+//!
+//! One long-lived [`GpuContext`] (instance, adapter, device, queue, validated pipeline) is
+//! built once and reused by every run. A run uploads the batch's plants, gains and initial
+//! states, then steps the horizon in chunks of [`GpuOptions::chunk_steps`] steps per
+//! dispatch (the state stays in a storage buffer between dispatches, the reference slice a
+//! chunk needs is uploaded before it), and reads the states back once. Batches larger than
+//! the adapter's buffer or dispatch limits are split into sub-batches; results never depend
+//! on the chunking or the split (every plant is independent and the blocked sums flush by
+//! global step index).
+//!
+//! Every failure (no adapter, a shader that does not validate, a lost device, a failed
+//! mapping, a wait that times out) is a typed [`GpuError`], never a panic or a hang.
+
+pub mod layout;
+
+use super::{Backend, Batch, Metrics, SimError, State, StepConsts};
+use crate::control::Gains;
+use crate::model::kinematics::RefSample;
+use crate::model::Plant;
+use layout::Params;
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The kernel source, compiled into the binary.
+pub const SHADER_SOURCE: &str = include_str!("../../../shaders/afsmc.wgsl");
+/// Invocations per workgroup (`WORKGROUP_SIZE` in the shader; the shader bounds-checks).
+pub const WORKGROUP_SIZE: u32 = 64;
+/// Default steps per dispatch: keeps a dispatch well under a second on a real GPU.
+pub const DEFAULT_CHUNK_STEPS: u32 = 2048;
+/// Default bound on one wait for the GPU.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// Why the GPU path failed.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no GPU adapter found{0}")]
+    NoAdapter(String),
+    #[error("adapter '{adapter}' refused a device: {msg}")]
+    RequestDevice { adapter: String, msg: String },
+    #[error("shaders/afsmc.wgsl does not parse:\n{0}")]
+    ShaderParse(String),
+    #[error("shaders/afsmc.wgsl fails validation:\n{0}")]
+    ShaderValidation(String),
+    #[error("creating the compute pipeline failed: {0}")]
+    Pipeline(String),
+    #[error("GPU device lost: {0}")]
+    DeviceLost(String),
+    #[error("GPU out of memory: {0}")]
+    OutOfMemory(String),
+    #[error("GPU validation error: {0}")]
+    Validation(String),
+    #[error("mapping the read-back buffer failed: {0}")]
+    Map(String),
+    #[error("waiting for the GPU failed: {0}")]
+    Wait(String),
+    #[error("invalid batch for the GPU: {0}")]
+    Invalid(String),
+}
+
+impl From<GpuError> for SimError {
+    fn from(e: GpuError) -> Self {
+        SimError::Gpu(e.to_string())
+    }
+}
+
+/// One adapter as `afsmc devices` lists it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct AdapterRecord {
+    /// Position in the enumeration (stable within one process).
+    pub index: usize,
+    pub name: String,
+    /// `Vulkan`, `Gl`, `Metal`, `Dx12`, ...
+    pub backend: String,
+    /// `DiscreteGpu`, `IntegratedGpu`, `VirtualGpu`, `Cpu`, `Other`.
+    pub device_type: String,
+    pub driver: String,
+    pub driver_info: String,
+    /// Can run compute shaders (adapters that cannot are never picked).
+    pub compute: bool,
+    /// The one [`GpuContext::new`] would pick with the filter given to [`list_adapters_with`].
+    pub selected: bool,
+}
+
+fn record(index: usize, a: &wgpu::Adapter) -> AdapterRecord {
+    let info = a.get_info();
+    AdapterRecord {
+        index,
+        name: info.name,
+        backend: format!("{:?}", info.backend),
+        device_type: format!("{:?}", info.device_type),
+        driver: info.driver,
+        driver_info: info.driver_info,
+        compute: a
+            .get_downlevel_capabilities()
+            .flags
+            .contains(wgpu::DownlevelFlags::COMPUTE_SHADERS),
+        selected: false,
+    }
+}
+
+/// Preference: a real GPU before a software one, then Vulkan, Metal, DX12, GL.
+fn score(r: &AdapterRecord) -> (u32, u32) {
+    let ty = match r.device_type.as_str() {
+        "DiscreteGpu" => 0,
+        "IntegratedGpu" => 1,
+        "VirtualGpu" => 2,
+        "Cpu" => 3,
+        _ => 4,
+    };
+    let be = match r.backend.as_str() {
+        "Vulkan" => 0,
+        "Metal" => 1,
+        "Dx12" => 2,
+        "Gl" => 3,
+        _ => 4,
+    };
+    (ty, be)
+}
+
+/// Does the filter name this adapter? A case-insensitive substring of its name, or its
+/// backend's name exactly (`vulkan`, `gl`, ...).
+fn matches(r: &AdapterRecord, filter: Option<&str>) -> bool {
+    match filter {
+        None => true,
+        Some(f) => {
+            let f = f.to_lowercase();
+            r.name.to_lowercase().contains(&f) || r.backend.to_lowercase() == f
+        }
+    }
+}
+
+fn pick(records: &[AdapterRecord], filter: Option<&str>) -> Option<usize> {
+    records
+        .iter()
+        .filter(|r| r.compute && matches(r, filter))
+        .min_by_key(|r| (score(r), r.index))
+        .map(|r| r.index)
+}
+
+fn new_instance() -> wgpu::Instance {
+    // WGPU_BACKEND etc. from the environment are honoured.
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn enumerate(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
+    pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
+}
+
+/// Every adapter wgpu sees, the one [`GpuContext::new(None)`](GpuContext::new) would pick
+/// marked `selected`.
+pub fn list_adapters() -> Vec<AdapterRecord> {
+    list_adapters_with(None)
+}
+
+/// Every adapter wgpu sees, the one `GpuContext::new(filter)` would pick marked `selected`.
+pub fn list_adapters_with(filter: Option<&str>) -> Vec<AdapterRecord> {
+    let instance = new_instance();
+    let mut records: Vec<AdapterRecord> = enumerate(&instance)
+        .iter()
+        .enumerate()
+        .map(|(i, a)| record(i, a))
+        .collect();
+    if let Some(i) = pick(&records, filter) {
+        records[i].selected = true;
+    }
+    records
+}
+
+/// Parse and validate WGSL on the CPU with naga (no adapter needed); the error carries the
+/// annotated source location.
+pub fn validate_shader(source: &str) -> Result<wgpu::naga::Module, GpuError> {
+    use wgpu::naga;
+    let module = naga::front::wgsl::parse_str(source)
+        .map_err(|e| GpuError::ShaderParse(e.emit_to_string(source)))?;
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::default(),
+    )
+    .validate(&module)
+    .map_err(|e| GpuError::ShaderValidation(e.emit_to_string(source)))?;
+    Ok(module)
+}
+
+/// Settings of a GPU run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpuOptions {
+    /// Steps per dispatch (≥ 1). The state stays on the device between dispatches.
+    pub chunk_steps: u32,
+    /// Cap on plants per dispatch (sub-batch), below the adapter's own limits; `None` uses
+    /// the adapter's limits only.
+    pub max_plants_per_dispatch: Option<usize>,
+    /// Bound on one wait for the device (a dispatch or the read-back).
+    pub timeout: Duration,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        GpuOptions {
+            chunk_steps: DEFAULT_CHUNK_STEPS,
+            max_plants_per_dispatch: None,
+            timeout: DEFAULT_TIMEOUT,
+        }
+    }
+}
+
+/// Where the time of a run went (wall clock on the host, device work included since every
+/// phase ends with a wait).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct GpuTimings {
+    /// Shader validation and pipeline creation (once per [`GpuContext`], not per run).
+    pub pipeline: Duration,
+    /// Host-side conversion, buffer creation and uploads of plants, gains and states.
+    pub upload: Duration,
+    /// All dispatches, with their reference and uniform uploads and waits.
+    pub stepping: Duration,
+    /// Copy to the staging buffer, mapping, and conversion to [`Metrics`].
+    pub readback: Duration,
+}
+
+impl GpuTimings {
+    /// Upload + stepping + read-back (the pipeline is paid once per context).
+    pub fn run_total(&self) -> Duration {
+        self.upload + self.stepping + self.readback
+    }
+}
+
+/// What a run returns.
+#[derive(Debug, Clone)]
+pub struct GpuRun {
+    /// One record per plant, in order.
+    pub metrics: Vec<Metrics>,
+    pub timings: GpuTimings,
+    /// Sub-batches the batch was split into.
+    pub sub_batches: usize,
+    /// Dispatches issued in all.
+    pub dispatches: usize,
+}
+
+/// Instance, adapter, device, queue and the compiled kernel: build once, reuse.
+pub struct GpuContext {
+    _instance: wgpu::Instance,
+    _adapter: wgpu::Adapter,
+    info: AdapterRecord,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::ComputePipeline,
+    bind_layout: wgpu::BindGroupLayout,
+    limits: wgpu::Limits,
+    /// Set by the device-lost callback.
+    lost: Arc<Mutex<Option<String>>>,
+    /// Errors no error scope caught.
+    uncaptured: Arc<Mutex<Vec<String>>>,
+    /// One run at a time on the device.
+    run_lock: Mutex<()>,
+    pipeline_time: Duration,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuContext")
+            .field("adapter", &self.info)
+            .finish_non_exhaustive()
+    }
+}
+
+fn scope_error(e: wgpu::Error) -> GpuError {
+    match e {
+        wgpu::Error::OutOfMemory { .. } => GpuError::OutOfMemory(e.to_string()),
+        wgpu::Error::Validation { description, .. } => GpuError::Validation(description),
+        wgpu::Error::Internal { description, .. } => GpuError::Validation(description),
+    }
+}
+
+impl GpuContext {
+    /// Pick an adapter (a case-insensitive substring of its name, or a backend name such as
+    /// `vulkan` or `gl`; `None`: the best one, see [`list_adapters`]), open a device with
+    /// the adapter's own limits, validate the shader with naga and build the pipeline.
+    pub fn new(adapter_name_filter: Option<&str>) -> Result<GpuContext, GpuError> {
+        let instance = new_instance();
+        let adapters = enumerate(&instance);
+        let records: Vec<AdapterRecord> = adapters
+            .iter()
+            .enumerate()
+            .map(|(i, a)| record(i, a))
+            .collect();
+        let idx = pick(&records, adapter_name_filter).ok_or_else(|| {
+            let seen: Vec<String> = records
+                .iter()
+                .map(|r| format!("{} ({}, compute: {})", r.name, r.backend, r.compute))
+                .collect();
+            GpuError::NoAdapter(match adapter_name_filter {
+                Some(f) => format!(" matching '{f}' (adapters: [{}])", seen.join(", ")),
+                None if seen.is_empty() => String::new(),
+                None => format!(" with compute shaders (adapters: [{}])", seen.join(", ")),
+            })
+        })?;
+        let adapter = adapters.into_iter().nth(idx).expect("picked index exists");
+        let mut info = records[idx].clone();
+        info.selected = true;
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("afsmc"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::RequestDevice {
+            adapter: info.name.clone(),
+            msg: e.to_string(),
+        })?;
+        let lost = Arc::new(Mutex::new(None));
+        {
+            let lost = lost.clone();
+            device.set_device_lost_callback(move |reason, msg| {
+                if reason != wgpu::DeviceLostReason::Destroyed {
+                    if let Ok(mut l) = lost.lock() {
+                        *l = Some(format!("{reason:?}: {msg}"));
+                    }
+                }
+            });
+        }
+        let uncaptured = Arc::new(Mutex::new(Vec::new()));
+        {
+            let un = uncaptured.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                if let Ok(mut v) = un.lock() {
+                    v.push(e.to_string());
+                }
+            }));
+        }
+
+        let t = Instant::now();
+        validate_shader(SHADER_SOURCE)?;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("afsmc.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
+        });
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("afsmc bindings"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage(1, true),
+                storage(2, true),
+                storage(3, true),
+                storage(4, false),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("afsmc layout"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("afsmc step"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Pipeline(e.to_string()));
+        }
+        let pipeline_time = t.elapsed();
+        Ok(GpuContext {
+            _instance: instance,
+            _adapter: adapter,
+            info,
+            device,
+            queue,
+            pipeline,
+            bind_layout,
+            limits,
+            lost,
+            uncaptured,
+            run_lock: Mutex::new(()),
+            pipeline_time,
+        })
+    }
+
+    /// The adapter in use.
+    pub fn adapter(&self) -> &AdapterRecord {
+        &self.info
+    }
+
+    /// The device's limits (the adapter's own).
+    pub fn limits(&self) -> &wgpu::Limits {
+        &self.limits
+    }
+
+    /// Time spent validating the shader and building the pipeline.
+    pub fn pipeline_time(&self) -> Duration {
+        self.pipeline_time
+    }
+
+    /// Most plants one dispatch can hold under the device's limits (storage binding size,
+    /// buffer size, workgroups per dimension).
+    pub fn max_plants_per_dispatch(&self) -> usize {
+        let st = std::mem::size_of::<State<f32>>() as u64;
+        let by_binding = self.limits.max_storage_buffer_binding_size / st;
+        let by_buffer = self.limits.max_buffer_size / st;
+        let by_dispatch =
+            self.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+        by_binding.min(by_buffer).min(by_dispatch).max(1) as usize
+    }
+
+    /// Most steps one dispatch can hold given the reference buffer's binding limit.
+    fn max_chunk_steps(&self) -> u32 {
+        let rs = std::mem::size_of::<RefSample<f32>>() as u64;
+        let lim = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        ((lim / rs).saturating_sub(1) / 2).clamp(1, u32::MAX as u64) as u32
+    }
+
+    fn check_lost(&self) -> Result<(), GpuError> {
+        if let Some(m) = self.lost.lock().ok().and_then(|l| l.clone()) {
+            return Err(GpuError::DeviceLost(m));
+        }
+        let mut un = match self.uncaptured.lock() {
+            Ok(u) => u,
+            Err(p) => p.into_inner(),
+        };
+        if !un.is_empty() {
+            let m = un.join("; ");
+            un.clear();
+            return Err(GpuError::Validation(m));
+        }
+        Ok(())
+    }
+
+    fn wait(&self, idx: wgpu::SubmissionIndex, timeout: Duration) -> Result<(), GpuError> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(idx),
+                timeout: Some(timeout),
+            })
+            .map_err(|e| GpuError::Wait(e.to_string()))?;
+        self.check_lost()
+    }
+
+    /// Run a batch: one [`Metrics`] per plant, in order, and where the time went.
+    /// `progress` receives the cumulative number of plant-steps done.
+    pub fn run(
+        &self,
+        batch: &Batch,
+        opts: &GpuOptions,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<GpuRun, GpuError> {
+        batch
+            .check()
+            .map_err(|e| GpuError::Invalid(e.to_string()))?;
+        if batch.steps >= u32::MAX as u64 {
+            return Err(GpuError::Invalid(format!(
+                "{} steps: the kernel's step index is 32-bit",
+                batch.steps
+            )));
+        }
+        let _guard = match self.run_lock.lock() {
+            Ok(g) => g,
+            Err(p) => p.into_inner(),
+        };
+        self.check_lost()?;
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let result = self.run_scoped(batch, opts, progress);
+        let val_err = pollster::block_on(val.pop());
+        let oom_err = pollster::block_on(oom.pop());
+        // A scope error explains a downstream failure better than the failure itself.
+        if let Some(e) = oom_err.or(val_err) {
+            return Err(scope_error(e));
+        }
+        let mut run = result?;
+        self.check_lost()?;
+        run.timings.pipeline = self.pipeline_time;
+        Ok(run)
+    }
+
+    fn run_scoped(
+        &self,
+        batch: &Batch,
+        opts: &GpuOptions,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<GpuRun, GpuError> {
+        use wgpu::util::DeviceExt;
+        let n = batch.plants.len();
+        let mut timings = GpuTimings::default();
+        let steps = batch.steps as u32;
+        let c = StepConsts::<f32>::of(batch);
+        let per_plant = batch.controllers.len() != 1;
+        let chunk = opts.chunk_steps.clamp(1, self.max_chunk_steps());
+        let per_sub = opts
+            .max_plants_per_dispatch
+            .unwrap_or(usize::MAX)
+            .min(self.max_plants_per_dispatch())
+            .max(1);
+
+        let t = Instant::now();
+        let refs: Vec<RefSample<f32>> = batch.reference.points[..=2 * batch.steps as usize]
+            .iter()
+            .map(RefSample::from_point)
+            .collect();
+        let plants: Vec<Plant<f32>> = batch.plants.iter().map(|p| p.to::<f32>()).collect();
+        let gains: Vec<Gains<f32>> = batch.controllers.iter().map(|g| g.to::<f32>()).collect();
+        timings.upload += t.elapsed();
+
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let mut out: Vec<State<f32>> = Vec::with_capacity(n);
+        let mut sub_batches = 0;
+        let mut dispatches = 0;
+        let mut lo = 0;
+        while lo < n {
+            let hi = (lo + per_sub).min(n);
+            let m = hi - lo;
+            sub_batches += 1;
+
+            // Upload.
+            let t = Instant::now();
+            let g_slice = if per_plant {
+                &gains[lo..hi]
+            } else {
+                &gains[..1]
+            };
+            let states: Vec<State<f32>> = (lo..hi)
+                .map(|i| State::initial(&plants[i], &gains[if per_plant { i } else { 0 }]))
+                .collect();
+            let params_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("params"),
+                size: std::mem::size_of::<Params>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let plants_buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("plants"),
+                    contents: bytemuck::cast_slice(&plants[lo..hi]),
+                    usage,
+                });
+            let gains_buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("gains"),
+                    contents: bytemuck::cast_slice(g_slice),
+                    usage,
+                });
+            let ref_len = (2 * chunk.min(steps.max(1)) as usize + 1).min(refs.len());
+            let refs_buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("refs"),
+                    contents: bytemuck::cast_slice(&refs[..ref_len]),
+                    usage,
+                });
+            let states_buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("states"),
+                    contents: bytemuck::cast_slice(&states),
+                    usage: usage | wgpu::BufferUsages::COPY_SRC,
+                });
+            let bytes = std::mem::size_of_val(states.as_slice()) as u64;
+            let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("afsmc"),
+                layout: &self.bind_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: params_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: plants_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: gains_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: refs_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: states_buf.as_entire_binding(),
+                    },
+                ],
+            });
+            timings.upload += t.elapsed();
+
+            // Stepping: one dispatch per chunk, each waited for (bounded by the timeout).
+            let t = Instant::now();
+            let groups = (m as u32).div_ceil(WORKGROUP_SIZE);
+            let mut k0 = 0u32;
+            while k0 < steps {
+                let ns = chunk.min(steps - k0);
+                let p = Params::new(&c, k0, ns, m as u32, per_plant);
+                self.queue
+                    .write_buffer(&params_buf, 0, bytemuck::bytes_of(&p));
+                let r = &refs[2 * k0 as usize..=2 * (k0 + ns) as usize];
+                self.queue
+                    .write_buffer(&refs_buf, 0, bytemuck::cast_slice(r));
+                let mut enc = self
+                    .device
+                    .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                        label: Some("afsmc chunk"),
+                    });
+                {
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some("afsmc step"),
+                        timestamp_writes: None,
+                    });
+                    pass.set_pipeline(&self.pipeline);
+                    pass.set_bind_group(0, &bind, &[]);
+                    pass.dispatch_workgroups(groups, 1, 1);
+                }
+                let idx = self.queue.submit([enc.finish()]);
+                self.wait(idx, opts.timeout)?;
+                dispatches += 1;
+                k0 += ns;
+                progress(lo as u64 * batch.steps + m as u64 * k0 as u64);
+            }
+            timings.stepping += t.elapsed();
+
+            // Read-back.
+            let t = Instant::now();
+            let mut enc = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("afsmc readback"),
+                });
+            enc.copy_buffer_to_buffer(&states_buf, 0, &readback, 0, bytes);
+            let idx = self.queue.submit([enc.finish()]);
+            let (tx, rx) = mpsc::channel();
+            readback.map_async(wgpu::MapMode::Read, .., move |r| {
+                let _ = tx.send(r);
+            });
+            self.wait(idx, opts.timeout)?;
+            // The callback has run once the wait returns; a short grace for backends that
+            // deliver it on the next poll.
+            let mapped = match rx.recv_timeout(Duration::from_millis(1)) {
+                Ok(r) => r,
+                Err(_) => {
+                    let _ = self.device.poll(wgpu::PollType::Wait {
+                        submission_index: None,
+                        timeout: Some(opts.timeout),
+                    });
+                    rx.recv_timeout(opts.timeout)
+                        .map_err(|_| GpuError::Map("the mapping callback never ran".into()))?
+                }
+            };
+            mapped.map_err(|e| GpuError::Map(e.to_string()))?;
+            {
+                let view = readback
+                    .get_mapped_range(..)
+                    .map_err(|e| GpuError::Map(e.to_string()))?;
+                out.extend(bytemuck::pod_collect_to_vec::<u8, State<f32>>(&view));
+            }
+            readback.unmap();
+            timings.readback += t.elapsed();
+            if steps == 0 {
+                progress(hi as u64 * batch.steps);
+            }
+            lo = hi;
+        }
+
+        let t = Instant::now();
+        let metrics = out
+            .iter()
+            .enumerate()
+            .map(|(i, st)| {
+                let g = &batch.controller_for(i).gains;
+                Metrics::from_state(st, 0, batch.steps, batch.dt, &g.theta0, g.mu0)
+            })
+            .collect();
+        timings.readback += t.elapsed();
+        Ok(GpuRun {
+            metrics,
+            timings,
+            sub_batches,
+            dispatches,
+        })
+    }
+}
+
+/// [`Backend`] on a shared [`GpuContext`].
+#[derive(Debug)]
+pub struct GpuBackend {
+    ctx: Arc<GpuContext>,
+    pub options: GpuOptions,
+    last: Mutex<Option<GpuRunInfo>>,
+}
+
+/// What the last run of a [`GpuBackend`] cost.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GpuRunInfo {
+    pub timings: GpuTimings,
+    pub sub_batches: usize,
+    pub dispatches: usize,
+}
+
+impl GpuBackend {
+    pub fn new(ctx: Arc<GpuContext>) -> Self {
+        Self::with_options(ctx, GpuOptions::default())
+    }
+
+    pub fn with_options(ctx: Arc<GpuContext>, options: GpuOptions) -> Self {
+        GpuBackend {
+            ctx,
+            options,
+            last: Mutex::new(None),
+        }
+    }
+
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+
+    /// Timings of the last successful [`Backend::run`].
+    pub fn last_run(&self) -> Option<GpuRunInfo> {
+        self.last.lock().ok().and_then(|l| *l)
+    }
+}
+
+impl Backend for GpuBackend {
+    fn name(&self) -> String {
+        format!("gpu ({}, {})", self.ctx.info.name, self.ctx.info.backend)
+    }
+
+    fn run(
+        &self,
+        batch: &Batch,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<Metrics>, SimError> {
+        let r = self.ctx.run(batch, &self.options, progress)?;
+        if let Ok(mut l) = self.last.lock() {
+            *l = Some(GpuRunInfo {
+                timings: r.timings,
+                sub_batches: r.sub_batches,
+                dispatches: r.dispatches,
+            });
+        }
+        Ok(r.metrics)
+    }
+}
