@@ -1,0 +1,522 @@
+//! GPU (`shaders/afsmc.wgsl`) against the CPU twin (`sim::step` in f32), and the CPU f32
+//! path against f64, on batches of randomly perturbed plants.
+//!
+//! GPU tests print `SKIPPED: no GPU adapter ...` and pass when wgpu finds no adapter, unless
+//! `AFSMC_REQUIRE_GPU=1` (then they fail). `AFSMC_GPU_ADAPTER=<substring or backend>` picks
+//! the adapter. All tests of this file share one `GpuContext`.
+//!
+//! Comparison: `|a − b| ≤ tol · max(|a|, |b|) + FLOOR` on every metric of `Metrics::all()`,
+//! every θ entry and μ̂, with `FLOOR = 1e-12` (absolute, in the metric's unit: only
+//! quantities that are zero on one side, such as a diverged plant's empty sums, lean on it).
+//! The worst relative difference `|a − b| / max(|a|, |b|)` is printed on success too.
+
+use afsmc::control::{ControllerKind, GainSpec, NSETS};
+use afsmc::model::{ArmParams, PlantSpec};
+use afsmc::sim::cpu::{CpuBackend, Precision};
+use afsmc::sim::gpu::{GpuContext, GpuError, GpuOptions};
+use afsmc::sim::{Backend, Batch, Bounds, ControllerSpec, Metrics, Mode};
+use std::sync::{Arc, OnceLock};
+use std::time::Instant;
+
+const DT: f64 = 1e-4;
+const N: usize = 256;
+const FLOOR: f64 = 1e-12;
+
+// ---------------------------------------------------------------------------------------
+// Shared GPU context.
+
+static CTX: OnceLock<Option<Arc<GpuContext>>> = OnceLock::new();
+
+fn gpu() -> Option<Arc<GpuContext>> {
+    let require = std::env::var("AFSMC_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    let ctx = CTX.get_or_init(|| {
+        let filter = std::env::var("AFSMC_GPU_ADAPTER").ok();
+        match GpuContext::new(filter.as_deref()) {
+            Ok(c) => {
+                let a = c.adapter();
+                eprintln!(
+                    "GPU adapter: {} ({}, {}, driver {} {}), pipeline {:?}",
+                    a.name,
+                    a.backend,
+                    a.device_type,
+                    a.driver,
+                    a.driver_info,
+                    c.pipeline_time()
+                );
+                Some(Arc::new(c))
+            }
+            Err(GpuError::NoAdapter(m)) => {
+                eprintln!("no GPU adapter found{m}");
+                None
+            }
+            Err(e) => panic!("GPU context: {e}"),
+        }
+    });
+    if ctx.is_none() {
+        if require {
+            panic!("no GPU adapter and AFSMC_REQUIRE_GPU=1");
+        }
+        println!("SKIPPED: no GPU adapter (set AFSMC_REQUIRE_GPU=1 to make this a failure)");
+    }
+    ctx.clone()
+}
+
+fn run_gpu(ctx: &GpuContext, b: &Batch, opts: &GpuOptions) -> Vec<Metrics> {
+    let t = Instant::now();
+    let r = ctx.run(b, opts, &|_| {}).expect("GPU run");
+    eprintln!(
+        "  gpu: {} plants × {} steps in {:.2?} (upload {:.2?}, stepping {:.2?}, readback {:.2?}; {} dispatches, {} sub-batches)",
+        b.plants.len(),
+        b.steps,
+        t.elapsed(),
+        r.timings.upload,
+        r.timings.stepping,
+        r.timings.readback,
+        r.dispatches,
+        r.sub_batches
+    );
+    r.metrics
+}
+
+fn run_cpu(b: &Batch, p: Precision) -> Vec<Metrics> {
+    CpuBackend::new(p).run(b, &|_| {}).expect("CPU run")
+}
+
+// ---------------------------------------------------------------------------------------
+// Batches.
+
+/// splitmix64: a small seeded generator, enough for test perturbations.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+    /// `x · (1 ± frac)`.
+    fn perturb(&mut self, x: f64, frac: f64) -> f64 {
+        x * self.range(1.0 - frac, 1.0 + frac)
+    }
+}
+
+fn perturbed_plant(r: &mut Rng) -> PlantSpec {
+    let mut p = PlantSpec::paper();
+    let a = &mut p.arm;
+    a.m1 = r.perturb(a.m1, 0.2);
+    a.m2 = r.perturb(a.m2, 0.2);
+    a.l1 = r.perturb(a.l1, 0.2);
+    a.l2 = r.perturb(a.l2, 0.2);
+    a.s1 = r.perturb(a.s1, 0.2).min(a.l1);
+    a.s2 = r.perturb(a.s2, 0.2).min(a.l2);
+    a.i1 = r.perturb(a.i1, 0.2);
+    a.i2 = r.perturb(a.i2, 0.2);
+    if r.unit() < 0.3 {
+        a.payload = r.range(0.0, 0.2);
+    }
+    for j in 0..2 {
+        p.dist_amp[j] = r.range(0.5, 1.5);
+        p.dist_freq[j] = r.range(0.3, 2.0);
+        p.dist_phase[j] = r.unit();
+        if r.unit() < 0.5 {
+            p.viscous[j] = r.range(0.0, 0.1);
+            p.coulomb[j] = r.range(0.0, 0.2);
+        }
+        p.e0[j] = r.range(-0.02, 0.02);
+        p.ed0[j] = r.range(-0.05, 0.05);
+    }
+    p.coulomb_vs = r.range(0.005, 0.05);
+    p.validate("plant").expect("perturbed plant is physical");
+    p
+}
+
+fn perturbed_controller(r: &mut Rng) -> ControllerSpec {
+    let mut g = GainSpec::paper_defaults();
+    for j in 0..2 {
+        g.lambda[j] = r.perturb(g.lambda[j], 0.2);
+        g.a[j] = r.perturb(g.a[j], 0.2);
+        g.k[j] = r.perturb(g.k[j], 0.2);
+    }
+    g.sigma = r.perturb(g.sigma, 0.2);
+    g.eta = r.perturb(g.eta, 0.2);
+    g.gamma = r.perturb(g.gamma, 0.2);
+    g.eps = r.perturb(g.eps, 0.2);
+    g.mu0 = r.perturb(g.mu0, 0.2);
+    let mut model = ArmParams::paper();
+    model.m2 = r.perturb(model.m2, 0.1);
+    g.validate("gains").expect("perturbed gains are usable");
+    ControllerSpec { gains: g, model }
+}
+
+fn batch(kind: ControllerKind, mode: Mode, horizon: f64, seed: u64, per_plant: bool) -> Batch {
+    let mut b = Batch::paper(kind, mode, DT, horizon).expect("paper reference");
+    let mut r = Rng(seed);
+    b.plants = (0..N).map(|_| perturbed_plant(&mut r)).collect();
+    if per_plant {
+        b.controllers = (0..N).map(|_| perturbed_controller(&mut r)).collect();
+    }
+    b
+}
+
+// ---------------------------------------------------------------------------------------
+// Comparison.
+
+/// Every compared value of one plant: `Metrics::all()` (μ̂ included), then the ten θ
+/// entries as deviations `Δθ = θ − θ0` from the controller's initial consequents.
+fn values(m: &Metrics, theta0: &[[f64; NSETS]; 2]) -> Vec<(String, f64)> {
+    let mut v: Vec<(String, f64)> = m
+        .all()
+        .into_iter()
+        .map(|(n, x)| (n.to_string(), x))
+        .collect();
+    for (i, row) in m.theta.iter().enumerate() {
+        for (l, x) in row.iter().enumerate() {
+            v.push((format!("dtheta[{i}][{l}]"), x - theta0[i][l]));
+        }
+    }
+    v
+}
+
+/// The scale a value is compared at: its own magnitude for the metrics; for a `Δθ` entry
+/// the largest `|Δθ|` of that joint (norm-wise: the ZO entry integrates `η s ξ` with `s`
+/// changing sign, so its small final value is a cancellation whose relative error says
+/// nothing about the twin).
+fn scales(va: &[(String, f64)], vb: &[(String, f64)]) -> Vec<f64> {
+    let nm = va.len() - 2 * NSETS;
+    let mut s: Vec<f64> = va
+        .iter()
+        .zip(vb)
+        .map(|((_, x), (_, y))| x.abs().max(y.abs()))
+        .collect();
+    for i in 0..2 {
+        let r = nm + i * NSETS..nm + (i + 1) * NSETS;
+        let m = s[r.clone()].iter().cloned().fold(0.0, f64::max);
+        s[r].iter_mut().for_each(|x| *x = m);
+    }
+    s
+}
+
+#[derive(Debug, Default)]
+struct Worst {
+    rel: f64,
+    metric: String,
+    plant: usize,
+    a: f64,
+    b: f64,
+    failures: usize,
+}
+
+/// Compare two result sets; diverged flags must agree exactly.
+fn compare(label: &str, batch: &Batch, a: &[Metrics], b: &[Metrics], tol: f64) -> Worst {
+    assert_eq!(a.len(), b.len(), "{label}: result counts differ");
+    let mut w = Worst::default();
+    let mut wt = Worst::default();
+    let mut failures = 0;
+    let mut first_fail = None;
+    for (i, (ma, mb)) in a.iter().zip(b).enumerate() {
+        assert_eq!(
+            ma.diverged, mb.diverged,
+            "{label}: plant {i} diverged flag differs ({:?} vs {:?})",
+            ma.diverged_at, mb.diverged_at
+        );
+        let theta0 = &batch.controller_for(i).gains.theta0;
+        let (va, vb) = (values(ma, theta0), values(mb, theta0));
+        for (((name, x), (_, y)), s) in va.iter().zip(&vb).zip(scales(&va, &vb)) {
+            let y = *y;
+            let d = (x - y).abs();
+            let rel = if s > 0.0 { d / s } else { 0.0 };
+            let ok = d <= tol * s + FLOOR;
+            if !ok {
+                failures += 1;
+                first_fail.get_or_insert((i, name.clone(), *x, y));
+            }
+            let slot = if name.starts_with("dtheta") {
+                &mut wt
+            } else {
+                &mut w
+            };
+            if rel > slot.rel && (d > FLOOR || !ok) {
+                *slot = Worst {
+                    rel,
+                    metric: name.clone(),
+                    plant: i,
+                    a: *x,
+                    b: y,
+                    failures: 0,
+                };
+            }
+        }
+    }
+    let show = |w: &Worst| {
+        format!(
+            "{:.3e} ({} of plant {}: {:e} vs {:e})",
+            w.rel, w.metric, w.plant, w.a, w.b
+        )
+    };
+    if let Some((i, n, x, y)) = first_fail {
+        panic!(
+            "{label}: {failures} values beyond tol {tol:e} (+{FLOOR:e}); worst metric {}; worst Δθ {}; first failing: {n} of plant {i} ({x:e} vs {y:e})",
+            show(&w),
+            show(&wt)
+        );
+    }
+    println!(
+        "{label}: worst relative difference: metrics {}; Δθ (norm-wise) {}; tol {tol:e}",
+        show(&w),
+        show(&wt)
+    );
+    w.failures = failures;
+    if wt.rel > w.rel {
+        wt
+    } else {
+        w
+    }
+}
+
+/// Bitwise equality of two result sets.
+fn identical(label: &str, a: &[Metrics], b: &[Metrics]) {
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        let z = [[0.0; NSETS]; 2];
+        for ((n, p), (_, q)) in values(x, &z).iter().zip(values(y, &z)) {
+            assert!(
+                p.to_bits() == q.to_bits(),
+                "{label}: plant {i} {n}: {p:e} vs {q:e} (not bitwise equal)"
+            );
+        }
+        assert_eq!(x.diverged, y.diverged);
+        assert_eq!(
+            x.diverged_at.map(f64::to_bits),
+            y.diverged_at.map(f64::to_bits)
+        );
+        assert_eq!(x.steps, y.steps);
+    }
+    println!("{label}: bitwise identical ({} plants)", a.len());
+}
+
+// ---------------------------------------------------------------------------------------
+// Tests that need no adapter.
+
+#[test]
+fn cpu_f32_vs_f64() {
+    // Measured worst: 1.6e-5 on the metrics (task.y.pos.max), 2.7e-5 on Δθ (norm-wise), over
+    // 1 s at dt = 1e-4: f32 keeps its digits thanks to the deviation states and blocked sums.
+    // Bound 1e-4.
+    let b = batch(ControllerKind::Afsmc, Mode::Continuous, 1.0, 11, false);
+    let a = run_cpu(&b, Precision::F32);
+    let c = run_cpu(&b, Precision::F64);
+    compare("cpu-f32 vs cpu-f64 (afsmc)", &b, &a, &c, 1e-4);
+}
+
+#[test]
+fn shader_errors_are_typed() {
+    match afsmc::sim::gpu::validate_shader("fn main( {") {
+        Err(GpuError::ShaderParse(m)) => assert!(!m.is_empty()),
+        other => panic!("expected a parse error, got {other:?}"),
+    }
+    match afsmc::sim::gpu::validate_shader("fn f() -> f32 { return 1u; }") {
+        Err(GpuError::ShaderParse(_)) | Err(GpuError::ShaderValidation(_)) => {}
+        other => panic!("expected a validation error, got {other:?}"),
+    }
+    afsmc::sim::gpu::validate_shader(afsmc::sim::gpu::SHADER_SOURCE).expect("kernel validates");
+}
+
+// ---------------------------------------------------------------------------------------
+// GPU vs CPU-f32.
+
+fn parity(kind: ControllerKind, mode: Mode, per_plant: bool, seed: u64, tol: f64) -> Option<Worst> {
+    let ctx = gpu()?;
+    let b = batch(kind, mode, 1.0, seed, per_plant);
+    let g = run_gpu(&ctx, &b, &GpuOptions::default());
+    let c = run_cpu(&b, Precision::F32);
+    let label = format!(
+        "gpu vs cpu-f32 ({kind}, {mode:?}{})",
+        if per_plant { ", per-plant gains" } else { "" }
+    );
+    Some(compare(&label, &b, &g, &c, tol))
+}
+
+#[test]
+fn parity_afsmc() {
+    parity(ControllerKind::Afsmc, Mode::Continuous, false, 1, 1e-5);
+}
+
+#[test]
+fn parity_smc_fuzzy() {
+    parity(ControllerKind::SmcFuzzy, Mode::Continuous, false, 2, 1e-5);
+}
+
+#[test]
+fn parity_smc_fixed() {
+    // smc-fixed switches K·sgn(s): once s is within rounding of 0, one ulp of difference
+    // flips the sign and moves τ by 2K (30 N·m) for that stage. The loop stays stable, so
+    // the state differences stay small, but the chattering metrics (tv, Δτ sums) and torque
+    // RMS pick up whole flips. Bound measured, see the printed figure.
+    parity(ControllerKind::SmcFixed, Mode::Continuous, false, 3, 1e-2);
+}
+
+#[test]
+fn parity_sampled() {
+    // A digital controller every 5 steps (T_c = 0.5 ms). The paper's gains put the fast mode
+    // at λ ≈ 9200/s (sim::stability), so T_c·λ > 2 and the held-torque loop is unstable; the
+    // gains are softened (A = 20, θ0 and μ0 scaled down: λ ≈ 1200/s, T_c·λ ≈ 0.6) so that
+    // this is a parity test of a stable loop. The unstable case is in `divergence_flags`.
+    let Some(ctx) = gpu() else { return };
+    let mut b = batch(
+        ControllerKind::Afsmc,
+        Mode::Sampled { every: 5 },
+        1.0,
+        4,
+        false,
+    );
+    let g = &mut b.controllers[0].gains;
+    g.a = [20.0, 20.0];
+    g.theta0 = g.theta0.map(|r| r.map(|x| 0.1 * x));
+    g.mu0 = 0.2;
+    let gm = run_gpu(&ctx, &b, &GpuOptions::default());
+    let c = run_cpu(&b, Precision::F32);
+    let nd = c.iter().filter(|m| m.diverged).count();
+    assert_eq!(nd, 0, "the softened sampled loop should be stable");
+    compare("gpu vs cpu-f32 (afsmc, sampled every 5)", &b, &gm, &c, 1e-5);
+}
+
+#[test]
+fn parity_per_plant_gains() {
+    parity(ControllerKind::Afsmc, Mode::Continuous, true, 5, 1e-5);
+}
+
+// ---------------------------------------------------------------------------------------
+// GPU invariances.
+
+#[test]
+fn chunking_and_split_invariance() {
+    let Some(ctx) = gpu() else { return };
+    // 2500 steps: the blocked sums flush twice, at steps 1024 and 2048, inside chunks.
+    let b = batch(
+        ControllerKind::Afsmc,
+        Mode::Sampled { every: 7 },
+        0.25,
+        6,
+        true,
+    );
+    let all = GpuOptions {
+        chunk_steps: b.steps as u32,
+        ..Default::default()
+    };
+    let reference = run_gpu(&ctx, &b, &all);
+    for chunk in [1, 97] {
+        let opts = GpuOptions {
+            chunk_steps: chunk,
+            ..Default::default()
+        };
+        let m = run_gpu(&ctx, &b, &opts);
+        identical(&format!("chunks of {chunk} vs one chunk"), &m, &reference);
+    }
+    let split = GpuOptions {
+        max_plants_per_dispatch: Some(100),
+        ..all
+    };
+    identical(
+        "3 sub-batches vs one",
+        &run_gpu(&ctx, &b, &split),
+        &reference,
+    );
+}
+
+#[test]
+fn order_invariance() {
+    let Some(ctx) = gpu() else { return };
+    let b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.25, 7, true);
+    let perm: Vec<usize> = {
+        let mut r = Rng(99);
+        let mut p: Vec<usize> = (0..N).collect();
+        for i in (1..N).rev() {
+            p.swap(i, (r.next() % (i as u64 + 1)) as usize);
+        }
+        p
+    };
+    let mut bp = b.clone();
+    bp.plants = perm.iter().map(|&i| b.plants[i]).collect();
+    bp.controllers = perm.iter().map(|&i| b.controllers[i]).collect();
+    let m = run_gpu(&ctx, &b, &GpuOptions::default());
+    let mp = run_gpu(&ctx, &bp, &GpuOptions::default());
+    let expected: Vec<Metrics> = perm.iter().map(|&i| m[i].clone()).collect();
+    identical("permuted batch vs permuted results", &mp, &expected);
+}
+
+#[test]
+fn divergence_flags() {
+    let Some(ctx) = gpu() else { return };
+    // Half the plants start 0.05 rad off on joint 1, the bound is 0.02 rad: those diverge
+    // at once; the others never come near the bound.
+    let mut b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.25, 8, false);
+    for (i, p) in b.plants.iter_mut().enumerate() {
+        p.e0 = if i % 2 == 0 {
+            [0.05, 0.0]
+        } else {
+            [0.001, -0.001]
+        };
+    }
+    b.bounds = Bounds {
+        e_max: 0.02,
+        ed_max: 100.0,
+    };
+    // And a few blow up mid-run: a disturbance far beyond what the law can reject.
+    for p in b.plants.iter_mut().skip(1).step_by(16) {
+        p.dist_amp = [400.0, 400.0];
+    }
+    let g = run_gpu(&ctx, &b, &GpuOptions::default());
+    let c = run_cpu(&b, Precision::F32);
+    let nd = g.iter().filter(|m| m.diverged).count();
+    assert!(nd > N / 2 && nd < N, "{nd} of {N} diverged");
+    for (i, (x, y)) in g.iter().zip(&c).enumerate() {
+        assert_eq!(x.diverged, y.diverged, "plant {i}");
+        assert_eq!(x.diverged_at, y.diverged_at, "plant {i}: divergence time");
+    }
+    compare("gpu vs cpu-f32 (divergence batch)", &b, &g, &c, 1e-5);
+    println!("{nd} of {N} plants diverged (bounds), same flags and times on both");
+
+    // Genuine instability: the paper's gains under a digital controller every 10 steps
+    // (T_c·λ_fast ≈ 9 > 2). Flags and divergence times must agree; the metrics of the growing
+    // trajectories amplify the twins' ulp differences (measured ~3e-5), hence 1e-4 here.
+    let b = batch(
+        ControllerKind::Afsmc,
+        Mode::Sampled { every: 10 },
+        0.25,
+        10,
+        false,
+    );
+    let g = run_gpu(&ctx, &b, &GpuOptions::default());
+    let c = run_cpu(&b, Precision::F32);
+    let nd = c.iter().filter(|m| m.diverged).count();
+    assert!(nd > 0, "the sampled loop at T_c·λ ≈ 9 should diverge");
+    for (i, (x, y)) in g.iter().zip(&c).enumerate() {
+        assert_eq!(x.diverged, y.diverged, "plant {i} (unstable sampled)");
+        assert_eq!(
+            x.diverged_at, y.diverged_at,
+            "plant {i}: divergence time (unstable)"
+        );
+    }
+    compare("gpu vs cpu-f32 (unstable sampled)", &b, &g, &c, 1e-4);
+    println!("{nd} of {N} plants diverged (unstable sampled loop), same flags and times");
+}
+
+#[test]
+fn invalid_batch_is_an_error() {
+    let Some(ctx) = gpu() else { return };
+    let mut b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.01, 9, false);
+    b.controllers = vec![b.controllers[0]; 3];
+    match ctx.run(&b, &GpuOptions::default(), &|_| {}) {
+        Err(GpuError::Invalid(_)) => {}
+        other => panic!("expected GpuError::Invalid, got {other:?}"),
+    }
+}
