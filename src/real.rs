@@ -40,7 +40,7 @@ pub trait Real:
     fn gt(self, o: Self) -> Self::Mask;
     /// Lane-wise `if m { a } else { b }`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
-    /// Lane-wise "is finite".
+    /// Lane-wise "is finite". Twin: `fn finite` in `shaders/afsmc.wgsl` (on the bits).
     fn finite(self) -> Self::Mask;
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
@@ -55,6 +55,8 @@ pub trait Real:
     fn from_lanes(xs: &[f64]) -> Self;
 
     /// `sgn(x)` with `sgn(0) = 0`, as WGSL's `sign`.
+    ///
+    /// Twin: `fn sgn` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     fn sgn(self) -> Self {
         let z = Self::c(0.0);
@@ -65,6 +67,8 @@ pub trait Real:
         )
     }
     /// `x − floor(x)`, as WGSL's `fract`.
+    ///
+    /// Twin: `fn fract_r` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     fn fract(self) -> Self {
         self - self.floor()
@@ -105,6 +109,7 @@ macro_rules! impl_real_float {
                 <$t>::floor(self)
             }
             // WGSL's max/min: written as selects so a NaN argument propagates the same way.
+            // Twin: `fn rmax` in `shaders/afsmc.wgsl` (a `select`, not WGSL's `max`).
             #[inline(always)]
             fn max(self, o: Self) -> Self {
                 if self > o {

@@ -228,6 +228,8 @@ impl GainSpec {
 
 /// Controller parameters in the simulation scalar. `#[repr(C)]`, all fields `T`: for
 /// `T = f32` it is the `Gains` struct of the WGSL kernel.
+///
+/// Twin: `struct Gains` in `shaders/afsmc.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains<T> {
@@ -247,6 +249,8 @@ pub struct Gains<T> {
 }
 
 /// The adaptive states: fuzzy consequents θ per joint and the robust estimate μ̂.
+///
+/// Twin: `struct Adapt` in `shaders/afsmc.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Adapt<T> {
@@ -264,6 +268,8 @@ impl<T: Real> Adapt<T> {
 }
 
 /// What the law returns: the torque, the adaptive rates, and its parts (for traces).
+///
+/// Twin: `struct LawOut` in `shaders/afsmc.wgsl`.
 #[derive(Debug, Clone, Copy)]
 pub struct LawOut<T> {
     pub tau: [T; 2],
@@ -276,6 +282,7 @@ pub struct LawOut<T> {
     pub tau_r: [T; 2],
 }
 
+/// Twin: `fn dot5` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn dot5<T: Real>(a: &[T; NSETS], b: &[T; NSETS]) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4]

@@ -210,6 +210,8 @@ pub struct Dyn<T> {
 
 /// Trigonometric functions of one configuration, computed once per RK4 stage and shared by
 /// the plant and the controller (both see the same `q`).
+///
+/// Twin: `struct Pose` in `shaders/afsmc.wgsl`.
 #[derive(Debug, Clone, Copy)]
 pub struct Pose<T> {
     pub c1: T,
@@ -219,6 +221,7 @@ pub struct Pose<T> {
 }
 
 impl<T: Real> Pose<T> {
+    /// Twin: `fn pose_new` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn new(q: [T; 2]) -> Self {
         Pose {
@@ -232,6 +235,8 @@ impl<T: Real> Pose<T> {
 
 impl<T: Real> Dyn<T> {
     /// `(M11, M12, M22)` at `cos q2`.
+    ///
+    /// Twin: `fn mass` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn mass(&self, c2: T) -> (T, T, T) {
         let m12 = self.p2 + self.p3 * c2;
@@ -239,6 +244,8 @@ impl<T: Real> Dyn<T> {
     }
 
     /// `C(q, q̇) v` for the Christoffel factorization (MODEL.md).
+    ///
+    /// Twin: `fn coriolis_times` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn coriolis_times(&self, s2: T, qdot: [T; 2], v: [T; 2]) -> [T; 2] {
         let h = self.p3 * s2;
@@ -249,6 +256,8 @@ impl<T: Real> Dyn<T> {
     }
 
     /// `G(q)`.
+    ///
+    /// Twin: `fn gravity` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn gravity(&self, c1: T, c12: T) -> [T; 2] {
         let g2 = self.gb * c12;
@@ -256,6 +265,8 @@ impl<T: Real> Dyn<T> {
     }
 
     /// `M(q) a + C(q, q̇) v + G(q)`: the model-based torque (`v = q̇` gives the inverse dynamics).
+    ///
+    /// Twin: `fn torque` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn torque(&self, pose: &Pose<T>, qdot: [T; 2], v: [T; 2], a: [T; 2]) -> [T; 2] {
         let (m11, m12, m22) = self.mass(pose.c2);
@@ -268,6 +279,8 @@ impl<T: Real> Dyn<T> {
     }
 
     /// Solve `M(q) x = b` (2×2, Cramer's rule; `M` is positive definite).
+    ///
+    /// Twin: `fn solve_mass` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn solve_mass(&self, c2: T, b: [T; 2]) -> [T; 2] {
         let (m11, m12, m22) = self.mass(c2);
@@ -281,6 +294,8 @@ impl<T: Real> Dyn<T> {
 
 /// Everything about one perturbed plant that the simulation reads. `#[repr(C)]` and all
 /// fields `T`: for `T = f32` it is the `Plant` struct of the WGSL kernel, field for field.
+///
+/// Twin: `struct Plant` in `shaders/afsmc.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plant<T> {
@@ -302,6 +317,8 @@ pub struct Plant<T> {
 
 impl<T: Real> Plant<T> {
     /// Friction torque `F(q̇)`.
+    ///
+    /// Twin: `fn friction` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn friction(&self, qdot: [T; 2]) -> [T; 2] {
         let vs2 = self.coulomb_vs * self.coulomb_vs;
@@ -313,6 +330,8 @@ impl<T: Real> Plant<T> {
 
     /// The disturbance `d(t)`; the phase is reduced with `fract` before the `2π` so f32 and
     /// f64 agree at large `t`.
+    ///
+    /// Twin: `fn disturbance` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn disturbance(&self, t: T) -> [T; 2] {
         let tau = T::c(std::f64::consts::TAU);
@@ -323,6 +342,8 @@ impl<T: Real> Plant<T> {
     }
 
     /// Joint acceleration `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`.
+    ///
+    /// Twin: `fn accel` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn accel(&self, pose: &Pose<T>, qdot: [T; 2], tau: [T; 2], t: T) -> [T; 2] {
         let z = T::c(0.0);

@@ -151,6 +151,8 @@ pub trait Backend {
 
 /// The per-plant simulation state. `#[repr(C)]`, all fields `T`: for `T = f32` it is the
 /// `State` struct of the WGSL kernel, field for field (see the layout test).
+///
+/// Twin: `struct State` in `shaders/afsmc.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct State<T> {
@@ -204,6 +206,8 @@ impl<T: Real> State<T> {
 }
 
 /// `θ = θ0 + Δθ`, `μ̂ = μ0 + Δμ̂`.
+///
+/// Twin: `fn adapt_of` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn adapt_of<T: Real>(g: &Gains<T>, y: &[T; NY]) -> Adapt<T> {
     let mut theta = g.theta0;
@@ -254,6 +258,8 @@ impl<T: Real> StepConsts<T> {
 }
 
 /// Time of half-step `j` (`t = j·dt/2`), computed as the shader does: `(k + frac)·dt`.
+///
+/// Twin: `fn stage_time` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn stage_time<T: Real>(k: u32, half: bool, dt: T) -> T {
     let kk = T::c(k as f64);
@@ -266,6 +272,8 @@ fn stage_time<T: Real>(k: u32, half: bool, dt: T) -> T {
 
 /// What a stage of the closed loop gives: `ẏ` and the torque applied.
 /// With `held = Some(τ)` (sampled mode) the law is not evaluated and the adaptive rates are 0.
+///
+/// Twin: `fn deriv` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn deriv<T: Real>(
     c: &StepConsts<T>,
@@ -304,6 +312,7 @@ fn deriv<T: Real>(
     (dy, tau)
 }
 
+/// Twin: `fn axpy` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn axpy<T: Real>(y: &[T; NY], h: T, k: &[T; NY]) -> [T; NY] {
     let mut o = *y;
