@@ -345,6 +345,9 @@ fn parity(kind: ControllerKind, mode: Mode, per_plant: bool, seed: u64, tol: f64
     Some(compare(&label, &b, &g, &c, tol))
 }
 
+// afsmc and smc-fuzzy: tolerance 1e-5. Measured worst (lavapipe Vulkan / llvmpipe GL):
+// afsmc 1.2e-6 / 1.1e-6, smc-fuzzy 3.1e-6 / 3.1e-6, sampled 8.1e-7, per-plant gains 1.8e-6.
+// What remains is the drivers' sin/cos/exp/sqrt/division accuracy and FMA contraction.
 #[test]
 fn parity_afsmc() {
     parity(ControllerKind::Afsmc, Mode::Continuous, false, 1, 1e-5);
@@ -360,7 +363,8 @@ fn parity_smc_fixed() {
     // smc-fixed switches K·sgn(s): once s is within rounding of 0, one ulp of difference
     // flips the sign and moves τ by 2K (30 N·m) for that stage. The loop stays stable, so
     // the state differences stay small, but the chattering metrics (tv, Δτ sums) and torque
-    // RMS pick up whole flips. Bound measured, see the printed figure.
+    // RMS pick up whole flips. Measured worst: 1.1e-3 (joint1.pos.max) on lavapipe (Vulkan),
+    // 1.4e-6 on llvmpipe (GL, no flip in this batch): bound 1e-2, an order above.
     parity(ControllerKind::SmcFixed, Mode::Continuous, false, 3, 1e-2);
 }
 
@@ -408,6 +412,9 @@ fn chunking_and_split_invariance() {
         6,
         true,
     );
+    // Bitwise, not within a tolerance: a chunk boundary stores and reloads the exact f32
+    // state, the step index is global (BLOCK flushes, the k == 0 rule, the sampling instants)
+    // and every invocation runs the same instructions whatever its position in the dispatch.
     let all = GpuOptions {
         chunk_steps: b.steps as u32,
         ..Default::default()
@@ -519,4 +526,15 @@ fn invalid_batch_is_an_error() {
         Err(GpuError::Invalid(_)) => {}
         other => panic!("expected GpuError::Invalid, got {other:?}"),
     }
+}
+
+#[test]
+fn bench_reports_timings() {
+    let Some(ctx) = gpu() else { return };
+    let b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.05, 12, false);
+    let r = afsmc::sim::gpu::bench(&ctx, &b, &GpuOptions::default(), 1).expect("bench");
+    assert_eq!(r.plants, N);
+    assert!(r.plant_steps_per_s > 0.0);
+    assert_eq!(r.best.pipeline, ctx.pipeline_time());
+    println!("bench: {r:?}");
 }

@@ -771,3 +771,54 @@ impl Backend for GpuBackend {
         Ok(r.metrics)
     }
 }
+
+/// What [`bench`] measured.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GpuBench {
+    pub plants: usize,
+    pub steps: u64,
+    /// Timed runs (after one untimed warm-up run).
+    pub repeats: usize,
+    /// The fastest timed run, phase by phase (`pipeline` is the context's, paid once).
+    pub best: GpuTimings,
+    /// Plant-steps per second of the fastest run's stepping phase.
+    pub plant_steps_per_s: f64,
+    pub dispatches: usize,
+    pub sub_batches: usize,
+}
+
+/// Run `batch` once to warm up (driver JIT, allocations), then `repeats` times, and report
+/// the fastest run's timings. For `afsmc bench`.
+pub fn bench(
+    ctx: &GpuContext,
+    batch: &Batch,
+    opts: &GpuOptions,
+    repeats: usize,
+) -> Result<GpuBench, GpuError> {
+    let warm = ctx.run(batch, opts, &|_| {})?;
+    let mut best: Option<GpuRun> = None;
+    for _ in 0..repeats.max(1) {
+        let r = ctx.run(batch, opts, &|_| {})?;
+        if best
+            .as_ref()
+            .is_none_or(|b| r.timings.run_total() < b.timings.run_total())
+        {
+            best = Some(r);
+        }
+    }
+    let best = best.unwrap_or(warm);
+    let secs = best.timings.stepping.as_secs_f64();
+    Ok(GpuBench {
+        plants: batch.plants.len(),
+        steps: batch.steps,
+        repeats: repeats.max(1),
+        best: best.timings,
+        plant_steps_per_s: if secs > 0.0 {
+            batch.plant_steps() as f64 / secs
+        } else {
+            0.0
+        },
+        dispatches: best.dispatches,
+        sub_batches: best.sub_batches,
+    })
+}
