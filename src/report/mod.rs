@@ -10,3 +10,4 @@
 pub mod atomic;
 pub mod plot;
 pub mod progress;
+pub mod reproduce;
