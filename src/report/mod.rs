@@ -6,7 +6,9 @@
 //!   figures of a robustness study (histogram, ECDF, scatter, tornado).
 //! - [`atomic`]: write a file so that a reader, or a run killed half-way, sees either no
 //!   file or the complete one.
+//! - [`study`]: the output of a Monte Carlo study (summary.json, figures, report.md/html).
 
 pub mod atomic;
 pub mod plot;
 pub mod progress;
+pub mod study;

@@ -1,0 +1,2139 @@
+//! The report of a Monte Carlo study (`afsmc run` output).
+//!
+//! [`write_all`] writes, into one output folder and each file atomically (temp file, then
+//! rename), in this order, so that a run interrupted half-way leaves complete files only:
+//!
+//! 1. `study.resolved.toml`: the study with every default filled in (re-runnable as is);
+//! 2. `samples.csv`: one row per (controller, sample): parameters and every metric;
+//! 3. `summary.json`: `{"schema", "study_toml", "summary", "worst_replay", "nulls"}` —
+//!    the [`StudySummary`] and the f64 replay of the worst cases. **`null`** marks a
+//!    statistic that does not exist (no plant survived, fewer than 3 pairs, a constant
+//!    input); no number in the file is NaN or infinite (any non-finite value that would
+//!    reach it is written as `null` and reported through the log);
+//! 4. `figures/*.png` and `figures/*.svg`;
+//! 5. `report.md` and `report.html` (one self-contained file: inline CSS, every figure an
+//!    inline SVG, no external resource).
+//!
+//! Both reports are rendered from one document model, so they say the same thing. Every
+//! number in them comes from the summary (or, for the replay check, from the replay).
+//!
+//! Units in the reports: task-space errors in mm and mm/s, joint errors in mrad and
+//! mrad/s, torques in N·m, torque variation in N·m/s (the JSON and CSV keep SI units).
+
+use crate::mc::{self, ControllerSummary, StudyRun, StudySummary, KEY_METRICS};
+use crate::report::atomic::write_atomic_str;
+use crate::report::plot::{self, Figure, Panel, Series, Style};
+use crate::sim::{run_single, Mode, TracePoint};
+use crate::study::{Study, PARAMS};
+use anyhow::Context;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Largest number of points kept in one replay trace (the trace step is raised to fit).
+pub const MAX_TRACE_POINTS: u64 = 50_000;
+
+/// What `null` means in `summary.json` (written into the file as `"nulls"`).
+pub const NULLS_NOTE: &str = "null marks a statistic that does not exist (no non-diverged plant, \
+fewer than 3 pairs for a correlation or 2 for a paired difference, a constant input); \
+no number in this file is NaN or infinite";
+
+// ------------------------------------------------------------------------ worst-case replay
+
+/// One plant replayed in f64 on the CPU with a full trace.
+#[derive(Debug, Clone, Serialize)]
+pub struct CaseReplay {
+    /// Sample id (row of `samples.csv`); `None` for the nominal plant.
+    pub sample: Option<usize>,
+    /// The headline metric of the batch run (`None` for the nominal plant).
+    pub batch_value: Option<f64>,
+    /// The headline metric of the f64 replay (`None` if the replay diverged).
+    pub replay_value: Option<f64>,
+    /// `|replay − batch| / |replay|` (0 when both are 0).
+    pub rel_diff: Option<f64>,
+    pub diverged: bool,
+    pub diverged_at: Option<f64>,
+    #[serde(skip)]
+    pub trace: Vec<TracePoint>,
+}
+
+/// The replays of one controller: the nominal plant and its worst cases.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerReplay {
+    pub controller: String,
+    pub nominal: CaseReplay,
+    pub worst: Vec<CaseReplay>,
+}
+
+fn finite_opt(x: Option<f64>) -> Option<f64> {
+    x.filter(|v| v.is_finite())
+}
+
+/// Replay the nominal plant and the summary's worst cases of every controller in f64 on the
+/// CPU, with traces (in parallel over the cases).
+pub fn replay_worst(
+    study: &Study,
+    run: &StudyRun,
+    summary: &StudySummary,
+) -> anyhow::Result<Vec<ControllerReplay>> {
+    let reference = Arc::new(
+        study
+            .reference()
+            .context("building the reference for the replay")?,
+    );
+    let every = study
+        .trace_every
+        .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS))
+        .max(1);
+    // (controller, sample or None for nominal, batch value)
+    let mut jobs: Vec<(usize, Option<usize>, Option<f64>)> = Vec::new();
+    for (ci, cs) in summary.controllers.iter().enumerate() {
+        jobs.push((ci, None, None));
+        for w in &cs.worst {
+            jobs.push((ci, Some(w.sample), Some(w.value)));
+        }
+    }
+    let nominal = study.nominal_plant();
+    let headline = study.headline.as_str();
+    let results: Vec<CaseReplay> = jobs
+        .par_iter()
+        .map(|&(ci, sample, batch_value)| {
+            let plant = match sample {
+                Some(i) => run.plants[i],
+                None => nominal,
+            };
+            let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
+            let (m, trace) = run_single::<f64>(&batch, 0, Some(every));
+            let replay_value = if m.diverged {
+                None
+            } else {
+                finite_opt(m.get(headline))
+            };
+            let rel_diff = match (replay_value, finite_opt(batch_value)) {
+                (Some(r), Some(b)) => {
+                    let d = (r - b).abs();
+                    finite_opt(Some(if d == 0.0 {
+                        0.0
+                    } else {
+                        d / r.abs().max(b.abs())
+                    }))
+                }
+                _ => None,
+            };
+            CaseReplay {
+                sample,
+                batch_value: finite_opt(batch_value),
+                replay_value,
+                rel_diff,
+                diverged: m.diverged,
+                diverged_at: finite_opt(m.diverged_at),
+                trace,
+            }
+        })
+        .collect();
+    let mut out: Vec<ControllerReplay> = Vec::new();
+    for ((ci, sample, _), r) in jobs.iter().zip(results) {
+        if sample.is_none() {
+            out.push(ControllerReplay {
+                controller: study.controllers[*ci].name.clone(),
+                nominal: r,
+                worst: Vec::new(),
+            });
+        } else {
+            out.last_mut().expect("nominal first").worst.push(r);
+        }
+    }
+    Ok(out)
+}
+
+// ------------------------------------------------------------------------ units and numbers
+
+/// Display scale and unit of a metric (SI value × scale = displayed value).
+pub fn metric_unit(metric: &str) -> (f64, &'static str) {
+    let task = metric.starts_with("task.");
+    let joint = metric.starts_with("joint");
+    if metric == "mu" {
+        (1.0, "")
+    } else if task && metric.contains(".pos.") {
+        (1e3, "mm")
+    } else if task && metric.contains(".vel.") {
+        (1e3, "mm/s")
+    } else if joint && metric.contains(".pos.") {
+        (1e3, "mrad")
+    } else if joint && metric.contains(".vel.") {
+        (1e3, "mrad/s")
+    } else if metric.ends_with("tv") {
+        (1.0, "N·m/s")
+    } else if metric.contains("tau") {
+        (1.0, "N·m")
+    } else {
+        (1.0, "")
+    }
+}
+
+/// A short description of a metric, e.g. "peak task-space position error".
+pub fn metric_description(metric: &str) -> String {
+    fn stat(s: &str) -> &str {
+        match s {
+            "max" => "peak",
+            "mean" => "mean",
+            "rms" => "RMS",
+            other => other,
+        }
+    }
+    fn qty(s: &str) -> &str {
+        match s {
+            "pos" => "position error",
+            "vel" => "velocity error",
+            "tau" => "torque",
+            other => other,
+        }
+    }
+    let parts: Vec<&str> = metric.split('.').collect();
+    match parts.as_slice() {
+        ["task", q, s] => format!("{} task-space {}", stat(s), qty(q)),
+        ["task", axis, q, s] => format!("{} task-space {axis} {}", stat(s), qty(q)),
+        ["tau", "max"] => "peak torque (either joint)".into(),
+        ["tau", "rms"] => "RMS torque (both joints)".into(),
+        ["tv"] => "torque variation per second, both joints (chattering)".into(),
+        ["mu"] => "final adaptive robust gain μ̂".into(),
+        [j, "tv"] => format!(
+            "joint {} torque variation per second (chattering)",
+            j.trim_start_matches("joint")
+        ),
+        [j, q, s] => format!(
+            "{} joint {} {}",
+            stat(s),
+            j.trim_start_matches("joint"),
+            qty(q)
+        ),
+        _ => metric.to_string(),
+    }
+}
+
+fn with_unit(metric: &str) -> String {
+    match metric_unit(metric).1 {
+        "" => metric.to_string(),
+        u => format!("{metric} ({u})"),
+    }
+}
+
+/// About four significant digits; "n/a" when not finite.
+fn num(x: f64) -> String {
+    if !x.is_finite() {
+        return "n/a".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-3..1e6).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{x:.decimals$}")
+}
+
+/// A metric value in its display unit (number only).
+fn mval(metric: &str, x: f64) -> String {
+    num(x * metric_unit(metric).0)
+}
+
+/// A metric value with its unit.
+fn mval_u(metric: &str, x: f64) -> String {
+    match metric_unit(metric).1 {
+        "" => mval(metric, x),
+        u => format!("{} {u}", mval(metric, x)),
+    }
+}
+
+/// `num` without trailing zeros ("0.5000" → "0.5", "1.000e-4" → "1e-4").
+fn trim_num(s: String) -> String {
+    let (mant, exp) = match s.find('e') {
+        Some(i) => (s[..i].to_string(), s[i..].to_string()),
+        None => (s.clone(), String::new()),
+    };
+    if !mant.contains('.') {
+        return s;
+    }
+    let m = mant.trim_end_matches('0').trim_end_matches('.');
+    format!("{m}{exp}")
+}
+
+/// A configuration value (horizon, step, threshold, distribution bound): up to six
+/// significant digits, no trailing zeros.
+fn plain(x: f64) -> String {
+    if !x.is_finite() {
+        return "n/a".into();
+    }
+    let r: f64 = format!("{x:.5e}").parse().unwrap_or(x);
+    if r != 0.0 && !(1e-4..1e9).contains(&r.abs()) {
+        format!("{r:e}")
+    } else {
+        format!("{r}")
+    }
+}
+
+/// Every number in a text (e.g. a distribution's TOML form) written with [`plain`].
+fn tidy_numbers(s: &str) -> String {
+    let mut out = String::new();
+    let mut tok = String::new();
+    let flush = |tok: &mut String, out: &mut String| {
+        match tok.parse::<f64>() {
+            Ok(v) if tok.chars().any(|c| c.is_ascii_digit()) => out.push_str(&plain(v)),
+            _ => out.push_str(tok),
+        }
+        tok.clear();
+    };
+    for c in s.chars() {
+        if c.is_ascii_digit() || matches!(c, '.' | 'e' | 'E' | '+' | '-') {
+            tok.push(c);
+        } else {
+            flush(&mut tok, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut tok, &mut out);
+    out
+}
+
+/// A spec threshold in the display unit.
+fn threshold(metric: &str, x: f64) -> String {
+    let v = plain(x * metric_unit(metric).0);
+    match metric_unit(metric).1 {
+        "" => v,
+        u => format!("{v} {u}"),
+    }
+}
+
+fn pct(p: f64) -> String {
+    format!("{} %", trim_num(num(100.0 * p)))
+}
+
+/// "p = 0.0013" or "p < 0.0001".
+fn p_is(p: f64) -> String {
+    let v = pval(p);
+    if v.starts_with('<') {
+        format!("p {v}")
+    } else {
+        format!("p = {v}")
+    }
+}
+
+fn pval(p: f64) -> String {
+    if !p.is_finite() {
+        "n/a".into()
+    } else if p < 1e-4 {
+        "< 0.0001".into()
+    } else {
+        format!("{p:.4}")
+    }
+}
+
+fn param_unit(name: &str) -> &'static str {
+    PARAMS
+        .iter()
+        .find(|p| p.0 == name)
+        .map(|p| p.2)
+        .unwrap_or("")
+}
+
+fn param_what(name: &str) -> &'static str {
+    PARAMS
+        .iter()
+        .find(|p| p.0 == name)
+        .map(|p| p.1)
+        .unwrap_or("")
+}
+
+fn mode_text(study: &Study) -> String {
+    match study.sim.mode {
+        Mode::Continuous => "continuous (the law inside every RK4 stage)".into(),
+        Mode::Sampled { every } => {
+            format!(
+            "sampled: digital controller at {} Hz (every {every} steps), torque held in between",
+            plain(study.sim.control_rate.unwrap_or(1.0 / (every as f64 * study.sim.dt)))
+        )
+        }
+    }
+}
+
+/// The metrics of the per-controller table: headline, key metrics, peak torque, spec metrics.
+fn table_metrics(study: &Study) -> Vec<String> {
+    let mut v: Vec<String> = vec![study.headline.clone()];
+    let more = KEY_METRICS
+        .iter()
+        .map(|s| s.to_string())
+        .chain(std::iter::once("tau.max".to_string()))
+        .chain(study.specs.iter().map(|s| s.metric.clone()));
+    for m in more {
+        if !v.contains(&m) {
+            v.push(m);
+        }
+    }
+    v
+}
+
+fn slug(ci: usize, name: &str) -> String {
+    let mut s = format!("c{ci}-");
+    let mut dash = false;
+    for ch in name.chars() {
+        if ch.is_ascii_alphanumeric() {
+            s.push(ch.to_ascii_lowercase());
+            dash = false;
+        } else if !dash {
+            s.push('-');
+            dash = true;
+        }
+    }
+    s.trim_end_matches('-').to_string()
+}
+
+/// Non-diverged sample ids of controller `ci` and their values of `metric` (SI).
+fn alive_values(run: &StudyRun, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64>) {
+    let mut ids = Vec::new();
+    let mut vals = Vec::new();
+    for (i, r) in run.records[ci].iter().enumerate() {
+        if !r.diverged {
+            if let Some(v) = r.get(metric).filter(|v| v.is_finite()) {
+                ids.push(i);
+                vals.push(v);
+            }
+        }
+    }
+    (ids, vals)
+}
+
+// ------------------------------------------------------------------------ console
+
+/// A few lines for the terminal: per controller the headline p50/p95/max, the diverged
+/// count, each spec's failure probability with its 95 % interval.
+pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
+    let mut s = String::new();
+    let h = &study.headline;
+    let _ = writeln!(
+        s,
+        "{}: {} samples, {} controller(s), {} in {:.1} s",
+        summary.study,
+        summary.samples,
+        summary.controllers.len(),
+        summary.backend,
+        summary.seconds
+    );
+    for cs in &summary.controllers {
+        let hs = cs
+            .metrics
+            .iter()
+            .find(|m| &m.metric == h)
+            .and_then(|m| m.summary.as_ref());
+        let stats = match hs {
+            Some(x) => format!(
+                "{h} p50 {}, p95 {}, max {}",
+                mval_u(h, x.p50),
+                mval_u(h, x.p95),
+                mval_u(h, x.max)
+            ),
+            None => format!("{h}: no statistics (no plant survived)"),
+        };
+        let _ = writeln!(
+            s,
+            "  {} [{}]: {stats}; diverged {}/{}",
+            cs.name, cs.kind, cs.diverged, cs.samples
+        );
+        for sp in &cs.specs {
+            let p = match &sp.probability {
+                Some(p) => format!("P(fail) = {} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi)),
+                None => "P(fail) = n/a".into(),
+            };
+            let _ = writeln!(
+                s,
+                "    {}: {p} ({}/{} failed)",
+                sp.label, sp.failures, cs.samples
+            );
+        }
+    }
+    s
+}
+
+// ------------------------------------------------------------------------ document model
+
+#[derive(Debug, Clone)]
+enum Block {
+    /// Heading level (1..=3), text, anchor id.
+    H(u8, String, String),
+    P(String),
+    /// A highlighted remark (diverged plants, missing statistics).
+    Note(String),
+    List(Vec<String>),
+    Table {
+        head: Vec<String>,
+        rows: Vec<Vec<String>>,
+    },
+    Code(String),
+    /// A figure by stem (`figures/{stem}.png|svg`).
+    Fig(String),
+    /// Collapsible (HTML) verbatim text.
+    Details(String, String),
+}
+
+struct FigOut {
+    caption: String,
+    svg: Option<String>,
+    error: Option<String>,
+}
+
+// ------------------------------------------------------------------------ figures
+
+struct FigPlan {
+    stem: String,
+    caption: String,
+    figure: Figure,
+}
+
+fn spec_lines(study: &Study, metric: &str) -> Vec<(f64, String)> {
+    let scale = metric_unit(metric).0;
+    study
+        .specs
+        .iter()
+        .filter(|s| s.metric == metric)
+        .map(|s| (s.max * scale, s.label.clone()))
+        .collect()
+}
+
+fn bins(n: usize) -> usize {
+    ((n as f64).sqrt().ceil() as usize).clamp(5, 40)
+}
+
+fn scaled(metric: &str, v: &[f64]) -> Vec<f64> {
+    let k = metric_unit(metric).0;
+    v.iter().map(|x| x * k).collect()
+}
+
+fn plan_figures(
+    study: &Study,
+    run: &StudyRun,
+    summary: &StudySummary,
+    replays: &[ControllerReplay],
+) -> Vec<FigPlan> {
+    let h = study.headline.as_str();
+    let hl = with_unit(h);
+    let mut plans = Vec::new();
+    for (ci, cs) in summary.controllers.iter().enumerate() {
+        let sl = slug(ci, &cs.name);
+        let (ids, hv) = alive_values(run, ci, h);
+        if hv.is_empty() {
+            continue;
+        }
+        let hvs = scaled(h, &hv);
+        // Headline histogram and ECDF with the spec thresholds.
+        let mut hist = plot::histogram_panel("Histogram", &hl, &hvs, bins(hvs.len()), None);
+        hist.vlines = spec_lines(study, h);
+        let mut ecdf = plot::ecdf_panel("Empirical CDF", &hl, &hvs, None);
+        ecdf.vlines = spec_lines(study, h);
+        let mut f = Figure::new(
+            format!("{}: {}", cs.name, metric_description(h)),
+            vec![hist, ecdf],
+            2,
+        );
+        f.width = 1400;
+        f.height = 560;
+        plans.push(FigPlan {
+            stem: format!("{sl}-headline"),
+            caption: format!(
+                "{}: distribution of {h} over the {} non-diverged plants (dashed: spec thresholds on this metric).",
+                cs.name,
+                hv.len()
+            ),
+            figure: f,
+        });
+        // Key metric histograms.
+        let panels: Vec<Panel> = ["task.pos.rms", "tau.rms", "tv"]
+            .iter()
+            .map(|m| {
+                let (_, v) = alive_values(run, ci, m);
+                let mut p = plot::histogram_panel(
+                    &metric_description(m),
+                    &with_unit(m),
+                    &scaled(m, &v),
+                    bins(v.len()),
+                    None,
+                );
+                p.vlines = spec_lines(study, m);
+                p
+            })
+            .collect();
+        let mut f = Figure::new(format!("{}: key metrics", cs.name), panels, 3);
+        f.width = 1500;
+        f.height = 500;
+        plans.push(FigPlan {
+            stem: format!("{sl}-metrics"),
+            caption: format!(
+                "{}: histograms of task.pos.rms, tau.rms and tv over the non-diverged plants.",
+                cs.name
+            ),
+            figure: f,
+        });
+        // Sensitivity: tornado and the top-2 scatter.
+        let sens: Vec<(String, f64)> = cs
+            .sensitivities
+            .iter()
+            .filter(|s| s.metric == h)
+            .map(|s| {
+                (
+                    s.parameter.clone(),
+                    s.correlation.as_ref().map_or(f64::NAN, |c| c.rho),
+                )
+            })
+            .collect();
+        if !sens.is_empty() {
+            let mut f = Figure::new(
+                format!("{}: Spearman ρ of each parameter vs {h}", cs.name),
+                vec![plot::tornado_panel("", &sens)],
+                1,
+            );
+            f.width = 1000;
+            f.height = (220 + 45 * sens.len() as u32).clamp(320, 1600);
+            plans.push(FigPlan {
+                stem: format!("{sl}-sensitivity"),
+                caption: format!(
+                    "{}: rank correlation of each varying parameter with {h} (blue: larger parameter, larger {h}).",
+                    cs.name
+                ),
+                figure: f,
+            });
+            let mut order: Vec<&(String, f64)> = sens.iter().collect();
+            order.sort_by(|a, b| {
+                let ka = if a.1.is_finite() { a.1.abs() } else { -1.0 };
+                let kb = if b.1.is_finite() { b.1.abs() } else { -1.0 };
+                kb.total_cmp(&ka)
+            });
+            let panels: Vec<Panel> = order
+                .iter()
+                .take(2)
+                .map(|(p, rho)| {
+                    let j = PARAMS.iter().position(|q| q.0 == p).unwrap_or(0);
+                    let xs: Vec<f64> = ids.iter().map(|&i| run.rows[i][j]).collect();
+                    let unit = param_unit(p);
+                    scatter_panel_titled(
+                        &format!("{p} (ρ = {})", num(*rho)),
+                        &if unit.is_empty() {
+                            p.clone()
+                        } else {
+                            format!("{p} ({unit})")
+                        },
+                        &hl,
+                        &xs,
+                        &hvs,
+                    )
+                })
+                .collect();
+            let cols = panels.len();
+            let mut f = Figure::new(
+                format!("{}: {h} vs the strongest parameters", cs.name),
+                panels,
+                cols,
+            );
+            f.width = 700 * cols as u32;
+            f.height = 560;
+            plans.push(FigPlan {
+                stem: format!("{sl}-scatter"),
+                caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|, one point per non-diverged plant.", cs.name),
+                figure: f,
+            });
+        }
+        // Worst-case traces against the nominal plant.
+        if let Some(rp) = replays.get(ci) {
+            if !rp.worst.is_empty() {
+                plans.push(FigPlan {
+                    stem: format!("{sl}-worst"),
+                    caption: format!(
+                        "{}: f64 replays of the {} worst plants by {h} (solid) and the nominal plant (dashed).",
+                        cs.name,
+                        rp.worst.len()
+                    ),
+                    figure: worst_figure(&cs.name, rp),
+                });
+            }
+        }
+    }
+    // Several controllers: overlaid ECDF and the paired differences.
+    if summary.controllers.len() > 1 {
+        let mut p = Panel::new(format!("Empirical CDF of {h}"), hl.clone(), "fraction ≤ x");
+        for (ci, cs) in summary.controllers.iter().enumerate() {
+            let (_, v) = alive_values(run, ci, h);
+            let ecdf = plot::ecdf_panel("", "", &scaled(h, &v), None);
+            for s in ecdf.series {
+                p.series
+                    .push(Series::new(cs.name.clone(), s.xs, s.ys, Style::Step));
+            }
+        }
+        p.vlines = spec_lines(study, h);
+        if !p.series.is_empty() {
+            let mut f = Figure::new(format!("{h}: all controllers"), vec![p], 1);
+            f.width = 1000;
+            f.height = 640;
+            plans.push(FigPlan {
+                stem: "compare-ecdf".into(),
+                caption: format!("Empirical CDF of {h} of every controller over its non-diverged plants (same plants for all)."),
+                figure: f,
+            });
+        }
+        let mut panels = Vec::new();
+        let a = 0;
+        for b in 1..summary.controllers.len() {
+            let (na, nb) = (&summary.controllers[a].name, &summary.controllers[b].name);
+            let mut xa = Vec::new();
+            let mut xb = Vec::new();
+            for i in 0..run.rows.len() {
+                let (ra, rb) = (&run.records[a][i], &run.records[b][i]);
+                if ra.diverged || rb.diverged {
+                    continue;
+                }
+                if let (Some(va), Some(vb)) = (ra.get(h), rb.get(h)) {
+                    if va.is_finite() && vb.is_finite() {
+                        xa.push(va * metric_unit(h).0);
+                        xb.push(vb * metric_unit(h).0);
+                    }
+                }
+            }
+            if xa.is_empty() {
+                continue;
+            }
+            let d: Vec<f64> = xa.iter().zip(&xb).map(|(x, y)| x - y).collect();
+            let mean = d.iter().sum::<f64>() / d.len() as f64;
+            let mut hp = plot::histogram_panel(
+                &format!("{na} − {nb}, per plant"),
+                &format!("difference of {hl}"),
+                &d,
+                bins(d.len()),
+                None,
+            );
+            hp.vlines = vec![(0.0, "0".into()), (mean, "mean".into())];
+            let lo = xa.iter().chain(&xb).copied().fold(f64::INFINITY, f64::min);
+            let hi = xa
+                .iter()
+                .chain(&xb)
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max);
+            let mut sp = Panel::new(
+                format!("{na} vs {nb}"),
+                format!("{nb}: {hl}"),
+                format!("{na}: {hl}"),
+            );
+            sp.series.push(Series::new("plants", xb, xa, Style::Points));
+            sp.series.push(Series::new(
+                "equal",
+                vec![lo, hi],
+                vec![lo, hi],
+                Style::Dashed,
+            ));
+            panels.push(hp);
+            panels.push(sp);
+        }
+        if !panels.is_empty() {
+            let rows = panels.len() / 2;
+            let mut f = Figure::new(
+                format!("Paired differences of {h} (same plants)"),
+                panels,
+                2,
+            );
+            f.width = 1400;
+            f.height = (520 * rows as u32).min(8000);
+            plans.push(FigPlan {
+                stem: "compare-paired".into(),
+                caption: format!(
+                    "Paired differences of {h} on the plants where neither controller diverged: negative differences and points below the dashed line favour the first controller."
+                ),
+                figure: f,
+            });
+        }
+    }
+    plans
+}
+
+fn scatter_panel_titled(title: &str, x: &str, y: &str, xs: &[f64], ys: &[f64]) -> Panel {
+    plot::scatter_panel(title, x, y, xs, ys)
+}
+
+fn worst_figure(name: &str, rp: &ControllerReplay) -> Figure {
+    let mut panels = vec![
+        Panel::new("task-space position error |Δx|", "t (s)", "mm"),
+        Panel::new("joint 1 error e₁", "t (s)", "mrad"),
+        Panel::new("joint 2 error e₂", "t (s)", "mrad"),
+        Panel::new("joint 1 torque τ₁", "t (s)", "N·m"),
+        Panel::new("joint 2 torque τ₂", "t (s)", "N·m"),
+    ];
+    let mut add = |label: String, tr: &[TracePoint], style: Style| {
+        let t: Vec<f64> = tr.iter().map(|p| p.t).collect();
+        let cols: [Vec<f64>; 5] = [
+            tr.iter()
+                .map(|p| 1e3 * (p.x[0] - p.x_ref[0]).hypot(p.x[1] - p.x_ref[1]))
+                .collect(),
+            tr.iter().map(|p| 1e3 * p.e[0]).collect(),
+            tr.iter().map(|p| 1e3 * p.e[1]).collect(),
+            tr.iter().map(|p| p.tau[0]).collect(),
+            tr.iter().map(|p| p.tau[1]).collect(),
+        ];
+        for (panel, ys) in panels.iter_mut().zip(cols) {
+            panel
+                .series
+                .push(Series::new(label.clone(), t.clone(), ys, style.clone()));
+        }
+    };
+    add("nominal".into(), &rp.nominal.trace, Style::Dashed);
+    for w in &rp.worst {
+        add(
+            format!("sample {}", w.sample.unwrap_or(0)),
+            &w.trace,
+            Style::Line,
+        );
+    }
+    let mut f = Figure::new(
+        format!("{name}: worst cases vs the nominal plant"),
+        panels,
+        3,
+    );
+    f.width = 1500;
+    f.height = 900;
+    f
+}
+
+fn render_figures(plans: Vec<FigPlan>, dir: &Path) -> Vec<(String, FigOut)> {
+    plans
+        .into_par_iter()
+        .map(|p| {
+            let stem = dir.join(&p.stem);
+            let res = plot::save(&p.figure, &stem)
+                .map_err(|e| e.to_string())
+                .and_then(|()| {
+                    let mut name = stem.as_os_str().to_owned();
+                    name.push(".svg");
+                    std::fs::read_to_string(std::path::PathBuf::from(name))
+                        .map_err(|e| e.to_string())
+                });
+            let (svg, error) = match res {
+                Ok(s) => (Some(s), None),
+                Err(e) => (None, Some(e)),
+            };
+            (
+                p.stem,
+                FigOut {
+                    caption: p.caption,
+                    svg,
+                    error,
+                },
+            )
+        })
+        .collect()
+}
+
+// ------------------------------------------------------------------------ the document
+
+fn how_to_read() -> Vec<String> {
+    vec![
+        "Every sample is one perturbed two-link arm, its parameters drawn from the distributions listed under *What was run*; every controller ran on the same plants, so comparisons are paired.".into(),
+        "A plant *diverged* when a joint error or error rate left the divergence bounds or the state became non-finite. Diverged plants are excluded from every statistic and counted as failures of every spec.".into(),
+        "Metric tables: the mean with its 95 % confidence interval (Student t), the standard deviation and percentiles over the non-diverged plants, in mm, mm/s, mrad, N·m and N·m/s.".into(),
+        "Specs: a plant fails a spec when its metric exceeds the threshold (or it diverged). The failure probability is failures / samples with its exact 95 % Clopper–Pearson interval, which stays valid with zero failures (the upper bound is then what the sample size can vouch for).".into(),
+        "Sensitivity: Spearman's rank correlation ρ of each varying parameter with a metric, in [−1, 1]; ρ > 0 means plants with a larger parameter tend to have a larger metric. \"Significant\" is p < 0.05, not corrected for the number of parameters tested.".into(),
+        "Worst cases: the plants with the largest headline metric, replayed in f64 on the CPU with full traces; the relative difference to the batch value checks the batch backend (f32 batches agree to about 1e-5).".into(),
+        "Paired comparison: the difference first − other on each plant where neither diverged; a negative mean difference and a fraction above 50 % favour the first controller.".into(),
+    ]
+}
+
+fn plant_section(toml: &str) -> String {
+    let start = toml.find("\n[plant]").map(|i| i + 1).unwrap_or(0);
+    let rest = &toml[start..];
+    let end = rest[1..].find("\n[").map(|i| i + 1).unwrap_or(rest.len());
+    rest[..end].trim_end().to_string()
+}
+
+fn build_doc(
+    study: &Study,
+    summary: &StudySummary,
+    replays: &[ControllerReplay],
+    figs: &HashMap<String, FigOut>,
+    toml: &str,
+) -> Vec<Block> {
+    let h = summary.headline.as_str();
+    let mut d: Vec<Block> = Vec::new();
+    let fig = |d: &mut Vec<Block>, stem: String| {
+        if figs.contains_key(&stem) {
+            d.push(Block::Fig(stem));
+        }
+    };
+    d.push(Block::H(
+        1,
+        format!("Robustness study: {}", summary.study),
+        "top".into(),
+    ));
+    if !study.description.is_empty() {
+        d.push(Block::P(study.description.clone()));
+    }
+    d.push(Block::H(
+        2,
+        "How to read this report".into(),
+        "how-to-read".into(),
+    ));
+    d.push(Block::List(how_to_read()));
+
+    // What was run.
+    d.push(Block::H(2, "What was run".into(), "run".into()));
+    let ctrl_list = summary
+        .controllers
+        .iter()
+        .map(|c| format!("{} ({})", c.name, c.kind))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let b = &study.sim.bounds;
+    let rows = vec![
+        vec!["study".into(), summary.study.clone()],
+        vec!["samples".into(), summary.samples.to_string()],
+        vec!["seed".into(), summary.seed.to_string()],
+        vec!["sampling method".into(), summary.method.clone()],
+        vec!["backend".into(), summary.backend.clone()],
+        vec!["wall time".into(), format!("{} s", num(summary.seconds))],
+        vec!["horizon".into(), format!("{} s", plain(study.sim.horizon))],
+        vec![
+            "step dt".into(),
+            format!("{} s ({} RK4 steps)", plain(study.sim.dt), study.sim.steps),
+        ],
+        vec!["controller mode".into(), mode_text(study)],
+        vec![
+            "divergence bounds".into(),
+            format!(
+                "|e| > {} rad or |ė| > {} rad/s",
+                plain(b.e_max),
+                plain(b.ed_max)
+            ),
+        ],
+        vec!["controllers".into(), ctrl_list],
+        vec![
+            "headline metric".into(),
+            format!("`{h}`: {}", metric_description(h)),
+        ],
+        vec![
+            "worst cases replayed".into(),
+            format!("{} per controller", study.worst),
+        ],
+    ];
+    d.push(Block::Table {
+        head: vec!["".into(), "".into()],
+        rows,
+    });
+    d.push(Block::H(
+        3,
+        "Varying plant parameters".into(),
+        "parameters".into(),
+    ));
+    if summary.varying_parameters.is_empty() {
+        d.push(Block::Note(
+            "No plant parameter varies: every sample is the same plant.".into(),
+        ));
+    } else {
+        let rows = summary
+            .varying_parameters
+            .iter()
+            .map(|p| {
+                let j = PARAMS.iter().position(|q| q.0 == p).unwrap_or(0);
+                vec![
+                    format!("`{p}`"),
+                    param_what(p).to_string(),
+                    param_unit(p).to_string(),
+                    tidy_numbers(&format!("{}", study.dists[j])),
+                ]
+            })
+            .collect();
+        d.push(Block::Table {
+            head: vec![
+                "parameter".into(),
+                "what".into(),
+                "unit".into(),
+                "distribution".into(),
+            ],
+            rows,
+        });
+    }
+    d.push(Block::P(
+        "The plant section of the resolved study (fixed parameters included; the whole file is study.resolved.toml):".into(),
+    ));
+    d.push(Block::Code(plant_section(toml)));
+
+    // Per controller.
+    for (ci, cs) in summary.controllers.iter().enumerate() {
+        controller_section(&mut d, study, summary, cs, ci, replays.get(ci), &fig);
+    }
+
+    // Comparisons.
+    if !summary.comparisons.is_empty() {
+        d.push(Block::H(2, "Paired comparison".into(), "comparison".into()));
+        d.push(Block::P(format!(
+            "Differences first − other on the plants where neither controller diverged ({} is the first controller).",
+            summary.controllers[0].name
+        )));
+        let mut rows = Vec::new();
+        for c in &summary.comparisons {
+            let (mean, ci, p, frac, n) = match &c.difference {
+                Some(x) => (
+                    mval(&c.metric, x.mean),
+                    format!(
+                        "[{}, {}]",
+                        mval(&c.metric, x.ci95[0]),
+                        mval(&c.metric, x.ci95[1])
+                    ),
+                    pval(x.p_value),
+                    pct(x.frac_first_smaller),
+                    x.n.to_string(),
+                ),
+                None => (
+                    "n/a".into(),
+                    "n/a".into(),
+                    "n/a".into(),
+                    "n/a".into(),
+                    "< 2".into(),
+                ),
+            };
+            rows.push(vec![
+                format!("{} − {}", c.a, c.b),
+                format!("`{}`", c.metric),
+                metric_unit(&c.metric).1.to_string(),
+                n,
+                mean,
+                ci,
+                p,
+                frac,
+            ]);
+        }
+        d.push(Block::Table {
+            head: vec![
+                "a − b".into(),
+                "metric".into(),
+                "unit".into(),
+                "pairs".into(),
+                "mean difference".into(),
+                "95 % CI".into(),
+                "p (paired t)".into(),
+                "plants where a is lower".into(),
+            ],
+            rows,
+        });
+        for c in summary.comparisons.iter().filter(|c| c.metric == h) {
+            d.push(Block::P(comparison_sentence(c)));
+        }
+        fig(&mut d, "compare-ecdf".into());
+        fig(&mut d, "compare-paired".into());
+    }
+
+    // Figures that could not be rendered.
+    let mut failed: Vec<String> = figs
+        .iter()
+        .filter_map(|(k, f)| f.error.as_ref().map(|e| format!("{k}: {e}")))
+        .collect();
+    if !failed.is_empty() {
+        failed.sort();
+        d.push(Block::H(
+            2,
+            "Figures that could not be rendered".into(),
+            "figure-errors".into(),
+        ));
+        d.push(Block::List(failed));
+    }
+
+    d.push(Block::H(
+        2,
+        "Appendix: the resolved study".into(),
+        "appendix".into(),
+    ));
+    d.push(Block::Details(
+        "study.resolved.toml".into(),
+        toml.to_string(),
+    ));
+    d
+}
+
+fn comparison_sentence(c: &mc::Comparison) -> String {
+    let m = &c.metric;
+    match &c.difference {
+        None => format!(
+            "{} and {} cannot be compared on `{m}`: fewer than 2 plants where neither diverged.",
+            c.a, c.b
+        ),
+        Some(x) => {
+            let sig = if x.ci95[0] > 0.0 || x.ci95[1] < 0.0 {
+                "the 95 % interval excludes zero"
+            } else {
+                "the 95 % interval includes zero"
+            };
+            format!(
+                "{} has a lower `{m}` than {} on {} of the same {} plants (neither diverged){}; mean difference {} − {} = {} [{}, {}] (95 % CI), {}, {sig}.",
+                c.a,
+                c.b,
+                pct(x.frac_first_smaller),
+                x.n,
+                if x.frac_first_smaller < 0.5 {
+                    format!(", i.e. {} is lower or equal on {}", c.b, pct(1.0 - x.frac_first_smaller))
+                } else {
+                    String::new()
+                },
+                c.a,
+                c.b,
+                mval_u(m, x.mean),
+                mval(m, x.ci95[0]),
+                mval(m, x.ci95[1]),
+                p_is(x.p_value)
+            )
+        }
+    }
+}
+
+fn controller_section(
+    d: &mut Vec<Block>,
+    study: &Study,
+    summary: &StudySummary,
+    cs: &ControllerSummary,
+    ci: usize,
+    replay: Option<&ControllerReplay>,
+    fig: &dyn Fn(&mut Vec<Block>, String),
+) {
+    let h = summary.headline.as_str();
+    let sl = slug(ci, &cs.name);
+    let n = cs.samples;
+    d.push(Block::H(
+        2,
+        format!("Controller {} ({})", cs.name, cs.kind),
+        sl.clone(),
+    ));
+    let all_diverged = n > 0 && cs.diverged == n;
+    if all_diverged {
+        d.push(Block::Note(format!(
+            "Every plant diverged ({} of {n}): there are no statistics to show, and every spec failed on every plant.",
+            cs.diverged
+        )));
+    } else if cs.diverged > 0 {
+        let shown: Vec<String> = cs
+            .diverged_ids
+            .iter()
+            .take(20)
+            .map(|i| i.to_string())
+            .collect();
+        let more = if cs.diverged_ids.len() > 20 {
+            ", …"
+        } else {
+            ""
+        };
+        d.push(Block::Note(format!(
+            "{} of {n} plants diverged (samples {}{more}). Diverged plants are excluded from the statistics below and counted as failures of every spec.",
+            cs.diverged,
+            shown.join(", ")
+        )));
+    } else {
+        d.push(Block::P(format!(
+            "No plant diverged (0 of {n}). (A diverged plant would be excluded from the statistics and counted as a failure of every spec.)"
+        )));
+    }
+
+    // Key metrics.
+    if !all_diverged {
+        d.push(Block::H(3, "Key metrics".into(), format!("{sl}-metrics")));
+        let mut rows = Vec::new();
+        for m in table_metrics(study) {
+            let unit = metric_unit(&m).1.to_string();
+            let s = cs
+                .metrics
+                .iter()
+                .find(|x| x.metric == m)
+                .and_then(|x| x.summary.as_ref());
+            let mut row = vec![format!("`{m}`"), metric_description(&m), unit];
+            match s {
+                Some(s) => {
+                    row.push(s.n.to_string());
+                    row.push(format!(
+                        "{} [{}, {}]",
+                        mval(&m, s.mean),
+                        mval(&m, s.mean_ci95[0]),
+                        mval(&m, s.mean_ci95[1])
+                    ));
+                    for v in [s.sd, s.p5, s.p50, s.p95, s.p99, s.max] {
+                        row.push(mval(&m, v));
+                    }
+                }
+                None => row.extend(std::iter::repeat_n("n/a".to_string(), 8)),
+            }
+            rows.push(row);
+        }
+        d.push(Block::Table {
+            head: [
+                "metric",
+                "what",
+                "unit",
+                "n",
+                "mean [95 % CI]",
+                "sd",
+                "p5",
+                "p50",
+                "p95",
+                "p99",
+                "max",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+            rows,
+        });
+    }
+
+    // Specs.
+    d.push(Block::H(3, "Specs".into(), format!("{sl}-specs")));
+    if cs.specs.is_empty() {
+        d.push(Block::P("The study defines no spec.".into()));
+    } else {
+        let rows = cs
+            .specs
+            .iter()
+            .map(|sp| {
+                let (p, int) = match &sp.probability {
+                    Some(p) => (pct(p.p_hat), format!("[{}, {}]", pct(p.lo), pct(p.hi))),
+                    None => ("n/a".into(), "n/a".into()),
+                };
+                vec![
+                    sp.label.clone(),
+                    format!("`{}` ≤ {}", sp.metric, threshold(&sp.metric, sp.max)),
+                    format!("{} / {n}", sp.failures),
+                    p,
+                    int,
+                ]
+            })
+            .collect();
+        d.push(Block::Table {
+            head: vec![
+                "spec".into(),
+                "pass when".into(),
+                "failures / samples".into(),
+                "failure probability".into(),
+                "95 % CI (Clopper–Pearson)".into(),
+            ],
+            rows,
+        });
+        for sp in &cs.specs {
+            if let (0, Some(p)) = (sp.failures, &sp.probability) {
+                d.push(Block::P(format!(
+                    "No failure of \"{}\" in {n} plants: its failure probability is below {} with 95 % confidence.",
+                    sp.label,
+                    pct(p.hi)
+                )));
+            }
+        }
+    }
+    if all_diverged {
+        if let Some(t) = replay.and_then(|r| r.nominal.diverged_at) {
+            d.push(Block::P(format!(
+                "The nominal plant (every distribution at its median) diverges too under {}, at t = {} s (f64 replay).",
+                cs.name,
+                num(t)
+            )));
+        }
+        return;
+    }
+    fig(d, format!("{sl}-headline"));
+    fig(d, format!("{sl}-metrics"));
+
+    // Sensitivity.
+    d.push(Block::H(
+        3,
+        "What drives the error: sensitivity".into(),
+        format!("{sl}-sensitivity"),
+    ));
+    let mut sens: Vec<&mc::Sensitivity> =
+        cs.sensitivities.iter().filter(|s| s.metric == h).collect();
+    if sens.is_empty() {
+        d.push(Block::P(
+            "No plant parameter varies, so there is no sensitivity to rank.".into(),
+        ));
+    } else {
+        let key = |s: &mc::Sensitivity| s.correlation.as_ref().map_or(-1.0, |c| c.rho.abs());
+        sens.sort_by(|a, b| key(b).total_cmp(&key(a)));
+        let rows = sens
+            .iter()
+            .enumerate()
+            .map(|(r, s)| match &s.correlation {
+                Some(c) => vec![
+                    (r + 1).to_string(),
+                    format!("`{}`", s.parameter),
+                    format!("{:+.3}", c.rho),
+                    pval(c.p_value),
+                    if c.p_value < 0.05 { "yes" } else { "no" }.into(),
+                ],
+                None => vec![
+                    (r + 1).to_string(),
+                    format!("`{}`", s.parameter),
+                    "n/a".into(),
+                    "n/a".into(),
+                    "n/a".into(),
+                ],
+            })
+            .collect();
+        d.push(Block::P(format!(
+            "Spearman rank correlation of each varying parameter with `{h}`, strongest first:"
+        )));
+        d.push(Block::Table {
+            head: vec![
+                "rank".into(),
+                "parameter".into(),
+                "ρ".into(),
+                "p".into(),
+                "significant at 5 %".into(),
+            ],
+            rows,
+        });
+        let top = sens
+            .first()
+            .and_then(|s| s.correlation.as_ref().map(|c| (s, c)));
+        d.push(Block::P(match top {
+            Some((s, c)) if c.p_value < 0.05 => format!(
+                "The strongest driver of `{h}` is `{}` (ρ = {:+.3}, {}): plants with a {} `{}` tend to have a {} `{h}`.",
+                s.parameter,
+                c.rho,
+                p_is(c.p_value),
+                if c.rho > 0.0 { "larger" } else { "smaller" },
+                s.parameter,
+                "larger"
+            ),
+            Some(_) => format!("No parameter has a significant rank correlation with `{h}` at the 5 % level."),
+            None => format!("The correlations with `{h}` are undefined (too few plants or a constant metric)."),
+        }));
+        // ρ against every key metric.
+        let mut metrics: Vec<String> = Vec::new();
+        for s in &cs.sensitivities {
+            if !metrics.contains(&s.metric) {
+                metrics.push(s.metric.clone());
+            }
+        }
+        let params: Vec<String> = sens.iter().map(|s| s.parameter.clone()).collect();
+        let rows = params
+            .iter()
+            .map(|p| {
+                let mut row = vec![format!("`{p}`")];
+                for m in &metrics {
+                    let c = cs
+                        .sensitivities
+                        .iter()
+                        .find(|s| &s.parameter == p && &s.metric == m)
+                        .and_then(|s| s.correlation.as_ref());
+                    row.push(match c {
+                        Some(c) => {
+                            format!("{:+.2}{}", c.rho, if c.p_value < 0.05 { " *" } else { "" })
+                        }
+                        None => "n/a".into(),
+                    });
+                }
+                row
+            })
+            .collect();
+        d.push(Block::P(
+            "ρ against every key metric (* : p < 0.05):".into(),
+        ));
+        let mut head = vec!["parameter".to_string()];
+        head.extend(metrics.iter().map(|m| format!("`{m}`")));
+        d.push(Block::Table { head, rows });
+        fig(d, format!("{sl}-sensitivity"));
+        fig(d, format!("{sl}-scatter"));
+    }
+
+    // Worst cases.
+    d.push(Block::H(3, "Worst cases".into(), format!("{sl}-worst")));
+    if cs.worst.is_empty() {
+        d.push(Block::P(
+            "No worst case to show (no non-diverged plant, or the study asks for none).".into(),
+        ));
+        return;
+    }
+    let vary: Vec<String> = cs.worst[0]
+        .parameters
+        .iter()
+        .map(|(p, _)| p.clone())
+        .collect();
+    let mut head = vec!["rank".to_string(), "sample".into(), format!("{h} (batch)")];
+    head.extend(vary.iter().map(|p| match param_unit(p) {
+        "" => format!("`{p}`"),
+        u => format!("`{p}` ({u})"),
+    }));
+    head.push(format!("{h} (f64 replay)"));
+    head.push("relative difference".into());
+    let rows = cs
+        .worst
+        .iter()
+        .enumerate()
+        .map(|(r, w)| {
+            let mut row = vec![
+                (r + 1).to_string(),
+                w.sample.to_string(),
+                mval_u(h, w.value),
+            ];
+            row.extend(w.parameters.iter().map(|(_, v)| num(*v)));
+            let rp = replay.and_then(|rp| rp.worst.iter().find(|x| x.sample == Some(w.sample)));
+            match rp {
+                Some(x) => {
+                    row.push(match (x.replay_value, x.diverged) {
+                        (Some(v), _) => mval_u(h, v),
+                        (None, true) => "diverged".into(),
+                        (None, false) => "n/a".into(),
+                    });
+                    row.push(x.rel_diff.map_or("n/a".into(), |v| format!("{v:.1e}")));
+                }
+                None => {
+                    row.push("not replayed".into());
+                    row.push("n/a".into());
+                }
+            }
+            row
+        })
+        .collect();
+    d.push(Block::P(format!(
+        "The {} plants with the largest `{h}` (sample ids are the `sample` column of samples.csv), replayed in f64 on the CPU:",
+        cs.worst.len()
+    )));
+    d.push(Block::Table { head, rows });
+    if let Some(rp) = replay {
+        let diffs: Vec<f64> = rp.worst.iter().filter_map(|w| w.rel_diff).collect();
+        let max = diffs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if diffs.is_empty() {
+            d.push(Block::Note(
+                "The replay check has no value: the f64 replays diverged.".into(),
+            ));
+        } else {
+            d.push(Block::P(format!(
+                "Replay check: the largest relative difference between the batch value ({}) and the f64 CPU replay is {max:.1e} over {} case(s).",
+                summary.backend,
+                diffs.len()
+            )));
+        }
+        let nom = &rp.nominal;
+        d.push(Block::P(match (nom.replay_value, nom.diverged_at) {
+            (Some(v), _) => format!(
+                "The nominal plant (every distribution at its median) gives `{h}` = {} under {}.",
+                mval_u(h, v),
+                cs.name
+            ),
+            (None, Some(t)) => format!(
+                "The nominal plant diverged under {} at t = {} s.",
+                cs.name,
+                num(t)
+            ),
+            (None, None) => format!("The nominal plant gives no `{h}` under {}.", cs.name),
+        }));
+    }
+    fig(d, format!("{sl}-worst"));
+}
+
+// ------------------------------------------------------------------------ rendering
+
+fn md_cell(s: &str) -> String {
+    s.replace('|', "\\|").replace('\n', " ")
+}
+
+fn render_md(doc: &[Block], figs: &HashMap<String, FigOut>) -> String {
+    let mut s = String::new();
+    for b in doc {
+        match b {
+            Block::H(l, t, _) => {
+                let _ = writeln!(s, "{} {t}\n", "#".repeat(*l as usize));
+            }
+            Block::P(t) => {
+                let _ = writeln!(s, "{t}\n");
+            }
+            Block::Note(t) => {
+                let _ = writeln!(s, "> **Note.** {t}\n");
+            }
+            Block::List(items) => {
+                for i in items {
+                    let _ = writeln!(s, "- {i}");
+                }
+                s.push('\n');
+            }
+            Block::Table { head, rows } => {
+                let _ = writeln!(
+                    s,
+                    "| {} |",
+                    head.iter()
+                        .map(|h| md_cell(h))
+                        .collect::<Vec<_>>()
+                        .join(" | ")
+                );
+                let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
+                for r in rows {
+                    let _ = writeln!(
+                        s,
+                        "| {} |",
+                        r.iter().map(|c| md_cell(c)).collect::<Vec<_>>().join(" | ")
+                    );
+                }
+                s.push('\n');
+            }
+            Block::Code(t) => {
+                let _ = writeln!(s, "```toml\n{t}\n```\n");
+            }
+            Block::Details(title, t) => {
+                let _ = writeln!(s, "{title}:\n\n```toml\n{}\n```\n", t.trim_end());
+            }
+            Block::Fig(stem) => {
+                if let Some(f) = figs.get(stem) {
+                    if f.error.is_none() {
+                        let _ = writeln!(
+                            s,
+                            "![{}](figures/{stem}.png)\n\n*{}*\n",
+                            md_cell(&f.caption),
+                            f.caption
+                        );
+                    }
+                }
+            }
+        }
+    }
+    s
+}
+
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            _ => o.push(c),
+        }
+    }
+    o
+}
+
+/// Escaped text with `code` spans and *emphasis*.
+fn inline(s: &str) -> String {
+    let mut o = String::new();
+    for (i, part) in s.split('`').enumerate() {
+        if i % 2 == 1 {
+            let _ = write!(o, "<code>{}</code>", esc(part));
+        } else {
+            let mut em = false;
+            for (k, seg) in part.split('*').enumerate() {
+                if k > 0 {
+                    o.push_str(if em { "</em>" } else { "<em>" });
+                    em = !em;
+                }
+                o.push_str(&esc(seg));
+            }
+            if em {
+                o.push_str("</em>");
+            }
+        }
+    }
+    o
+}
+
+/// Make a plotters SVG document embeddable inline: drop the XML prolog and the namespace
+/// declarations (implicit for inline SVG in HTML), and let it scale with the page.
+fn inline_svg(svg: &str) -> String {
+    let mut s = svg.trim();
+    if s.starts_with("<?xml") {
+        if let Some(i) = s.find("?>") {
+            s = s[i + 2..].trim_start();
+        }
+    }
+    let mut out = s.to_string();
+    for attr in [
+        "xmlns=\"http://www.w3.org/2000/svg\"",
+        "xmlns:xlink=\"http://www.w3.org/1999/xlink\"",
+    ] {
+        out = out.replacen(attr, "", 1);
+    }
+    out
+}
+
+const CSS: &str = r#"
+:root { --fg:#1d2430; --muted:#5b6575; --line:#d8dde6; --bg:#ffffff; --alt:#f5f7fa; --accent:#1f77b4; --warn:#fff4e5; --warnline:#f0a030; }
+* { box-sizing: border-box; }
+body { margin:0; font-family: -apple-system, "Segoe UI", Roboto, "DejaVu Sans", Arial, sans-serif; color:var(--fg); background:var(--bg); line-height:1.5; }
+main { max-width: 1180px; margin: 0 auto; padding: 24px 28px 64px; }
+h1 { font-size: 1.9em; margin: 0.2em 0 0.4em; }
+h2 { font-size: 1.45em; margin-top: 2.2em; padding-bottom: 0.2em; border-bottom: 2px solid var(--line); }
+h3 { font-size: 1.15em; margin-top: 1.6em; color: var(--accent); }
+nav { background: var(--alt); border: 1px solid var(--line); border-radius: 6px; padding: 10px 18px; margin: 1em 0; }
+nav ul { margin: 0.3em 0; padding-left: 1.2em; columns: 2; }
+nav a, a { color: var(--accent); text-decoration: none; }
+table { border-collapse: collapse; margin: 0.8em 0 1.2em; font-size: 0.92em; display:block; overflow-x:auto; max-width:100%; }
+th, td { border: 1px solid var(--line); padding: 4px 9px; text-align: right; white-space: nowrap; }
+th { background: #e9eef5; text-align: center; }
+td:first-child, th:first-child { text-align: left; }
+tr:nth-child(even) td { background: var(--alt); }
+table.kv td { text-align: left; white-space: normal; }
+table.kv td:first-child { font-weight: 600; white-space: nowrap; }
+code { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 0.92em; background: #eef1f5; padding: 0 3px; border-radius: 3px; }
+pre { background: var(--alt); border: 1px solid var(--line); border-radius: 6px; padding: 10px 14px; overflow-x: auto; font-size: 0.85em; }
+pre code { background: none; padding: 0; }
+.note { background: var(--warn); border-left: 4px solid var(--warnline); padding: 8px 14px; margin: 1em 0; border-radius: 4px; }
+figure { margin: 1.2em 0 1.8em; }
+figure svg { width: 100%; height: auto; border: 1px solid var(--line); border-radius: 4px; }
+figcaption { color: var(--muted); font-size: 0.9em; margin-top: 0.3em; }
+details summary { cursor: pointer; color: var(--accent); }
+"#;
+
+fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -> String {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n",
+        esc(title)
+    );
+    // Table of contents after the first heading (and description).
+    let toc: Vec<(String, String)> = doc
+        .iter()
+        .filter_map(|b| match b {
+            Block::H(2, t, id) => Some((t.clone(), id.clone())),
+            _ => None,
+        })
+        .collect();
+    let mut toc_done = false;
+    for b in doc {
+        if let Block::H(2, _, _) = b {
+            if !toc_done {
+                s.push_str("<nav><strong>Contents</strong><ul>\n");
+                for (t, id) in &toc {
+                    let _ = writeln!(s, "<li><a href=\"#{}\">{}</a></li>", esc(id), inline(t));
+                }
+                s.push_str("</ul></nav>\n");
+                toc_done = true;
+            }
+        }
+        match b {
+            Block::H(l, t, id) => {
+                let _ = writeln!(s, "<h{l} id=\"{}\">{}</h{l}>", esc(id), inline(t));
+            }
+            Block::P(t) => {
+                let _ = writeln!(s, "<p>{}</p>", inline(t));
+            }
+            Block::Note(t) => {
+                let _ = writeln!(
+                    s,
+                    "<div class=\"note\"><strong>Note.</strong> {}</div>",
+                    inline(t)
+                );
+            }
+            Block::List(items) => {
+                s.push_str("<ul>\n");
+                for i in items {
+                    let _ = writeln!(s, "<li>{}</li>", inline(i));
+                }
+                s.push_str("</ul>\n");
+            }
+            Block::Table { head, rows } => {
+                let kv = head.iter().all(|h| h.is_empty());
+                s.push_str(if kv {
+                    "<table class=\"kv\">\n"
+                } else {
+                    "<table>\n<thead><tr>"
+                });
+                if !kv {
+                    for h in head {
+                        let _ = write!(s, "<th>{}</th>", inline(h));
+                    }
+                    s.push_str("</tr></thead>\n");
+                }
+                s.push_str("<tbody>\n");
+                for r in rows {
+                    s.push_str("<tr>");
+                    for c in r {
+                        let _ = write!(s, "<td>{}</td>", inline(c));
+                    }
+                    s.push_str("</tr>\n");
+                }
+                s.push_str("</tbody></table>\n");
+            }
+            Block::Code(t) => {
+                let _ = writeln!(s, "<pre><code>{}</code></pre>", esc(t));
+            }
+            Block::Details(title, t) => {
+                let _ = writeln!(
+                    s,
+                    "<details><summary>{}</summary><pre><code>{}</code></pre></details>",
+                    esc(title),
+                    esc(t.trim_end())
+                );
+            }
+            Block::Fig(stem) => {
+                if let Some(FigOut {
+                    caption,
+                    svg: Some(svg),
+                    ..
+                }) = figs.get(stem)
+                {
+                    let _ = writeln!(
+                        s,
+                        "<figure id=\"fig-{}\">\n{}\n<figcaption>{}</figcaption>\n</figure>",
+                        esc(stem),
+                        inline_svg(svg),
+                        inline(caption)
+                    );
+                }
+            }
+        }
+    }
+    s.push_str("</main>\n</body>\n</html>\n");
+    s
+}
+
+// ------------------------------------------------------------------------ summary.json
+
+#[derive(Serialize)]
+struct SummaryFile<'a> {
+    schema: &'static str,
+    study_toml: &'a str,
+    summary: &'a StudySummary,
+    worst_replay: &'a [ControllerReplay],
+    nulls: &'static str,
+}
+
+/// Paths of the non-finite numbers of a summary (they would be written as `null`).
+fn non_finite(summary: &StudySummary) -> Vec<String> {
+    let mut bad = Vec::new();
+    let mut chk = |path: String, v: f64| {
+        if !v.is_finite() {
+            bad.push(path);
+        }
+    };
+    chk("seconds".into(), summary.seconds);
+    for cs in &summary.controllers {
+        let c = &cs.name;
+        for m in &cs.metrics {
+            if let Some(s) = &m.summary {
+                let vals = [
+                    s.mean,
+                    s.sd,
+                    s.min,
+                    s.p1,
+                    s.p5,
+                    s.p25,
+                    s.p50,
+                    s.p75,
+                    s.p95,
+                    s.p99,
+                    s.max,
+                    s.mean_ci95[0],
+                    s.mean_ci95[1],
+                ];
+                for v in vals {
+                    chk(format!("{c}.metrics.{}", m.metric), v);
+                }
+            }
+        }
+        for sp in &cs.specs {
+            chk(format!("{c}.specs.{}.max", sp.label), sp.max);
+            if let Some(p) = &sp.probability {
+                for v in [p.p_hat, p.lo, p.hi] {
+                    chk(format!("{c}.specs.{}.probability", sp.label), v);
+                }
+            }
+        }
+        for s in &cs.sensitivities {
+            if let Some(r) = &s.correlation {
+                for v in [r.rho, r.p_value] {
+                    chk(format!("{c}.sensitivities.{}.{}", s.parameter, s.metric), v);
+                }
+            }
+        }
+        for w in &cs.worst {
+            chk(format!("{c}.worst.{}.value", w.sample), w.value);
+            for (p, v) in &w.parameters {
+                chk(format!("{c}.worst.{}.{p}", w.sample), *v);
+            }
+        }
+    }
+    for cmp in &summary.comparisons {
+        if let Some(x) = &cmp.difference {
+            for v in [
+                x.mean,
+                x.sd,
+                x.ci95[0],
+                x.ci95[1],
+                x.p_value,
+                x.frac_first_smaller,
+            ] {
+                chk(format!("comparisons.{}-{}.{}", cmp.a, cmp.b, cmp.metric), v);
+            }
+        }
+    }
+    bad.dedup();
+    bad
+}
+
+/// The text of `summary.json`.
+pub fn summary_json(
+    study_toml: &str,
+    summary: &StudySummary,
+    replays: &[ControllerReplay],
+) -> anyhow::Result<String> {
+    let file = SummaryFile {
+        schema: mc::SUMMARY_SCHEMA,
+        study_toml,
+        summary,
+        worst_replay: replays,
+        nulls: NULLS_NOTE,
+    };
+    Ok(serde_json::to_string_pretty(&file)? + "\n")
+}
+
+// ------------------------------------------------------------------------ write_all
+
+/// Write the whole study output into `out/` (see the module docs for the files and their
+/// order). `log` receives one line per file written (and warnings). Replays the worst cases
+/// in f64 on the CPU (cost: `(worst + 1) × controllers` single-plant runs with traces).
+///
+/// A figure that cannot be rendered is logged and listed in the report instead of failing
+/// the run; any I/O error on the other files is returned.
+pub fn write_all(
+    study: &Study,
+    run: &StudyRun,
+    summary: &StudySummary,
+    out: &Path,
+    log: &dyn Fn(&str),
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let put = |name: &str, text: &str| -> anyhow::Result<()> {
+        let p = out.join(name);
+        write_atomic_str(&p, text).with_context(|| format!("writing {}", p.display()))?;
+        log(&format!("wrote {}", p.display()));
+        Ok(())
+    };
+    let toml = study.resolved_toml();
+    put("study.resolved.toml", &toml)?;
+    put("samples.csv", &mc::samples_csv(study, run))?;
+
+    log("replaying the worst cases in f64 on the CPU");
+    let replays = replay_worst(study, run, summary)?;
+    let bad = non_finite(summary);
+    if !bad.is_empty() {
+        log(&format!(
+            "warning: summary.json: non-finite values written as null at {}",
+            bad.join(", ")
+        ));
+    }
+    put("summary.json", &summary_json(&toml, summary, &replays)?)?;
+
+    let fig_dir = out.join("figures");
+    std::fs::create_dir_all(&fig_dir).with_context(|| format!("creating {}", fig_dir.display()))?;
+    let plans = plan_figures(study, run, summary, &replays);
+    let mut rendered = render_figures(plans, &fig_dir);
+    rendered.sort_by(|a, b| a.0.cmp(&b.0));
+    for (stem, f) in &rendered {
+        match &f.error {
+            None => log(&format!(
+                "wrote {}.{{png,svg}}",
+                fig_dir.join(stem).display()
+            )),
+            Some(e) => log(&format!("warning: figure {stem} not rendered: {e}")),
+        }
+    }
+    let figs: HashMap<String, FigOut> = rendered.into_iter().collect();
+
+    let doc = build_doc(study, summary, &replays, &figs, &toml);
+    put("report.md", &render_md(&doc, &figs))?;
+    put(
+        "report.html",
+        &render_html(&doc, &figs, &format!("Robustness study: {}", summary.study)),
+    )?;
+    Ok(())
+}
+
+// ------------------------------------------------------------------------ tests
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::cpu::{CpuBackend, Precision};
+
+    const TWO: &str = r#"
+name = "tiny"
+description = "two varying parameters, two controllers"
+[sim]
+horizon = 0.5
+dt = 1e-4
+[plant]
+m2 = { pct = 20 }
+dist_amp1 = { uniform = [0.5, 2.0] }
+[controller]
+kind = "afsmc"
+[[compare]]
+name = "afsmc"
+[[compare]]
+name = "smc-fixed K=5"
+kind = "smc-fixed"
+K = [5.0, 5.0]
+[monte_carlo]
+samples = 24
+seed = 7
+[[spec]]
+metric = "task.pos.max"
+max = 5e-4
+label = "max task-space position error ≤ 0.5 mm"
+[report]
+worst = 2
+trace_every = 10
+"#;
+
+    const DIVERGE: &str = r#"
+name = "all-diverge"
+[sim]
+horizon = 0.5
+dt = 1e-4
+divergence_error = 1e-3
+[plant]
+e0_1 = { uniform = [0.01, 0.02] }
+m1 = { pct = 10 }
+[controller]
+kind = "afsmc"
+[monte_carlo]
+samples = 12
+seed = 3
+[[spec]]
+metric = "task.pos.max"
+max = 5e-4
+"#;
+
+    /// The fields that are `Option`s (null when a statistic does not exist).
+    const OPTIONAL: &[&str] = &[
+        "summary",
+        "probability",
+        "correlation",
+        "difference",
+        "sample",
+        "batch_value",
+        "replay_value",
+        "rel_diff",
+        "diverged_at",
+    ];
+
+    fn nulls_of(v: &serde_json::Value, key: &str, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Null => out.push(key.to_string()),
+            serde_json::Value::Array(a) => a.iter().for_each(|x| nulls_of(x, key, out)),
+            serde_json::Value::Object(o) => o.iter().for_each(|(k, x)| nulls_of(x, k, out)),
+            _ => {}
+        }
+    }
+
+    fn tmpdir(tag: &str) -> std::path::PathBuf {
+        let d =
+            std::env::temp_dir().join(format!("afsmc-study-report-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn run(src: &str) -> (Study, StudyRun, StudySummary) {
+        let study = Study::from_toml(src).expect("valid study");
+        let be = CpuBackend::new(Precision::F32);
+        let run = mc::run_study(&study, study.samples, &be, &|_, _| {}).expect("run");
+        let summary = mc::summarize(&study, &run);
+        (study, run, summary)
+    }
+
+    #[test]
+    fn writes_every_file_for_two_controllers() {
+        let (study, run, summary) = run(TWO);
+        assert_eq!(study.controllers.len(), 2);
+        let out = tmpdir("two");
+        let lines = std::sync::Mutex::new(Vec::<String>::new());
+        write_all(&study, &run, &summary, &out, &|l| {
+            lines.lock().unwrap().push(l.to_string())
+        })
+        .unwrap();
+        let lines = lines.into_inner().unwrap();
+        assert!(!lines.iter().any(|l| l.contains("warning")), "{lines:?}");
+        for f in [
+            "study.resolved.toml",
+            "samples.csv",
+            "summary.json",
+            "report.md",
+            "report.html",
+        ] {
+            assert!(out.join(f).is_file(), "{f} missing");
+        }
+        // Figures: PNG and SVG of each.
+        for stem in [
+            "c0-afsmc-headline",
+            "c0-afsmc-metrics",
+            "c0-afsmc-sensitivity",
+            "c0-afsmc-scatter",
+            "c0-afsmc-worst",
+            "c1-smc-fixed-k-5-headline",
+            "compare-ecdf",
+            "compare-paired",
+        ] {
+            for ext in ["png", "svg"] {
+                let p = out.join("figures").join(format!("{stem}.{ext}"));
+                assert!(p.is_file(), "{} missing", p.display());
+            }
+        }
+        // No temp files left behind.
+        for e in std::fs::read_dir(&out).unwrap() {
+            let n = e.unwrap().file_name().to_string_lossy().to_string();
+            assert!(!n.starts_with('.'), "leftover {n}");
+        }
+        // summary.json.
+        let js: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(js["schema"], mc::SUMMARY_SCHEMA);
+        let mut nulls = Vec::new();
+        nulls_of(&js, "", &mut nulls);
+        for key in &nulls {
+            assert!(OPTIONAL.contains(&key.as_str()), "unexpected null at {key}");
+        }
+        assert_eq!(js["summary"]["samples"], 24);
+        assert!(js["study_toml"].as_str().unwrap().contains("[plant]"));
+        let cs = js["summary"]["controllers"].as_array().unwrap();
+        assert_eq!(cs.len(), 2);
+        for (ci, c) in cs.iter().enumerate() {
+            let ids: Vec<u64> = c["worst"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|w| w["sample"].as_u64().unwrap())
+                .collect();
+            assert_eq!(ids.len(), 2);
+            let want: Vec<u64> = summary.controllers[ci]
+                .worst
+                .iter()
+                .map(|w| w.sample as u64)
+                .collect();
+            assert_eq!(ids, want);
+            let rp: Vec<u64> = js["worst_replay"][ci]["worst"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|w| w["sample"].as_u64().unwrap())
+                .collect();
+            assert_eq!(rp, want);
+        }
+        // The f64 replay agrees with the f32 batch.
+        let replays = replay_worst(&study, &run, &summary).unwrap();
+        for r in &replays {
+            for w in &r.worst {
+                let d = w.rel_diff.expect("replay value");
+                assert!(d < 1e-3, "replay differs by {d}");
+            }
+            assert!(!r.nominal.trace.is_empty());
+        }
+        // samples.csv: header + 2 × 24 rows.
+        let csv = std::fs::read_to_string(out.join("samples.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 2 * 24);
+        // report.html: self-contained.
+        let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+        assert!(html.contains("<svg"));
+        assert!(
+            !html.contains("http://") && !html.contains("https://"),
+            "external reference"
+        );
+        for bad in ["<img", "<link", "<script", "src=", "url("] {
+            assert!(!html.contains(bad), "html contains {bad}");
+        }
+        assert!(html.contains("How to read this report"));
+        // report.md: numbers from the summary.
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(md.contains("Paired comparison"));
+        assert!(md.contains("on the same") || md.contains("plants (neither diverged)"));
+        let s = summary.controllers[0]
+            .metrics
+            .iter()
+            .find(|m| m.metric == "task.pos.max")
+            .unwrap();
+        let p50 = mval("task.pos.max", s.summary.as_ref().unwrap().p50);
+        assert!(md.contains(&p50), "p50 {p50} not in report");
+        assert!(md.contains("Clopper–Pearson"));
+        assert!(md.contains("figures/c0-afsmc-headline.png"));
+        // Console summary.
+        let con = console_summary(&study, &summary);
+        eprintln!("{con}");
+        assert!(con.contains("afsmc") && con.contains("smc-fixed K=5") && con.contains("P(fail)"));
+        if std::env::var_os("AFSMC_KEEP_TEST_REPORT").is_none() {
+            std::fs::remove_dir_all(&out).ok();
+        }
+    }
+
+    #[test]
+    fn all_diverged_is_reported_without_numbers() {
+        let (study, run, summary) = run(DIVERGE);
+        let cs = &summary.controllers[0];
+        assert_eq!(
+            cs.diverged, cs.samples,
+            "test study should diverge everywhere"
+        );
+        let out = tmpdir("diverge");
+        write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let js: serde_json::Value = serde_json::from_str(&text).unwrap();
+        // serde_json writes NaN as null: every null must be one of the Option fields.
+        let mut nulls = Vec::new();
+        nulls_of(&js, "", &mut nulls);
+        assert!(
+            !nulls.is_empty(),
+            "statistics of a dead study should be null"
+        );
+        for key in &nulls {
+            assert!(OPTIONAL.contains(&key.as_str()), "unexpected null at {key}");
+        }
+        assert_eq!(js["summary"]["controllers"][0]["diverged"], 12);
+        assert!(js["summary"]["controllers"][0]["worst"]
+            .as_array()
+            .unwrap()
+            .is_empty());
+        assert!(js["nulls"].as_str().unwrap().contains("null"));
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(md.contains("Every plant diverged (12 of 12)"), "{md}");
+        assert!(!md.contains("mean [95 % CI]"), "metric table shown");
+        assert!(md.contains("12 / 12"));
+        let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+        assert!(html.contains("Every plant diverged"));
+        let con = console_summary(&study, &summary);
+        assert!(con.contains("no statistics"), "{con}");
+        if std::env::var_os("AFSMC_KEEP_TEST_REPORT").is_none() {
+            std::fs::remove_dir_all(&out).ok();
+        }
+    }
+
+    #[test]
+    fn number_formatting_and_units() {
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(0.12345), "0.1235");
+        assert_eq!(num(12.345), "12.35");
+        assert_eq!(num(f64::NAN), "n/a");
+        assert_eq!(num(1.5e-5), "1.500e-5");
+        assert_eq!(plain(1e-4), "0.0001");
+        assert_eq!(plain(0.6400000000000001), "0.64");
+        assert_eq!(plain(1e-9), "1e-9");
+        assert_eq!(pct(1.0), "100 %");
+        assert_eq!(pct(0.1425), "14.25 %");
+        assert_eq!(
+            tidy_numbers("{ uniform = [0.6400000000000001, 0.96] }"),
+            "{ uniform = [0.64, 0.96] }"
+        );
+        assert_eq!(
+            tidy_numbers("{ normal = [-1e-3, 2], min = 0 }"),
+            "{ normal = [-0.001, 2], min = 0 }"
+        );
+        assert_eq!(metric_unit("task.pos.max"), (1e3, "mm"));
+        assert_eq!(metric_unit("task.x.vel.rms"), (1e3, "mm/s"));
+        assert_eq!(metric_unit("tau.rms"), (1.0, "N·m"));
+        assert_eq!(metric_unit("joint1.tv"), (1.0, "N·m/s"));
+        assert_eq!(metric_unit("tv"), (1.0, "N·m/s"));
+        assert_eq!(
+            metric_description("task.pos.max"),
+            "peak task-space position error"
+        );
+        assert_eq!(slug(1, "smc-fixed K=5"), "c1-smc-fixed-k-5");
+        assert!(!inline_svg(
+            "<?xml version=\"1.0\"?><svg xmlns=\"http://www.w3.org/2000/svg\"></svg>"
+        )
+        .contains("http"));
+    }
+}
