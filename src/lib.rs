@@ -8,3 +8,4 @@ pub mod report;
 pub mod sim;
 pub mod stats;
 pub mod study;
+pub mod tune;

@@ -1,0 +1,583 @@
+//! The files of a tune run: `report.md`, `report.html` (self-contained, figures inline as
+//! SVG), `pareto.svg/.png`, `candidates.csv`, `tuned.toml` and `summary.json`, each
+//! written atomically.
+
+use super::spec::TuneStudy;
+use super::{Candidate, TuneResult, ValidationSide};
+use crate::report::atomic::write_atomic_str;
+use crate::report::plot::{self, Figure, Panel, Series, Style};
+use crate::study::Study;
+use anyhow::Context;
+use std::fmt::Write;
+use std::path::Path;
+
+/// Rows of the ranked table.
+pub const TOP: usize = 20;
+
+fn g(x: f64) -> String {
+    if !x.is_finite() {
+        return if x > 0.0 {
+            "∞".into()
+        } else {
+            format!("{x}")
+        };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if (1e-3..1e4).contains(&a) {
+        let s = format!("{x:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// The tuned study file: the base study with the winner's gains in `[controller]`.
+pub fn tuned_toml(study: &TuneStudy, r: &TuneResult) -> String {
+    let w = r.winner();
+    let header = format!(
+        "Tuned by `afsmc tune` from study '{}': candidate {} of {} (round {}), {} on {} plants (seed {}).\n\
+         {}\nValidation on {} fresh plants (seed {}): {}\nThe base study with the winner's gains in [controller]; [tune] removed.",
+        r.study,
+        w.id,
+        r.candidates.len(),
+        w.round,
+        study.tune.objective.label(),
+        r.plants,
+        r.seed,
+        match &w.eval {
+            Some(e) => format!("objective {} ({})", g(e.objective), if e.feasible { "all constraints met" } else { "NOT feasible" }),
+            None => "not evaluated".into(),
+        },
+        r.validation.samples,
+        r.validation.seed,
+        r.validation.verdict
+    );
+    study.study_toml_with("afsmc tuned", &w.gains, &header)
+}
+
+fn pareto_figure(r: &TuneResult) -> Figure {
+    let pick = |f: &dyn Fn(&Candidate) -> bool,
+                a: &dyn Fn(&super::Eval) -> f64,
+                b: &dyn Fn(&super::Eval) -> f64| {
+        let mut xs = vec![];
+        let mut ys = vec![];
+        for c in r.candidates.iter().filter(|c| f(c)) {
+            if let Some(e) = &c.eval {
+                xs.push(a(e));
+                ys.push(b(e));
+            }
+        }
+        (xs, ys)
+    };
+    let w = r.winner;
+    let stat = match r.settings.objective.statistic {
+        super::Statistic::Failure => "p50".to_string(),
+        s => s.name().to_string(),
+    };
+    let tr = format!("tracking: {stat}({})", r.settings.objective.metric);
+    let mut panels = vec![];
+    for (title, ylab, ysel) in [
+        (
+            "tracking vs chattering",
+            format!("chattering: {stat}(tv), N·m/s"),
+            &(|e: &super::Eval| e.chattering) as &dyn Fn(&super::Eval) -> f64,
+        ),
+        (
+            "tracking vs effort",
+            format!("effort: {stat}(tau.rms), N·m"),
+            &(|e: &super::Eval| e.effort),
+        ),
+    ] {
+        let mut p = Panel::new(title, tr.clone(), ylab);
+        let tx = |e: &super::Eval| e.tracking;
+        let (x, y) = pick(&|c| c.eval.as_ref().is_some_and(|e| !e.feasible), &tx, ysel);
+        p.series
+            .push(Series::new("infeasible", x, y, Style::Points));
+        let (x, y) = pick(&|c| c.feasible() && !c.pareto, &tx, ysel);
+        p.series.push(Series::new("feasible", x, y, Style::Points));
+        let (x, y) = pick(&|c| c.pareto, &tx, ysel);
+        p.series.push(Series::new(
+            "Pareto front (tracking, tv, effort)",
+            x,
+            y,
+            Style::Points,
+        ));
+        let (x, y) = pick(&|c| c.id == w, &tx, ysel);
+        p.series.push(Series::new("winner", x, y, Style::Points));
+        panels.push(p);
+    }
+    let mut f = Figure::new("Candidates on the search plants", panels, 2);
+    f.width = 1200;
+    f.height = 520;
+    f
+}
+
+fn candidates_csv(study: &TuneStudy, r: &TuneResult) -> String {
+    let mut s = String::new();
+    let dims: Vec<&str> = study.tune.space.dims.iter().map(|d| d.name).collect();
+    let _ = write!(s, "rank,id,round");
+    for d in &dims {
+        let _ = write!(s, ",{d}");
+    }
+    let _ = write!(s, ",step_h,step_excluded,objective");
+    for k in 0..study.tune.constraints.len() {
+        let _ = write!(s, ",constraint{k}");
+    }
+    let _ = writeln!(s, ",feasible,diverged,tracking,chattering,effort,pareto");
+    for (rank, &i) in r.ranking.iter().enumerate() {
+        let c = &r.candidates[i];
+        let _ = write!(s, "{},{},{}", rank + 1, c.id, c.round);
+        for v in &c.x {
+            let _ = write!(s, ",{v:e}");
+        }
+        let _ = write!(s, ",{:e},{}", c.step_h, c.step_excluded as u8);
+        match &c.eval {
+            None => {
+                let _ = write!(s, ",{}", ",".repeat(study.tune.constraints.len()));
+                let _ = writeln!(s, ",,,,,,{}", c.pareto as u8);
+            }
+            Some(e) => {
+                let _ = write!(s, ",{:e}", e.objective);
+                for v in &e.constraint_values {
+                    let _ = write!(s, ",{v:e}");
+                }
+                let _ = writeln!(
+                    s,
+                    ",{},{},{:e},{:e},{:e},{}",
+                    e.feasible as u8,
+                    e.diverged,
+                    e.tracking,
+                    e.chattering,
+                    e.effort,
+                    c.pareto as u8
+                );
+            }
+        }
+    }
+    s
+}
+
+/// A markdown-ish table as (header, rows); rendered to markdown or HTML.
+struct Table {
+    head: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    fn md(&self) -> String {
+        let mut s = format!(
+            "| {} |\n|{}\n",
+            self.head.join(" | "),
+            "---|".repeat(self.head.len())
+        );
+        for r in &self.rows {
+            let _ = writeln!(s, "| {} |", r.join(" | "));
+        }
+        s
+    }
+    fn html(&self) -> String {
+        let mut s = String::from("<table><thead><tr>");
+        for h in &self.head {
+            let _ = write!(s, "<th>{}</th>", esc(h));
+        }
+        s.push_str("</tr></thead><tbody>\n");
+        for r in &self.rows {
+            s.push_str("<tr>");
+            for c in r {
+                let _ = write!(s, "<td>{}</td>", esc(c));
+            }
+            s.push_str("</tr>\n");
+        }
+        s.push_str("</tbody></table>\n");
+        s
+    }
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn ranked_table(study: &TuneStudy, r: &TuneResult) -> Table {
+    let t = &study.tune;
+    let mut head: Vec<String> = vec!["rank".into(), "id".into(), "round".into()];
+    head.extend(
+        t.space
+            .dims
+            .iter()
+            .filter(|d| d.axis.is_range())
+            .map(|d| d.name.to_string()),
+    );
+    head.push(t.objective.label());
+    head.extend(t.constraints.iter().map(|c| c.label()));
+    head.extend(["feasible".into(), "dt·λ_fast".into(), "Pareto".into()]);
+    let searched = t.space.searched();
+    let rows = r
+        .ranking
+        .iter()
+        .take(TOP)
+        .enumerate()
+        .filter_map(|(k, &i)| {
+            let c = &r.candidates[i];
+            let e = c.eval.as_ref()?;
+            let mut row = vec![(k + 1).to_string(), c.id.to_string(), c.round.to_string()];
+            row.extend(searched.iter().map(|&d| g(c.x[d])));
+            row.push(g(e.objective));
+            row.extend(
+                e.constraint_values
+                    .iter()
+                    .zip(&e.constraint_ok)
+                    .map(|(v, ok)| format!("{}{}", g(*v), if *ok { "" } else { " ✗" })),
+            );
+            row.push(if e.feasible {
+                "yes".into()
+            } else {
+                "no".into()
+            });
+            row.push(format!("{:.2}", c.step_h));
+            row.push(if c.pareto {
+                "●".into()
+            } else {
+                String::new()
+            });
+            Some(row)
+        })
+        .collect();
+    Table { head, rows }
+}
+
+fn gains_table(study: &TuneStudy, r: &TuneResult) -> Table {
+    let w = &r.winner().gains;
+    let b = &r.base_gains;
+    let f2 = |x: [f64; 2]| format!("[{}, {}]", g(x[0]), g(x[1]));
+    let f5 = |x: &[f64]| {
+        format!(
+            "[{}]",
+            x.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", ")
+        )
+    };
+    let searched: Vec<&str> = study
+        .tune
+        .space
+        .dims
+        .iter()
+        .filter(|d| d.axis.is_range())
+        .map(|d| d.name)
+        .collect();
+    let mark = |n: &str| {
+        if searched.contains(&n) {
+            " (searched)"
+        } else {
+            ""
+        }
+    };
+    let rows = vec![
+        vec![format!("Λ{}", mark("lambda")), f2(b.lambda), f2(w.lambda)],
+        vec![format!("A{}", mark("A")), f2(b.a), f2(w.a)],
+        vec![format!("γ{}", mark("gamma")), g(b.gamma), g(w.gamma)],
+        vec![format!("ε{}", mark("eps")), g(b.eps), g(w.eps)],
+        vec![format!("η{}", mark("eta")), g(b.eta), g(w.eta)],
+        vec![format!("μ̂(0){}", mark("mu0")), g(b.mu0), g(w.mu0)],
+        vec![
+            format!("centres{}", mark("centre_scale")),
+            f5(&b.centres),
+            f5(&w.centres),
+        ],
+        vec![format!("σ{}", mark("sigma")), g(b.sigma), g(w.sigma)],
+        vec![
+            format!("θ0 (joint 1){}", mark("theta0")),
+            f5(&b.theta0[0]),
+            f5(&w.theta0[0]),
+        ],
+    ];
+    Table {
+        head: vec!["gain".into(), "base [controller]".into(), "tuned".into()],
+        rows,
+    }
+}
+
+fn validation_table(study: &TuneStudy, r: &TuneResult) -> Table {
+    let v = &r.validation;
+    let mut rows = vec![vec![
+        study.tune.objective.label(),
+        g(v.tuned.objective),
+        g(v.base.objective),
+    ]];
+    for (k, c) in study.tune.constraints.iter().enumerate() {
+        let cell = |s: &ValidationSide| {
+            format!(
+                "{}{}",
+                g(s.constraint_values[k]),
+                if s.constraint_ok[k] { "" } else { " ✗" }
+            )
+        };
+        rows.push(vec![c.label(), cell(&v.tuned), cell(&v.base)]);
+    }
+    for (k, f) in v.tuned.failures.iter().enumerate() {
+        let cell = |s: &ValidationSide| {
+            let f = &s.failures[k];
+            match &f.probability {
+                Some(p) => format!(
+                    "{}/{} = {:.4} [{:.4}, {:.4}]",
+                    f.failures, p.n, p.p_hat, p.lo, p.hi
+                ),
+                None => format!("{}", f.failures),
+            }
+        };
+        rows.push(vec![
+            format!("P(fail: {})", f.label),
+            cell(&v.tuned),
+            cell(&v.base),
+        ]);
+    }
+    rows.push(vec![
+        "dt·λ_fast (worst plant)".into(),
+        format!("{:.2}", v.tuned.step_h),
+        format!("{:.2}", v.base.step_h),
+    ]);
+    Table {
+        head: vec!["on held-out plants".into(), "tuned".into(), "base".into()],
+        rows,
+    }
+}
+
+fn space_lines(study: &TuneStudy) -> Vec<String> {
+    study
+        .tune
+        .space
+        .dims
+        .iter()
+        .map(|d| match d.axis {
+            super::Axis::Fixed { value } => format!("{} = {} (fixed)", d.name, g(value)),
+            super::Axis::Range { min, max, scale } => {
+                format!(
+                    "{} ∈ [{}, {}] ({})",
+                    d.name,
+                    g(min),
+                    g(max),
+                    if scale == super::Scale::Log {
+                        "log"
+                    } else {
+                        "linear"
+                    }
+                )
+            }
+        })
+        .collect()
+}
+
+/// The report body as (title, markdown-or-html blocks). `html` picks the flavour.
+fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> String {
+    let t = &study.tune;
+    let s = &study.study;
+    let mut o = String::new();
+    let h = |o: &mut String, lvl: usize, text: &str| {
+        if html {
+            let _ = writeln!(o, "<h{lvl}>{}</h{lvl}>", esc(text));
+        } else {
+            let _ = writeln!(o, "\n{} {text}\n", "#".repeat(lvl));
+        }
+    };
+    let p = |o: &mut String, text: &str| {
+        if html {
+            let _ = writeln!(o, "<p>{}</p>", esc(text));
+        } else {
+            let _ = writeln!(o, "{text}\n");
+        }
+    };
+    let list = |o: &mut String, items: &[String]| {
+        if html {
+            o.push_str("<ul>");
+            for i in items {
+                let _ = write!(o, "<li>{}</li>", esc(i));
+            }
+            o.push_str("</ul>\n");
+        } else {
+            for i in items {
+                let _ = writeln!(o, "- {i}");
+            }
+            o.push('\n');
+        }
+    };
+    let tab = |o: &mut String, tb: &Table| o.push_str(&if html { tb.html() } else { tb.md() });
+
+    h(&mut o, 1, &format!("Tuning '{}'", r.study));
+    p(
+        &mut o,
+        &format!(
+            "{} {} controller, {} s at dt = {} s ({:?} mode), on {} sampled plants (seed {}, {}); backend {}, {:.1} s in all.",
+            s.description,
+            s.controllers[0].kind,
+            s.sim.horizon,
+            s.sim.dt,
+            s.sim.mode,
+            r.plants,
+            r.seed,
+            s.method,
+            r.backend,
+            r.seconds
+        ),
+    );
+    h(&mut o, 2, "Search");
+    let mut items = vec![format!(
+        "Objective: minimise {} over the search plants (a diverged plant counts as +∞).",
+        t.objective.label()
+    )];
+    items.extend(
+        t.constraints
+            .iter()
+            .map(|c| format!("Constraint: {}", c.label())),
+    );
+    items.push(format!("Space: {}.", space_lines(study).join("; ")));
+    items.push(format!(
+        "Design: round 1 a Latin hypercube of {} candidates; {} refinement round(s) of {} candidates each in the bounding box of the best {:.1} % so far (padded by 10 %, never growing); all on the same {} plants (common random numbers), one batch of candidates × plants per round.",
+        t.candidates,
+        t.rounds - 1,
+        t.refine_candidates,
+        100.0 * t.keep,
+        r.plants
+    ));
+    list(&mut o, &items);
+    let misses: Vec<String> = t
+        .constraints
+        .iter()
+        .zip(&r.constraint_misses)
+        .map(|(c, n)| format!("{n} miss {}", c.label()))
+        .collect();
+    p(
+        &mut o,
+        &format!(
+            "{} candidates drawn; {} excluded before running by the step bound (dt·λ_fast > {} on the worst sampled plant, λ_min(M) smallest); {} evaluated; {} excluded by the constraints ({}); {} feasible.",
+            r.candidates.len(),
+            r.step_excluded,
+            crate::sim::stability::STABLE,
+            r.evaluated,
+            r.constraint_excluded,
+            if misses.is_empty() { "none".into() } else { misses.join(", ") },
+            r.evaluated - r.constraint_excluded
+        ),
+    );
+    let rt = Table {
+        head: [
+            "round",
+            "drawn",
+            "step-excluded",
+            "evaluated",
+            "feasible",
+            "best feasible objective",
+            "s",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: r
+            .rounds
+            .iter()
+            .map(|x| {
+                vec![
+                    x.round.to_string(),
+                    x.drawn.to_string(),
+                    x.step_excluded.to_string(),
+                    x.evaluated.to_string(),
+                    x.feasible.to_string(),
+                    g(x.best_objective),
+                    format!("{:.1}", x.seconds),
+                ]
+            })
+            .collect(),
+    };
+    tab(&mut o, &rt);
+    h(&mut o, 2, &format!("Ranked candidates (top {TOP})"));
+    tab(&mut o, &ranked_table(study, r));
+    if !r.winner_feasible {
+        p(&mut o, "WARNING: no candidate met every constraint; the winner below is the least-violating candidate.");
+    }
+    h(&mut o, 2, "Pareto front: tracking vs chattering vs effort");
+    p(
+        &mut o,
+        &format!(
+            "{} candidates are non-dominated in (tracking, chattering tv, effort tau.rms) among the evaluated candidates with no diverged plant.",
+            r.candidates.iter().filter(|c| c.pareto).count()
+        ),
+    );
+    match (html, svg) {
+        (true, Some(svg)) => {
+            let body = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(svg);
+            let _ = writeln!(o, "<div class=\"fig\">{body}</div>");
+        }
+        (false, Some(_)) => o.push_str("![Pareto front](pareto.svg)\n\n"),
+        (_, None) => p(&mut o, "(figure could not be rendered)"),
+    }
+    h(&mut o, 2, "Chosen gains");
+    tab(&mut o, &gains_table(study, r));
+    p(
+        &mut o,
+        "Written as a ready-to-run study: tuned.toml (run it with `afsmc run tuned.toml`).",
+    );
+    h(
+        &mut o,
+        2,
+        &format!(
+            "Validation on {} held-out plants (seed {})",
+            r.validation.samples, r.validation.seed
+        ),
+    );
+    p(&mut o, &r.validation.verdict);
+    tab(&mut o, &validation_table(study, r));
+    if let Some(d) = &r.validation.difference {
+        p(
+            &mut o,
+            &format!(
+                "Paired difference of {} (tuned − base) over {} plants where neither diverged: mean {}, sd {}, 95 % CI [{}, {}], p = {:.3e}; the tuned gains are better on {:.1} % of them. Failure probabilities carry exact (Clopper–Pearson) 95 % intervals.",
+                t.objective.metric,
+                d.n,
+                g(d.mean),
+                g(d.sd),
+                g(d.ci95[0]),
+                g(d.ci95[1]),
+                d.p_value,
+                100.0 * d.frac_first_smaller
+            ),
+        );
+    }
+    for w in &r.validation.warnings {
+        p(&mut o, &format!("Warning: {w}"));
+    }
+    o
+}
+
+/// Write every file of the run into `out/`.
+pub fn write_all(study: &TuneStudy, r: &TuneResult, out: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let w = |name: &str, text: &str| {
+        write_atomic_str(&out.join(name), text)
+            .with_context(|| format!("cannot write {}", out.join(name).display()))
+    };
+
+    let tuned = tuned_toml(study, r);
+    Study::from_toml(&tuned)
+        .map_err(|e| anyhow::anyhow!("internal error: tuned.toml does not parse: {e}"))?;
+    w("tuned.toml", &tuned)?;
+    w("candidates.csv", &candidates_csv(study, r))?;
+    let fig = pareto_figure(r);
+    let svg = match plot::save(&fig, &out.join("pareto")) {
+        Ok(()) => plot::render_svg(&fig).ok(),
+        Err(_) => None,
+    };
+    w("report.md", &report(study, r, svg.as_deref(), false))?;
+    let body = report(study, r, svg.as_deref(), true);
+    let html = format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>Tuning {}</title>\n<style>\
+         body{{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em;color:#222}}\
+         table{{border-collapse:collapse;margin:1em 0;font-size:90%}}td,th{{border:1px solid #ccc;padding:3px 7px;text-align:right}}\
+         th{{background:#f3f3f3}}.fig svg{{max-width:100%;height:auto}}</style></head><body>\n{body}</body></html>\n",
+        esc(&r.study)
+    );
+    w("report.html", &html)?;
+    w("summary.json", &serde_json::to_string_pretty(r)?)?;
+    Ok(())
+}

@@ -1,0 +1,348 @@
+//! End-to-end tests of the search on small synthetic cases (short horizons, few plants).
+
+use super::*;
+use crate::sim::cpu::{CpuBackend, Precision};
+use crate::sim::stability::{fast_mode, STABLE};
+use crate::sim::{Batch, SimError};
+use std::sync::Mutex;
+
+/// A CPU backend that keeps a copy of every batch it runs.
+struct Recorder {
+    inner: CpuBackend,
+    batches: Mutex<Vec<Batch>>,
+}
+
+impl Recorder {
+    fn new() -> Self {
+        Recorder {
+            inner: CpuBackend::new(Precision::F64),
+            batches: Mutex::new(vec![]),
+        }
+    }
+}
+
+impl Backend for Recorder {
+    fn name(&self) -> String {
+        "recorder".into()
+    }
+    fn run(
+        &self,
+        batch: &Batch,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<Metrics>, SimError> {
+        self.batches.lock().unwrap().push(batch.clone());
+        self.inner.run(batch, progress)
+    }
+}
+
+fn study(tune: &str) -> TuneStudy {
+    let src = format!(
+        r#"
+name = "synthetic"
+[sim]
+horizon = 0.3
+dt = 1e-4
+[plant]
+m1 = {{ pct = 20 }}
+m2 = {{ pct = 20 }}
+I1 = {{ pct = 20 }}
+I2 = {{ pct = 20 }}
+dist_amp1 = {{ uniform = [0.5, 2.0] }}
+dist_amp2 = {{ uniform = [0.5, 2.0] }}
+dist_phase1 = {{ uniform = [0.0, 1.0] }}
+dist_phase2 = {{ uniform = [0.0, 1.0] }}
+[controller]
+kind = "afsmc"
+[monte_carlo]
+samples = 4
+seed = 11
+[[spec]]
+metric = "task.pos.max"
+max = 5e-4
+[tune]
+validation_seed = 12
+validation_samples = 6
+{tune}
+"#
+    );
+    TuneStudy::from_toml(&src).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn quiet(_: &str) {}
+
+fn a_of(c: &Candidate) -> f64 {
+    c.gains.a[0]
+}
+
+const A_ONLY: &str = r#"
+rounds = 2
+candidates = 12
+refine_candidates = 6
+keep = 0.25
+objective = { metric = "task.pos.max", statistic = "max" }
+[tune.space]
+A = { min = 20, max = 300 }
+"#;
+
+fn temp_out(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("afsmc-tune-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
+    let st = study(A_ONLY);
+    let backend = Recorder::new();
+    let out = temp_out("a-only");
+    let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    // Tracking error falls with A on this horizon: the winner is in the top 20 % of [20, 300].
+    let w = r.winner();
+    assert!(a_of(w) >= 20.0 + 0.8 * 280.0, "winner A = {}", a_of(w));
+    // The objective really is monotone over the evaluated candidates (sanity of the premise).
+    let mut pts: Vec<(f64, f64)> = r
+        .candidates
+        .iter()
+        .filter_map(|c| c.eval.as_ref().map(|e| (a_of(c), e.objective)))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert!(pts.first().unwrap().1 > pts.last().unwrap().1);
+    assert_eq!(r.candidates.len(), 18);
+    assert_eq!(r.rounds.len(), 2);
+    // Round 2 was drawn in a box that shrank towards the top of the range.
+    assert!(
+        r.rounds[1].box_lo[0] > 0.3,
+        "round-2 box {:?}",
+        r.rounds[1].box_lo
+    );
+
+    // tuned.toml: the base study with the winner's gains, no [tune]; it parses.
+    let text = std::fs::read_to_string(out.join("tuned.toml")).unwrap();
+    assert!(!text.lines().any(|l| l.trim_start().starts_with("[tune")));
+    let tuned = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(tuned.controllers[0].gains, w.gains);
+    assert_eq!(tuned.samples, st.study.samples);
+    assert_eq!(tuned.seed, st.study.seed);
+    assert_eq!(tuned.dists, st.study.dists);
+    // The reports and the summary.
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("Ranked candidates")
+            && md.contains("Validation on 6 held-out plants (seed 12)")
+    );
+    assert!(md.contains("excluded before running by the step bound"));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("</html>"));
+    assert!(!html.contains("<img"), "self-contained");
+    let js: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(js["schema"], TUNE_SCHEMA);
+    assert_eq!(js["winner"], r.winner as u64);
+    assert!(out.join("pareto.svg").exists() && out.join("candidates.csv").exists());
+    // Validation: the paired difference and the failure intervals are there.
+    assert!(r.validation.difference.is_some());
+    assert_eq!(r.validation.tuned.failures.len(), 2); // diverged + the [[spec]]
+    assert!(r.validation.tuned.failures[1].probability.is_some());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn candidates_share_the_plants_and_validation_uses_fresh_ones() {
+    let st = study(A_ONLY);
+    let backend = Recorder::new();
+    let out = temp_out("crn");
+    let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    let batches = backend.batches.lock().unwrap();
+    assert_eq!(
+        batches.len(),
+        3,
+        "two rounds and the validation, one batch each"
+    );
+    let p = st.study.samples;
+    let search_plants = &r.search_plants;
+    assert_eq!(search_plants.len(), p);
+    for (bi, b) in batches[..2].iter().enumerate() {
+        assert_eq!(
+            b.controllers.len(),
+            b.plants.len(),
+            "one controller per entry"
+        );
+        let n_c = b.plants.len() / p;
+        assert_eq!(n_c, r.rounds[bi].evaluated);
+        for c in 0..n_c {
+            for (i, plant) in search_plants.iter().enumerate() {
+                // Common random numbers: every candidate block holds the same plants in order.
+                assert_eq!(
+                    &b.plants[c * p + i],
+                    plant,
+                    "round {} block {c} plant {i}",
+                    bi + 1
+                );
+                assert_eq!(b.controllers[c * p + i].gains, b.controllers[c * p].gains);
+            }
+        }
+    }
+    // The candidates of a round differ from each other.
+    assert_ne!(
+        batches[0].controllers[0].gains,
+        batches[0].controllers[p].gains
+    );
+    // Validation: winner and base on the fresh plants, none of which is a search plant.
+    let v = &batches[2];
+    let vp = st.tune.validation_samples;
+    assert_eq!(v.plants.len(), 2 * vp);
+    assert_eq!(&v.plants[..vp], &r.validation_plants[..]);
+    assert_eq!(&v.plants[vp..], &r.validation_plants[..]);
+    assert_eq!(v.controllers[0].gains, r.winner().gains);
+    assert_eq!(v.controllers[vp].gains, st.study.controllers[0].gains);
+    for vpl in &r.validation_plants {
+        assert!(
+            search_plants.iter().all(|s| s != vpl),
+            "a validation plant was a search plant"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+const LAMBDA_ONLY: &str = r#"
+rounds = 2
+candidates = 12
+refine_candidates = 6
+keep = 0.25
+objective = { metric = "task.pos.max", statistic = "max" }
+[tune.space]
+lambda = { min = 2, max = 60 }
+"#;
+
+fn lambda_of(c: &Candidate) -> f64 {
+    c.gains.lambda[0]
+}
+
+#[test]
+fn a_tight_tv_limit_removes_the_high_gain_candidates() {
+    // Pilot: tracking improves and chattering (tv) grows with Λ on these plants.
+    let pilot = study(LAMBDA_ONLY);
+    let backend = CpuBackend::new(Precision::F64);
+    let plants = plants_of(&pilot.study, pilot.study.samples, pilot.study.seed).unwrap();
+    let (cands, _) = search(&pilot, &plants, &backend, &|_, _| {}, &quiet).unwrap();
+    let mut tv: Vec<(f64, f64)> = cands
+        .iter()
+        .filter(|c| c.round == 1)
+        .map(|c| (lambda_of(c), c.eval.as_ref().unwrap().chattering))
+        .collect();
+    tv.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert!(tv.last().unwrap().1 > tv[0].1, "tv grows with Λ: {tv:?}");
+    let unconstrained = &cands[search::rank_order(&cands)[0]];
+    // Constraint: max(tv) at most the median candidate's (the objective's statistic is max,
+    // so `chattering` is max(tv) too).
+    let mut sorted: Vec<f64> = tv.iter().map(|x| x.1).collect();
+    sorted.sort_by(f64::total_cmp);
+    let limit = sorted[sorted.len() / 2];
+    let constrained = study(&LAMBDA_ONLY.replace(
+        "[tune.space]",
+        &format!("[[tune.constraint]]\nmetric = \"tv\"\nstatistic = \"max\"\nmax = {limit:e}\n[tune.space]"),
+    ));
+    let (cands, _) = search(&constrained, &plants, &backend, &|_, _| {}, &quiet).unwrap();
+    let r1: Vec<&Candidate> = cands.iter().filter(|c| c.round == 1).collect();
+    let feasible: Vec<f64> = r1
+        .iter()
+        .filter(|c| c.feasible())
+        .map(|c| lambda_of(c))
+        .collect();
+    let infeasible: Vec<f64> = r1
+        .iter()
+        .filter(|c| !c.feasible())
+        .map(|c| lambda_of(c))
+        .collect();
+    assert!(!feasible.is_empty() && !infeasible.is_empty());
+    let fmax = feasible.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let imin = infeasible.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        imin > fmax,
+        "the limit cuts off the high-Λ end: feasible {feasible:?} infeasible {infeasible:?}"
+    );
+    // The winner meets the limit, and has a lower Λ than the unconstrained winner.
+    let order = search::rank_order(&cands);
+    let w = &cands[order[0]];
+    assert!(w.feasible());
+    assert!(w.eval.as_ref().unwrap().constraint_values[0] <= limit);
+    assert!(lambda_of(w) < lambda_of(unconstrained));
+    // Every infeasible candidate ranks after every feasible one.
+    let first_infeasible = order.iter().position(|&i| !cands[i].feasible()).unwrap();
+    assert!(order[first_infeasible..]
+        .iter()
+        .all(|&i| !cands[i].feasible()));
+}
+
+#[test]
+fn candidates_beyond_the_step_bound_are_excluded_counted_and_never_run() {
+    let st = study(
+        r#"
+rounds = 1
+candidates = 16
+objective = { metric = "task.pos.max", statistic = "p95" }
+[tune.space]
+A = { min = 20, max = 20000, scale = "log" }
+"#,
+    );
+    let backend = Recorder::new();
+    let out = temp_out("step");
+    let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    let worst = search::worst_arm(&st.study, &r.search_plants);
+    let expected = r
+        .candidates
+        .iter()
+        .filter(|c| {
+            st.study.sim.dt * fast_mode(st.study.controllers[0].kind, &c.gains, &worst).rate
+                > STABLE
+        })
+        .count();
+    assert!(expected > 0 && expected < 16, "{expected}");
+    assert_eq!(r.step_excluded, expected);
+    assert_eq!(r.rounds[0].step_excluded, expected);
+    assert_eq!(r.evaluated, 16 - expected);
+    for c in &r.candidates {
+        assert_eq!(c.step_excluded, c.step_h > STABLE);
+        assert_eq!(c.eval.is_none(), c.step_excluded);
+    }
+    // No excluded gain set reached the backend.
+    let batches = backend.batches.lock().unwrap();
+    for ctl in &batches[0].controllers {
+        let h = st.study.sim.dt * fast_mode(st.study.controllers[0].kind, &ctl.gains, &worst).rate;
+        assert!(h <= STABLE);
+    }
+    assert_eq!(batches[0].plants.len(), (16 - expected) * st.study.samples);
+    // Excluded candidates rank last, and the report counts them.
+    let tail = &r.ranking[r.evaluated..];
+    assert!(tail.iter().all(|&i| r.candidates[i].step_excluded));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains(&format!(
+            "{expected} excluded before running by the step bound"
+        )),
+        "{md}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn statistics_treat_divergence_as_infinite() {
+    use super::search::statistic;
+    let v = [1.0, 2.0, 3.0, f64::INFINITY];
+    assert_eq!(statistic(&v, Statistic::Max, None), f64::INFINITY);
+    assert_eq!(statistic(&v, Statistic::Mean, None), f64::INFINITY);
+    assert_eq!(statistic(&v, Statistic::P50, None), 2.5);
+    assert_eq!(statistic(&v, Statistic::P95, None), f64::INFINITY);
+    assert_eq!(statistic(&v, Statistic::Failure, Some(2.5)), 0.5);
+    assert_eq!(statistic(&[1.0, 2.0, 3.0], Statistic::P95, None), 2.9);
+}
+
+#[test]
+fn latin_hypercube_is_stratified_and_deterministic() {
+    let a = search::lhs_box(8, &[0.0, 0.5], &[1.0, 1.0], 5);
+    assert_eq!(a, search::lhs_box(8, &[0.0, 0.5], &[1.0, 1.0], 5));
+    let mut strata: Vec<usize> = a.iter().map(|p| (p[0] * 8.0) as usize).collect();
+    strata.sort();
+    assert_eq!(strata, (0..8).collect::<Vec<_>>());
+    assert!(a.iter().all(|p| (0.5..=1.0).contains(&p[1])));
+}
