@@ -346,3 +346,55 @@ fn latin_hypercube_is_stratified_and_deterministic() {
     assert_eq!(strata, (0..8).collect::<Vec<_>>());
     assert!(a.iter().all(|p| (0.5..=1.0).contains(&p[1])));
 }
+
+#[test]
+fn the_shipped_study_parses_and_most_of_round_one_runs() {
+    let st = TuneStudy::from_file(std::path::Path::new("studies/tune-afsmc.toml")).unwrap();
+    let t = &st.tune;
+    assert!(t.candidates >= 256);
+    assert_eq!(t.space.searched().len(), DIMS.len());
+    assert_ne!(t.validation_seed, st.study.seed);
+    assert_eq!(t.constraints.len(), 3);
+    // The step bound (no simulation): the share of round 1 it excludes.
+    let plants = plants_of(&st.study, st.study.samples, st.study.seed).unwrap();
+    let worst = search::worst_arm(&st.study, &plants);
+    let nd = t.space.searched().len();
+    let pts = search::lhs_box(
+        t.candidates,
+        &vec![0.0; nd],
+        &vec![1.0; nd],
+        search::design_seed(st.study.seed, 1),
+    );
+    let c = search::make_candidates(&st, &pts, 1, 0, &worst);
+    let excluded = c.iter().filter(|c| c.step_excluded).count();
+    assert!(
+        excluded < t.candidates / 2,
+        "{excluded} of {} excluded",
+        t.candidates
+    );
+    // The base gains themselves pass the bound on these plants.
+    assert!(!search::step_bound(&st.study, &st.study.controllers[0].gains, &worst).1);
+}
+
+/// The shipped study end to end on the CPU (f32): `cargo test --lib shipped -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn shipped_study_on_the_cpu() {
+    let st = TuneStudy::from_file(std::path::Path::new("studies/tune-afsmc.toml")).unwrap();
+    let out = std::path::PathBuf::from(
+        std::env::var("TUNE_OUT").unwrap_or_else(|_| "out/tune-afsmc".into()),
+    );
+    let t0 = std::time::Instant::now();
+    let r = tune(
+        &st,
+        &CpuBackend::new(Precision::F32),
+        &out,
+        &|_, _| {},
+        &|l| eprintln!("[{:7.1} s] {l}", t0.elapsed().as_secs_f64()),
+    )
+    .unwrap();
+    eprintln!(
+        "done in {:.1} s: winner {} ({} step-excluded, {} constraint-excluded)",
+        r.seconds, r.winner, r.step_excluded, r.constraint_excluded
+    );
+}
