@@ -429,10 +429,21 @@ pub fn tune(
         vplants.len(),
         t.validation_seed
     ));
-    let validation = validate(study, candidates[winner].gains, &vplants, backend, &|d| {
+    let mut validation = validate(study, candidates[winner].gains, &vplants, backend, &|d| {
         progress(search_total + d, total)
     })?;
+    let wh = candidates[winner].step_h;
+    if wh > crate::sim::stability::ACCURATE {
+        validation.warnings.push(format!(
+            "the winner's dt·λ_fast = {wh:.2} on the worst search plant is above {} (stable, not converged): \
+             check tuned.toml at dt/2 (`afsmc check-step`) before trusting its numbers",
+            crate::sim::stability::ACCURATE
+        ));
+    }
     log(&validation.verdict);
+    for w in &validation.warnings {
+        log(&format!("warning: {w}"));
+    }
     let result = TuneResult {
         schema: TUNE_SCHEMA,
         study: s.name.clone(),

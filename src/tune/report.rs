@@ -177,6 +177,7 @@ impl Table {
         for r in &self.rows {
             let _ = writeln!(s, "| {} |", r.join(" | "));
         }
+        s.push('\n');
         s
     }
     fn html(&self) -> String {
