@@ -173,6 +173,11 @@ fn rmax(a: f32, b: f32) -> f32 {
     return select(b, a, a > b);
 }
 
+// Twin: `Real::min` (a select, so a NaN argument propagates the same way).
+fn rmin(a: f32, b: f32) -> f32 {
+    return select(b, a, a < b);
+}
+
 // Twin: `Real::sgn` (sgn(0) = 0; NaN → 0 as the Rust selects give).
 fn sgn(x: f32) -> f32 {
     return select(select(0.0, -1.0, x < 0.0), 1.0, x > 0.0);
@@ -337,6 +342,20 @@ fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> array<f32, 5> 
     var w: array<f32, 5>;
     for (var l = 0u; l < NSETS; l = l + 1u) {
         w[l] = exp(z[l] - zmax);
+    }
+    // Every exponent overflowed to −∞ (|s − α|/σ ≳ 1.8e19): the limit is the nearest set, `s`
+    // clamped to the span of the centres. Same guard as the Rust twin (its `lost` mask).
+    let lost = !(zmax >= -3.4028235e38) && (abs(s) <= 3.4028235e38);
+    if (lost) {
+        let sc = rmin(rmax(s, centres[0]), centres[4]);
+        var d: array<f32, 5>;
+        for (var l = 0u; l < NSETS; l = l + 1u) {
+            d[l] = abs(sc - centres[l]);
+        }
+        let dmin = rmin(rmin(rmin(rmin(d[0], d[1]), d[2]), d[3]), d[4]);
+        for (var l = 0u; l < NSETS; l = l + 1u) {
+            w[l] = select(1.0, 0.0, d[l] > dmin);
+        }
     }
     let inv = 1.0 / (w[0] + w[1] + w[2] + w[3] + w[4]);
     for (var l = 0u; l < NSETS; l = l + 1u) {

@@ -1,5 +1,7 @@
 //! afsmc: robustness studies of the AFSMC controller on batches of perturbed two-link arms.
 
+pub mod backend;
+pub mod bench;
 pub mod control;
 pub mod mc;
 pub mod model;

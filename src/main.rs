@@ -1,1 +1,343 @@
-fn main() {}
+//! The `afsmc` command line: glue over the library. `main` parses, `run` dispatches one
+//! function per subcommand. Exit codes: 0 success, 1 error (one line, `afsmc: …`),
+//! 2 usage error (clap), 3 a study whose specs failed is still exit 0 (the report says so).
+
+use afsmc::backend::{self, BackendChoice};
+use afsmc::sim::cpu::Precision;
+use afsmc::study::Study;
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+/// The study `afsmc run` uses when none is given (embedded: the binary is self-contained).
+const DEFAULT_STUDY: (&str, &str) = (
+    "studies/paper-mc.toml",
+    include_str!("../studies/paper-mc.toml"),
+);
+const NOMINAL_STUDY: (&str, &str) = (
+    "studies/paper-nominal.toml",
+    include_str!("../studies/paper-nominal.toml"),
+);
+
+#[derive(Parser)]
+#[command(
+    name = "afsmc",
+    version,
+    about = "Robustness of the AFSMC controller over perturbed two-link arms"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(clap::Args, Clone)]
+struct BackendArgs {
+    /// Where to simulate: a GPU adapter when there is one (auto), or insist on one.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+    /// Pick the GPU adapter whose name contains this text (see `afsmc devices`).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Precision of the CPU backend: SIMD lanes of f32 (fastest), scalar f32, or f64.
+    #[arg(long, value_enum, default_value_t = PrecisionArg::Simd)]
+    precision: PrecisionArg,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy)]
+enum PrecisionArg {
+    Simd,
+    F32,
+    F64,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a Monte Carlo robustness study and write its report.
+    Run {
+        /// Study file (default: the embedded studies/paper-mc.toml).
+        study: Option<PathBuf>,
+        /// Output directory (default: runs/<study name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        backend: BackendArgs,
+        /// Override the sample count.
+        #[arg(long)]
+        samples: Option<usize>,
+        /// Override the seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Tune the fuzzy and robust gains over a study's uncertainty set.
+    Tune {
+        /// Tune study file (a study plus a [tune] section), e.g. studies/tune-afsmc.toml.
+        study: PathBuf,
+        /// Output directory (default: runs/tune-<study name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        backend: BackendArgs,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Reproduce the paper's section 4 (nominal case, five controllers) as a report.
+    Reproduce {
+        #[arg(long)]
+        study: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// Control rate of the sampled-mode chattering table, Hz.
+        #[arg(long, default_value_t = 10000.0)]
+        control_rate: f64,
+    },
+    /// Rerun a few samples at dt/2 and print the change of each headline metric.
+    CheckStep {
+        #[arg(long)]
+        study: Option<PathBuf>,
+        /// How many samples (of the study's sampling) to check.
+        #[arg(long, default_value_t = 4)]
+        samples: usize,
+    },
+    /// List the GPU adapters wgpu sees and which one `auto` picks.
+    Devices,
+    /// Plant-steps per second of each backend side by side.
+    Bench {
+        /// Plant counts to run.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![100usize, 1000, 10000])]
+        plants: Vec<usize>,
+        /// RK4 steps per run.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Controller law.
+        #[arg(long, default_value = "afsmc")]
+        controller: String,
+        /// Backends to compare (cpu-simd, cpu-f32, cpu-f64, gpu).
+        #[arg(long, value_delimiter = ',', default_values_t = vec!["cpu-simd".to_string(), "cpu-f32".to_string(), "gpu".to_string()])]
+        backends: Vec<String>,
+        /// Emit a JSON array of records instead of a table.
+        #[arg(long)]
+        json: bool,
+        #[arg(long)]
+        adapter: Option<String>,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        eprintln!("afsmc: {}", chain.join(": "));
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Run {
+            study,
+            out,
+            backend,
+            samples,
+            seed,
+            quiet,
+        } => cmd_run(study.as_deref(), out, &backend, samples, seed, quiet),
+        Cmd::Tune {
+            study,
+            out,
+            backend,
+            quiet,
+        } => cmd_tune(&study, out, &backend, quiet),
+        Cmd::Reproduce {
+            study,
+            out,
+            control_rate,
+        } => cmd_reproduce(study.as_deref(), &out, control_rate),
+        Cmd::CheckStep { study, samples } => cmd_check_step(study.as_deref(), samples),
+        Cmd::Devices => cmd_devices(),
+        Cmd::Bench {
+            plants,
+            steps,
+            controller,
+            backends,
+            json,
+            adapter,
+        } => cmd_bench(
+            &plants,
+            steps,
+            &controller,
+            &backends,
+            json,
+            adapter.as_deref(),
+        ),
+    }
+}
+
+fn load_study(path: Option<&Path>, default: (&str, &str)) -> Result<Study> {
+    let study = match path {
+        Some(p) => Study::from_file(p).map_err(anyhow::Error::msg)?,
+        None => Study::from_toml(default.1).map_err(|e| anyhow::anyhow!("{}: {e}", default.0))?,
+    };
+    for c in &study.controllers {
+        if let afsmc::sim::stability::StepCheck::Warn(w) = study.step_check(c, &study.model) {
+            eprintln!("afsmc: warning: [{}] {w}", c.name);
+        }
+    }
+    Ok(study)
+}
+
+fn precision(p: PrecisionArg) -> Precision {
+    match p {
+        PrecisionArg::Simd => Precision::F32x8,
+        PrecisionArg::F32 => Precision::F32,
+        PrecisionArg::F64 => Precision::F64,
+    }
+}
+
+fn cmd_run(
+    path: Option<&Path>,
+    out: Option<PathBuf>,
+    b: &BackendArgs,
+    samples: Option<usize>,
+    seed: Option<u64>,
+    quiet: bool,
+) -> Result<()> {
+    let mut study = load_study(path, DEFAULT_STUDY)?;
+    if let Some(s) = seed {
+        study.seed = s;
+    }
+    let n = samples.unwrap_or(study.samples);
+    if n == 0 {
+        bail!("--samples: must be ≥ 1");
+    }
+    study.samples = n;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
+    let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
+    if let Some(n) = notice {
+        eprintln!("afsmc: {n}");
+    }
+    let bar = afsmc::report::progress::Bar::new(quiet, &format!("{} on {}", study.name, be.name()));
+    let run = afsmc::mc::run_study(&study, n, be.as_ref(), &|d, t| bar.update(d, t))
+        .context("simulation failed")?;
+    bar.finish();
+    let summary = afsmc::mc::summarize(&study, &run);
+    afsmc::report::study::write_all(&study, &run, &summary, &out, &|m| {
+        if !quiet {
+            eprintln!("afsmc: {m}")
+        }
+    })
+    .with_context(|| format!("writing {}", out.display()))?;
+    if !quiet {
+        println!(
+            "{}",
+            afsmc::report::study::console_summary(&study, &summary)
+        );
+        println!("report: {}", out.join("report.html").display());
+    }
+    Ok(())
+}
+
+fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> Result<()> {
+    let ts = afsmc::tune::TuneStudy::from_file(path).map_err(anyhow::Error::msg)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("tune-{}", ts.study.name)));
+    let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
+    if let Some(n) = notice {
+        eprintln!("afsmc: {n}");
+    }
+    let bar = afsmc::report::progress::Bar::new(
+        quiet,
+        &format!("tune {} on {}", ts.study.name, be.name()),
+    );
+    let log = |m: &str| {
+        if !quiet {
+            bar.println(m)
+        }
+    };
+    let r = afsmc::tune::tune(&ts, be.as_ref(), &out, &|d, t| bar.update(d, t), &log)
+        .context("tuning failed")?;
+    bar.finish();
+    let _ = r;
+    if !quiet {
+        println!("report: {}", out.join("report.html").display());
+        println!("tuned study: {}", out.join("tuned.toml").display());
+    }
+    Ok(())
+}
+
+fn cmd_reproduce(path: Option<&Path>, out: &Path, control_rate: f64) -> Result<()> {
+    let study = load_study(path, NOMINAL_STUDY)?;
+    let r = afsmc::report::reproduce::reproduce(&study, out, control_rate)
+        .with_context(|| format!("reproduce into {}", out.display()))?;
+    println!("{r}");
+    Ok(())
+}
+
+fn cmd_check_step(path: Option<&Path>, samples: usize) -> Result<()> {
+    let study = load_study(path, DEFAULT_STUDY)?;
+    let rows = afsmc::report::reproduce::check_step(&study, samples.max(1))?;
+    println!(
+        "step check of '{}': dt = {:e} s vs dt/2, {} sample(s), CPU f64",
+        study.name,
+        study.sim.dt,
+        samples.max(1)
+    );
+    println!(
+        "{:<16} {:<18} {:>14} {:>14} {:>10}",
+        "controller", "metric", "dt", "dt/2", "rel.change"
+    );
+    let mut worst = 0.0f64;
+    for r in &rows {
+        worst = worst.max(r.rel);
+        println!(
+            "{:<16} {:<18} {:>14.6e} {:>14.6e} {:>10.2e}",
+            r.controller, r.metric, r.at_dt, r.at_half, r.rel
+        );
+    }
+    println!(
+        "largest relative change: {worst:.2e} ({})",
+        if worst <= 1e-3 {
+            "converged at this dt"
+        } else {
+            "NOT converged: reduce sim.dt"
+        }
+    );
+    Ok(())
+}
+
+fn cmd_devices() -> Result<()> {
+    let list = backend::list_adapters(None);
+    if list.is_empty() {
+        println!("no GPU adapter found (the CPU backend will be used)");
+        return Ok(());
+    }
+    for (i, a) in list.iter().enumerate() {
+        println!("{}{i}: {}", if a.picked { "* " } else { "  " }, a.describe);
+    }
+    println!("(* = what --backend auto picks)");
+    Ok(())
+}
+
+fn cmd_bench(
+    plants: &[usize],
+    steps: u64,
+    controller: &str,
+    backends: &[String],
+    json: bool,
+    adapter: Option<&str>,
+) -> Result<()> {
+    let kind: afsmc::control::ControllerKind = controller.parse().map_err(anyhow::Error::msg)?;
+    let recs = afsmc::bench::run(plants, steps, kind, backends, adapter, &|line| {
+        if !json {
+            eprintln!("{line}")
+        }
+    })?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&recs)?);
+    } else {
+        println!("{}", afsmc::bench::table(&recs));
+    }
+    Ok(())
+}

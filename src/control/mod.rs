@@ -324,6 +324,8 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
 
 /// The control law at one instant. `pose` is `Pose::new(q)` of the measured `q`.
 /// Twin: `control_law` in the shader.
+// The argument list mirrors the WGSL twin's signature (no structs of references there).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn control_law<T: Real>(
     kind: ControllerKind,

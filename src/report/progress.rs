@@ -53,6 +53,14 @@ impl Bar {
         }
     }
 
+    /// A message line that does not break the bar.
+    pub fn println(&self, m: &str) {
+        match &self.bar {
+            Some(b) => b.println(m),
+            None => eprintln!("{m}"),
+        }
+    }
+
     pub fn finish(&self) {
         if let Some(b) = &self.bar {
             b.finish_and_clear();

@@ -1773,25 +1773,6 @@ mod tests {
         );
     }
 
-    /// The full 10 s reproduction of `studies/paper-nominal.toml`, into `$AFSMC_REPRO_OUT`
-    /// (default: a temporary directory) at `$AFSMC_REPRO_RATE` Hz (default 5000).
-    #[test]
-    #[ignore = "full 10 s reproduction; run with --ignored --nocapture"]
-    fn full_reproduce() {
-        let study = Study::from_toml(NOMINAL).unwrap();
-        let dir = std::env::var_os("AFSMC_REPRO_OUT")
-            .map(std::path::PathBuf::from)
-            .unwrap_or_else(|| scratch("full"));
-        let rate = std::env::var("AFSMC_REPRO_RATE")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(5000.0);
-        println!("{}", reproduce(&study, &dir, rate).unwrap());
-        for r in check_step(&study, 1).unwrap() {
-            println!("{r:?}");
-        }
-    }
-
     #[test]
     fn sig_formats() {
         assert_eq!(sig(0.0889, 3), "0.0889");

@@ -325,6 +325,8 @@ fn axpy<T: Real>(y: &[T; NY], h: T, k: &[T; NY]) -> [T; NY] {
 /// One RK4 step `k → k+1` of one plant (or one pack of lanes), accumulating the metrics at
 /// `t_{k+1}`. `r0, rh, r1` are the reference at `t_k`, `t_k + dt/2`, `t_{k+1}`. A lane that
 /// diverges keeps its last finite state and stops accumulating. Twin: `step` in the shader.
+// Arguments and index loops mirror the WGSL twin (`step` in shaders/afsmc.wgsl) line for line.
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 #[inline(always)]
 pub fn step<T: Real>(
     c: &StepConsts<T>,

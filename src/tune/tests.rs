@@ -375,26 +375,3 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
     // The base gains themselves pass the bound on these plants.
     assert!(!search::step_bound(&st.study, &st.study.controllers[0].gains, &worst).1);
 }
-
-/// The shipped study end to end on the CPU (f32): `cargo test --lib shipped -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn shipped_study_on_the_cpu() {
-    let st = TuneStudy::from_file(std::path::Path::new("studies/tune-afsmc.toml")).unwrap();
-    let out = std::path::PathBuf::from(
-        std::env::var("TUNE_OUT").unwrap_or_else(|_| "out/tune-afsmc".into()),
-    );
-    let t0 = std::time::Instant::now();
-    let r = tune(
-        &st,
-        &CpuBackend::new(Precision::F32),
-        &out,
-        &|_, _| {},
-        &|l| eprintln!("[{:7.1} s] {l}", t0.elapsed().as_secs_f64()),
-    )
-    .unwrap();
-    eprintln!(
-        "done in {:.1} s: winner {} ({} step-excluded, {} constraint-excluded)",
-        r.seconds, r.winner, r.step_excluded, r.constraint_excluded
-    );
-}

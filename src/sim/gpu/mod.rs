@@ -99,7 +99,8 @@ fn record(index: usize, a: &wgpu::Adapter) -> AdapterRecord {
     }
 }
 
-/// Preference: a real GPU before a software one, then Vulkan, Metal, DX12, GL.
+/// Preference: a real GPU before a software one, then Vulkan, Metal, DX12, GL (GL first
+/// among software adapters).
 fn score(r: &AdapterRecord) -> (u32, u32) {
     let ty = match r.device_type.as_str() {
         "DiscreteGpu" => 0,
@@ -108,12 +109,16 @@ fn score(r: &AdapterRecord) -> (u32, u32) {
         "Cpu" => 3,
         _ => 4,
     };
-    let be = match r.backend.as_str() {
-        "Vulkan" => 0,
-        "Metal" => 1,
-        "Dx12" => 2,
-        "Gl" => 3,
-        _ => 4,
+    // On a software adapter Mesa's GL path (llvmpipe) steps this kernel about 10× faster
+    // than its Vulkan path (lavapipe) on the same CPU (measured with `afsmc bench`; see
+    // BENCHMARKS.md), so GL comes first there.
+    let be = match (ty, r.backend.as_str()) {
+        (3, "Gl") => 0,
+        (_, "Vulkan") => 1,
+        (_, "Metal") => 2,
+        (_, "Dx12") => 3,
+        (_, "Gl") => 4,
+        _ => 5,
     };
     (ty, be)
 }

@@ -1,0 +1,63 @@
+//! Choosing a backend: `auto` takes a GPU adapter when there is one and otherwise says in one
+//! line that it runs on the CPU; `gpu` insists on one; `cpu` never looks.
+
+use crate::sim::cpu::{CpuBackend, Precision};
+use crate::sim::Backend;
+
+/// `--backend`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendChoice {
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+/// One adapter as `afsmc devices` lists it.
+#[derive(Debug, Clone)]
+pub struct AdapterLine {
+    pub describe: String,
+    pub picked: bool,
+}
+
+/// Build the backend; the second value is a one-line notice for the user (a fallback).
+pub fn select(
+    choice: BackendChoice,
+    adapter: Option<&str>,
+    precision: Precision,
+) -> anyhow::Result<(Box<dyn Backend>, Option<String>)> {
+    let cpu = || Box::new(CpuBackend::new(precision)) as Box<dyn Backend>;
+    match choice {
+        BackendChoice::Cpu => Ok((cpu(), None)),
+        BackendChoice::Gpu => Ok((gpu(adapter)?, None)),
+        BackendChoice::Auto => match gpu(adapter) {
+            Ok(b) => Ok((b, None)),
+            Err(e) => Ok((
+                cpu(),
+                Some(format!(
+                    "no usable GPU adapter ({e}); running on the CPU ({precision})"
+                )),
+            )),
+        },
+    }
+}
+
+fn gpu(adapter: Option<&str>) -> anyhow::Result<Box<dyn Backend>> {
+    let ctx = crate::sim::gpu::GpuContext::new(adapter)?;
+    Ok(Box::new(crate::sim::gpu::GpuBackend::new(
+        std::sync::Arc::new(ctx),
+    )))
+}
+
+/// The adapters wgpu sees, with the one `auto` picks marked.
+pub fn list_adapters(filter: Option<&str>) -> Vec<AdapterLine> {
+    crate::sim::gpu::list_adapters_with(filter)
+        .into_iter()
+        .map(|a| AdapterLine {
+            describe: format!(
+                "{} [{}; {}; driver {} {}]",
+                a.name, a.backend, a.device_type, a.driver, a.driver_info
+            ),
+            picked: a.selected,
+        })
+        .collect()
+}

@@ -1,0 +1,187 @@
+//! Throughput: plant-steps per second (plants × RK4 steps / wall time) of each backend side by
+//! side in one run, on the same batch (the paper-mc plants: ±20 % masses and inertias,
+//! perturbed disturbances). GPU pipeline creation, uploads and read-back are reported apart
+//! from stepping.
+
+pub mod opcount;
+
+use crate::control::ControllerKind;
+use crate::sim::cpu::{CpuBackend, Precision};
+use crate::sim::gpu::{GpuBackend, GpuContext};
+use crate::sim::{Backend, Batch};
+use crate::study::Study;
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// One measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRecord {
+    pub backend: String,
+    pub adapter: String,
+    pub controller: String,
+    pub precision: String,
+    pub plants: usize,
+    pub steps: u64,
+    /// Wall time of the run (GPU: upload + stepping + read-back), s.
+    pub seconds: f64,
+    pub plant_steps_per_s: f64,
+    /// GPU only: pipeline creation (once per context), uploads, stepping, read-back, s.
+    pub pipeline_s: Option<f64>,
+    pub upload_s: Option<f64>,
+    pub stepping_s: Option<f64>,
+    pub readback_s: Option<f64>,
+    /// Stepping-only rate (GPU), plant-steps/s.
+    pub stepping_plant_steps_per_s: Option<f64>,
+    pub threads: usize,
+}
+
+/// The bench batch: `n` plants of the embedded paper-mc study, `steps` steps at its dt.
+pub fn bench_batch(n: usize, steps: u64, kind: ControllerKind) -> anyhow::Result<Batch> {
+    let mut study = Study::from_toml(include_str!("../../studies/paper-mc.toml"))
+        .map_err(|e| anyhow::anyhow!("embedded paper-mc: {e}"))?;
+    study.sim.steps = steps;
+    study.sim.horizon = steps as f64 * study.sim.dt;
+    let reference = Arc::new(study.reference()?);
+    let rows = study.sample_matrix(n);
+    let plants = rows.iter().map(|r| study.plant_from_row(r)).collect();
+    let mut c = study.controllers[0].clone();
+    c.kind = kind;
+    Ok(study.batch(&c, plants, reference))
+}
+
+/// Run every backend named (`cpu-simd`, `cpu-f32`, `cpu-f64`, `gpu`) on every plant count.
+pub fn run(
+    plants: &[usize],
+    steps: u64,
+    kind: ControllerKind,
+    backends: &[String],
+    adapter: Option<&str>,
+    log: &dyn Fn(&str),
+) -> anyhow::Result<Vec<BenchRecord>> {
+    let threads = rayon::current_num_threads();
+    let mut gpu: Option<(GpuBackend, f64)> = None;
+    if backends.iter().any(|b| b == "gpu") {
+        let t = Instant::now();
+        match GpuContext::new(adapter) {
+            Ok(ctx) => {
+                let p = t.elapsed().as_secs_f64();
+                log(&format!(
+                    "gpu: {} ({}), context + pipeline {:.3} s",
+                    ctx.adapter().name,
+                    ctx.adapter().backend,
+                    p
+                ));
+                gpu = Some((GpuBackend::new(Arc::new(ctx)), p));
+            }
+            Err(e) => log(&format!("gpu: skipped ({e})")),
+        }
+    }
+    let mut out = Vec::new();
+    for &n in plants {
+        let batch = bench_batch(n, steps, kind)?;
+        let work = n as f64 * steps as f64;
+        for b in backends {
+            let rec = match b.as_str() {
+                "cpu-f32" | "cpu-f64" | "cpu-simd" => {
+                    let p = match b.as_str() {
+                        "cpu-f32" => Precision::F32,
+                        "cpu-f64" => Precision::F64,
+                        _ => Precision::F32x8,
+                    };
+                    let be = CpuBackend::new(p);
+                    let t = Instant::now();
+                    be.run(&batch, &|_| {})?;
+                    let s = t.elapsed().as_secs_f64();
+                    BenchRecord {
+                        backend: b.clone(),
+                        adapter: format!("{threads} CPU threads"),
+                        controller: kind.name().into(),
+                        precision: p.to_string(),
+                        plants: n,
+                        steps,
+                        seconds: s,
+                        plant_steps_per_s: work / s,
+                        pipeline_s: None,
+                        upload_s: None,
+                        stepping_s: None,
+                        readback_s: None,
+                        stepping_plant_steps_per_s: None,
+                        threads,
+                    }
+                }
+                "gpu" => {
+                    let Some((be, pipe)) = &gpu else { continue };
+                    be.run(&batch, &|_| {})?;
+                    let info = be.last_run().ok_or_else(|| anyhow::anyhow!("gpu run left no timings"))?;
+                    let tm = info.timings;
+                    let s = tm.run_total().as_secs_f64();
+                    BenchRecord {
+                        backend: "gpu".into(),
+                        adapter: format!("{} ({})", be.context().adapter().name, be.context().adapter().backend),
+                        controller: kind.name().into(),
+                        precision: "f32".into(),
+                        plants: n,
+                        steps,
+                        seconds: s,
+                        plant_steps_per_s: work / s,
+                        pipeline_s: Some(*pipe),
+                        upload_s: Some(tm.upload.as_secs_f64()),
+                        stepping_s: Some(tm.stepping.as_secs_f64()),
+                        readback_s: Some(tm.readback.as_secs_f64()),
+                        stepping_plant_steps_per_s: Some(work / tm.stepping.as_secs_f64().max(1e-12)),
+                        threads,
+                    }
+                }
+                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-f32, cpu-f64, gpu)"),
+            };
+            log(&format!(
+                "{:<8} N={:<7} {:.3e} plant-steps/s ({:.3} s)",
+                rec.backend, rec.plants, rec.plant_steps_per_s, rec.seconds
+            ));
+            out.push(rec);
+        }
+    }
+    Ok(out)
+}
+
+/// A terminal table, with each backend's rate relative to the first backend at the same N.
+pub fn table(recs: &[BenchRecord]) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<9} {:<34} {:>8} {:>7} {:>10} {:>14} {:>8} {:>10} {:>10}",
+        "backend",
+        "adapter",
+        "plants",
+        "steps",
+        "seconds",
+        "plant-steps/s",
+        "ratio",
+        "upload s",
+        "readback s"
+    );
+    for r in recs {
+        let first = recs
+            .iter()
+            .find(|o| o.plants == r.plants)
+            .map(|o| o.plant_steps_per_s)
+            .unwrap_or(r.plant_steps_per_s);
+        let f = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into());
+        let _ = writeln!(
+            s,
+            "{:<9} {:<34} {:>8} {:>7} {:>10.4} {:>14.4e} {:>8.3} {:>10} {:>10}",
+            r.backend,
+            r.adapter.chars().take(34).collect::<String>(),
+            r.plants,
+            r.steps,
+            r.seconds,
+            r.plant_steps_per_s,
+            r.plant_steps_per_s / first,
+            f(r.upload_s),
+            f(r.readback_s)
+        );
+    }
+    s
+}
