@@ -1,5 +1,9 @@
 //! Choosing a backend: `auto` takes a GPU adapter when there is one and otherwise says in one
 //! line that it runs on the CPU; `gpu` insists on one; `cpu` never looks.
+//!
+//! A software adapter (Mesa's llvmpipe / lavapipe: device type `Cpu`) is not a GPU: on the
+//! same cores the SIMD CPU path is faster (BENCHMARKS.md), so `auto` passes it over unless
+//! `--adapter` names it; `--backend gpu` uses it.
 
 use crate::sim::cpu::{CpuBackend, Precision};
 use crate::sim::Backend;
@@ -29,8 +33,20 @@ pub fn select(
     match choice {
         BackendChoice::Cpu => Ok((cpu(), None)),
         BackendChoice::Gpu => Ok((gpu(adapter)?, None)),
-        BackendChoice::Auto => match gpu(adapter) {
-            Ok(b) => Ok((b, None)),
+        BackendChoice::Auto => match crate::sim::gpu::GpuContext::new(adapter) {
+            Ok(ctx) if ctx.adapter().device_type == "Cpu" && adapter.is_none() => Ok((
+                cpu(),
+                Some(format!(
+                    "only a software GPU adapter ({}, {}) found; running on the CPU ({precision}), \
+                     which is faster here (--backend gpu forces the adapter)",
+                    ctx.adapter().name,
+                    ctx.adapter().backend
+                )),
+            )),
+            Ok(ctx) => Ok((
+                Box::new(crate::sim::gpu::GpuBackend::new(std::sync::Arc::new(ctx))),
+                None,
+            )),
             Err(e) => Ok((
                 cpu(),
                 Some(format!(

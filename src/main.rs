@@ -285,14 +285,14 @@ fn cmd_check_step(path: Option<&Path>, samples: usize) -> Result<()> {
         samples.max(1)
     );
     println!(
-        "{:<16} {:<18} {:>14} {:>14} {:>10}",
+        "{:<16} {:<36} {:>14} {:>14} {:>10}",
         "controller", "metric", "dt", "dt/2", "rel.change"
     );
     let mut worst = 0.0f64;
     for r in &rows {
         worst = worst.max(r.rel);
         println!(
-            "{:<16} {:<18} {:>14.6e} {:>14.6e} {:>10.2e}",
+            "{:<16} {:<36} {:>14.6e} {:>14.6e} {:>10.2e}",
             r.controller, r.metric, r.at_dt, r.at_half, r.rel
         );
     }

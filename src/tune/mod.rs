@@ -10,7 +10,7 @@
 //! same plants in one batch per round (`candidates × plants` entries, one controller per
 //! entry, so a GPU backend runs a whole round in one dispatch). Candidates whose
 //! `dt·λ_fast` on the worst sampled plant (smallest `λ_min(M)`, or the model arm if that is
-//! smaller) exceeds [`STABLE`](crate::sim::stability::STABLE) are excluded before running
+//! smaller) exceeds [`STEP_LIMIT`](crate::tune::search::STEP_LIMIT) (the accuracy bound) are excluded before running
 //! and counted. The winner (best objective among the feasible) is then validated against
 //! the base `[controller]` gains on fresh plants (`validation_seed`), and everything is
 //! written to `out/`: `report.md`, `report.html` (self-contained), `pareto.svg/.png`,
@@ -199,7 +199,7 @@ pub fn search(
             run_idx.len(),
             plants.len(),
             excluded,
-            crate::sim::stability::STABLE
+            crate::tune::search::STEP_LIMIT
         ));
         let gains: Vec<GainSpec> = run_idx.iter().map(|&i| new[i].gains).collect();
         let base_done = done;
@@ -313,7 +313,7 @@ pub fn validate(
     if xb {
         warnings.push(format!(
             "the base gains have dt·λ_fast = {hb:.2} > {} on the worst validation plant: their results there are not converged",
-            crate::sim::stability::STABLE
+            crate::tune::search::STEP_LIMIT
         ));
     }
     let metric = &study.tune.objective.metric;
@@ -405,7 +405,7 @@ pub fn tune(
         evaluated > 0,
         "no candidate could be run: all {} exceed the step bound dt·λ_fast ≤ {} on the worst plant (narrow the space or lower sim.dt)",
         candidates.len(),
-        crate::sim::stability::STABLE
+        crate::tune::search::STEP_LIMIT
     );
     let constraint_excluded = candidates
         .iter()

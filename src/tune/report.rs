@@ -456,7 +456,7 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
             "{} candidates drawn; {} excluded before running by the step bound (dt·λ_fast > {} on the worst sampled plant, λ_min(M) smallest); {} evaluated; {} excluded by the constraints ({}); {} feasible.",
             r.candidates.len(),
             r.step_excluded,
-            crate::sim::stability::STABLE,
+            crate::tune::search::STEP_LIMIT,
             r.evaluated,
             r.constraint_excluded,
             if misses.is_empty() { "none".into() } else { misses.join(", ") },

@@ -16,7 +16,7 @@
 use super::spec::{Constraint, Criterion, Space, Statistic, TuneStudy};
 use crate::control::GainSpec;
 use crate::model::{ArmParams, PlantSpec};
-use crate::sim::stability::{fast_mode, STABLE};
+use crate::sim::stability::fast_mode;
 use crate::sim::{Backend, Batch, ControllerSpec, Metrics, Mode};
 use crate::study::Study;
 use rand::rngs::StdRng;
@@ -58,7 +58,7 @@ pub struct Candidate {
     pub gains: GainSpec,
     /// `dt · λ_fast` on the worst plant (the control period instead of `dt` in sampled mode).
     pub step_h: f64,
-    /// Left out before running: `dt · λ_fast > STABLE` (continuous mode).
+    /// Left out before running: `dt · λ_fast > STEP_LIMIT` (continuous mode).
     pub step_excluded: bool,
     pub eval: Option<Eval>,
     /// On the Pareto front of (tracking, chattering, effort).
@@ -350,8 +350,16 @@ pub fn make_candidates(
         .collect()
 }
 
+/// The largest `dt · λ_fast` a candidate may have to be run and ranked. Not the stability
+/// bound `stability::STABLE` (2): the shipped study tuned with that limit picked a winner at
+/// dt·λ = 1.92 whose chattering metric moved by 3.3·10⁻³ at dt/2 (`afsmc check-step`), so the
+/// search was partly ranking integration error. Not `ACCURATE` (1) either: the paper's own
+/// gains reach dt·λ ≈ 1.15 on the stiffest ±20 % plants at the paper's step. RK4's error
+/// grows like (dt·λ)⁴: at 1.5 it is about a third of the 1.92 case.
+pub const STEP_LIMIT: f64 = 1.5;
+
 /// `h · λ_fast` for these gains on `arm` and whether it excludes the candidate: in
-/// continuous mode `h = dt` and `h·λ_fast > STABLE` excludes; in sampled mode `h` is the
+/// continuous mode `h = dt` and `h·λ_fast > STEP_LIMIT` excludes; in sampled mode `h` is the
 /// control period and nothing is excluded (a digital loop that goes unstable shows up as
 /// divergence, which the constraints see).
 pub fn step_bound(study: &Study, gains: &GainSpec, arm: &ArmParams) -> (f64, bool) {
@@ -359,7 +367,7 @@ pub fn step_bound(study: &Study, gains: &GainSpec, arm: &ArmParams) -> (f64, boo
     match study.sim.mode {
         Mode::Continuous => {
             let h = study.sim.dt * fm.rate;
-            (h, h.is_nan() || h > STABLE)
+            (h, h.is_nan() || h > STEP_LIMIT)
         }
         Mode::Sampled { every } => (every as f64 * study.sim.dt * fm.rate, false),
     }

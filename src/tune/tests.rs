@@ -2,8 +2,9 @@
 
 use super::*;
 use crate::sim::cpu::{CpuBackend, Precision};
-use crate::sim::stability::{fast_mode, STABLE};
+use crate::sim::stability::fast_mode;
 use crate::sim::{Batch, SimError};
+use crate::tune::search::STEP_LIMIT;
 use std::sync::Mutex;
 
 /// A CPU backend that keeps a copy of every batch it runs.
@@ -81,7 +82,7 @@ refine_candidates = 6
 keep = 0.25
 objective = { metric = "task.pos.max", statistic = "max" }
 [tune.space]
-A = { min = 20, max = 300 }
+A = { min = 20, max = 200 }
 "#;
 
 fn temp_out(name: &str) -> std::path::PathBuf {
@@ -96,9 +97,10 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     let backend = Recorder::new();
     let out = temp_out("a-only");
     let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
-    // Tracking error falls with A on this horizon: the winner is in the top 20 % of [20, 300].
+    // Tracking error falls with A on this horizon: the winner is in the top 20 % of [20, 200]
+    // (the whole range is within the step limit on these plants).
     let w = r.winner();
-    assert!(a_of(w) >= 20.0 + 0.8 * 280.0, "winner A = {}", a_of(w));
+    assert!(a_of(w) >= 20.0 + 0.8 * 180.0, "winner A = {}", a_of(w));
     // The objective really is monotone over the evaluated candidates (sanity of the premise).
     let mut pts: Vec<(f64, f64)> = r
         .candidates
@@ -294,7 +296,7 @@ A = { min = 20, max = 20000, scale = "log" }
         .iter()
         .filter(|c| {
             st.study.sim.dt * fast_mode(st.study.controllers[0].kind, &c.gains, &worst).rate
-                > STABLE
+                > STEP_LIMIT
         })
         .count();
     assert!(expected > 0 && expected < 16, "{expected}");
@@ -302,14 +304,14 @@ A = { min = 20, max = 20000, scale = "log" }
     assert_eq!(r.rounds[0].step_excluded, expected);
     assert_eq!(r.evaluated, 16 - expected);
     for c in &r.candidates {
-        assert_eq!(c.step_excluded, c.step_h > STABLE);
+        assert_eq!(c.step_excluded, c.step_h > STEP_LIMIT);
         assert_eq!(c.eval.is_none(), c.step_excluded);
     }
     // No excluded gain set reached the backend.
     let batches = backend.batches.lock().unwrap();
     for ctl in &batches[0].controllers {
         let h = st.study.sim.dt * fast_mode(st.study.controllers[0].kind, &ctl.gains, &worst).rate;
-        assert!(h <= STABLE);
+        assert!(h <= STEP_LIMIT);
     }
     assert_eq!(batches[0].plants.len(), (16 - expected) * st.study.samples);
     // Excluded candidates rank last, and the report counts them.
