@@ -123,15 +123,40 @@ enum Cmd {
         json: bool,
         #[arg(long)]
         adapter: Option<String>,
+        /// Also write a plot of plant-steps/s against N (STEM.png and STEM.svg).
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Print the operations of one RK4 step of each law (counted by running the generic
+        /// step on a counting scalar) and exit.
+        #[arg(long)]
+        ops: bool,
     },
 }
 
 fn main() {
     let cli = Cli::parse();
+    quiet_mesa();
     if let Err(e) = run(cli) {
         let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
         eprintln!("afsmc: {}", chain.join(": "));
         std::process::exit(1);
+    }
+}
+
+/// Mesa's GL/EGL probing prints "XDG_RUNTIME_DIR is invalid or not set" on a headless
+/// machine; give it a private runtime directory so that line does not read like an error of
+/// ours. Done first, while the process has one thread.
+fn quiet_mesa() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join(format!("afsmc-runtime-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
     }
 }
 
@@ -165,14 +190,23 @@ fn run(cli: Cli) -> Result<()> {
             backends,
             json,
             adapter,
-        } => cmd_bench(
-            &plants,
-            steps,
-            &controller,
-            &backends,
-            json,
-            adapter.as_deref(),
-        ),
+            plot,
+            ops,
+        } => {
+            if ops {
+                cmd_ops()
+            } else {
+                cmd_bench(
+                    &plants,
+                    steps,
+                    &controller,
+                    &backends,
+                    json,
+                    adapter.as_deref(),
+                    plot.as_deref(),
+                )
+            }
+        }
     }
 }
 
@@ -327,6 +361,7 @@ fn cmd_bench(
     backends: &[String],
     json: bool,
     adapter: Option<&str>,
+    plot: Option<&Path>,
 ) -> Result<()> {
     let kind: afsmc::control::ControllerKind = controller.parse().map_err(anyhow::Error::msg)?;
     let recs = afsmc::bench::run(plants, steps, kind, backends, adapter, &|line| {
@@ -338,6 +373,40 @@ fn cmd_bench(
         println!("{}", serde_json::to_string_pretty(&recs)?);
     } else {
         println!("{}", afsmc::bench::table(&recs));
+    }
+    if let Some(stem) = plot {
+        afsmc::report::plot::save(&afsmc::bench::scaling_figure(&recs), stem)?;
+        eprintln!("afsmc: wrote {}.png and .svg", stem.display());
+    }
+    Ok(())
+}
+
+fn cmd_ops() -> Result<()> {
+    use afsmc::control::ControllerKind;
+    println!("operations of one RK4 step (continuous mode: 4 law + plant evaluations, metrics)");
+    println!(
+        "{:<10} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>5} {:>7} {:>7}",
+        "law", "add", "mul", "div", "sqrt", "sin", "cos", "exp", "other", "flops"
+    );
+    for k in [
+        ControllerKind::SmcFixed,
+        ControllerKind::SmcFuzzy,
+        ControllerKind::Afsmc,
+    ] {
+        let o = afsmc::bench::opcount::ops_per_step(k)?;
+        println!(
+            "{:<10} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>5} {:>7} {:>7}",
+            k.name(),
+            o.add,
+            o.mul,
+            o.div,
+            o.sqrt,
+            o.sin,
+            o.cos,
+            o.exp,
+            o.other,
+            o.flops()
+        );
     }
     Ok(())
 }

@@ -185,3 +185,36 @@ pub fn table(recs: &[BenchRecord]) -> String {
     }
     s
 }
+
+/// plant-steps/s against N, one line per backend (x axis: log10 N).
+pub fn scaling_figure(recs: &[BenchRecord]) -> crate::report::plot::Figure {
+    use crate::report::plot::{Figure, Panel, Series, Style};
+    let mut names: Vec<String> = Vec::new();
+    for r in recs {
+        if !names.contains(&r.backend) {
+            names.push(r.backend.clone());
+        }
+    }
+    let mut p = Panel::new(
+        "throughput against batch size",
+        "log10 N (plants)",
+        "plant-steps per second",
+    );
+    p.log_y = true;
+    for n in names {
+        let pts: Vec<&BenchRecord> = recs.iter().filter(|r| r.backend == n).collect();
+        let label = format!("{n} ({})", pts[0].adapter);
+        p.series.push(Series::new(
+            label.clone(),
+            pts.iter().map(|r| (r.plants as f64).log10()).collect(),
+            pts.iter().map(|r| r.plant_steps_per_s).collect(),
+            Style::Line,
+        ));
+    }
+    let steps = recs.first().map(|r| r.steps).unwrap_or(0);
+    Figure::new(
+        format!("afsmc bench: {steps} RK4 steps per plant"),
+        vec![p],
+        1,
+    )
+}
