@@ -538,3 +538,52 @@ fn bench_reports_timings() {
     assert_eq!(r.best.pipeline, ctx.pipeline_time());
     println!("bench: {r:?}");
 }
+
+// ---------------------------------------------------------------------------------------
+// A study end to end on both backends.
+
+#[test]
+fn study_summary_is_the_same_on_both_backends() {
+    let Some(ctx) = gpu() else { return };
+    let src = format!(
+        "{}\n[[compare]]\nname = \"afsmc\"\nkind = \"afsmc\"\n[[compare]]\nname = \"smc-fuzzy\"\nkind = \"smc-fuzzy\"\n",
+        include_str!("../studies/paper-mc.toml").replace("horizon = 10.0", "horizon = 0.5")
+    );
+    let mut study = afsmc::study::Study::from_toml(&src).unwrap();
+    study.samples = 48;
+    study.worst = 5;
+    let cpu = afsmc::sim::cpu::CpuBackend::new(afsmc::sim::cpu::Precision::F32);
+    let gpub = afsmc::sim::gpu::GpuBackend::new(ctx);
+    let a = afsmc::mc::run_study(&study, 48, &cpu, &|_, _| {}).unwrap();
+    let b = afsmc::mc::run_study(&study, 48, &gpub, &|_, _| {}).unwrap();
+    let sa = afsmc::mc::summarize(&study, &a);
+    let sb = afsmc::mc::summarize(&study, &b);
+    let mut worst = 0.0f64;
+    for (ca, cb) in sa.controllers.iter().zip(&sb.controllers) {
+        assert_eq!(ca.diverged, cb.diverged);
+        let ids =
+            |c: &afsmc::mc::ControllerSummary| c.worst.iter().map(|w| w.sample).collect::<Vec<_>>();
+        assert_eq!(ids(ca), ids(cb), "{}: worst-case ids differ", ca.name);
+        for (ma, mb) in ca.metrics.iter().zip(&cb.metrics) {
+            let (Some(x), Some(y)) = (&ma.summary, &mb.summary) else {
+                assert_eq!(ma.summary.is_some(), mb.summary.is_some());
+                continue;
+            };
+            for (u, v) in [
+                (x.mean, y.mean),
+                (x.p50, y.p50),
+                (x.p95, y.p95),
+                (x.max, y.max),
+                (x.sd, y.sd),
+            ] {
+                let r = (u - v).abs() / (u.abs().max(v.abs()) + 1e-12);
+                worst = worst.max(r);
+                assert!(r <= 1e-4, "{} {}: {u:e} vs {v:e}", ca.name, ma.metric);
+            }
+        }
+        for (pa, pb) in ca.specs.iter().zip(&cb.specs) {
+            assert_eq!(pa.failures, pb.failures, "{}", pa.label);
+        }
+    }
+    println!("study summary, GPU vs CPU-f32: worst relative difference {worst:.2e}");
+}

@@ -1,0 +1,268 @@
+//! The binary: the main job end to end, bad input as one line and exit code 1, and an
+//! interrupted run that leaves complete files or none.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn afsmc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_afsmc"))
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("afsmc-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small study file (paper-mc at `horizon` s).
+fn study_file(dir: &Path, samples: usize, horizon: f64) -> std::path::PathBuf {
+    let src = include_str!("../studies/paper-mc.toml")
+        .replace("horizon = 10.0", &format!("horizon = {horizon:?}"))
+        .replace("samples = 1000", &format!("samples = {samples}"));
+    let p = dir.join("small.toml");
+    std::fs::write(&p, src).unwrap();
+    p
+}
+
+#[test]
+fn run_writes_every_output() {
+    let d = tmp("run");
+    let study = study_file(&d, 40, 0.3);
+    let out = d.join("out");
+    let o = afsmc()
+        .args([
+            "run",
+            study.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "report.md",
+        "report.html",
+        "summary.json",
+        "samples.csv",
+        "study.resolved.toml",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(j["summary"]["samples"], 40);
+    assert_eq!(
+        std::fs::read_to_string(out.join("samples.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        41
+    );
+    // The resolved study reruns to the same samples.
+    let again = d.join("again");
+    let o = afsmc()
+        .args([
+            "run",
+            out.join("study.resolved.toml").to_str().unwrap(),
+            "--out",
+            again.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(out.join("samples.csv")).unwrap(),
+        std::fs::read_to_string(again.join("samples.csv")).unwrap()
+    );
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_code_1() {
+    let d = tmp("bad");
+    let study = d.join("bad.toml");
+    std::fs::write(
+        &study,
+        include_str!("../studies/paper-mc.toml")
+            .replace("m1 = { pct = 20 }", "m1 = { pct = 20 }\nm9 = 1.0"),
+    )
+    .unwrap();
+    let o = afsmc()
+        .args(["run", study.to_str().unwrap(), "--backend", "cpu"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("afsmc:"))
+        .expect("an afsmc: line");
+    assert!(
+        line.contains("plant.m9") && line.contains("unknown key"),
+        "{line}"
+    );
+    let o = afsmc()
+        .args(["run", "/nonexistent/study.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot read"));
+    let o = afsmc()
+        .args(["run", "--samples", "0", "--backend", "cpu"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let o = afsmc()
+        .args([
+            "reproduce",
+            "--out",
+            d.join("r").to_str().unwrap(),
+            "--control-rate",
+            "3000",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--control-rate"));
+}
+
+#[test]
+fn an_interrupted_run_leaves_complete_files_or_none() {
+    let d = tmp("kill");
+    let study = study_file(&d, 500, 1.0);
+    let run = |out: &Path| {
+        afsmc()
+            .args([
+                "run",
+                study.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--quiet",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    // A full run first, to know how long the simulation and the writing take.
+    let t = Instant::now();
+    assert!(run(&d.join("full")).wait().unwrap().success());
+    let full = t.elapsed();
+    // Then kill at fractions of that: during the simulation and while the outputs are written.
+    // Whatever exists afterwards must be complete (summary.json parses, the csv has every row,
+    // the html is closed).
+    let mut interrupted = 0;
+    for (i, f) in [0.2, 0.5, 0.7, 0.8, 0.85, 0.9, 0.93, 0.96, 0.98]
+        .iter()
+        .enumerate()
+    {
+        let out = d.join(format!("out{i}"));
+        let mut child = run(&out);
+        let t = Instant::now();
+        let at = full.mul_f64(*f);
+        while t.elapsed() < at {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        if out.join("summary.json").exists() {
+            let s = std::fs::read_to_string(out.join("summary.json")).unwrap();
+            serde_json::from_str::<serde_json::Value>(&s).expect("summary.json complete");
+        }
+        if out.join("samples.csv").exists() {
+            assert_eq!(
+                std::fs::read_to_string(out.join("samples.csv"))
+                    .unwrap()
+                    .lines()
+                    .count(),
+                501
+            );
+        }
+        if out.join("report.html").exists() {
+            assert!(std::fs::read_to_string(out.join("report.html"))
+                .unwrap()
+                .trim_end()
+                .ends_with("</html>"));
+        }
+        let names: Vec<String> = std::fs::read_dir(&out)
+            .map(|r| {
+                r.flatten()
+                    .map(|e| e.file_name().to_string_lossy().to_string())
+                    .collect()
+            })
+            .unwrap_or_default();
+        eprintln!("killed at {:.0} % of {full:?}: {names:?}", f * 100.0);
+        if !out.join("report.html").exists() {
+            interrupted += 1;
+        }
+    }
+    // Some kill landed before the run finished (else the test proves nothing).
+    assert!(interrupted > 0, "every run finished before it was killed");
+}
+
+#[test]
+fn check_step_and_bench_report_numbers() {
+    let d = tmp("check");
+    let study = study_file(&d, 2, 0.3);
+    let o = afsmc()
+        .args([
+            "check-step",
+            "--study",
+            study.to_str().unwrap(),
+            "--samples",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    let last = s.lines().last().unwrap();
+    assert!(
+        last.contains("largest relative change") && last.contains("converged"),
+        "{s}"
+    );
+    let o = afsmc()
+        .args([
+            "bench",
+            "--plants",
+            "16",
+            "--steps",
+            "50",
+            "--backends",
+            "cpu-simd,cpu-f32",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let recs = j.as_array().unwrap();
+    assert_eq!(recs.len(), 2);
+    for r in recs {
+        for k in [
+            "backend",
+            "adapter",
+            "controller",
+            "precision",
+            "plants",
+            "steps",
+            "seconds",
+            "plant_steps_per_s",
+        ] {
+            assert!(!r[k].is_null(), "{k} missing in {r}");
+        }
+        assert!(r["plant_steps_per_s"].as_f64().unwrap() > 0.0);
+    }
+}
