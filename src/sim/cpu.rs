@@ -48,6 +48,31 @@ impl CpuBackend {
     }
 }
 
+/// One plant (or one SIMD pack) from `k = 0` over `steps` steps of a reference table in `T`
+/// (sampled at every half step).
+fn run_plant<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    gains: &Gains<T>,
+    refs: &[RefSample<T>],
+    steps: u64,
+) -> State<T> {
+    let mut st = State::initial(plant, gains);
+    for k in 0..steps as usize {
+        step(
+            c,
+            plant,
+            gains,
+            &mut st,
+            k as u32,
+            &refs[2 * k],
+            &refs[2 * k + 1],
+            &refs[2 * k + 2],
+        );
+    }
+    st
+}
+
 /// Run every plant of the batch in scalar `T`.
 pub fn run_scalar<T: Real>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Vec<Metrics> {
     let c = StepConsts::<T>::of(batch);
@@ -63,19 +88,7 @@ pub fn run_scalar<T: Real>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Ve
         .map(|i| {
             let plant = batch.plants[i].to::<T>();
             let gains = batch.controller_for(i).to::<T>();
-            let mut st = State::initial(&plant, &gains);
-            for k in 0..batch.steps as usize {
-                step(
-                    &c,
-                    &plant,
-                    &gains,
-                    &mut st,
-                    k as u32,
-                    &refs[2 * k],
-                    &refs[2 * k + 1],
-                    &refs[2 * k + 2],
-                );
-            }
+            let st = run_plant(&c, &plant, &gains, &refs, batch.steps);
             let d = done.fetch_add(batch.steps, Ordering::Relaxed) + batch.steps;
             progress(d);
             {
@@ -175,19 +188,7 @@ pub fn run_simd(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Vec<Metrics> 
             let idx: [usize; 8] = std::array::from_fn(|l| (g * 8 + l).min(n - 1));
             let plant = Plant::pack(&idx.map(|i| batch.plants[i].to::<f32>()));
             let gains = Gains::pack(&idx.map(|i| batch.controller_for(i).to::<f32>()));
-            let mut st = State::initial(&plant, &gains);
-            for k in 0..batch.steps as usize {
-                step(
-                    &c,
-                    &plant,
-                    &gains,
-                    &mut st,
-                    k as u32,
-                    &refs[2 * k],
-                    &refs[2 * k + 1],
-                    &refs[2 * k + 2],
-                );
-            }
+            let st = run_plant(&c, &plant, &gains, &refs, batch.steps);
             let lanes = (n - g * 8).min(8);
             let d = done.fetch_add(batch.steps * lanes as u64, Ordering::Relaxed);
             progress(d + batch.steps * lanes as u64);
