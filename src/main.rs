@@ -38,7 +38,8 @@ struct BackendArgs {
     /// Pick the GPU adapter whose name contains this text (see `afsmc devices`).
     #[arg(long)]
     adapter: Option<String>,
-    /// Precision of the CPU backend: SIMD lanes of f32 (fastest), scalar f32, or f64.
+    /// Precision of the CPU backend: SIMD lanes of f32 (fastest: f32x16 where the build has
+    /// AVX-512, f32x8 otherwise), scalar f32, or f64.
     #[arg(long, value_enum, default_value_t = PrecisionArg::Simd)]
     precision: PrecisionArg,
 }
@@ -123,6 +124,9 @@ enum Cmd {
         json: bool,
         #[arg(long)]
         adapter: Option<String>,
+        /// Repeat each measurement and keep the fastest.
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
         /// Also write a plot of plant-steps/s against N (STEM.png and STEM.svg).
         #[arg(long)]
         plot: Option<PathBuf>,
@@ -192,6 +196,7 @@ fn run(cli: Cli) -> Result<()> {
             adapter,
             plot,
             ops,
+            repeat,
         } => {
             if ops {
                 cmd_ops()
@@ -204,6 +209,7 @@ fn run(cli: Cli) -> Result<()> {
                     json,
                     adapter.as_deref(),
                     plot.as_deref(),
+                    repeat,
                 )
             }
         }
@@ -225,7 +231,7 @@ fn load_study(path: Option<&Path>, default: (&str, &str)) -> Result<Study> {
 
 fn precision(p: PrecisionArg) -> Precision {
     match p {
-        PrecisionArg::Simd => Precision::F32x8,
+        PrecisionArg::Simd => Precision::simd(),
         PrecisionArg::F32 => Precision::F32,
         PrecisionArg::F64 => Precision::F64,
     }
@@ -354,6 +360,8 @@ fn cmd_devices() -> Result<()> {
     Ok(())
 }
 
+// One argument per command-line option of `bench`.
+#[allow(clippy::too_many_arguments)]
 fn cmd_bench(
     plants: &[usize],
     steps: u64,
@@ -362,13 +370,15 @@ fn cmd_bench(
     json: bool,
     adapter: Option<&str>,
     plot: Option<&Path>,
+    repeat: usize,
 ) -> Result<()> {
     let kind: afsmc::control::ControllerKind = controller.parse().map_err(anyhow::Error::msg)?;
-    let recs = afsmc::bench::run(plants, steps, kind, backends, adapter, &|line| {
-        if !json {
-            eprintln!("{line}")
-        }
-    })?;
+    let recs =
+        afsmc::bench::run_best_of(plants, steps, kind, backends, adapter, repeat, &|line| {
+            if !json {
+                eprintln!("{line}")
+            }
+        })?;
     if json {
         println!("{}", serde_json::to_string_pretty(&recs)?);
     } else {

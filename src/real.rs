@@ -180,96 +180,103 @@ macro_rules! impl_real_float {
 impl_real_float!(f32);
 impl_real_float!(f64);
 
-/// Eight f32 lanes (`wide::f32x8`: AVX when the build enables it, two SSE halves otherwise):
-/// eight plants stepped at once by the same generic code. Masks are lane-wise all-ones /
-/// all-zeros `f32x8` values.
-pub use wide::f32x8;
+/// SIMD lanes of f32 (`wide`): AVX for `f32x8` and AVX-512 for `f32x16` when the build
+/// enables them (`target-cpu=native`), narrower halves otherwise. One pack steps `LANES`
+/// plants at once through the same generic code. Masks are lane-wise all-ones / all-zeros
+/// values of the same type.
+pub use wide::{f32x16, f32x8};
 
-impl Real for f32x8 {
-    type Mask = f32x8;
-    const LANES: usize = 8;
-    #[inline(always)]
-    fn c(x: f64) -> Self {
-        f32x8::splat(x as f32)
-    }
-    #[inline(always)]
-    fn sin(self) -> Self {
-        f32x8::sin(self)
-    }
-    #[inline(always)]
-    fn cos(self) -> Self {
-        f32x8::cos(self)
-    }
-    #[inline(always)]
-    fn exp(self) -> Self {
-        f32x8::exp(self)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f32x8::sqrt(self)
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        f32x8::abs(self)
-    }
-    #[inline(always)]
-    fn floor(self) -> Self {
-        f32x8::floor(self)
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        Self::select(self.gt(o), self, o)
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        Self::select(self.lt(o), self, o)
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> f32x8 {
-        wide::CmpLt::cmp_lt(self, o)
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> f32x8 {
-        wide::CmpGt::cmp_gt(self, o)
-    }
-    #[inline(always)]
-    fn select(m: f32x8, a: Self, b: Self) -> Self {
-        m.blend(a, b)
-    }
-    #[inline(always)]
-    fn finite(self) -> f32x8 {
-        self.is_finite()
-    }
-    #[inline(always)]
-    fn and(a: f32x8, b: f32x8) -> f32x8 {
-        a & b
-    }
-    #[inline(always)]
-    fn or(a: f32x8, b: f32x8) -> f32x8 {
-        a | b
-    }
-    #[inline(always)]
-    fn not(a: f32x8) -> f32x8 {
-        !a
-    }
-    #[inline(always)]
-    fn all(m: f32x8) -> bool {
-        m.all()
-    }
-    #[inline(always)]
-    fn any(m: f32x8) -> bool {
-        m.any()
-    }
-    #[inline(always)]
-    fn lane(self, i: usize) -> f64 {
-        self.to_array()[i] as f64
-    }
-    #[inline(always)]
-    fn from_lanes(xs: &[f64]) -> Self {
-        let mut a = [0.0f32; 8];
-        for (o, x) in a.iter_mut().zip(xs) {
-            *o = *x as f32;
+macro_rules! impl_real_lanes {
+    ($t:ident, $n:expr) => {
+        impl Real for $t {
+            type Mask = $t;
+            const LANES: usize = $n;
+            #[inline(always)]
+            fn c(x: f64) -> Self {
+                $t::splat(x as f32)
+            }
+            #[inline(always)]
+            fn sin(self) -> Self {
+                $t::sin(self)
+            }
+            #[inline(always)]
+            fn cos(self) -> Self {
+                $t::cos(self)
+            }
+            #[inline(always)]
+            fn exp(self) -> Self {
+                $t::exp(self)
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $t::sqrt(self)
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                $t::abs(self)
+            }
+            #[inline(always)]
+            fn floor(self) -> Self {
+                $t::floor(self)
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                Self::select(self.gt(o), self, o)
+            }
+            #[inline(always)]
+            fn min(self, o: Self) -> Self {
+                Self::select(self.lt(o), self, o)
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> $t {
+                self.simd_lt(o)
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> $t {
+                self.simd_gt(o)
+            }
+            #[inline(always)]
+            fn select(m: $t, a: Self, b: Self) -> Self {
+                m.select(a, b)
+            }
+            #[inline(always)]
+            fn finite(self) -> $t {
+                self.is_finite()
+            }
+            #[inline(always)]
+            fn and(a: $t, b: $t) -> $t {
+                a & b
+            }
+            #[inline(always)]
+            fn or(a: $t, b: $t) -> $t {
+                a | b
+            }
+            #[inline(always)]
+            fn not(a: $t) -> $t {
+                !a
+            }
+            #[inline(always)]
+            fn all(m: $t) -> bool {
+                m.all()
+            }
+            #[inline(always)]
+            fn any(m: $t) -> bool {
+                m.any()
+            }
+            #[inline(always)]
+            fn lane(self, i: usize) -> f64 {
+                self.to_array()[i] as f64
+            }
+            #[inline(always)]
+            fn from_lanes(xs: &[f64]) -> Self {
+                let mut a = [0.0f32; $n];
+                for (o, x) in a.iter_mut().zip(xs) {
+                    *o = *x as f32;
+                }
+                $t::from(a)
+            }
         }
-        f32x8::from(a)
-    }
+    };
 }
+impl_real_lanes!(f32x8, 8);
+impl_real_lanes!(f32x16, 16);

@@ -1,4 +1,4 @@
-//! Contracts of the CPU backend: the SIMD lanes path (`f32x8`) against the scalar f32 path,
+//! Contracts of the CPU backend: the SIMD lanes paths (`f32x8`, `f32x16`) against the scalar f32 path,
 //! thread-count invariance, order invariance, and the `--samples` prefix property of a study.
 
 use afsmc::control::ControllerKind;
@@ -68,37 +68,43 @@ fn simd_lanes_match_scalar_f32() {
     ] {
         let b = batch(61, 0.5, kind, Mode::Continuous);
         let s = run(&b, Precision::F32, 2);
-        let v = run(&b, Precision::F32x8, 2);
-        let (w, at) = worst(&s, &v, 1e-12);
-        println!("{kind}: SIMD vs scalar f32 worst relative difference {w:.2e} ({at})");
-        // The lanes use wide's polynomial sin/cos/exp (within a few ulp of libm's): on the
-        // smooth laws the difference stays at the f32 rounding level, ~1e-5 measured. The
-        // sgn of smc-fixed flips on those ulps, and each flip moves the torque by 2K.
-        let tol = if kind == ControllerKind::SmcFixed {
-            0.5
-        } else {
-            1e-4
-        };
-        assert!(w <= tol, "{kind}: {w:e} > {tol:e} at {at}");
+        for p in [Precision::F32x8, Precision::F32x16] {
+            let v = run(&b, p, 2);
+            let (w, at) = worst(&s, &v, 1e-12);
+            println!("{kind}: {p} vs scalar f32 worst relative difference {w:.2e} ({at})");
+            // The lanes use wide's polynomial sin/cos/exp (within a few ulp of libm's): on
+            // the smooth laws the difference stays at the f32 rounding level (~2e-6
+            // measured). The sgn of smc-fixed flips on those ulps and each flip moves the
+            // torque by 2K; none was seen over 0.5 s (8e-7), the bound allows for them.
+            let tol = if kind == ControllerKind::SmcFixed {
+                0.5
+            } else {
+                1e-4
+            };
+            assert!(w <= tol, "{kind} {p}: {w:e} > {tol:e} at {at}");
+        }
     }
 }
 
 #[test]
 fn simd_sampled_mode_matches_scalar() {
-    let b = batch(16, 0.5, ControllerKind::Afsmc, Mode::Sampled { every: 2 });
-    let (w, at) = worst(
-        &run(&b, Precision::F32, 1),
-        &run(&b, Precision::F32x8, 1),
-        1e-12,
-    );
-    println!("sampled: SIMD vs scalar f32 worst {w:.2e} ({at})");
-    assert!(w <= 1e-4, "{w:e} at {at}");
+    let b = batch(20, 0.5, ControllerKind::Afsmc, Mode::Sampled { every: 2 });
+    for p in [Precision::F32x8, Precision::F32x16] {
+        let (w, at) = worst(&run(&b, Precision::F32, 1), &run(&b, p, 1), 1e-12);
+        println!("sampled: {p} vs scalar f32 worst {w:.2e} ({at})");
+        assert!(w <= 1e-4, "{p}: {w:e} at {at}");
+    }
 }
 
 #[test]
 fn thread_count_does_not_change_results() {
     let b = batch(20, 0.3, ControllerKind::Afsmc, Mode::Continuous);
-    for p in [Precision::F32, Precision::F32x8, Precision::F64] {
+    for p in [
+        Precision::F32,
+        Precision::F32x8,
+        Precision::F32x16,
+        Precision::F64,
+    ] {
         let one = run(&b, p, 1);
         let two = run(&b, p, 2);
         let three = run(&b, p, 3);
@@ -124,10 +130,12 @@ fn permuting_the_batch_permutes_the_results() {
     }
     // In SIMD packs a plant's neighbours change with the permutation; lanes are
     // independent, so its result must not.
-    let a = run(&b, Precision::F32x8, 2);
-    let c = run(&pb, Precision::F32x8, 2);
-    for (j, &i) in perm.iter().enumerate() {
-        assert_eq!(a[i], c[j], "f32x8: plant {i} moved to {j}");
+    for p in [Precision::F32x8, Precision::F32x16] {
+        let a = run(&b, p, 2);
+        let c = run(&pb, p, 2);
+        for (j, &i) in perm.iter().enumerate() {
+            assert_eq!(a[i], c[j], "{p}: plant {i} moved to {j}");
+        }
     }
 }
 

@@ -59,6 +59,20 @@ pub fn run(
     adapter: Option<&str>,
     log: &dyn Fn(&str),
 ) -> anyhow::Result<Vec<BenchRecord>> {
+    run_best_of(plants, steps, kind, backends, adapter, 1, log)
+}
+
+/// [`run`], each measurement repeated `repeat` times and the fastest kept (the machine's
+/// other load only ever slows a run down).
+pub fn run_best_of(
+    plants: &[usize],
+    steps: u64,
+    kind: ControllerKind,
+    backends: &[String],
+    adapter: Option<&str>,
+    repeat: usize,
+    log: &dyn Fn(&str),
+) -> anyhow::Result<Vec<BenchRecord>> {
     let threads = rayon::current_num_threads();
     let mut gpu: Option<(GpuBackend, f64)> = None;
     if backends.iter().any(|b| b == "gpu") {
@@ -82,11 +96,14 @@ pub fn run(
         let batch = bench_batch(n, steps, kind)?;
         let work = n as f64 * steps as f64;
         for b in backends {
-            let rec = match b.as_str() {
-                "cpu-f32" | "cpu-f64" | "cpu-simd" => {
+            let mut best: Option<BenchRecord> = None;
+            for _ in 0..repeat.max(1) {
+                let rec = match b.as_str() {
+                "cpu-f32" | "cpu-f64" | "cpu-simd" | "cpu-simd16" => {
                     let p = match b.as_str() {
                         "cpu-f32" => Precision::F32,
                         "cpu-f64" => Precision::F64,
+                        "cpu-simd16" => Precision::F32x16,
                         _ => Precision::F32x8,
                     };
                     let be = CpuBackend::new(p);
@@ -133,8 +150,13 @@ pub fn run(
                         threads,
                     }
                 }
-                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-f32, cpu-f64, gpu)"),
+                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-simd16, cpu-f32, cpu-f64, gpu)"),
             };
+                if best.as_ref().is_none_or(|b| rec.seconds < b.seconds) {
+                    best = Some(rec);
+                }
+            }
+            let Some(rec) = best else { continue };
             log(&format!(
                 "{:<8} N={:<7} {:.3e} plant-steps/s ({:.3} s)",
                 rec.backend, rec.plants, rec.plant_steps_per_s, rec.seconds
