@@ -356,7 +356,7 @@ fn cmd_devices() -> Result<()> {
     for (i, a) in list.iter().enumerate() {
         println!("{}{i}: {}", if a.picked { "* " } else { "  " }, a.describe);
     }
-    println!("(* = what --backend auto picks)");
+    println!("(* = the adapter --backend gpu uses; --backend auto uses it only when it is not a software (Cpu) adapter, and runs on the CPU otherwise)");
     Ok(())
 }
 
