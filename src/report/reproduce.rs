@@ -533,7 +533,7 @@ fn figures(study: &Study, dir: &Path, runs: &[Run], rate: f64) -> anyhow::Result
     let fixed: Vec<String> = PAPER_K.iter().map(|k| format!("smc-fixed K={k}")).collect();
     save_fig(
         &torque_grid(
-            &format!("Figs. 5–6 — control input, fixed gain (applied torque, one sample per {every} steps)"),
+            &format!("Figs. 5–6 — control input, fixed gain (continuous: every {every}th step; sampled: every update)"),
             &fixed,
         ),
         dir,
@@ -541,7 +541,7 @@ fn figures(study: &Study, dir: &Path, runs: &[Run], rate: f64) -> anyhow::Result
     )?;
     save_fig(
         &torque_grid(
-            &format!("Figs. 7–8 — control input, adaptive gain (applied torque, one sample per {every} steps)"),
+            &format!("Figs. 7–8 — control input, adaptive gain (continuous: every {every}th step; sampled: every update)"),
             &["smc-fuzzy".to_string(), "afsmc".to_string()],
         ),
         dir,
@@ -1401,8 +1401,9 @@ fn report_md(
     }
     let _ = writeln!(
         s,
-        "\nThe torque figures show the applied (RK4-weighted) torque at one sample per {} steps, \
-         so fast chattering appears as a band; the TV table above is computed at every step.\n",
+        "\nThe torque figures show the continuous mode's applied (RK4-weighted) torque at one sample \
+         per {} steps and the digital controller's held torque at every control update, so \
+         chattering appears as a band; the TV table above is computed at every step.\n",
         study.trace_every
     );
     let _ = writeln!(
@@ -1437,7 +1438,14 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
             };
             let batch = st.batch(&ctrl, vec![plant], reference.clone());
             batch.check().map_err(|e| anyhow!("{}: {e}", ctrl.name))?;
-            let (metrics, trace) = run_single::<f64>(&batch, 0, Some(trace_every));
+            // The digital controller is traced at every control update: sampling its held
+            // torque every `trace_every` steps would alias a ±K alternation of period two
+            // control periods into a constant offset.
+            let te = match mode {
+                RunMode::Continuous => trace_every,
+                RunMode::Sampled => every as u64,
+            };
+            let (metrics, trace) = run_single::<f64>(&batch, 0, Some(te));
             Ok(Run {
                 ctrl,
                 mode,
