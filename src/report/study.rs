@@ -333,20 +333,21 @@ fn pval(p: f64) -> String {
     }
 }
 
-fn param_unit(name: &str) -> &'static str {
+/// (what, unit) of a perturbable parameter, empty for an unknown name.
+fn param_info(name: &str) -> (&'static str, &'static str) {
     PARAMS
         .iter()
         .find(|p| p.0 == name)
-        .map(|p| p.2)
-        .unwrap_or("")
+        .map(|p| (p.1, p.2))
+        .unwrap_or(("", ""))
+}
+
+fn param_unit(name: &str) -> &'static str {
+    param_info(name).1
 }
 
 fn param_what(name: &str) -> &'static str {
-    PARAMS
-        .iter()
-        .find(|p| p.0 == name)
-        .map(|p| p.1)
-        .unwrap_or("")
+    param_info(name).0
 }
 
 fn mode_text(study: &Study) -> String {

@@ -485,11 +485,12 @@ pub fn run_single<T: Real>(
     let c = StepConsts::<T>::of(batch);
     let plant = batch.plants[i].to::<T>();
     let gains = batch.controller_for(i).to::<T>();
+    let g64 = batch.controller_for(i).to::<f64>();
     let mut st = State::initial(&plant, &gains);
     let mut trace = Vec::new();
     let refs = &batch.reference;
     let push = |trace: &mut Vec<TracePoint>, st: &State<T>, k: u64| {
-        trace.push(trace_point(batch, &gains, st, k));
+        trace.push(trace_point(batch, &g64, st, k));
     };
     if trace_every.is_some() {
         push(&mut trace, &st, 0);
@@ -521,7 +522,8 @@ pub fn run_single<T: Real>(
     )
 }
 
-fn trace_point<T: Real>(batch: &Batch, gains: &Gains<T>, st: &State<T>, k: u64) -> TracePoint {
+/// `g64`: the plant's controller in f64, built once per run from the batch's spec.
+fn trace_point<T: Real>(batch: &Batch, g64: &Gains<f64>, st: &State<T>, k: u64) -> TracePoint {
     let r = batch.reference.points[2 * k as usize];
     let l = |x: T| x.lane(0);
     let e = [l(st.y[0]), l(st.y[1])];
@@ -529,28 +531,9 @@ fn trace_point<T: Real>(batch: &Batch, gains: &Gains<T>, st: &State<T>, k: u64) 
     let q = [r.q[0] + e[0], r.q[1] + e[1]];
     let qd = [r.qd[0] + ed[0], r.qd[1] + ed[1]];
     // The law at the boundary, in f64, for its parts.
-    let g64: Gains<f64> = Gains::<f64> {
-        model: crate::model::Dyn {
-            p1: l(gains.model.p1),
-            p2: l(gains.model.p2),
-            p3: l(gains.model.p3),
-            ga: l(gains.model.ga),
-            gb: l(gains.model.gb),
-        },
-        lambda: gains.lambda.map(l),
-        a: gains.a.map(l),
-        k: gains.k.map(l),
-        centres: gains.centres.map(l),
-        inv_sigma: l(gains.inv_sigma),
-        theta0: gains.theta0.map(|r| r.map(l)),
-        eta: l(gains.eta),
-        gamma: l(gains.gamma),
-        eps: l(gains.eps),
-        mu0: l(gains.mu0),
-    };
-    let ad = adapt_of(&g64, &st.y.map(l));
+    let ad = adapt_of(g64, &st.y.map(l));
     let rs = RefSample::<f64>::from_point(&r);
-    let out = control_law(batch.kind, &g64, &ad, &Pose::new(q), qd, e, ed, &rs);
+    let out = control_law(batch.kind, g64, &ad, &Pose::new(q), qd, e, ed, &rs);
     let xi = [
         crate::control::fuzzy_basis(out.s[0], &g64.centres, g64.inv_sigma),
         crate::control::fuzzy_basis(out.s[1], &g64.centres, g64.inv_sigma),
