@@ -199,7 +199,11 @@ fn finite(x: f32) -> bool {
 
 // Twin: `Pose::new`.
 fn pose_new(q: array<f32, 2>) -> Pose {
-    return Pose(cos(q[0]), cos(q[0] + q[1]), cos(q[1]), sin(q[1]));
+    let s1 = sin(q[0]);
+    let c1 = cos(q[0]);
+    let s2 = sin(q[1]);
+    let c2 = cos(q[1]);
+    return Pose(c1, c1 * c2 - s1 * s2, c2, s2);
 }
 
 // Twin: `Dyn::mass`: `(M11, M12, M22)` at `cos q2`.

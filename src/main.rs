@@ -395,8 +395,8 @@ fn cmd_ops() -> Result<()> {
     use afsmc::control::ControllerKind;
     println!("operations of one RK4 step (continuous mode: 4 law + plant evaluations, metrics)");
     println!(
-        "{:<10} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>5} {:>7} {:>7}",
-        "law", "add", "mul", "div", "sqrt", "sin", "cos", "exp", "other", "flops"
+        "{:<10} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>7} {:>5} {:>7} {:>7}",
+        "law", "add", "mul", "div", "sqrt", "sin", "cos", "sin_cos", "exp", "other", "flops"
     );
     for k in [
         ControllerKind::SmcFixed,
@@ -405,7 +405,7 @@ fn cmd_ops() -> Result<()> {
     ] {
         let o = afsmc::bench::opcount::ops_per_step(k)?;
         println!(
-            "{:<10} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>5} {:>7} {:>7}",
+            "{:<10} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>7} {:>5} {:>7} {:>7}",
             k.name(),
             o.add,
             o.mul,
@@ -413,6 +413,7 @@ fn cmd_ops() -> Result<()> {
             o.sqrt,
             o.sin,
             o.cos,
+            o.sincos,
             o.exp,
             o.other,
             o.flops()

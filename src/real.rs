@@ -30,7 +30,14 @@ pub trait Real:
     fn c(x: f64) -> Self;
     fn sin(self) -> Self;
     fn cos(self) -> Self;
+    /// `(sin x, cos x)` from one range reduction (a SIMD `sin` alone costs the same as both).
+    fn sin_cos(self) -> (Self, Self);
     fn exp(self) -> Self;
+    /// `e^x` for `x ≤ 0` (the normalized exponents of the fuzzy softmax). Plain floats: the
+    /// library `exp`. SIMD lanes: the same range reduction and polynomial as `wide`'s `exp`
+    /// without its overflow and subnormal branches, which cannot be taken here (results
+    /// below 2⁻¹²⁶, `x < −87`, are 0; NaN stays NaN). Twin: WGSL's `exp`.
+    fn exp_nonpos(self) -> Self;
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn floor(self) -> Self;
@@ -93,7 +100,15 @@ macro_rules! impl_real_float {
                 <$t>::cos(self)
             }
             #[inline(always)]
+            fn sin_cos(self) -> (Self, Self) {
+                <$t>::sin_cos(self)
+            }
+            #[inline(always)]
             fn exp(self) -> Self {
+                <$t>::exp(self)
+            }
+            #[inline(always)]
+            fn exp_nonpos(self) -> Self {
                 <$t>::exp(self)
             }
             #[inline(always)]
@@ -185,9 +200,10 @@ impl_real_float!(f64);
 /// plants at once through the same generic code. Masks are lane-wise all-ones / all-zeros
 /// values of the same type.
 pub use wide::{f32x16, f32x8};
+use wide::{u32x16, u32x8};
 
 macro_rules! impl_real_lanes {
-    ($t:ident, $n:expr) => {
+    ($t:ident, $u:ident, $n:expr) => {
         impl Real for $t {
             type Mask = $t;
             const LANES: usize = $n;
@@ -204,8 +220,37 @@ macro_rules! impl_real_lanes {
                 $t::cos(self)
             }
             #[inline(always)]
+            fn sin_cos(self) -> (Self, Self) {
+                $t::sin_cos(self)
+            }
+            #[inline(always)]
             fn exp(self) -> Self {
                 $t::exp(self)
+            }
+            #[inline(always)]
+            fn exp_nonpos(self) -> Self {
+                let c = |x: f32| $t::splat(x);
+                // exp(x) = 2^r · e^f, r = round(x / ln 2), f = x − r ln 2 (ln 2 split in two).
+                let under = self.simd_lt(c(-87.0));
+                let x = under.select(c(0.0), self);
+                let r = (x * $t::LOG2_E).round_ties_even();
+                let f = r.mul_neg_add(c(355.0 / 512.0), x);
+                let f = r.mul_neg_add(c(-2.121_944_4e-4), f);
+                // e^f − 1 − f = f² · P(f), P the degree-5 Taylor polynomial (wide's `exp`,
+                // evaluated in the same order, so the result is the same to the bit).
+                let f2 = f * f;
+                let f4 = f2 * f2;
+                let p = c(1.0 / 120.0).mul_add(f, c(1.0 / 24.0)).mul_add(
+                    f2,
+                    c(1.0 / 5040.0)
+                        .mul_add(f, c(1.0 / 720.0))
+                        .mul_add(f4, c(1.0 / 6.0).mul_add(f, c(0.5))),
+                );
+                let em1 = p.mul_add(f2, f);
+                // 2^r for −126 ≤ r ≤ 0 from the bits: r + 127 in the exponent field.
+                let bits: $u = bytemuck::cast(r + c(127.0 + 8388608.0));
+                let pow2: $t = bytemuck::cast(bits << 23u32);
+                under.select(c(0.0), (em1 + c(1.0)) * pow2)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -278,5 +323,5 @@ macro_rules! impl_real_lanes {
         }
     };
 }
-impl_real_lanes!(f32x8, 8);
-impl_real_lanes!(f32x16, 16);
+impl_real_lanes!(f32x8, u32x8, 8);
+impl_real_lanes!(f32x16, u32x16, 16);

@@ -116,3 +116,87 @@ fn far_from_every_centre_the_nearest_end_set_fires() {
     let at = fuzzy_basis(0.0, &d.centres, inv);
     assert!(at[2] > at[1] && (at[1] - at[3]).abs() < 1e-16 && (at[0] - at[4]).abs() < 1e-16);
 }
+
+/// Lane `i` of a 16-lane pack built from `f32` values.
+fn pack16(xs: &[f32]) -> afsmc::real::f32x16 {
+    afsmc::real::f32x16::from(<[f32; 16]>::try_from(xs).unwrap())
+}
+
+#[test]
+fn lane_exp_of_the_softmax_matches_wide_and_f64() {
+    use afsmc::real::{f32x16, f32x8};
+    // Every f32 step of 2⁻¹⁰ over [−90, 0] and the edges: bit-identical to wide's full `exp`
+    // where the result is normal, within 2 ulp of the f64 exp, 0 below −87, NaN for NaN.
+    let mut xs: Vec<f32> = (0..=90 * 1024).map(|i| -(i as f32) / 1024.0).collect();
+    xs.extend([
+        -0.0,
+        -1e-30,
+        -87.0,
+        -87.000_01,
+        -86.999_99,
+        -1e30,
+        f32::NEG_INFINITY,
+    ]);
+    while xs.len() % 16 != 0 {
+        xs.push(-1.5);
+    }
+    let mut worst_ulp = 0.0f64;
+    for chunk in xs.chunks(16) {
+        let v = pack16(chunk);
+        let lean = v.exp_nonpos().to_array();
+        let full = f32x16::exp(v).to_array();
+        let half: [f32; 8] = chunk[..8].try_into().unwrap();
+        let narrow = f32x8::from(half).exp_nonpos().to_array();
+        for (l, &x) in chunk.iter().enumerate() {
+            if l < 8 {
+                assert_eq!(
+                    narrow[l].to_bits(),
+                    lean[l].to_bits(),
+                    "f32x8 vs f32x16 at {x}"
+                );
+            }
+            if x < -87.0 {
+                assert_eq!(lean[l], 0.0, "exp({x})");
+                continue;
+            }
+            assert_eq!(
+                lean[l].to_bits(),
+                full[l].to_bits(),
+                "lean vs wide exp at {x}"
+            );
+            let exact = (x as f64).exp();
+            let ulp = (lean[l] as f64 - exact).abs() / (exact * f32::EPSILON as f64);
+            worst_ulp = worst_ulp.max(ulp);
+        }
+    }
+    assert!(worst_ulp <= 2.0, "worst {worst_ulp} ulp");
+    assert_eq!(f32x16::splat(0.0).exp_nonpos().to_array()[0], 1.0);
+    assert!(f32x16::splat(f32::NAN).exp_nonpos().to_array()[0].is_nan());
+    println!("lane exp on [−87, 0]: worst {worst_ulp:.2} ulp of e^x (f32 ulp)");
+}
+
+#[test]
+fn lane_basis_matches_the_scalar_basis() {
+    // The SIMD basis (lane exp) and the scalar f32 basis (libm exp) differ by rounding only.
+    let d = GainSpec::paper_defaults();
+    let c32 = d.centres.map(|x| x as f32);
+    let inv = (1.0 / d.sigma) as f32;
+    let cw = c32.map(afsmc::real::f32x16::splat);
+    let mut s: Vec<f32> = (0..=4000).map(|i| -0.2 + i as f32 * 1e-4).collect();
+    s.extend([1.0, -1.0, 1e6, -1e30, f32::MAX, 0.011]);
+    while s.len() % 16 != 0 {
+        s.push(0.0);
+    }
+    let mut worst = 0.0f64;
+    for chunk in s.chunks(16) {
+        let xi = fuzzy_basis(pack16(chunk), &cw, afsmc::real::f32x16::splat(inv));
+        for (l, &x) in chunk.iter().enumerate() {
+            let sc = fuzzy_basis(x, &c32, inv);
+            for j in 0..NSETS {
+                worst = worst.max((xi[j].lane(l) - sc[j] as f64).abs());
+            }
+        }
+    }
+    assert!(worst <= 4.0 * f32::EPSILON as f64, "worst |Δξ| = {worst:e}");
+    println!("lanes vs scalar f32 basis: worst |Δξ| = {worst:.1e}");
+}

@@ -18,6 +18,8 @@ pub struct Ops {
     pub sqrt: u64,
     pub sin: u64,
     pub cos: u64,
+    /// Joint `(sin, cos)` of one argument.
+    pub sincos: u64,
     pub exp: u64,
     /// Comparisons, selects, abs, floor, min/max.
     pub other: u64,
@@ -104,9 +106,16 @@ impl Real for Counted {
         bump(|c| c.cos += 1);
         Counted(self.0.cos())
     }
+    fn sin_cos(self) -> (Self, Self) {
+        bump(|c| c.sincos += 1);
+        (Counted(self.0.sin()), Counted(self.0.cos()))
+    }
     fn exp(self) -> Self {
         bump(|c| c.exp += 1);
         Counted(self.0.exp())
+    }
+    fn exp_nonpos(self) -> Self {
+        self.exp()
     }
     fn sqrt(self) -> Self {
         bump(|c| c.sqrt += 1);

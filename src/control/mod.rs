@@ -302,7 +302,7 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
     let zmax = z[0].max(z[1]).max(z[2]).max(z[3]).max(z[4]);
     let mut w = [T::c(0.0); NSETS];
     for l in 0..NSETS {
-        w[l] = (z[l] - zmax).exp();
+        w[l] = (z[l] - zmax).exp_nonpos();
     }
     // Once every exponent overflows to −∞ (|s − α|/σ ≳ 1.8·10¹⁹ in f32, 1.3·10¹⁵⁴ in f64),
     // `z − zmax` is −∞ − (−∞) = NaN. The ratio's limit there is the nearest set (ties shared;

@@ -221,14 +221,18 @@ pub struct Pose<T> {
 }
 
 impl<T: Real> Pose<T> {
+    /// Two `sin_cos` (one range reduction each in SIMD); `cos(q1 + q2)` by the sum formula.
+    ///
     /// Twin: `fn pose_new` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn new(q: [T; 2]) -> Self {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
         Pose {
-            c1: q[0].cos(),
-            c12: (q[0] + q[1]).cos(),
-            c2: q[1].cos(),
-            s2: q[1].sin(),
+            c1,
+            c12: c1 * c2 - s1 * s2,
+            c2,
+            s2,
         }
     }
 }
