@@ -95,7 +95,8 @@ struct State {
     sum_lo: array<f32, 14>,
     sq_hi: array<f32, 14>,
     sq_lo: array<f32, 14>,
-    _pad: array<f32, 3>,
+    dist: array<f32, 2>,
+    _pad: array<f32, 1>,
 }
 
 // Twin: `model::kinematics::RefSample<f32>`.
@@ -103,6 +104,8 @@ struct RefSample {
     q: array<f32, 2>,
     qd: array<f32, 2>,
     qdd: array<f32, 2>,
+    // sin a1, cos a1, sin a12, cos a12 of the reference angles (from f64 on the host).
+    trig: array<f32, 4>,
 }
 
 // Twin: `sim::StepConsts<f32>` plus the dispatch's bookkeeping (`sim::gpu::layout::Params`).
@@ -273,11 +276,10 @@ fn disturbance(p: Plant, t: f32) -> array<f32, 2> {
     return d;
 }
 
-// Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`.
-fn accel(p: Plant, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, t: f32) -> array<f32, 2> {
+// Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` the disturbance now.
+fn accel(p: Plant, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, d: array<f32, 2>) -> array<f32, 2> {
     let z = 0.0;
     let bias = torque(p.dynamics, pose, qdot, qdot, array<f32, 2>(z, z));
-    let d = disturbance(p, t);
     let f = friction(p, qdot);
     return solve_mass(
         p.dynamics,
@@ -296,18 +298,20 @@ fn accel(p: Plant, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, t: f32) 
 fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2>) -> vec4<f32> {
     let half = 0.5;
     let two = 2.0;
-    let a1 = r.q[0];
-    let a12 = r.q[0] + r.q[1];
+    let sr1 = r.trig[0];
+    let cr1 = r.trig[1];
+    let sr12 = r.trig[2];
+    let cr12 = r.trig[3];
     let e1 = e[0];
     let e12 = e[0] + e[1];
-    let m1 = a1 + half * e1;
-    let m12 = a12 + half * e12;
     let h1 = sin(half * e1);
+    let ch1 = cos(half * e1);
     let h12 = sin(half * e12);
-    let sm1 = sin(m1);
-    let cm1 = cos(m1);
-    let sm12 = sin(m12);
-    let cm12 = cos(m12);
+    let ch12 = cos(half * e12);
+    let sm1 = sr1 * ch1 + cr1 * h1;
+    let cm1 = cr1 * ch1 - sr1 * h1;
+    let sm12 = sr12 * ch12 + cr12 * h12;
+    let cm12 = cr12 * ch12 - sr12 * h12;
     let dc1 = -two * sm1 * h1;
     let ds1 = two * cm1 * h1;
     let dc12 = -two * sm12 * h12;
@@ -318,10 +322,10 @@ fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2
     let wd12 = r.qd[0] + r.qd[1];
     let we1 = ed[0];
     let we12 = ed[0] + ed[1];
-    let sa1 = sin(a1) + ds1;
-    let ca1 = cos(a1) + dc1;
-    let sa12 = sin(a12) + ds12;
-    let ca12 = cos(a12) + dc12;
+    let sa1 = sr1 + ds1;
+    let ca1 = cr1 + dc1;
+    let sa12 = sr12 + ds12;
+    let ca12 = cr12 + dc12;
     let dvx = -(l1 * (sa1 * we1 + ds1 * wd1) + l2 * (sa12 * we12 + ds12 * wd12));
     let dvy = l1 * (ca1 * we1 + dc1 * wd1) + l2 * (ca12 * we12 + dc12 * wd12);
     return vec4<f32>(dx, dy, dvx, dvy);
@@ -445,7 +449,7 @@ fn deriv(
     plant: Plant,
     g: Gains,
     y: array<f32, 15>,
-    t: f32,
+    d: array<f32, 2>,
     r: RefSample,
     use_held: bool,
     held: array<f32, 2>,
@@ -468,7 +472,7 @@ fn deriv(
         dy[NY - 1u] = out.dmu;
         tau = out.tau;
     }
-    let qdd = accel(plant, pose, qdot, tau, t);
+    let qdd = accel(plant, pose, qdot, tau, d);
     dy[0] = ed[0];
     dy[1] = ed[1];
     dy[2] = qdd[0] - r.qdd[0];
@@ -528,10 +532,17 @@ fn step(
             y0[NY - 1u] += c.t_ctrl * out.dmu;
         }
     }
-    let d1 = deriv(c, plant, g, y0, t0, r0, sampled, held);
-    let d2 = deriv(c, plant, g, axpy(y0, c.half_dt, d1.dy), th, rh, sampled, held);
-    let d3 = deriv(c, plant, g, axpy(y0, c.half_dt, d2.dy), th, rh, sampled, held);
-    let d4 = deriv(c, plant, g, axpy(y0, c.dt, d3.dy), t1, r1, sampled, held);
+    // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
+    var dist0 = (*st).dist;
+    if (k == 0u) {
+        dist0 = disturbance(plant, t0);
+    }
+    let disth = disturbance(plant, th);
+    let dist1 = disturbance(plant, t1);
+    let d1 = deriv(c, plant, g, y0, dist0, r0, sampled, held);
+    let d2 = deriv(c, plant, g, axpy(y0, c.half_dt, d1.dy), disth, rh, sampled, held);
+    let d3 = deriv(c, plant, g, axpy(y0, c.half_dt, d2.dy), disth, rh, sampled, held);
+    let d4 = deriv(c, plant, g, axpy(y0, c.dt, d3.dy), dist1, r1, sampled, held);
     let two = 2.0;
     let sixth = SIXTH;
     var y1 = y0;
@@ -605,6 +616,7 @@ fn step(
     for (var i = 0u; i < 2u; i = i + 1u) {
         (*st).prev_tau[i] = select((*st).prev_tau[i], tau[i], keep);
         (*st).held[i] = select((*st).held[i], held[i], keep);
+        (*st).dist[i] = select((*st).dist[i], dist1[i], keep);
     }
 }
 

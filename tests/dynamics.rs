@@ -396,7 +396,12 @@ fn energy_drift(spec: &PlantSpec, q0: V2, qd0: V2, dt: f64, horizon: f64) -> (f6
     let plant = spec.to::<f64>();
     let lag = Lagrange { a: spec.arm };
     let f = |y: [f64; 4], t: f64| -> [f64; 4] {
-        let a = plant.accel(&Pose::new([y[0], y[1]]), [y[2], y[3]], [0.0; 2], t);
+        let a = plant.accel(
+            &Pose::new([y[0], y[1]]),
+            [y[2], y[3]],
+            [0.0; 2],
+            plant.disturbance(t),
+        );
         [y[2], y[3], a[0], a[1]]
     };
     let mut y = [q0[0], q0[1], qd0[0], qd0[1]];

@@ -91,7 +91,7 @@ fn state_layout() {
         "State",
         size_of::<State<f32>>(),
         fields!(State<f32>; y, held, prev_tau, diverged, t_div, max, sum_hi, sum_lo, sq_hi,
-            sq_lo, _pad),
+            sq_lo, dist, _pad),
     );
 }
 
@@ -100,7 +100,7 @@ fn ref_sample_layout() {
     check(
         "RefSample",
         size_of::<RefSample<f32>>(),
-        fields!(RefSample<f32>; q, qd, qdd),
+        fields!(RefSample<f32>; q, qd, qdd, trig),
     );
 }
 

@@ -223,22 +223,29 @@ pub struct RefSample<T> {
     pub q: [T; 2],
     pub qd: [T; 2],
     pub qdd: [T; 2],
+    /// `[sin a1, cos a1, sin a12, cos a12]` of the reference's absolute link angles
+    /// `a1 = q_d1`, `a12 = q_d1 + q_d2`, computed in f64 on the host (for [`task_error`]).
+    pub trig: [T; 4],
 }
 
 impl<T: Real> RefSample<T> {
     pub fn from_point(p: &RefPoint) -> Self {
         let c = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
+        let a12 = p.q[0] + p.q[1];
         RefSample {
             q: c(p.q),
             qd: c(p.qd),
             qdd: c(p.qdd),
+            trig: [p.q[0].sin(), p.q[0].cos(), a12.sin(), a12.cos()].map(T::c),
         }
     }
 }
 
 /// Task-space position and velocity error `FK(q_d + e) − FK(q_d)` and `J(q) q̇ − J(q_d) q̇_d`,
 /// written with `cos(a+e) − cos a = −2 sin(a + e/2) sin(e/2)` (and the sine twin) so the
-/// error keeps its relative precision in f32. Returns `([Δx, Δy], [Δẋ, Δẏ])`.
+/// error keeps its relative precision in f32. The trigonometric functions of the reference
+/// angles `a` come with the sample; those of `a + e/2` follow from `sin_cos(e/2)` by the sum
+/// formulas: two `sin_cos` per call. Returns `([Δx, Δy], [Δẋ, Δẏ])`.
 /// Twin: `task_error` in the shader.
 #[inline(always)]
 pub fn task_error<T: Real>(
@@ -250,17 +257,16 @@ pub fn task_error<T: Real>(
 ) -> ([T; 2], [T; 2]) {
     let half = T::c(0.5);
     let two = T::c(2.0);
-    let a1 = r.q[0];
-    let a12 = r.q[0] + r.q[1];
+    let [sr1, cr1, sr12, cr12] = r.trig;
     let e1 = e[0];
     let e12 = e[0] + e[1];
-    // Half-angle pieces.
-    let m1 = a1 + half * e1;
-    let m12 = a12 + half * e12;
-    let h1 = (half * e1).sin();
-    let h12 = (half * e12).sin();
-    let (sm1, cm1) = (m1.sin(), m1.cos());
-    let (sm12, cm12) = (m12.sin(), m12.cos());
+    // Half-angle pieces, and the mid angles m = a + e/2.
+    let (h1, ch1) = (half * e1).sin_cos();
+    let (h12, ch12) = (half * e12).sin_cos();
+    let sm1 = sr1 * ch1 + cr1 * h1;
+    let cm1 = cr1 * ch1 - sr1 * h1;
+    let sm12 = sr12 * ch12 + cr12 * h12;
+    let cm12 = cr12 * ch12 - sr12 * h12;
     // cos(a+e) − cos a and sin(a+e) − sin a.
     let dc1 = -two * sm1 * h1;
     let ds1 = two * cm1 * h1;
@@ -273,10 +279,10 @@ pub fn task_error<T: Real>(
     let wd12 = r.qd[0] + r.qd[1];
     let we1 = ed[0];
     let we12 = ed[0] + ed[1];
-    let sa1 = a1.sin() + ds1;
-    let ca1 = a1.cos() + dc1;
-    let sa12 = a12.sin() + ds12;
-    let ca12 = a12.cos() + dc12;
+    let sa1 = sr1 + ds1;
+    let ca1 = cr1 + dc1;
+    let sa12 = sr12 + ds12;
+    let ca12 = cr12 + dc12;
     // sin(q) q̇ − sin(q_d) q̇_d = sin(q) ė + (sin q − sin q_d) q̇_d, and the cosine twin.
     let dvx = -(l1 * (sa1 * we1 + ds1 * wd1) + l2 * (sa12 * we12 + ds12 * wd12));
     let dvy = l1 * (ca1 * we1 + dc1 * wd1) + l2 * (ca12 * we12 + dc12 * wd12);

@@ -345,14 +345,14 @@ impl<T: Real> Plant<T> {
         [d(0), d(1)]
     }
 
-    /// Joint acceleration `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`.
+    /// Joint acceleration `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` = [`Self::disturbance`] at
+    /// the time of the evaluation.
     ///
     /// Twin: `fn accel` in `shaders/afsmc.wgsl`.
     #[inline(always)]
-    pub fn accel(&self, pose: &Pose<T>, qdot: [T; 2], tau: [T; 2], t: T) -> [T; 2] {
+    pub fn accel(&self, pose: &Pose<T>, qdot: [T; 2], tau: [T; 2], d: [T; 2]) -> [T; 2] {
         let z = T::c(0.0);
         let bias = self.dynamics.torque(pose, qdot, qdot, [z, z]);
-        let d = self.disturbance(t);
         let f = self.friction(qdot);
         self.dynamics.solve_mass(
             pose.c2,

@@ -63,13 +63,14 @@ impl CpuBackend {
     }
 }
 
-/// One plant (or one SIMD pack) from `k = 0` over `steps` steps of a reference table in `T`
-/// (sampled at every half step).
-fn run_plant<T: Real>(
+/// One plant (or one SIMD pack) from `k = 0` over `steps` steps of a reference table
+/// (sampled at every half step); `at` turns an entry into the sample in `T`.
+fn run_plant<T: Real, R>(
     c: &StepConsts<T>,
     plant: &Plant<T>,
     gains: &Gains<T>,
-    refs: &[RefSample<T>],
+    refs: &[R],
+    at: impl Fn(&R) -> RefSample<T>,
     steps: u64,
 ) -> State<T> {
     let mut st = State::initial(plant, gains);
@@ -80,12 +81,24 @@ fn run_plant<T: Real>(
             gains,
             &mut st,
             k as u32,
-            &refs[2 * k],
-            &refs[2 * k + 1],
-            &refs[2 * k + 2],
+            &at(&refs[2 * k]),
+            &at(&refs[2 * k + 1]),
+            &at(&refs[2 * k + 2]),
         );
     }
     st
+}
+
+/// Every lane the same sample (broadcast loads).
+#[inline(always)]
+fn splat<W: Wide>(r: &RefSample<f32>) -> RefSample<W> {
+    let s2 = |x: [f32; 2]| x.map(|v| W::c(v as f64));
+    RefSample {
+        q: s2(r.q),
+        qd: s2(r.qd),
+        qdd: s2(r.qdd),
+        trig: r.trig.map(|v| W::c(v as f64)),
+    }
 }
 
 /// Run every plant of the batch in scalar `T`.
@@ -103,7 +116,7 @@ pub fn run_scalar<T: Real>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Ve
         .map(|i| {
             let plant = batch.plants[i].to::<T>();
             let gains = batch.controller_for(i).to::<T>();
-            let st = run_plant(&c, &plant, &gains, &refs, batch.steps);
+            let st = run_plant(&c, &plant, &gains, &refs, |r| *r, batch.steps);
             let d = done.fetch_add(batch.steps, Ordering::Relaxed) + batch.steps;
             progress(d);
             {
@@ -182,37 +195,32 @@ unsafe trait Lanes<W: Wide>: Copy {
         unsafe { out.assume_init() }
     }
 }
-// SAFETY: `Plant`, `Gains` and `RefSample` are `#[repr(C)]` with only `T` fields (arrays of
-// `T` included) and no padding for `T = f32` or a `Wide` type (asserted by `pack` at run time).
+// SAFETY: `Plant` and `Gains` are `#[repr(C)]` with only `T` fields (arrays of `T` included)
+// and no padding for `T = f32` or a `Wide` type (asserted by `pack` at run time).
 unsafe impl<W: Wide> Lanes<W> for Plant<f32> {
     type Out = Plant<W>;
 }
 unsafe impl<W: Wide> Lanes<W> for Gains<f32> {
     type Out = Gains<W>;
 }
-unsafe impl<W: Wide> Lanes<W> for RefSample<f32> {
-    type Out = RefSample<W>;
-}
 
 /// Every plant of the batch, `W::LANES` per SIMD pack (the last pack padded with copies of
-/// the last plant, whose results are dropped). Same generic `step` as the scalar path.
+/// the last plant, whose results are dropped). Same generic `step` as the scalar path. The
+/// reference table stays in f32 (40 B per sample, shared) and is broadcast to the lanes as
+/// it is read.
 #[allow(private_bounds)]
 pub fn run_simd<W: Wide>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Vec<Metrics>
 where
     Plant<f32>: Lanes<W, Out = Plant<W>>,
     Gains<f32>: Lanes<W, Out = Gains<W>>,
-    RefSample<f32>: Lanes<W, Out = RefSample<W>>,
 {
     let lanes = W::LANES;
     let c = StepConsts::<W>::of(batch);
-    let refs: Vec<RefSample<W>> = batch
+    let refs: Vec<RefSample<f32>> = batch
         .reference
         .points
         .iter()
-        .map(|p| {
-            let r = RefSample::<f32>::from_point(p);
-            <RefSample<f32> as Lanes<W>>::pack(&vec![r; lanes])
-        })
+        .map(RefSample::from_point)
         .collect();
     let n = batch.plants.len();
     let done = AtomicU64::new(0);
@@ -227,7 +235,7 @@ where
                 .collect();
             let plant = <Plant<f32> as Lanes<W>>::pack(&ps);
             let gains = <Gains<f32> as Lanes<W>>::pack(&gs);
-            let st = run_plant(&c, &plant, &gains, &refs, batch.steps);
+            let st = run_plant(&c, &plant, &gains, &refs, splat::<W>, batch.steps);
             let live = (n - g * lanes).min(lanes);
             let d = done.fetch_add(batch.steps * live as u64, Ordering::Relaxed);
             progress(d + batch.steps * live as u64);

@@ -173,7 +173,10 @@ pub struct State<T> {
     pub sum_lo: [T; NQ],
     pub sq_hi: [T; NQ],
     pub sq_lo: [T; NQ],
-    pub _pad: [T; 3],
+    /// The disturbance `d(t_k)` at the start of the next step: the previous step's value at
+    /// its end, so each step evaluates `d` at two times (`t + dt/2`, `t + dt`), not four.
+    pub dist: [T; 2],
+    pub _pad: [T; 1],
 }
 
 impl<T: Real> State<T> {
@@ -196,7 +199,8 @@ impl<T: Real> State<T> {
             sum_lo: [z; NQ],
             sq_hi: [z; NQ],
             sq_lo: [z; NQ],
-            _pad: [z; 3],
+            dist: [z; 2],
+            _pad: [z; 1],
         }
     }
 
@@ -270,8 +274,9 @@ fn stage_time<T: Real>(k: u32, half: bool, dt: T) -> T {
     }
 }
 
-/// What a stage of the closed loop gives: `ẏ` and the torque applied.
-/// With `held = Some(τ)` (sampled mode) the law is not evaluated and the adaptive rates are 0.
+/// What a stage of the closed loop gives: `ẏ` and the torque applied. `d` is the
+/// disturbance at the stage's time. With `held = Some(τ)` (sampled mode) the law is not
+/// evaluated and the adaptive rates are 0.
 ///
 /// Twin: `fn deriv` in `shaders/afsmc.wgsl`.
 #[inline(always)]
@@ -280,7 +285,7 @@ fn deriv<T: Real>(
     plant: &Plant<T>,
     gains: &Gains<T>,
     y: &[T; NY],
-    t: T,
+    d: [T; 2],
     r: &RefSample<T>,
     held: Option<[T; 2]>,
 ) -> ([T; NY], [T; 2]) {
@@ -304,7 +309,7 @@ fn deriv<T: Real>(
             out.tau
         }
     };
-    let qdd = plant.accel(&pose, qdot, tau, t);
+    let qdd = plant.accel(&pose, qdot, tau, d);
     dy[0] = ed[0];
     dy[1] = ed[1];
     dy[2] = qdd[0] - r.qdd[0];
@@ -370,10 +375,18 @@ pub fn step<T: Real>(
         }
         sampled = Some(held);
     }
-    let (k1, tau1) = deriv(c, plant, gains, &y0, t0, r0, sampled);
-    let (k2, tau2) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k1), th, rh, sampled);
-    let (k3, tau3) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k2), th, rh, sampled);
-    let (k4, tau4) = deriv(c, plant, gains, &axpy(&y0, c.dt, &k3), t1, r1, sampled);
+    // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
+    let d0 = if k == 0 {
+        plant.disturbance(t0)
+    } else {
+        st.dist
+    };
+    let dh = plant.disturbance(th);
+    let d1 = plant.disturbance(t1);
+    let (k1, tau1) = deriv(c, plant, gains, &y0, d0, r0, sampled);
+    let (k2, tau2) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k1), dh, rh, sampled);
+    let (k3, tau3) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k2), dh, rh, sampled);
+    let (k4, tau4) = deriv(c, plant, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
     let two = T::c(2.0);
     let sixth = T::c(1.0 / 6.0);
     let mut y1 = y0;
@@ -449,6 +462,7 @@ pub fn step<T: Real>(
     for i in 0..2 {
         st.prev_tau[i] = T::select(keep, tau[i], st.prev_tau[i]);
         st.held[i] = T::select(keep, held[i], st.held[i]);
+        st.dist[i] = T::select(keep, d1[i], st.dist[i]);
     }
 }
 
