@@ -386,16 +386,26 @@ pub fn step<T: Real>(
     let (k1, tau1) = deriv(c, plant, gains, &y0, d0, r0, sampled);
     let (k2, tau2) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k1), dh, rh, sampled);
     let (k3, tau3) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k2), dh, rh, sampled);
-    let (k4, tau4) = deriv(c, plant, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
+    // `k1 + 2 (k2 + k3)` before the last stage, so k1..k3 need not live through it (fewer
+    // registers spilled in SIMD); the sum is the same expression as in the shader.
     let two = T::c(2.0);
     let sixth = T::c(1.0 / 6.0);
+    let mut acc = y0;
+    for i in 0..NY {
+        acc[i] = k1[i] + two * (k2[i] + k3[i]);
+    }
+    let tau_acc = [
+        tau1[0] + two * (tau2[0] + tau3[0]),
+        tau1[1] + two * (tau2[1] + tau3[1]),
+    ];
+    let (k4, tau4) = deriv(c, plant, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
     let mut y1 = y0;
     for i in 0..NY {
-        y1[i] = y0[i] + c.sixth_dt * (k1[i] + two * (k2[i] + k3[i]) + k4[i]);
+        y1[i] = y0[i] + c.sixth_dt * (acc[i] + k4[i]);
     }
     let tau = [
-        (tau1[0] + two * (tau2[0] + tau3[0]) + tau4[0]) * sixth,
-        (tau1[1] + two * (tau2[1] + tau3[1]) + tau4[1]) * sixth,
+        (tau_acc[0] + tau4[0]) * sixth,
+        (tau_acc[1] + tau4[1]) * sixth,
     ];
 
     // Divergence: any non-finite component, or an error past the bounds.
