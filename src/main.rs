@@ -134,10 +134,20 @@ enum Cmd {
         /// step on a counting scalar) and exit.
         #[arg(long)]
         ops: bool,
+        /// Measure this machine's peak f32 FMA rate (one thread and all threads), the floor it
+        /// sets for each law (its counted flop-equivalents per step), and the SIMD CPU path's
+        /// fraction of it (at the first `--plants`, `--steps`, `--repeat`), then exit.
+        #[arg(long)]
+        floor: bool,
     },
 }
 
 fn main() {
+    // SAFETY: called first, while the process has one thread; SIG_DFL is a valid action.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     quiet_mesa();
     if let Err(e) = run(cli) {
@@ -196,10 +206,13 @@ fn run(cli: Cli) -> Result<()> {
             adapter,
             plot,
             ops,
+            floor,
             repeat,
         } => {
             if ops {
                 cmd_ops()
+            } else if floor {
+                cmd_floor(plants.first().copied().unwrap_or(4096), steps, repeat)
             } else {
                 cmd_bench(
                     &plants,
@@ -388,6 +401,58 @@ fn cmd_bench(
         afsmc::report::plot::save(&afsmc::bench::scaling_figure(&recs), stem)?;
         eprintln!("afsmc: wrote {}.png and .svg", stem.display());
     }
+    Ok(())
+}
+
+fn cmd_floor(n: usize, steps: u64, repeat: usize) -> Result<()> {
+    use afsmc::bench::peak;
+    use afsmc::control::ControllerKind;
+    let threads = rayon::current_num_threads();
+    let one = peak::peak_gflops(1);
+    let all = peak::peak_gflops(threads);
+    let lanes = if cfg!(target_feature = "avx512f") {
+        16
+    } else {
+        8
+    };
+    println!(
+        "peak f32 FMA rate ({lanes} lanes): {one:.1} GFLOP/s on 1 thread, {all:.1} GFLOP/s on {threads}"
+    );
+    println!(
+        "{:<10} {:>9} {:>16} {:>16} {:>9}",
+        "law", "flop-eq", "floor steps/s", "cpu-simd steps/s", "of floor"
+    );
+    for k in [
+        ControllerKind::SmcFixed,
+        ControllerKind::SmcFuzzy,
+        ControllerKind::Afsmc,
+    ] {
+        let fe = peak::flop_equivalents(&afsmc::bench::opcount::ops_per_step(k)?);
+        let floor = all * 1e9 / fe as f64;
+        let rec = afsmc::bench::run_best_of(
+            &[n],
+            steps,
+            k,
+            &["cpu-simd".to_string()],
+            None,
+            repeat,
+            &|_| {},
+        )?;
+        let got = rec[0].plant_steps_per_s;
+        println!(
+            "{:<10} {:>9} {:>16.3e} {:>16.3e} {:>8.1}%",
+            k.name(),
+            fe,
+            floor,
+            got,
+            100.0 * got / floor
+        );
+    }
+    println!(
+        "(flop-eq: add, mul, div, sqrt as 1, sin/cos/sin_cos as {}, exp as {}; N = {n}, {steps} steps)",
+        peak::SIN_COS_FLOPS,
+        peak::EXP_FLOPS
+    );
     Ok(())
 }
 

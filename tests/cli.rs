@@ -266,3 +266,34 @@ fn check_step_and_bench_report_numbers() {
         assert!(r["plant_steps_per_s"].as_f64().unwrap() > 0.0);
     }
 }
+
+#[test]
+fn a_closed_stdout_ends_the_program_quietly() {
+    // `afsmc bench --ops | head -0`: the reader is gone before the first line is written.
+    // The program must end (by SIGPIPE, as Unix tools do), never panic in println!.
+    let mut child = afsmc()
+        .args(["bench", "--ops"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "stderr: {err}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert!(
+            out.status.success() || out.status.signal() == Some(libc_sigpipe()),
+            "status {:?}",
+            out.status
+        );
+    }
+}
+
+/// SIGPIPE's number on Linux and the BSDs.
+#[cfg(unix)]
+fn libc_sigpipe() -> i32 {
+    13
+}

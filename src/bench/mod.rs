@@ -4,6 +4,7 @@
 //! from stepping.
 
 pub mod opcount;
+pub mod peak;
 
 use crate::control::ControllerKind;
 use crate::sim::cpu::{CpuBackend, Precision};
