@@ -21,6 +21,7 @@ const NY: u32 = 15u;
 const NQ: u32 = 14u;
 // Blocked sums flush every BLOCK steps by global step index: `sim::BLOCK`.
 const BLOCK: u32 = 1024u;
+// Invocations per workgroup; `sim::gpu::shader_with_workgroup_size` rewrites this line.
 const WORKGROUP_SIZE: u32 = 64u;
 // `T::c(std::f64::consts::TAU)` and `T::c(1.0 / 6.0)`: abstract floats rounded once to f32.
 const TAU: f32 = 6.283185307179586476925;

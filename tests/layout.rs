@@ -117,6 +117,16 @@ fn params_layout() {
 }
 
 #[test]
+fn workgroup_size_is_substituted_and_validates() {
+    let src = afsmc::sim::gpu::shader_with_workgroup_size(128);
+    assert!(src.contains("const WORKGROUP_SIZE: u32 = 128u;"));
+    assert!(!src.contains("const WORKGROUP_SIZE: u32 = 64u;"));
+    let module = validate_shader(&src).expect("rewritten shader validates");
+    let ep = module.entry_points.iter().find(|e| e.name == "main").unwrap();
+    assert_eq!(ep.workgroup_size, [128, 1, 1]);
+}
+
+#[test]
 fn shader_constants_match() {
     // The constants the kernel hard-codes are the library's.
     let src = SHADER_SOURCE;

@@ -440,6 +440,26 @@ fn chunking_and_split_invariance() {
 }
 
 #[test]
+fn workgroup_size_invariance() {
+    // The workgroup size only groups invocations: results are bitwise those of the default.
+    let Some(ctx) = gpu() else { return };
+    let b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.1, 8, true);
+    let reference = run_gpu(&ctx, &b, &GpuOptions::default());
+    let filter = std::env::var("AFSMC_GPU_ADAPTER").ok();
+    for wg in [16, 256] {
+        let other = GpuContext::with_workgroup_size(filter.as_deref(), wg).expect("context");
+        assert_eq!(other.workgroup_size(), wg);
+        let m = run_gpu(&other, &b, &GpuOptions::default());
+        identical(&format!("workgroup {wg} vs {}", ctx.workgroup_size()), &m, &reference);
+    }
+    // Not a power of two: refused with a message naming the size.
+    match GpuContext::with_workgroup_size(filter.as_deref(), 100) {
+        Err(e) => assert!(e.to_string().contains("workgroup size 100"), "{e}"),
+        Ok(_) => panic!("workgroup size 100 accepted"),
+    }
+}
+
+#[test]
 fn order_invariance() {
     let Some(ctx) = gpu() else { return };
     let b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.25, 7, true);

@@ -34,6 +34,8 @@ pub struct BenchRecord {
     pub readback_s: Option<f64>,
     /// Stepping-only rate (GPU), plant-steps/s.
     pub stepping_plant_steps_per_s: Option<f64>,
+    /// GPU only: invocations per workgroup.
+    pub workgroup_size: Option<u32>,
     pub threads: usize,
 }
 
@@ -49,6 +51,11 @@ pub fn bench_batch(n: usize, steps: u64, kind: ControllerKind) -> anyhow::Result
     let mut c = study.controllers[0].clone();
     c.kind = kind;
     Ok(study.batch(&c, plants, reference))
+}
+
+/// `gpu`, or `gpu@N` (workgroup size N).
+fn is_gpu(b: &str) -> bool {
+    b == "gpu" || b.starts_with("gpu@")
 }
 
 /// Run every backend named (`cpu-simd`, `cpu-f32`, `cpu-f64`, `gpu`) on every plant count.
@@ -75,21 +82,30 @@ pub fn run_best_of(
     log: &dyn Fn(&str),
 ) -> anyhow::Result<Vec<BenchRecord>> {
     let threads = rayon::current_num_threads();
-    let mut gpu: Option<(GpuBackend, f64)> = None;
-    if backends.iter().any(|b| b == "gpu") {
+    // One context per GPU entry: `gpu` (the default workgroup size) or `gpu@N`.
+    let mut gpus: Vec<(String, GpuBackend, f64)> = Vec::new();
+    for b in backends.iter().filter(|b| is_gpu(b)) {
+        if gpus.iter().any(|(n, _, _)| n == b) {
+            continue;
+        }
+        let wg = match b.strip_prefix("gpu@") {
+            None => crate::sim::gpu::WORKGROUP_SIZE,
+            Some(n) => n.parse::<u32>().map_err(|_| {
+                anyhow::anyhow!("--backends: '{b}': gpu@N takes a workgroup size N")
+            })?,
+        };
         let t = Instant::now();
-        match GpuContext::new(adapter) {
+        match GpuContext::with_workgroup_size(adapter, wg) {
             Ok(ctx) => {
                 let p = t.elapsed().as_secs_f64();
                 log(&format!(
-                    "gpu: {} ({}), context + pipeline {:.3} s",
+                    "{b}: {} ({}), workgroup {wg}, context + pipeline {p:.3} s",
                     ctx.adapter().name,
                     ctx.adapter().backend,
-                    p
                 ));
-                gpu = Some((GpuBackend::new(Arc::new(ctx)), p));
+                gpus.push((b.clone(), GpuBackend::new(Arc::new(ctx)), p));
             }
-            Err(e) => log(&format!("gpu: skipped ({e})")),
+            Err(e) => log(&format!("{b}: skipped ({e})")),
         }
     }
     let mut out = Vec::new();
@@ -125,17 +141,18 @@ pub fn run_best_of(
                         stepping_s: None,
                         readback_s: None,
                         stepping_plant_steps_per_s: None,
+                        workgroup_size: None,
                         threads,
                     }
                 }
-                "gpu" => {
-                    let Some((be, pipe)) = &gpu else { continue };
+                g if is_gpu(g) => {
+                    let Some((_, be, pipe)) = gpus.iter().find(|(n, _, _)| n == g) else { continue };
                     be.run(&batch, &|_| {})?;
                     let info = be.last_run().ok_or_else(|| anyhow::anyhow!("gpu run left no timings"))?;
                     let tm = info.timings;
                     let s = tm.run_total().as_secs_f64();
                     BenchRecord {
-                        backend: "gpu".into(),
+                        backend: g.to_string(),
                         adapter: format!("{} ({})", be.context().adapter().name, be.context().adapter().backend),
                         controller: kind.name().into(),
                         precision: "f32".into(),
@@ -148,10 +165,11 @@ pub fn run_best_of(
                         stepping_s: Some(tm.stepping.as_secs_f64()),
                         readback_s: Some(tm.readback.as_secs_f64()),
                         stepping_plant_steps_per_s: Some(work / tm.stepping.as_secs_f64().max(1e-12)),
+                        workgroup_size: Some(be.context().workgroup_size()),
                         threads,
                     }
                 }
-                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-simd16, cpu-f32, cpu-f64, gpu)"),
+                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-simd16, cpu-f32, cpu-f64, gpu, gpu@N)"),
             };
                 if best.as_ref().is_none_or(|b| rec.seconds < b.seconds) {
                     best = Some(rec);

@@ -24,8 +24,28 @@ use std::time::{Duration, Instant};
 
 /// The kernel source, compiled into the binary.
 pub const SHADER_SOURCE: &str = include_str!("../../../shaders/afsmc.wgsl");
-/// Invocations per workgroup (`WORKGROUP_SIZE` in the shader; the shader bounds-checks).
+/// Default invocations per workgroup: `WORKGROUP_SIZE` in the shader (the shader
+/// bounds-checks). [`GpuContext::with_workgroup_size`] builds the pipeline with another
+/// (`afsmc bench --backends gpu@128,…` measures them).
 pub const WORKGROUP_SIZE: u32 = 64;
+
+/// The shader's line that [`shader_with_workgroup_size`] rewrites.
+const WORKGROUP_LINE: &str = "const WORKGROUP_SIZE: u32 = 64u;";
+
+/// The kernel's source with `n` invocations per workgroup. A textual constant, not a WGSL
+/// `override`: with the size as a pipeline-overridable constant, naga's override pass made the
+/// kernel 3.5× slower on llvmpipe (3.0·10⁶ against 1.08·10⁷ plant-steps/s, N = 10⁴, 500
+/// steps, same size 64), so the size is substituted before parsing instead.
+pub fn shader_with_workgroup_size(n: u32) -> String {
+    assert!(
+        SHADER_SOURCE.contains(WORKGROUP_LINE),
+        "shaders/afsmc.wgsl must declare `{WORKGROUP_LINE}`"
+    );
+    SHADER_SOURCE.replace(
+        WORKGROUP_LINE,
+        &format!("const WORKGROUP_SIZE: u32 = {n}u;"),
+    )
+}
 /// Default steps per dispatch: keeps a dispatch well under a second on a real GPU.
 pub const DEFAULT_CHUNK_STEPS: u32 = 2048;
 /// Default bound on one wait for the GPU.
@@ -259,6 +279,8 @@ pub struct GpuContext {
     /// One run at a time on the device.
     run_lock: Mutex<()>,
     pipeline_time: Duration,
+    /// Invocations per workgroup the pipeline was built with.
+    workgroup_size: u32,
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -282,6 +304,15 @@ impl GpuContext {
     /// `vulkan` or `gl`; `None`: the best one, see [`list_adapters`]), open a device with
     /// the adapter's own limits, validate the shader with naga and build the pipeline.
     pub fn new(adapter_name_filter: Option<&str>) -> Result<GpuContext, GpuError> {
+        Self::with_workgroup_size(adapter_name_filter, WORKGROUP_SIZE)
+    }
+
+    /// [`GpuContext::new`] with `workgroup_size` invocations per workgroup (the shader's
+    /// `override WORKGROUP_SIZE`): a power of two within the device's limits.
+    pub fn with_workgroup_size(
+        adapter_name_filter: Option<&str>,
+        workgroup_size: u32,
+    ) -> Result<GpuContext, GpuError> {
         let instance = new_instance();
         let adapters = enumerate(&instance);
         let records: Vec<AdapterRecord> = adapters
@@ -304,6 +335,15 @@ impl GpuContext {
         let mut info = records[idx].clone();
         info.selected = true;
         let limits = adapter.limits();
+        let wg_max = limits
+            .max_compute_workgroup_size_x
+            .min(limits.max_compute_invocations_per_workgroup);
+        if !workgroup_size.is_power_of_two() || workgroup_size > wg_max {
+            return Err(GpuError::Pipeline(format!(
+                "workgroup size {workgroup_size}: must be a power of two ≤ {wg_max} on {}",
+                info.name
+            )));
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("afsmc"),
             required_features: wgpu::Features::empty(),
@@ -336,11 +376,12 @@ impl GpuContext {
         }
 
         let t = Instant::now();
-        validate_shader(SHADER_SOURCE)?;
+        let source = shader_with_workgroup_size(workgroup_size);
+        validate_shader(&source)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("afsmc.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
         });
         let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
             binding,
@@ -401,6 +442,7 @@ impl GpuContext {
             uncaptured,
             run_lock: Mutex::new(()),
             pipeline_time,
+            workgroup_size,
         })
     }
 
@@ -412,6 +454,11 @@ impl GpuContext {
     /// The device's limits (the adapter's own).
     pub fn limits(&self) -> &wgpu::Limits {
         &self.limits
+    }
+
+    /// Invocations per workgroup of the pipeline.
+    pub fn workgroup_size(&self) -> u32 {
+        self.workgroup_size
     }
 
     /// Time spent validating the shader and building the pipeline.
@@ -426,7 +473,7 @@ impl GpuContext {
         let by_binding = self.limits.max_storage_buffer_binding_size / st;
         let by_buffer = self.limits.max_buffer_size / st;
         let by_dispatch =
-            self.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+            self.limits.max_compute_workgroups_per_dimension as u64 * self.workgroup_size as u64;
         by_binding.min(by_buffer).min(by_dispatch).max(1) as usize
     }
 
@@ -623,7 +670,7 @@ impl GpuContext {
 
             // Stepping: one dispatch per chunk, each waited for (bounded by the timeout).
             let t = Instant::now();
-            let groups = (m as u32).div_ceil(WORKGROUP_SIZE);
+            let groups = (m as u32).div_ceil(self.workgroup_size);
             let mut k0 = 0u32;
             while k0 < steps {
                 let ns = chunk.min(steps - k0);
