@@ -122,7 +122,11 @@ fn workgroup_size_is_substituted_and_validates() {
     assert!(src.contains("const WORKGROUP_SIZE: u32 = 128u;"));
     assert!(!src.contains("const WORKGROUP_SIZE: u32 = 64u;"));
     let module = validate_shader(&src).expect("rewritten shader validates");
-    let ep = module.entry_points.iter().find(|e| e.name == "main").unwrap();
+    let ep = module
+        .entry_points
+        .iter()
+        .find(|e| e.name == "main")
+        .unwrap();
     assert_eq!(ep.workgroup_size, [128, 1, 1]);
 }
 

@@ -450,7 +450,11 @@ fn workgroup_size_invariance() {
         let other = GpuContext::with_workgroup_size(filter.as_deref(), wg).expect("context");
         assert_eq!(other.workgroup_size(), wg);
         let m = run_gpu(&other, &b, &GpuOptions::default());
-        identical(&format!("workgroup {wg} vs {}", ctx.workgroup_size()), &m, &reference);
+        identical(
+            &format!("workgroup {wg} vs {}", ctx.workgroup_size()),
+            &m,
+            &reference,
+        );
     }
     // Not a power of two: refused with a message naming the size.
     match GpuContext::with_workgroup_size(filter.as_deref(), 100) {
