@@ -411,11 +411,7 @@ fn cmd_floor(n: usize, steps: u64, repeat: usize) -> Result<()> {
     let threads = rayon::current_num_threads();
     let one = peak::peak_gflops(1);
     let all = peak::peak_gflops(threads);
-    let lanes = if cfg!(target_feature = "avx512f") {
-        16
-    } else {
-        8
-    };
+    let lanes = afsmc::sim::cpu::Precision::simd().lanes();
     println!(
         "peak f32 FMA rate ({lanes} lanes): {one:.1} GFLOP/s on 1 thread, {all:.1} GFLOP/s on {threads}"
     );

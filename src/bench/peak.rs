@@ -4,6 +4,7 @@
 
 use super::opcount::Ops;
 use crate::real::{f32x16, f32x8};
+use crate::sim::cpu::Precision;
 use std::time::Instant;
 
 /// Independent FMA chains per thread: enough to cover the FMA latency (4 cycles) on two
@@ -43,11 +44,11 @@ macro_rules! fma_chains {
 fma_chains!(chains16, f32x16, 16);
 fma_chains!(chains8, f32x8, 8);
 
-/// Peak f32 rate of the widest lanes (`f32x16` with AVX-512, else `f32x8`), GFLOP/s, with
-/// `threads` threads running at once (best of three).
+/// Peak f32 rate of the widest lanes ([`Precision::simd`]: `f32x16` with AVX-512, else
+/// `f32x8`), GFLOP/s, with `threads` threads running at once (best of three).
 pub fn peak_gflops(threads: usize) -> f64 {
-    let wide16 = cfg!(target_feature = "avx512f");
-    let lanes = if wide16 { 16 } else { 8 };
+    let lanes = Precision::simd().lanes();
+    let wide16 = lanes == 16;
     let iters: u64 = 50_000_000;
     let mut best = 0.0f64;
     for _ in 0..3 {

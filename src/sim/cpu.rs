@@ -34,6 +34,15 @@ impl Precision {
             Precision::F32x8
         }
     }
+
+    /// Plants stepped at once: 1 for the scalar precisions, the lane count for SIMD.
+    pub fn lanes(&self) -> usize {
+        match self {
+            Precision::F32 | Precision::F64 => 1,
+            Precision::F32x8 => 8,
+            Precision::F32x16 => 16,
+        }
+    }
 }
 
 impl std::fmt::Display for Precision {
@@ -92,12 +101,12 @@ fn run_plant<T: Real, R>(
 /// Every lane the same sample (broadcast loads).
 #[inline(always)]
 fn splat<W: Wide>(r: &RefSample<f32>) -> RefSample<W> {
-    let s2 = |x: [f32; 2]| x.map(|v| W::c(v as f64));
+    let s = |v: f32| W::c(v as f64);
     RefSample {
-        q: s2(r.q),
-        qd: s2(r.qd),
-        qdd: s2(r.qdd),
-        trig: r.trig.map(|v| W::c(v as f64)),
+        q: r.q.map(s),
+        qd: r.qd.map(s),
+        qdd: r.qdd.map(s),
+        trig: r.trig.map(s),
     }
 }
 

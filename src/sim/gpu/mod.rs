@@ -29,22 +29,18 @@ pub const SHADER_SOURCE: &str = include_str!("../../../shaders/afsmc.wgsl");
 /// (`afsmc bench --backends gpu@128,…` measures them).
 pub const WORKGROUP_SIZE: u32 = 64;
 
-/// The shader's line that [`shader_with_workgroup_size`] rewrites.
-const WORKGROUP_LINE: &str = "const WORKGROUP_SIZE: u32 = 64u;";
-
 /// The kernel's source with `n` invocations per workgroup. A textual constant, not a WGSL
 /// `override`: with the size as a pipeline-overridable constant, naga's override pass made the
 /// kernel 3.5× slower on llvmpipe (3.0·10⁶ against 1.08·10⁷ plant-steps/s, N = 10⁴, 500
 /// steps, same size 64), so the size is substituted before parsing instead.
 pub fn shader_with_workgroup_size(n: u32) -> String {
+    let line = |n: u32| format!("const WORKGROUP_SIZE: u32 = {n}u;");
+    let default = line(WORKGROUP_SIZE);
     assert!(
-        SHADER_SOURCE.contains(WORKGROUP_LINE),
-        "shaders/afsmc.wgsl must declare `{WORKGROUP_LINE}`"
+        SHADER_SOURCE.contains(&default),
+        "shaders/afsmc.wgsl must declare `{default}`"
     );
-    SHADER_SOURCE.replace(
-        WORKGROUP_LINE,
-        &format!("const WORKGROUP_SIZE: u32 = {n}u;"),
-    )
+    SHADER_SOURCE.replace(&default, &line(n))
 }
 /// Default steps per dispatch: keeps a dispatch well under a second on a real GPU.
 pub const DEFAULT_CHUNK_STEPS: u32 = 2048;
@@ -307,8 +303,9 @@ impl GpuContext {
         Self::with_workgroup_size(adapter_name_filter, WORKGROUP_SIZE)
     }
 
-    /// [`GpuContext::new`] with `workgroup_size` invocations per workgroup (the shader's
-    /// `override WORKGROUP_SIZE`): a power of two within the device's limits.
+    /// [`GpuContext::new`] with `workgroup_size` invocations per workgroup (written into the
+    /// shader's `WORKGROUP_SIZE` by [`shader_with_workgroup_size`]): a power of two within the
+    /// device's limits.
     pub fn with_workgroup_size(
         adapter_name_filter: Option<&str>,
         workgroup_size: u32,
