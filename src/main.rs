@@ -417,7 +417,11 @@ fn cmd_floor(n: usize, steps: u64, repeat: usize) -> Result<()> {
     );
     println!(
         "{:<10} {:>9} {:>16} {:>16} {:>9}",
-        "law", "flop-eq", "floor steps/s", "cpu-simd steps/s", "of floor"
+        "law",
+        "flop-eq",
+        "floor steps/s",
+        format!("f32x{lanes} steps/s"),
+        "of floor"
     );
     for k in [
         ControllerKind::SmcFixed,
@@ -430,7 +434,13 @@ fn cmd_floor(n: usize, steps: u64, repeat: usize) -> Result<()> {
             &[n],
             steps,
             k,
-            &["cpu-simd".to_string()],
+            // The widest lanes the build has (bench's `cpu-simd` alone is f32x8).
+            &[if lanes == 16 {
+                "cpu-simd16"
+            } else {
+                "cpu-simd"
+            }
+            .to_string()],
             None,
             repeat,
             &|_| {},
