@@ -106,6 +106,10 @@ fn errors_carry_the_line_of_the_file() {
 /// Mutations of a valid study file.
 fn mutate(src: &str, op: u8, at: usize, token: &str) -> String {
     let lines: Vec<&str> = src.lines().collect();
+    // A first mutation can truncate the file to nothing: nothing left to mutate.
+    if lines.is_empty() {
+        return src.to_string();
+    }
     let i = at % lines.len();
     let mut out: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
     match op % 6 {
