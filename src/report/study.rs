@@ -38,7 +38,8 @@ pub const MAX_TRACE_POINTS: u64 = 50_000;
 
 /// What `null` means in `summary.json` (written into the file as `"nulls"`).
 pub const NULLS_NOTE: &str = "null marks a statistic that does not exist (no non-diverged plant, \
-fewer than 3 pairs for a correlation or 2 for a paired difference, a constant input); \
+fewer than 3 pairs for a correlation or 2 for a paired difference, a single value for a \
+mean's interval (its note says so), a constant input); \
 no number in this file is NaN or infinite";
 
 // ------------------------------------------------------------------------ worst-case replay
@@ -837,7 +838,7 @@ fn how_to_read() -> Vec<String> {
     vec![
         "Every sample is one perturbed two-link arm, its parameters drawn from the distributions listed under *What was run*; every controller ran on the same plants, so comparisons are paired.".into(),
         "A plant *diverged* when a joint error or error rate left the divergence bounds or the state became non-finite. Diverged plants are excluded from every statistic and counted as failures of every spec.".into(),
-        "Metric tables: the mean with its 95 % confidence interval (Student t), the standard deviation and percentiles over the non-diverged plants, in mm, mm/s, mrad, N·m and N·m/s.".into(),
+        "Metric tables: the mean with its 95 % confidence interval (Student t), the standard deviation and percentiles over the non-diverged plants, in mm, mm/s, mrad, N·m and N·m/s. With a single non-diverged plant no interval exists (one value has no variance estimate): the table says \"no interval: n = 1\" and summary.json has null with a note.".into(),
         "Specs: a plant fails a spec when its metric exceeds the threshold (or it diverged). The failure probability is failures / samples with its exact 95 % Clopper–Pearson interval, which stays valid with zero failures (the upper bound is then what the sample size can vouch for).".into(),
         "Sensitivity: Spearman's rank correlation ρ of each varying parameter with a metric, in [−1, 1]; ρ > 0 means plants with a larger parameter tend to have a larger metric. \"Significant\" is p < 0.05, not corrected for the number of parameters tested.".into(),
         "Worst cases: the plants with the largest headline metric, replayed in f64 on the CPU with full traces; the relative difference to the batch value checks the batch backend (f32 batches agree to about 1e-5).".into(),
@@ -1151,12 +1152,15 @@ fn controller_section(
             match s {
                 Some(s) => {
                     row.push(s.n.to_string());
-                    row.push(format!(
-                        "{} [{}, {}]",
-                        mval(&m, s.mean),
-                        mval(&m, s.mean_ci95[0]),
-                        mval(&m, s.mean_ci95[1])
-                    ));
+                    row.push(match s.mean_ci95 {
+                        Some(ci) => format!(
+                            "{} [{}, {}]",
+                            mval(&m, s.mean),
+                            mval(&m, ci[0]),
+                            mval(&m, ci[1])
+                        ),
+                        None => format!("{} (no interval: n = 1)", mval(&m, s.mean)),
+                    });
                     for v in [s.sd, s.p5, s.p50, s.p95, s.p99, s.max] {
                         row.push(mval(&m, v));
                     }
@@ -1720,9 +1724,9 @@ fn non_finite(summary: &StudySummary) -> Vec<String> {
                     s.p95,
                     s.p99,
                     s.max,
-                    s.mean_ci95[0],
-                    s.mean_ci95[1],
                 ];
+                let ci = s.mean_ci95.unwrap_or([0.0; 2]);
+                let vals = vals.iter().chain(&ci).copied();
                 for v in vals {
                     chk(format!("{c}.metrics.{}", m.metric), v);
                 }
@@ -1904,6 +1908,7 @@ max = 5e-4
     /// The fields that are `Option`s (null when a statistic does not exist).
     const OPTIONAL: &[&str] = &[
         "summary",
+        "mean_ci95",
         "probability",
         "correlation",
         "difference",
@@ -2136,5 +2141,23 @@ max = 5e-4
             "<?xml version=\"1.0\"?><svg xmlns=\"http://www.w3.org/2000/svg\"></svg>"
         )
         .contains("http"));
+    }
+
+    #[test]
+    fn one_sample_has_no_interval_and_says_why() {
+        let src = TWO.replace("samples = 24", "samples = 1");
+        let (study, run, summary) = run(&src);
+        let out = tmpdir("one");
+        write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+        let js: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let m = &js["summary"]["controllers"][0]["metrics"][0]["summary"];
+        assert_eq!(m["n"], 1);
+        assert!(m["mean_ci95"].is_null(), "{m}");
+        assert_eq!(m["mean_ci95_note"], crate::stats::NO_INTERVAL_N1);
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(md.contains("no interval: n = 1"));
+        std::fs::remove_dir_all(&out).ok();
     }
 }

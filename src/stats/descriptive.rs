@@ -22,9 +22,18 @@ pub struct Summary {
     pub p99: f64,
     pub max: f64,
     /// 95 % confidence interval of the mean, `mean ± t₀.₉₇₅,ₙ₋₁ · sd/√n` (Student's t with
-    /// `n − 1` degrees of freedom); `[mean, mean]` when `n = 1` or `sd = 0`.
-    pub mean_ci95: [f64; 2],
+    /// `n − 1` degrees of freedom); `[mean, mean]` when `sd = 0`. `None` when `n = 1`: one
+    /// value has no variance estimate, so no interval exists ([`NO_INTERVAL_N1`] says so).
+    pub mean_ci95: Option<[f64; 2]>,
+    /// Why `mean_ci95` is absent (`summary.json` carries it beside the null); `None` when
+    /// there is an interval.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_ci95_note: Option<&'static str>,
 }
+
+/// Why a [`Summary`] of one value has no `mean_ci95` (for reports and `summary.json`).
+pub const NO_INTERVAL_N1: &str =
+    "n = 1: a single value has no variance estimate, so no confidence interval exists";
 
 /// Summary statistics of `xs`.
 ///
@@ -36,15 +45,16 @@ pub fn summarize(xs: &[f64]) -> Option<Summary> {
     }
     let n = xs.len();
     let (mean, sd) = mean_sd(xs)?;
-    let half = if n == 1 {
-        0.0
+    let ci = if n == 1 {
+        None
     } else {
-        t_half_width_95(sd / (n as f64).sqrt(), (n - 1) as f64)?
+        let half = t_half_width_95(sd / (n as f64).sqrt(), (n - 1) as f64)?;
+        let ci = [mean - half, mean + half];
+        if !all_finite(&ci) {
+            return None;
+        }
+        Some(ci)
     };
-    let ci = [mean - half, mean + half];
-    if !all_finite(&ci) {
-        return None;
-    }
     let mut sorted = xs.to_vec();
     sorted.sort_unstable_by(f64::total_cmp);
     let q = |p| quantile_type7(&sorted, p);
@@ -61,6 +71,7 @@ pub fn summarize(xs: &[f64]) -> Option<Summary> {
         p95: q(0.95),
         p99: q(0.99),
         max: sorted[n - 1],
+        mean_ci95_note: ci.is_none().then_some(NO_INTERVAL_N1),
         mean_ci95: ci,
     })
 }
@@ -250,20 +261,23 @@ mod tests {
         // n = 2, [0, 2]: mean 1, sd = √2, se = 1; t₀.₉₇₅ with 1 dof = tan(0.475π) (Cauchy).
         let s = summarize(&[0.0, 2.0]).unwrap();
         let t1 = (0.475 * std::f64::consts::PI).tan(); // 12.7062047361747
-        assert!(close(s.mean_ci95[0], 1.0 - t1, 1e-9));
-        assert!(close(s.mean_ci95[1], 1.0 + t1, 1e-9));
+        let ci = s.mean_ci95.unwrap();
+        assert!(close(ci[0], 1.0 - t1, 1e-9));
+        assert!(close(ci[1], 1.0 + t1, 1e-9));
         // n = 3, [1, 2, 6]: mean 3, squared deviations 4+1+9 = 14, sd = √7, se = √(7/3);
         // t₀.₉₇₅ with 2 dof = (2p−1)/√(2p(1−p)) = 0.95/√0.04875 = 4.302652729749...
         let s = summarize(&[1.0, 2.0, 6.0]).unwrap();
         let half = 0.95 / 0.04875_f64.sqrt() * (7.0_f64 / 3.0).sqrt();
         assert!(close(s.sd, 7.0_f64.sqrt(), 1e-14));
-        assert!(close(s.mean_ci95[0], 3.0 - half, 1e-9));
-        assert!(close(s.mean_ci95[1], 3.0 + half, 1e-9));
+        let ci = s.mean_ci95.unwrap();
+        assert!(close(ci[0], 3.0 - half, 1e-9));
+        assert!(close(ci[1], 3.0 + half, 1e-9));
         // n = 8, [2,4,4,4,5,5,7,9]: mean 5, sd = √(32/7); tabulated t₀.₉₇₅,₇ = 2.364624251592785,
         // half-width = 2.364624251592785 · √(32/7)/√8 = 1.787487918236211.
         let s = summarize(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]).unwrap();
-        assert!(close(s.mean_ci95[0], 5.0 - 1.787_487_918_236_211, 1e-9));
-        assert!(close(s.mean_ci95[1], 5.0 + 1.787_487_918_236_211, 1e-9));
+        let ci = s.mean_ci95.unwrap();
+        assert!(close(ci[0], 5.0 - 1.787_487_918_236_211, 1e-9));
+        assert!(close(ci[1], 5.0 + 1.787_487_918_236_211, 1e-9));
     }
 
     #[test]
@@ -275,14 +289,17 @@ mod tests {
 
         let one = summarize(&[4.2]).unwrap();
         assert_eq!((one.n, one.mean, one.sd), (1, 4.2, 0.0));
-        assert_eq!(one.mean_ci95, [4.2, 4.2]);
+        // One value: no interval exists (not a zero-width one).
+        assert_eq!(one.mean_ci95, None);
+        assert_eq!(one.mean_ci95_note, Some(NO_INTERVAL_N1));
+        assert_eq!(summarize(&[1.0, 2.0]).unwrap().mean_ci95_note, None);
         assert_eq!(
             (one.min, one.p1, one.p50, one.p99, one.max),
             (4.2, 4.2, 4.2, 4.2, 4.2)
         );
 
         let c = summarize(&[0.1; 7]).unwrap();
-        assert_eq!((c.mean, c.sd, c.mean_ci95), (0.1, 0.0, [0.1, 0.1]));
+        assert_eq!((c.mean, c.sd, c.mean_ci95), (0.1, 0.0, Some([0.1, 0.1])));
         assert_eq!((c.p5, c.p95), (0.1, 0.1));
 
         // Huge values: mean (1e300 − 1e300 + 5e299)/3 = 5e299/3, no overflow.
@@ -292,7 +309,7 @@ mod tests {
         let m: f64 = 5.0 / 3.0; // in units of 1e299
         let m2 = (10.0 - m).powi(2) + (-10.0 - m).powi(2) + (5.0 - m).powi(2);
         assert!(close(h.sd / ((m2 / 2.0).sqrt() * 1e299), 1.0, 1e-14));
-        assert!(h.mean_ci95.iter().all(|v| v.is_finite()));
+        assert!(h.mean_ci95.unwrap().iter().all(|v| v.is_finite()));
         assert_eq!((h.min, h.max, h.p50), (-1e300, 1e300, 5e299));
 
         let cmax = summarize(&[f64::MAX; 3]).unwrap();

@@ -4,7 +4,8 @@
 //! `&[f64]` (no I/O, no printing, no global state):
 //!
 //! - [`summarize`]: count, mean, sample standard deviation, min/max, the 1/5/25/50/75/95/99 %
-//!   quantiles and the Student-t 95 % confidence interval of the mean ([`Summary`]);
+//!   quantiles and the Student-t 95 % confidence interval of the mean ([`Summary`]; none for
+//!   a single value);
 //! - [`quantile_sorted`]: one quantile of sorted data;
 //! - [`clopper_pearson`]: the exact confidence interval of a proportion, e.g. the fraction
 //!   of plants that diverged or missed a tracking spec ([`Proportion`]);
@@ -35,7 +36,9 @@ mod paired;
 mod proportion;
 mod rank;
 
-pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
+pub use descriptive::{
+    ecdf, histogram, quantile_sorted, summarize, Histogram, Summary, NO_INTERVAL_N1,
+};
 pub use paired::{paired_difference, PairedDiff};
 pub use proportion::{clopper_pearson, Proportion};
 pub use rank::{ranks, spearman, Correlation};
