@@ -1713,17 +1713,7 @@ fn non_finite(summary: &StudySummary) -> Vec<String> {
         for m in &cs.metrics {
             if let Some(s) = &m.summary {
                 let vals = [
-                    s.mean,
-                    s.sd,
-                    s.min,
-                    s.p1,
-                    s.p5,
-                    s.p25,
-                    s.p50,
-                    s.p75,
-                    s.p95,
-                    s.p99,
-                    s.max,
+                    s.mean, s.sd, s.min, s.p1, s.p5, s.p25, s.p50, s.p75, s.p95, s.p99, s.max,
                 ];
                 let ci = s.mean_ci95.unwrap_or([0.0; 2]);
                 let vals = vals.iter().chain(&ci).copied();

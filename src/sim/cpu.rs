@@ -82,7 +82,7 @@ fn run_plant<T: Real, R>(
     at: impl Fn(&R) -> RefSample<T>,
     steps: u64,
 ) -> State<T> {
-    let mut st = State::initial(plant, gains);
+    let mut st = State::initial_at(plant, gains, c, &at(&refs[0]));
     for k in 0..steps as usize {
         step(
             c,

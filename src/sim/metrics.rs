@@ -5,6 +5,14 @@
 //! of each joint's position and velocity error, of each task-space axis's position and
 //! velocity error (and of the Euclidean norm), torque RMS and max |τ| per joint, and the
 //! chattering index: the total variation per second of the torque actually applied.
+//!
+//! Which samples each statistic covers (with `N` steps, `t_k = k·dt`):
+//! - **max** of an error (position, velocity, joint or task space) is over `t_0 … t_N`: the
+//!   maxima start from the initial state ([`State::initial_at`]), so an initial offset is its
+//!   own peak. Max |τ| is over the `N` per-step applied torques (there is no torque at `t_0`).
+//! - **mean** and **RMS** are over the `N` step ends `t_1 … t_N` (each sample stands for the
+//!   step that ends at it; `t_0` is not counted, so the mean is the time average of the run).
+//! - **tv** sums `|τ_k − τ_{k−1}|` over the `N − 1` step boundaries, divided by `N·dt`.
 
 use super::State;
 use crate::control::NSETS;

@@ -204,6 +204,42 @@ impl<T: Real> State<T> {
         }
     }
 
+    /// [`State::initial`] with the running maxima seeded at `t_0`: the error quantities
+    /// (`|e|`, `|ė|`, the task-space errors) at the initial state, so an initial offset is its
+    /// own peak. `r0` is the reference at `t = 0`. The torque and its variation have no value
+    /// at `t_0` (the applied torque is a per-step quantity), so their maxima start at 0.
+    /// Sums (mean, RMS) stay over the step ends `t_1 … t_N` (see [`metrics`]).
+    ///
+    /// Built on the host for every backend (the GPU uploads it), so CPU and GPU start from the
+    /// same state; the shader has no twin of it.
+    pub fn initial_at(
+        plant: &Plant<T>,
+        gains: &Gains<T>,
+        c: &StepConsts<T>,
+        r0: &RefSample<T>,
+    ) -> Self {
+        let mut st = State::initial(plant, gains);
+        let e = [st.y[0], st.y[1]];
+        let ed = [st.y[2], st.y[3]];
+        let (dp, dv) = task_error(c.l1, c.l2, r0, e, ed);
+        let seed = [
+            (metrics::q::E1, e[0].abs()),
+            (metrics::q::E2, e[1].abs()),
+            (metrics::q::ED1, ed[0].abs()),
+            (metrics::q::ED2, ed[1].abs()),
+            (metrics::q::PX, dp[0].abs()),
+            (metrics::q::PY, dp[1].abs()),
+            (metrics::q::PN, (dp[0] * dp[0] + dp[1] * dp[1]).sqrt()),
+            (metrics::q::VX, dv[0].abs()),
+            (metrics::q::VY, dv[1].abs()),
+            (metrics::q::VN, (dv[0] * dv[0] + dv[1] * dv[1]).sqrt()),
+        ];
+        for (j, x) in seed {
+            st.max[j] = x;
+        }
+        st
+    }
+
     pub fn adapt(&self, gains: &Gains<T>) -> Adapt<T> {
         adapt_of(gains, &self.y)
     }
@@ -510,9 +546,9 @@ pub fn run_single<T: Real>(
     let plant = batch.plants[i].to::<T>();
     let gains = batch.controller_for(i).to::<T>();
     let g64 = batch.controller_for(i).to::<f64>();
-    let mut st = State::initial(&plant, &gains);
-    let mut trace = Vec::new();
     let refs = &batch.reference;
+    let mut st = State::initial_at(&plant, &gains, &c, &refs.sample(0));
+    let mut trace = Vec::new();
     let push = |trace: &mut Vec<TracePoint>, st: &State<T>, k: u64| {
         trace.push(trace_point(batch, &g64, st, k));
     };

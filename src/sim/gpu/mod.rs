@@ -593,7 +593,10 @@ impl GpuContext {
                 &gains[..1]
             };
             let states: Vec<State<f32>> = (lo..hi)
-                .map(|i| State::initial(&plants[i], &gains[if per_plant { i } else { 0 }]))
+                .map(|i| {
+                    let g = &gains[if per_plant { i } else { 0 }];
+                    State::initial_at(&plants[i], g, &c, &refs[0])
+                })
                 .collect();
             let params_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("params"),
