@@ -1,7 +1,7 @@
 //! Monte Carlo robustness studies: sample the plants of a [`Study`], run every controller on
 //! the same plants (common random numbers), and reduce the records to a [`StudySummary`]:
 //! statistics of every metric over the plants that did not diverge, failure probabilities
-//! of the specs with exact intervals, Spearman sensitivities, paired comparisons, and the
+//! of the specs with exact intervals, sensitivities (Spearman; circular–linear for phases), paired comparisons, and the
 //! worst cases.
 //!
 //! Randomness is resolved here, before any backend runs (sample `i` is a function of
@@ -82,12 +82,26 @@ pub struct SpecResult {
     pub probability: Option<Proportion>,
 }
 
-/// Spearman correlation of one sampled parameter with one metric.
+/// The correlation of one sampled parameter with one metric: Spearman's ρ for a linear
+/// parameter, Mardia's circular–linear R (unsigned, in [0, 1]) for a cyclic one (a phase).
 #[derive(Debug, Clone, Serialize)]
 pub struct Sensitivity {
     pub parameter: String,
     pub metric: String,
     pub correlation: Option<Correlation>,
+    /// Which correlation `correlation` is: [`SPEARMAN`] or [`CIRCULAR_LINEAR`].
+    pub measure: &'static str,
+}
+
+/// [`Sensitivity::measure`] of a linear parameter: Spearman's rank correlation ρ.
+pub const SPEARMAN: &str = "spearman";
+/// [`Sensitivity::measure`] of a cyclic parameter: circular–linear correlation R.
+pub const CIRCULAR_LINEAR: &str = "circular-linear";
+
+/// The period of a cyclic parameter in its own unit (`PARAMS`' unit "cycles": period 1, the
+/// disturbance phases), `None` for a linear one.
+pub fn param_period(j: usize) -> Option<f64> {
+    (PARAMS[j].2 == "cycles").then_some(1.0)
 }
 
 /// One worst case.
@@ -206,10 +220,19 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
             let y = col(m);
             for &j in &varying {
                 let x: Vec<f64> = alive.iter().map(|&i| run.rows[i][j]).collect();
+                let (correlation, measure) = match param_period(j) {
+                    Some(p) => {
+                        let theta: Vec<f64> =
+                            x.iter().map(|v| std::f64::consts::TAU * v / p).collect();
+                        (stats::circular_linear(&theta, &y), CIRCULAR_LINEAR)
+                    }
+                    None => (stats::spearman(&x, &y), SPEARMAN),
+                };
                 sensitivities.push(Sensitivity {
                     parameter: PARAMS[j].0.to_string(),
                     metric: m.clone(),
-                    correlation: stats::spearman(&x, &y),
+                    correlation,
+                    measure,
                 });
             }
         }

@@ -47,9 +47,9 @@ no number in this file is NaN or infinite";
 /// One plant replayed in f64 on the CPU with a full trace.
 #[derive(Debug, Clone, Serialize)]
 pub struct CaseReplay {
-    /// Sample id (row of `samples.csv`); `None` for the nominal plant.
+    /// Sample id (row of `samples.csv`); `None` for the median plant.
     pub sample: Option<usize>,
-    /// The headline metric of the batch run (`None` for the nominal plant).
+    /// The headline metric of the batch run (`None` for the median plant).
     pub batch_value: Option<f64>,
     /// The headline metric of the f64 replay (`None` if the replay diverged).
     pub replay_value: Option<f64>,
@@ -61,11 +61,13 @@ pub struct CaseReplay {
     pub trace: Vec<TracePoint>,
 }
 
-/// The replays of one controller: the nominal plant and its worst cases.
+/// The replays of one controller: the median plant (every distribution at its median, which
+/// is not the paper's nominal robot when a distribution is not centred on it) and its worst
+/// cases.
 #[derive(Debug, Clone, Serialize)]
 pub struct ControllerReplay {
     pub controller: String,
-    pub nominal: CaseReplay,
+    pub median_plant: CaseReplay,
     pub worst: Vec<CaseReplay>,
 }
 
@@ -73,7 +75,7 @@ fn finite_opt(x: Option<f64>) -> Option<f64> {
     x.filter(|v| v.is_finite())
 }
 
-/// Replay the nominal plant and the summary's worst cases of every controller in f64 on the
+/// Replay the median plant and the summary's worst cases of every controller in f64 on the
 /// CPU, with traces (in parallel over the cases).
 pub fn replay_worst(
     study: &Study,
@@ -89,7 +91,7 @@ pub fn replay_worst(
         .trace_every
         .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS))
         .max(1);
-    // (controller, sample or None for nominal, batch value)
+    // (controller, sample or None for the median plant, batch value)
     let mut jobs: Vec<(usize, Option<usize>, Option<f64>)> = Vec::new();
     for (ci, cs) in summary.controllers.iter().enumerate() {
         jobs.push((ci, None, None));
@@ -140,11 +142,11 @@ pub fn replay_worst(
         if sample.is_none() {
             out.push(ControllerReplay {
                 controller: study.controllers[*ci].name.clone(),
-                nominal: r,
+                median_plant: r,
                 worst: Vec::new(),
             });
         } else {
-            out.last_mut().expect("nominal first").worst.push(r);
+            out.last_mut().expect("median plant first").worst.push(r);
         }
     }
     Ok(out)
@@ -592,7 +594,10 @@ fn plan_figures(
             .collect();
         if !sens.is_empty() {
             let mut f = Figure::new(
-                format!("{}: Spearman ρ of each parameter vs {h}", cs.name),
+                format!(
+                    "{}: Spearman ρ of each parameter vs {h} (phases: circular–linear R ≥ 0)",
+                    cs.name
+                ),
                 vec![plot::tornado_panel("", &sens)],
                 1,
             );
@@ -646,13 +651,13 @@ fn plan_figures(
                 figure: f,
             });
         }
-        // Worst-case traces against the nominal plant.
+        // Worst-case traces against the median plant.
         if let Some(rp) = replays.get(ci) {
             if !rp.worst.is_empty() {
                 plans.push(FigPlan {
                     stem: format!("{sl}-worst"),
                     caption: format!(
-                        "{}: f64 replays of the {} worst plants by {h} (solid) and the nominal plant (dashed).",
+                        "{}: f64 replays of the {} worst plants by {h} (solid) and the median plant (every distribution at its median; dashed).",
                         cs.name,
                         rp.worst.len()
                     ),
@@ -785,7 +790,7 @@ fn worst_figure(name: &str, rp: &ControllerReplay) -> Figure {
                 .push(Series::new(label.clone(), t.clone(), ys, style.clone()));
         }
     };
-    add("nominal".into(), &rp.nominal.trace, Style::Dashed);
+    add("median plant".into(), &rp.median_plant.trace, Style::Dashed);
     for w in &rp.worst {
         add(
             format!("sample {}", w.sample.unwrap_or(0)),
@@ -794,7 +799,7 @@ fn worst_figure(name: &str, rp: &ControllerReplay) -> Figure {
         );
     }
     let mut f = Figure::new(
-        format!("{name}: worst cases vs the nominal plant"),
+        format!("{name}: worst cases vs the median plant"),
         panels,
         3,
     );
@@ -840,7 +845,7 @@ fn how_to_read() -> Vec<String> {
         "A plant *diverged* when a joint error or error rate left the divergence bounds or the state became non-finite. Diverged plants are excluded from every statistic and counted as failures of every spec.".into(),
         "Metric tables: the mean with its 95 % confidence interval (Student t), the standard deviation and percentiles over the non-diverged plants, in mm, mm/s, mrad, N·m and N·m/s. With a single non-diverged plant no interval exists (one value has no variance estimate): the table says \"no interval: n = 1\" and summary.json has null with a note.".into(),
         "Specs: a plant fails a spec when its metric exceeds the threshold (or it diverged). The failure probability is failures / samples with its exact 95 % Clopper–Pearson interval, which stays valid with zero failures (the upper bound is then what the sample size can vouch for).".into(),
-        "Sensitivity: Spearman's rank correlation ρ of each varying parameter with a metric, in [−1, 1]; ρ > 0 means plants with a larger parameter tend to have a larger metric. \"Significant\" is p < 0.05, not corrected for the number of parameters tested.".into(),
+        "Sensitivity: Spearman's rank correlation ρ of each varying parameter with a metric, in [−1, 1]; ρ > 0 means plants with a larger parameter tend to have a larger metric. A disturbance phase is cyclic (phase 0.99 lies next to 0.01), so it gets Mardia's circular–linear correlation R in [0, 1] instead (written R = …; no sign, p-value from n·R² ~ χ²₂). \"Significant\" is p < 0.05, not corrected for the number of parameters tested.".into(),
         "Worst cases: the plants with the largest headline metric, replayed in f64 on the CPU with full traces; the relative difference to the batch value checks the batch backend (f32 batches agree to about 1e-5).".into(),
         "Paired comparison: the difference first − other on each plant where neither diverged; a negative mean difference and a fraction above 50 % favour the first controller.".into(),
     ]
@@ -1233,9 +1238,9 @@ fn controller_section(
         }
     }
     if all_diverged {
-        if let Some(t) = replay.and_then(|r| r.nominal.diverged_at) {
+        if let Some(t) = replay.and_then(|r| r.median_plant.diverged_at) {
             d.push(Block::P(format!(
-                "The nominal plant (every distribution at its median) diverges too under {}, at t = {} s (f64 replay).",
+                "The median plant (every distribution at its median) diverges too under {}, at t = {} s (f64 replay).",
                 cs.name,
                 num(t)
             )));
@@ -1267,7 +1272,7 @@ fn controller_section(
                 Some(c) => vec![
                     (r + 1).to_string(),
                     format!("`{}`", s.parameter),
-                    format!("{:+.3}", c.rho),
+                    corr_cell(s, c, 3),
                     pval(c.p_value),
                     if c.p_value < 0.05 { "yes" } else { "no" }.into(),
                 ],
@@ -1281,13 +1286,13 @@ fn controller_section(
             })
             .collect();
         d.push(Block::P(format!(
-            "Spearman rank correlation of each varying parameter with `{h}`, strongest first:"
+            "Spearman rank correlation ρ of each varying parameter with `{h}`, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign):"
         )));
         d.push(Block::Table {
             head: vec![
                 "rank".into(),
                 "parameter".into(),
-                "ρ".into(),
+                "ρ (R: phase)".into(),
                 "p".into(),
                 "significant at 5 %".into(),
             ],
@@ -1297,6 +1302,12 @@ fn controller_section(
             .first()
             .and_then(|s| s.correlation.as_ref().map(|c| (s, c)));
         d.push(Block::P(match top {
+            Some((s, c)) if c.p_value < 0.05 && s.measure == mc::CIRCULAR_LINEAR => format!(
+                "The strongest driver of `{h}` is the phase `{}` (circular–linear R = {:.3}, {}): `{h}` depends on where in its cycle the phase lies.",
+                s.parameter,
+                c.rho,
+                p_is(c.p_value),
+            ),
             Some((s, c)) if c.p_value < 0.05 => format!(
                 "The strongest driver of `{h}` is `{}` (ρ = {:+.3}, {}): plants with a {} `{}` tend to have a {} `{h}`.",
                 s.parameter,
@@ -1329,7 +1340,13 @@ fn controller_section(
                         .and_then(|s| s.correlation.as_ref());
                     row.push(match c {
                         Some(c) => {
-                            format!("{:+.2}{}", c.rho, if c.p_value < 0.05 { " *" } else { "" })
+                            let s = cs
+                                .sensitivities
+                                .iter()
+                                .find(|s| &s.parameter == p && &s.metric == m)
+                                .expect("found above");
+                            let star = if c.p_value < 0.05 { " *" } else { "" };
+                            format!("{}{star}", corr_cell(s, c, 2))
                         }
                         None => "n/a".into(),
                     });
@@ -1338,7 +1355,7 @@ fn controller_section(
             })
             .collect();
         d.push(Block::P(
-            "ρ against every key metric (* : p < 0.05):".into(),
+            "ρ against every key metric (R for a phase; * : p < 0.05):".into(),
         ));
         let mut head = vec!["parameter".to_string()];
         head.extend(metrics.iter().map(|m| format!("`{m}`")));
@@ -1415,25 +1432,35 @@ fn controller_section(
                 diffs.len()
             )));
         }
-        let nom = &rp.nominal;
+        let nom = &rp.median_plant;
         d.push(Block::P(match (nom.replay_value, nom.diverged_at) {
             (Some(v), _) => format!(
-                "The nominal plant (every distribution at its median) gives `{h}` = {} under {}.",
+                "The median plant (every distribution at its median; not necessarily the paper's nominal robot) gives `{h}` = {} under {}.",
                 mval_u(h, v),
                 cs.name
             ),
             (None, Some(t)) => format!(
-                "The nominal plant diverged under {} at t = {} s.",
+                "The median plant diverged under {} at t = {} s.",
                 cs.name,
                 num(t)
             ),
-            (None, None) => format!("The nominal plant gives no `{h}` under {}.", cs.name),
+            (None, None) => format!("The median plant gives no `{h}` under {}.", cs.name),
         }));
     }
     fig(d, format!("{sl}-worst"));
 }
 
 // ------------------------------------------------------------------------ rendering
+
+/// A correlation in a table: `+0.123` for Spearman's ρ, `R = 0.123` for a phase's
+/// circular–linear R (unsigned), with `digits` decimals.
+fn corr_cell(s: &mc::Sensitivity, c: &crate::stats::Correlation, digits: usize) -> String {
+    if s.measure == mc::CIRCULAR_LINEAR {
+        format!("R = {:.*}", digits, c.rho)
+    } else {
+        format!("{:+.*}", digits, c.rho)
+    }
+}
 
 fn md_cell(s: &str) -> String {
     s.replace('|', "\\|").replace('\n', " ")
@@ -2018,7 +2045,7 @@ max = 5e-4
                 let d = w.rel_diff.expect("replay value");
                 assert!(d < 1e-3, "replay differs by {d}");
             }
-            assert!(!r.nominal.trace.is_empty());
+            assert!(!r.median_plant.trace.is_empty());
         }
         // samples.csv: header + 2 × 24 rows.
         let csv = std::fs::read_to_string(out.join("samples.csv")).unwrap();
@@ -2046,6 +2073,8 @@ max = 5e-4
         let p50 = mval("task.pos.max", s.summary.as_ref().unwrap().p50);
         assert!(md.contains(&p50), "p50 {p50} not in report");
         assert!(md.contains("Clopper–Pearson"));
+        // The plant at every median is named for what it is (not "nominal").
+        assert!(md.contains("median plant") && !md.contains("nominal plant"));
         assert!(md.contains("figures/c0-afsmc-headline.png"));
         // Console summary.
         let con = console_summary(&study, &summary);
@@ -2148,6 +2177,55 @@ max = 5e-4
         assert_eq!(m["mean_ci95_note"], crate::stats::NO_INTERVAL_N1);
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("no interval: n = 1"));
+        std::fs::remove_dir_all(&out).ok();
+    }
+
+    #[test]
+    fn phases_get_a_circular_correlation_not_a_rank() {
+        let src = TWO.replace(
+            "dist_amp1 = { uniform = [0.5, 2.0] }",
+            "dist_amp1 = { uniform = [0.5, 2.0] }\ndist_phase1 = { uniform = [0.0, 1.0] }",
+        );
+        let (study, run, summary) = run(&src);
+        let cs = &summary.controllers[0];
+        let ph: Vec<_> = cs
+            .sensitivities
+            .iter()
+            .filter(|s| s.parameter == "dist_phase1")
+            .collect();
+        assert!(!ph.is_empty());
+        for s in &ph {
+            assert_eq!(s.measure, mc::CIRCULAR_LINEAR);
+            let c = s.correlation.as_ref().expect("defined");
+            // Recomputed from the samples: the same R from the phase in radians.
+            let alive: Vec<usize> = (0..run.rows.len())
+                .filter(|&i| !run.records[0][i].diverged)
+                .collect();
+            let j = crate::study::PARAMS
+                .iter()
+                .position(|p| p.0 == "dist_phase1")
+                .unwrap();
+            let th: Vec<f64> = alive
+                .iter()
+                .map(|&i| std::f64::consts::TAU * run.rows[i][j])
+                .collect();
+            let y: Vec<f64> = alive
+                .iter()
+                .map(|&i| run.records[0][i].get(&s.metric).unwrap())
+                .collect();
+            let want = crate::stats::circular_linear(&th, &y).unwrap();
+            assert_eq!(c.rho, want.rho);
+            assert!((0.0..=1.0).contains(&c.rho));
+        }
+        assert!(cs
+            .sensitivities
+            .iter()
+            .filter(|s| s.parameter == "dist_amp1")
+            .all(|s| s.measure == mc::SPEARMAN));
+        let out = tmpdir("phase");
+        write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(md.contains("R = "), "phase row not written as R");
         std::fs::remove_dir_all(&out).ok();
     }
 }

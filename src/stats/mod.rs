@@ -11,6 +11,8 @@
 //!   of plants that diverged or missed a tracking spec ([`Proportion`]);
 //! - [`ranks`] and [`spearman`]: rank correlation between a perturbed parameter and a
 //!   performance metric, with ties ([`Correlation`]);
+//! - [`circular_linear`]: Mardia's circular–linear correlation of an angle (a phase) with a
+//!   metric, where a rank correlation would treat the wrap-around as a jump;
 //! - [`paired_difference`]: paired comparison of two controllers on the same plants
 //!   ([`PairedDiff`]);
 //! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]).
@@ -31,11 +33,13 @@
 //!   standard deviation of values near `±f64::MAX`) gives `None`. No function panics on
 //!   any input and none returns NaN.
 
+mod circular;
 mod descriptive;
 mod paired;
 mod proportion;
 mod rank;
 
+pub use circular::circular_linear;
 pub use descriptive::{
     ecdf, histogram, quantile_sorted, summarize, Histogram, Summary, NO_INTERVAL_N1,
 };
