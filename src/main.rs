@@ -68,9 +68,13 @@ enum Cmd {
         /// Override the seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// No progress output.
+        /// No progress output (the final summary, with its warnings, is still printed).
         #[arg(long)]
         quiet: bool,
+        /// Samples of the step-size self-check (rerun in f64 at dt and dt/2; 0 skips it and
+        /// the report says so).
+        #[arg(long, default_value_t = afsmc::mc::step_check::RUN_SAMPLES)]
+        step_check: usize,
     },
     /// Tune the fuzzy and robust gains over a study's uncertainty set.
     Tune {
@@ -87,8 +91,12 @@ enum Cmd {
     },
     /// Reproduce the paper's section 4 (nominal case, five controllers) as a report.
     Reproduce {
-        #[arg(long)]
+        /// Study file (default: the embedded studies/paper-nominal.toml).
         study: Option<PathBuf>,
+        /// The same as the positional STUDY (kept for older command lines).
+        #[arg(long = "study", value_name = "STUDY", conflicts_with = "study")]
+        study_flag: Option<PathBuf>,
+        /// Output directory (report.md, report.html, summary.json, figures/).
         #[arg(long)]
         out: PathBuf,
         /// Control rate of the sampled-mode chattering table, Hz.
@@ -97,9 +105,12 @@ enum Cmd {
     },
     /// Rerun a few samples at dt/2 and print the change of each headline metric.
     CheckStep {
-        #[arg(long)]
+        /// Study file (default: the embedded studies/paper-mc.toml).
         study: Option<PathBuf>,
-        /// How many samples (of the study's sampling) to check.
+        /// The same as the positional STUDY (kept for older command lines).
+        #[arg(long = "study", value_name = "STUDY", conflicts_with = "study")]
+        study_flag: Option<PathBuf>,
+        /// How many samples (of the study's sampling) to check (≥ 1).
         #[arg(long, default_value_t = 4)]
         samples: usize,
     },
@@ -184,7 +195,16 @@ fn run(cli: Cli) -> Result<()> {
             samples,
             seed,
             quiet,
-        } => cmd_run(study.as_deref(), out, &backend, samples, seed, quiet),
+            step_check,
+        } => cmd_run(
+            study.as_deref(),
+            out,
+            &backend,
+            samples,
+            seed,
+            quiet,
+            step_check,
+        ),
         Cmd::Tune {
             study,
             out,
@@ -193,10 +213,15 @@ fn run(cli: Cli) -> Result<()> {
         } => cmd_tune(&study, out, &backend, quiet),
         Cmd::Reproduce {
             study,
+            study_flag,
             out,
             control_rate,
-        } => cmd_reproduce(study.as_deref(), &out, control_rate),
-        Cmd::CheckStep { study, samples } => cmd_check_step(study.as_deref(), samples),
+        } => cmd_reproduce(study.or(study_flag).as_deref(), &out, control_rate),
+        Cmd::CheckStep {
+            study,
+            study_flag,
+            samples,
+        } => cmd_check_step(study.or(study_flag).as_deref(), samples),
         Cmd::Devices => cmd_devices(),
         Cmd::Bench {
             plants,
@@ -258,6 +283,7 @@ fn cmd_run(
     samples: Option<usize>,
     seed: Option<u64>,
     quiet: bool,
+    step_check: usize,
 ) -> Result<()> {
     let mut study = load_study(path, DEFAULT_STUDY)?;
     if let Some(s) = seed {
@@ -277,20 +303,27 @@ fn cmd_run(
     let run = afsmc::mc::run_study(&study, n, be.as_ref(), &|d, t| bar.update(d, t))
         .context("simulation failed")?;
     bar.finish();
-    let summary = afsmc::mc::summarize(&study, &run);
+    let mut summary = afsmc::mc::summarize(&study, &run);
+    if step_check > 0 {
+        let k = step_check.min(n);
+        if !quiet {
+            eprintln!("afsmc: step-size self-check: {k} sample(s) in f64 at dt and dt/2");
+        }
+        summary.step_check =
+            Some(afsmc::mc::step_check::self_check(&study, k).context("step-size self-check")?);
+    }
     afsmc::report::study::write_all(&study, &run, &summary, &out, &|m| {
         if !quiet {
             eprintln!("afsmc: {m}")
         }
     })
     .with_context(|| format!("writing {}", out.display()))?;
-    if !quiet {
-        println!(
-            "{}",
-            afsmc::report::study::console_summary(&study, &summary)
-        );
-        println!("report: {}", out.join("report.html").display());
-    }
+    // The summary is the result: printed with --quiet too (which silences progress only).
+    println!(
+        "{}",
+        afsmc::report::study::console_summary(&study, &summary)
+    );
+    println!("report: {}", out.join("report.html").display());
     Ok(())
 }
 
@@ -330,13 +363,14 @@ fn cmd_reproduce(path: Option<&Path>, out: &Path, control_rate: f64) -> Result<(
 }
 
 fn cmd_check_step(path: Option<&Path>, samples: usize) -> Result<()> {
+    if samples == 0 {
+        bail!("--samples: must be ≥ 1 (the number of samples to rerun at dt and dt/2)");
+    }
     let study = load_study(path, DEFAULT_STUDY)?;
-    let rows = afsmc::report::reproduce::check_step(&study, samples.max(1))?;
+    let rows = afsmc::mc::step_check::check_step(&study, samples)?;
     println!(
-        "step check of '{}': dt = {:e} s vs dt/2, {} sample(s), CPU f64",
-        study.name,
-        study.sim.dt,
-        samples.max(1)
+        "step check of '{}': dt = {:e} s vs dt/2, {samples} sample(s), CPU f64",
+        study.name, study.sim.dt,
     );
     println!(
         "{:<16} {:<36} {:>14} {:>14} {:>10}",
@@ -350,9 +384,10 @@ fn cmd_check_step(path: Option<&Path>, samples: usize) -> Result<()> {
             r.controller, r.metric, r.at_dt, r.at_half, r.rel
         );
     }
+    let tol = afsmc::mc::step_check::STEP_TOL;
     println!(
-        "largest relative change: {worst:.2e} ({})",
-        if worst <= 1e-3 {
+        "largest relative change: {worst:.2e} ({}, tolerance {tol:.0e})",
+        if worst <= tol {
             "converged at this dt"
         } else {
             "NOT converged: reduce sim.dt"

@@ -56,6 +56,17 @@ fn run_writes_every_output() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(j["summary"]["samples"], 40);
+    // Every run performs the step-size self-check and says so, with its tolerance.
+    let sc = &j["summary"]["step_check"];
+    assert_eq!(sc["samples"], 2, "{sc}");
+    assert_eq!(sc["tolerance"], 1e-3);
+    assert!(!sc["rows"].as_array().unwrap().is_empty());
+    // --quiet silences progress, not the result: the summary is on stdout.
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("step-size self-check") && stdout.contains("report:"),
+        "{stdout}"
+    );
     assert_eq!(
         std::fs::read_to_string(out.join("samples.csv"))
             .unwrap()
@@ -217,13 +228,7 @@ fn check_step_and_bench_report_numbers() {
     let d = tmp("check");
     let study = study_file(&d, 2, 0.3);
     let o = afsmc()
-        .args([
-            "check-step",
-            "--study",
-            study.to_str().unwrap(),
-            "--samples",
-            "2",
-        ])
+        .args(["check-step", study.to_str().unwrap(), "--samples", "2"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -233,6 +238,24 @@ fn check_step_and_bench_report_numbers() {
         last.contains("largest relative change") && last.contains("converged"),
         "{s}"
     );
+    // The old flag form still works; --samples 0 is an error, not a silent 1.
+    let o = afsmc()
+        .args([
+            "check-step",
+            "--study",
+            study.to_str().unwrap(),
+            "--samples",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = afsmc()
+        .args(["check-step", study.to_str().unwrap(), "--samples", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--samples"));
     let o = afsmc()
         .args([
             "bench",

@@ -55,6 +55,11 @@ impl ControllerKind {
     pub fn uses_robust(&self) -> bool {
         matches!(self, ControllerKind::Afsmc)
     }
+    /// The law switches discontinuously in `s` (`sgn`): in continuous mode the RK4-weighted
+    /// torque hides that switching inside the stages, so its chattering is understated.
+    pub fn is_discontinuous(&self) -> bool {
+        matches!(self, ControllerKind::SmcFixed)
+    }
 }
 
 impl std::fmt::Display for ControllerKind {

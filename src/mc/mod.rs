@@ -7,6 +7,8 @@
 //! Randomness is resolved here, before any backend runs (sample `i` is a function of
 //! `(seed, i)`); backends are pure functions of the batch.
 
+pub mod step_check;
+
 use crate::model::PlantSpec;
 use crate::sim::{Backend, Metrics, SimError};
 use crate::stats::{self, Correlation, PairedDiff, Proportion, Summary};
@@ -150,6 +152,10 @@ pub struct StudySummary {
     pub varying_parameters: Vec<String>,
     pub controllers: Vec<ControllerSummary>,
     pub comparisons: Vec<Comparison>,
+    // issue 10: the step-size self-check of the run (None when it was not performed).
+    /// The step-size self-check (`afsmc run` performs it on a few samples; `None` when
+    /// skipped with `--step-check 0`).
+    pub step_check: Option<step_check::SelfCheck>,
 }
 
 /// The schema tag of `summary.json`.
@@ -300,6 +306,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         varying_parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
         controllers,
         comparisons,
+        step_check: None,
     }
 }
 

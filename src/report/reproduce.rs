@@ -15,7 +15,6 @@
 use super::atomic::write_atomic_str;
 use super::plot::{self, Figure, Panel, Series, Style};
 use crate::control::{fuzzy_basis, ControllerKind, GainSpec, NSETS};
-use crate::model::kinematics::Reference;
 use crate::model::Gravity;
 use crate::sim::stability::StepCheck;
 use crate::sim::{run_single, Metrics, Mode, TracePoint};
@@ -55,17 +54,6 @@ pub const FIGURE_STEMS: [&str; 10] = [
 ];
 
 const SET_NAMES: [&str; NSETS] = ["NM", "NS", "ZO", "PS", "PM"];
-
-/// The headline metrics of the step-size self-check.
-pub const CHECK_METRICS: [&str; 7] = [
-    "task.pos.max",
-    "task.pos.rms",
-    "task.vel.rms",
-    "joint1.pos.max",
-    "joint2.pos.max",
-    "tau.rms",
-    "tv",
-];
 
 // ------------------------------------------------------------------------- runs
 
@@ -1570,105 +1558,9 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
 
 // ------------------------------------------------------------------------- step check
 
-/// One headline metric of the step-size self-check: the worst relative change over the
-/// samples between the study's `dt` (`at_dt`) and `dt/2` (`at_half`), for one controller.
-/// A diverged run gives `rel = ∞` and says so in `metric`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct CheckRow {
-    pub controller: String,
-    pub metric: String,
-    pub at_dt: f64,
-    pub at_half: f64,
-    pub rel: f64,
-}
-
-fn run_all(
-    study: &Study,
-    c: &NamedController,
-    plants: &[crate::model::PlantSpec],
-    r: Arc<Reference>,
-) -> anyhow::Result<Vec<Metrics>> {
-    let batch = study.batch(c, plants.to_vec(), r);
-    batch.check().map_err(|e| anyhow!("{}: {e}", c.name))?;
-    Ok((0..plants.len())
-        .into_par_iter()
-        .map(|i| run_single::<f64>(&batch, i, None).0)
-        .collect())
-}
-
-/// The step-size self-check: the first `samples` plants of the study's sampling, every
-/// controller of the study, in f64 at the study's `dt` and at `dt/2`; for each metric of
-/// [`CHECK_METRICS`] the worst relative change over the samples.
-pub fn check_step(study: &Study, samples: usize) -> anyhow::Result<Vec<CheckRow>> {
-    if samples == 0 {
-        bail!("check_step: need at least one sample");
-    }
-    let rows = study.sample_matrix(samples);
-    let plants: Vec<_> = rows.iter().map(|r| study.plant_from_row(r)).collect();
-    let half = study.halved_step();
-    let r_dt = Arc::new(study.reference().map_err(|e| anyhow!("reference: {e}"))?);
-    let r_half = Arc::new(
-        half.reference()
-            .map_err(|e| anyhow!("reference at dt/2: {e}"))?,
-    );
-    let mut out = Vec::new();
-    for c in &study.controllers {
-        let a = run_all(study, c, &plants, r_dt.clone())?;
-        let b = run_all(&half, c, &plants, r_half.clone())?;
-        for name in CHECK_METRICS {
-            let mut worst: Option<CheckRow> = None;
-            for (i, (ma, mb)) in a.iter().zip(&b).enumerate() {
-                let va = ma.get(name).unwrap_or(f64::NAN);
-                let vb = mb.get(name).unwrap_or(f64::NAN);
-                if ma.diverged || mb.diverged {
-                    let which = match (ma.diverged, mb.diverged) {
-                        (true, true) => "at dt and dt/2",
-                        (true, false) => "at dt",
-                        _ => "at dt/2",
-                    };
-                    let t = ma.diverged_at.or(mb.diverged_at).unwrap_or(f64::NAN);
-                    worst = Some(CheckRow {
-                        controller: c.name.clone(),
-                        metric: format!(
-                            "{name} [DIVERGED {which}, sample {i}, t = {} s]",
-                            sig(t, 4)
-                        ),
-                        at_dt: va,
-                        at_half: vb,
-                        rel: f64::INFINITY,
-                    });
-                    break;
-                }
-                let scale = va.abs().max(vb.abs());
-                let rel = if scale == 0.0 {
-                    0.0
-                } else if va.is_finite() && vb.is_finite() {
-                    (va - vb).abs() / scale
-                } else {
-                    f64::INFINITY
-                };
-                if worst
-                    .as_ref()
-                    .is_none_or(|w| rel > w.rel || (rel.is_nan() && !w.rel.is_nan()))
-                {
-                    worst = Some(CheckRow {
-                        controller: c.name.clone(),
-                        metric: if samples > 1 {
-                            format!("{name} (worst: sample {i})")
-                        } else {
-                            name.to_string()
-                        },
-                        at_dt: va,
-                        at_half: vb,
-                        rel,
-                    });
-                }
-            }
-            out.extend(worst);
-        }
-    }
-    Ok(out)
-}
+/// The step-size self-check lives in `mc::step_check` (every `run` performs it); re-exported
+/// here, where `reproduce` and `check-step` used it first.
+pub use crate::mc::step_check::{check_step, CheckRow, CHECK_METRICS};
 
 #[cfg(test)]
 mod tests {

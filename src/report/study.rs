@@ -38,7 +38,7 @@ pub const MAX_TRACE_POINTS: u64 = 50_000;
 
 /// What `null` means in `summary.json` (written into the file as `"nulls"`).
 pub const NULLS_NOTE: &str = "null marks a statistic that does not exist (no non-diverged plant, \
-fewer than 3 pairs for a correlation or 2 for a paired difference, a single value for a \
+fewer than 3 pairs for a correlation or 2 for a paired difference, the step-size self-check when skipped, a single value for a \
 mean's interval (its note says so), a constant input); \
 no number in this file is NaN or infinite";
 
@@ -413,6 +413,77 @@ fn alive_values(run: &StudyRun, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64
 
 // ------------------------------------------------------------------------ console
 
+/// What a reader must know before trusting the numbers: a discontinuous law run in
+/// continuous mode (its chattering and torque are understated), and the step-size
+/// self-check (a headline or spec metric that changes by more than the tolerance at dt/2, or
+/// the check not performed). One line each; the report puts them at its top and the console
+/// summary prints them as warnings.
+pub fn trust_warnings(study: &Study, summary: &StudySummary) -> Vec<String> {
+    let mut w = Vec::new();
+    if matches!(study.sim.mode, Mode::Continuous) {
+        for c in study
+            .controllers
+            .iter()
+            .filter(|c| c.kind.is_discontinuous())
+        {
+            w.push(format!(
+                "{} ({}) has a discontinuous law (K·sgn(s)) and runs in continuous mode: the RK4-weighted torque hides its switching inside each step, so its chattering (tv) and torque figures are understated. Run it in sampled mode (sim.mode = \"sampled\" with a control_rate) to see what a digital controller applies.",
+                c.name,
+                c.kind.name()
+            ));
+        }
+    }
+    match &summary.step_check {
+        None => w.push(
+            "The step-size self-check was not performed (--step-check 0): nothing here says the step dt is small enough.".into(),
+        ),
+        Some(sc) => {
+            for r in &sc.not_converged {
+                let change = if r.rel.is_finite() {
+                    format!("changes by {:.1e} (relative)", r.rel)
+                } else {
+                    "cannot be compared".into()
+                };
+                w.push(format!(
+                    "Step-size self-check: {} `{}` {change} between dt = {} s and dt/2 on {} sample(s), beyond the tolerance {:.0e}: reduce sim.dt before trusting it.",
+                    r.controller,
+                    r.metric,
+                    plain(sc.dt),
+                    sc.samples,
+                    sc.tolerance
+                ));
+            }
+        }
+    }
+    w
+}
+
+/// One line on the step-size self-check for the report and console.
+fn step_check_line(summary: &StudySummary) -> String {
+    match &summary.step_check {
+        None => "not performed".into(),
+        Some(sc) => {
+            let worst = sc.rows.iter().map(|r| r.rel).fold(0.0_f64, |a, b| {
+                if b.is_nan() {
+                    f64::INFINITY
+                } else {
+                    a.max(b)
+                }
+            });
+            format!(
+                "{}: largest relative change of {} metric(s) × {} controller(s) between dt = {} s and dt/2 is {:.1e} on {} sample(s) in f64 (tolerance {:.0e})",
+                if sc.converged { "converged" } else { "NOT converged" },
+                sc.rows.len() / summary.controllers.len().max(1),
+                summary.controllers.len(),
+                plain(sc.dt),
+                worst,
+                sc.samples,
+                sc.tolerance
+            )
+        }
+    }
+}
+
 /// A few lines for the terminal: per controller the headline p50/p95/max, the diverged
 /// count, each spec's failure probability with its 95 % interval.
 pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
@@ -427,6 +498,7 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
         summary.backend,
         summary.seconds
     );
+    let _ = writeln!(s, "  step-size self-check: {}", step_check_line(summary));
     for cs in &summary.controllers {
         let hs = cs
             .metrics
@@ -458,6 +530,9 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
                 sp.label, sp.failures, cs.samples
             );
         }
+    }
+    for w in trust_warnings(study, summary) {
+        let _ = writeln!(s, "  warning: {w}");
     }
     s
 }
@@ -880,6 +955,9 @@ fn build_doc(
     if !study.description.is_empty() {
         d.push(Block::P(study.description.clone()));
     }
+    for w in trust_warnings(study, summary) {
+        d.push(Block::Note(format!("Warning: {w}")));
+    }
     d.push(Block::H(
         2,
         "How to read this report".into(),
@@ -909,6 +987,7 @@ fn build_doc(
             format!("{} s ({} RK4 steps)", plain(study.sim.dt), study.sim.steps),
         ],
         vec!["controller mode".into(), mode_text(study)],
+        vec!["step-size self-check".into(), step_check_line(summary)],
         vec![
             "divergence bounds".into(),
             format!(
@@ -931,6 +1010,49 @@ fn build_doc(
         head: vec!["".into(), "".into()],
         rows,
     });
+    if let Some(sc) = &summary.step_check {
+        d.push(Block::H(
+            3,
+            "Step-size self-check".into(),
+            "step-check".into(),
+        ));
+        d.push(Block::P(format!(
+            "The first {} sample(s) rerun in f64 on the CPU at dt = {} s and at dt/2; per controller and metric the largest relative change |a − b| / max(|a|, |b|) over those samples. Converged when every change is ≤ {:.0e}: {}.",
+            sc.samples,
+            plain(sc.dt),
+            sc.tolerance,
+            if sc.converged { "yes" } else { "**no**" }
+        )));
+        let rows = sc
+            .rows
+            .iter()
+            .map(|r| {
+                vec![
+                    r.controller.clone(),
+                    format!("`{}`", r.metric),
+                    num(r.at_dt),
+                    num(r.at_half),
+                    if r.rel.is_finite() {
+                        format!("{:.1e}", r.rel)
+                    } else {
+                        "∞".into()
+                    },
+                ]
+            })
+            .collect();
+        d.push(Block::Table {
+            head: [
+                "controller",
+                "metric (SI units)",
+                "at dt",
+                "at dt/2",
+                "rel. change",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+        });
+    }
     d.push(Block::H(
         3,
         "Varying plant parameters".into(),
@@ -1926,6 +2048,7 @@ max = 5e-4
     const OPTIONAL: &[&str] = &[
         "summary",
         "mean_ci95",
+        "step_check",
         "probability",
         "correlation",
         "difference",
@@ -2226,6 +2349,87 @@ max = 5e-4
         write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("R = "), "phase row not written as R");
+        std::fs::remove_dir_all(&out).ok();
+    }
+
+    #[test]
+    fn discontinuous_law_in_continuous_mode_is_flagged() {
+        let (study, _run, summary) = run(&TWO.replace("samples = 24", "samples = 4"));
+        let w = trust_warnings(&study, &summary);
+        assert!(
+            w.iter()
+                .any(|l| l.contains("smc-fixed K=5") && l.contains("continuous mode")),
+            "{w:?}"
+        );
+        assert!(!w.iter().any(|l| l.starts_with("afsmc ")), "{w:?}");
+        // No check performed: said so.
+        assert!(w.iter().any(|l| l.contains("not performed")), "{w:?}");
+        let con = console_summary(&study, &summary);
+        assert!(con.contains("warning: smc-fixed K=5"), "{con}");
+        // Sampled mode: no discontinuity warning.
+        let sampled = TWO.replace(
+            "dt = 1e-4\n",
+            "dt = 1e-4\nmode = \"sampled\"\ncontrol_rate = 2000.0\n",
+        );
+        let (study, _run, summary) = run(&sampled.replace("samples = 24", "samples = 4"));
+        assert!(!trust_warnings(&study, &summary)
+            .iter()
+            .any(|l| l.contains("continuous mode")));
+    }
+
+    #[test]
+    fn step_self_check_goes_into_report_json_and_warns_when_not_converged() {
+        // smc-fixed K = 100 in continuous mode: its chattering index changes with dt (the
+        // switching hides inside the RK4 stages), so a tv spec's metric is not converged.
+        let src = r#"
+name = "chatter"
+[sim]
+horizon = 0.3
+dt = 1e-4
+[plant]
+m2 = { pct = 10 }
+[controller]
+kind = "smc-fixed"
+K = [100.0, 100.0]
+[monte_carlo]
+samples = 3
+seed = 2
+[[spec]]
+metric = "tv"
+max = 1000.0
+"#;
+        let (study, run, mut summary) = run(src);
+        let sc = crate::mc::step_check::self_check(&study, 1).unwrap();
+        assert_eq!(sc.tolerance, crate::mc::step_check::STEP_TOL);
+        let tv = sc
+            .rows
+            .iter()
+            .find(|r| r.metric.starts_with("tv"))
+            .expect("tv row");
+        // Recomputed from the row's own values.
+        let rel = (tv.at_dt - tv.at_half).abs() / tv.at_dt.abs().max(tv.at_half.abs());
+        assert!((tv.rel - rel).abs() <= 1e-12 * rel.max(1.0));
+        assert!(tv.rel > sc.tolerance, "tv converged? {tv:?}");
+        assert!(!sc.converged);
+        assert!(sc.not_converged.iter().any(|r| r.metric.starts_with("tv")));
+        summary.step_check = Some(sc);
+        let w = trust_warnings(&study, &summary);
+        assert!(
+            w.iter()
+                .any(|l| l.contains("Step-size self-check") && l.contains("`tv")),
+            "{w:?}"
+        );
+        let out = tmpdir("stepcheck");
+        write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+        let js: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let j = &js["summary"]["step_check"];
+        assert_eq!(j["converged"], false);
+        assert_eq!(j["tolerance"], crate::mc::step_check::STEP_TOL);
+        assert_eq!(j["samples"], 1);
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(md.contains("Step-size self-check") && md.contains("NOT converged"));
         std::fs::remove_dir_all(&out).ok();
     }
 }
