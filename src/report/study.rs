@@ -245,8 +245,8 @@ fn mval(metric: &str, x: f64) -> String {
     num(x * metric_unit(metric).0)
 }
 
-/// A metric value with its unit.
-fn mval_u(metric: &str, x: f64) -> String {
+/// A metric value with its unit (in the report's display unit: mm, mrad, N·m, …).
+pub fn mval_u(metric: &str, x: f64) -> String {
     match metric_unit(metric).1 {
         "" => mval(metric, x),
         u => format!("{} {u}", mval(metric, x)),
@@ -326,7 +326,8 @@ fn p_is(p: f64) -> String {
     }
 }
 
-fn pval(p: f64) -> String {
+/// A p-value as the reports print it: 4 decimals, `< 0.0001` below that.
+pub fn pval(p: f64) -> String {
     if !p.is_finite() {
         "n/a".into()
     } else if p < 1e-4 {

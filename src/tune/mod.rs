@@ -217,7 +217,8 @@ pub fn search(
             .filter_map(|c| c.eval.as_ref().map(|e| e.objective))
             .fold(f64::INFINITY, f64::min);
         log(&format!(
-            "round {r}: {feasible} feasible, best objective {best:.6e}"
+            "round {r}: {feasible} feasible, best objective {}",
+            report::crit_val(&study.tune.objective, best)
         ));
         rounds.push(RoundInfo {
             round: r,
@@ -338,13 +339,20 @@ pub fn validate(
             both.len()
         ),
         Some(d) => {
+            // In the run report's units (mm, mrad, N·m, %), as the tune report prints them.
+            let mu = |x: f64| crate::report::study::mval_u(metric, x);
+            let ov = |x: f64| report::crit_val(&study.tune.objective, x);
             let ci = format!(
-                "mean difference tuned − base {:.4e}, 95 % CI [{:.4e}, {:.4e}], n = {}",
-                d.mean, d.ci95[0], d.ci95[1], d.n
+                "mean difference tuned − base {}, 95 % CI [{}, {}], n = {}",
+                mu(d.mean),
+                mu(d.ci95[0]),
+                mu(d.ci95[1]),
+                d.n
             );
             let stat = format!(
-                "{ol}: tuned {:.4e} vs base {:.4e}",
-                tuned_side.objective, base_side.objective
+                "{ol}: tuned {} vs base {}",
+                ov(tuned_side.objective),
+                ov(base_side.objective)
             );
             if d.ci95[1] < 0.0 {
                 format!("The tuned gains beat the base gains on {metric} on held-out plants ({ci}; {stat}).")

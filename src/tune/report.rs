@@ -35,6 +35,26 @@ fn g(x: f64) -> String {
     }
 }
 
+/// A value of a criterion in the run report's units: a metric statistic in its display
+/// unit (mm, mrad, N·m, …), a failure probability in percent.
+pub fn crit_val(c: &super::Criterion, x: f64) -> String {
+    if !x.is_finite() {
+        return "n/a".into();
+    }
+    match c.statistic {
+        super::Statistic::Failure => format!("{} %", g(100.0 * x)),
+        _ => crate::report::study::mval_u(&c.metric, x),
+    }
+}
+
+/// A constraint's value in its criterion's units (a count for "no plant diverged").
+fn constraint_val(c: &super::Constraint, x: f64) -> String {
+    match c {
+        super::Constraint::Max { criterion, .. } => crit_val(criterion, x),
+        super::Constraint::NoDiverged => g(x),
+    }
+}
+
 /// The tuned study file: the base study with the winner's gains in `[controller]`.
 pub fn tuned_toml(study: &TuneStudy, r: &TuneResult) -> String {
     let w = r.winner();
@@ -49,7 +69,7 @@ pub fn tuned_toml(study: &TuneStudy, r: &TuneResult) -> String {
         r.plants,
         r.seed,
         match &w.eval {
-            Some(e) => format!("objective {} ({})", g(e.objective), if e.feasible { "all constraints met" } else { "NOT feasible" }),
+            Some(e) => format!("objective {} ({})", crit_val(&study.tune.objective, e.objective), if e.feasible { "all constraints met" } else { "NOT feasible" }),
             None => "not evaluated".into(),
         },
         r.validation.samples,
@@ -228,12 +248,15 @@ fn ranked_table(study: &TuneStudy, r: &TuneResult) -> Table {
             let e = c.eval.as_ref()?;
             let mut row = vec![(k + 1).to_string(), c.id.to_string(), c.round.to_string()];
             row.extend(searched.iter().map(|&d| g(c.x[d])));
-            row.push(g(e.objective));
+            row.push(crit_val(&t.objective, e.objective));
             row.extend(
                 e.constraint_values
                     .iter()
                     .zip(&e.constraint_ok)
-                    .map(|(v, ok)| format!("{}{}", g(*v), if *ok { "" } else { " ✗" })),
+                    .zip(&t.constraints)
+                    .map(|((v, ok), c)| {
+                        format!("{}{}", constraint_val(c, *v), if *ok { "" } else { " ✗" })
+                    }),
             );
             row.push(if e.feasible {
                 "yes".into()
@@ -306,14 +329,14 @@ fn validation_table(study: &TuneStudy, r: &TuneResult) -> Table {
     let v = &r.validation;
     let mut rows = vec![vec![
         study.tune.objective.label(),
-        g(v.tuned.objective),
-        g(v.base.objective),
+        crit_val(&study.tune.objective, v.tuned.objective),
+        crit_val(&study.tune.objective, v.base.objective),
     ]];
     for (k, c) in study.tune.constraints.iter().enumerate() {
         let cell = |s: &ValidationSide| {
             format!(
                 "{}{}",
-                g(s.constraint_values[k]),
+                constraint_val(c, s.constraint_values[k]),
                 if s.constraint_ok[k] { "" } else { " ✗" }
             )
         };
@@ -485,7 +508,7 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
                     x.step_excluded.to_string(),
                     x.evaluated.to_string(),
                     x.feasible.to_string(),
-                    g(x.best_objective),
+                    crit_val(&t.objective, x.best_objective),
                     format!("{:.1}", x.seconds),
                 ]
             })
@@ -530,17 +553,26 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
     p(&mut o, &r.validation.verdict);
     tab(&mut o, &validation_table(study, r));
     if let Some(d) = &r.validation.difference {
+        let mu = |x: f64| crate::report::study::mval_u(&t.objective.metric, x);
+        let p_is = |x: f64| {
+            let v = crate::report::study::pval(x);
+            if v.starts_with('<') {
+                format!("p {v}")
+            } else {
+                format!("p = {v}")
+            }
+        };
         p(
             &mut o,
             &format!(
-                "Paired difference of {} (tuned − base) over {} plants where neither diverged: mean {}, sd {}, 95 % CI [{}, {}], p = {:.3e}; the tuned gains are better on {:.1} % of them. Failure probabilities carry exact (Clopper–Pearson) 95 % intervals.",
+                "Paired difference of {} (tuned − base) over {} plants where neither diverged: mean {}, sd {}, 95 % CI [{}, {}], {}; the tuned gains are better on {:.1} % of them. Failure probabilities carry exact (Clopper–Pearson) 95 % intervals.",
                 t.objective.metric,
                 d.n,
-                g(d.mean),
-                g(d.sd),
-                g(d.ci95[0]),
-                g(d.ci95[1]),
-                d.p_value,
+                mu(d.mean),
+                mu(d.sd),
+                mu(d.ci95[0]),
+                mu(d.ci95[1]),
+                p_is(d.p_value),
                 100.0 * d.frac_first_smaller
             ),
         );

@@ -133,6 +133,26 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
             && md.contains("Validation on 6 held-out plants (seed 12)")
     );
     assert!(md.contains("excluded before running by the step bound"));
+    // The objective in the run report's units (task.pos.max in mm), the p-value as the run
+    // report writes it (4 decimals or "< 0.0001"), never "p = 0.000e0".
+    let d = r.validation.difference.as_ref().unwrap();
+    let p_text = crate::report::study::pval(d.p_value);
+    assert!(
+        md.contains(&format!("p = {p_text}")) || md.contains(&format!("p {p_text}")),
+        "{p_text}"
+    );
+    assert!(
+        !md.contains("p = 0.000e0") && !md.contains("e-"),
+        "SI exponent left in the report"
+    );
+    let tuned_obj = report::crit_val(&st.tune.objective, r.validation.tuned.objective);
+    assert!(tuned_obj.ends_with(" mm"), "{tuned_obj}");
+    assert!(md.contains(&tuned_obj), "{tuned_obj}");
+    assert!(
+        r.validation.verdict.contains(" mm"),
+        "{}",
+        r.validation.verdict
+    );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("</html>"));
     assert!(!html.contains("<img"), "self-contained");
