@@ -1022,7 +1022,7 @@ fn build_doc(
             sc.samples,
             plain(sc.dt),
             sc.tolerance,
-            if sc.converged { "yes" } else { "**no**" }
+            if sc.converged { "yes" } else { "*no*" }
         )));
         let rows = sc
             .rows
@@ -1664,25 +1664,41 @@ fn esc(s: &str) -> String {
     o
 }
 
-/// Escaped text with `code` spans and *emphasis*.
+/// Escaped text with `code` spans and *emphasis*. As in markdown, a `*` opens emphasis only
+/// when a non-space follows it and a later `*` preceded by a non-space closes it; any other
+/// `*` (a significance star such as `+0.27 *`) is kept as text.
 fn inline(s: &str) -> String {
     let mut o = String::new();
     for (i, part) in s.split('`').enumerate() {
         if i % 2 == 1 {
             let _ = write!(o, "<code>{}</code>", esc(part));
         } else {
-            let mut em = false;
-            for (k, seg) in part.split('*').enumerate() {
-                if k > 0 {
-                    o.push_str(if em { "</em>" } else { "<em>" });
-                    em = !em;
-                }
-                o.push_str(&esc(seg));
-            }
-            if em {
-                o.push_str("</em>");
+            o.push_str(&emphasis(part));
+        }
+    }
+    o
+}
+
+/// `*x*` → `<em>x</em>` by the rule of [`inline`]; everything else escaped as text.
+fn emphasis(s: &str) -> String {
+    let c: Vec<char> = s.chars().collect();
+    let mut o = String::new();
+    let mut i = 0;
+    while i < c.len() {
+        if c[i] == '*'
+            && c.get(i + 1)
+                .is_some_and(|n| !n.is_whitespace() && *n != '*')
+        {
+            let close = (i + 2..c.len()).find(|&j| c[j] == '*' && !c[j - 1].is_whitespace());
+            if let Some(j) = close {
+                let inner: String = c[i + 1..j].iter().collect();
+                let _ = write!(o, "<em>{}</em>", esc(&inner));
+                i = j + 1;
+                continue;
             }
         }
+        o.push_str(&esc(&c[i].to_string()));
+        i += 1;
     }
     o
 }
@@ -1717,7 +1733,8 @@ h3 { font-size: 1.15em; margin-top: 1.6em; color: var(--accent); }
 nav { background: var(--alt); border: 1px solid var(--line); border-radius: 6px; padding: 10px 18px; margin: 1em 0; }
 nav ul { margin: 0.3em 0; padding-left: 1.2em; columns: 2; }
 nav a, a { color: var(--accent); text-decoration: none; }
-table { border-collapse: collapse; margin: 0.8em 0 1.2em; font-size: 0.92em; display:block; overflow-x:auto; max-width:100%; }
+.table-wrap { max-width: 100%; overflow-x: auto; margin: 0.8em 0 1.2em; }
+table { border-collapse: collapse; font-size: 0.92em; }
 th, td { border: 1px solid var(--line); padding: 4px 9px; text-align: right; white-space: nowrap; }
 th { background: #e9eef5; text-align: center; }
 td:first-child, th:first-child { text-align: left; }
@@ -1784,10 +1801,11 @@ fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -> St
             }
             Block::Table { head, rows } => {
                 let kv = head.iter().all(|h| h.is_empty());
+                // Wrapped so that a table wider than the page scrolls within itself.
                 s.push_str(if kv {
-                    "<table class=\"kv\">\n"
+                    "<div class=\"table-wrap\"><table class=\"kv\">\n"
                 } else {
-                    "<table>\n<thead><tr>"
+                    "<div class=\"table-wrap\"><table>\n<thead><tr>"
                 });
                 if !kv {
                     for h in head {
@@ -1803,7 +1821,7 @@ fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -> St
                     }
                     s.push_str("</tr>\n");
                 }
-                s.push_str("</tbody></table>\n");
+                s.push_str("</tbody></table></div>\n");
             }
             Block::Code(t) => {
                 let _ = writeln!(s, "<pre><code>{}</code></pre>", esc(t));
@@ -2431,6 +2449,75 @@ max = 1000.0
         assert_eq!(j["samples"], 1);
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("Step-size self-check") && md.contains("NOT converged"));
+        std::fs::remove_dir_all(&out).ok();
+    }
+
+    /// The text a reader sees in an html document: no style, no svg, no tags, entities
+    /// decoded.
+    fn visible_text(html: &str) -> String {
+        let mut h = html.to_string();
+        for (open, close) in [("<style", "</style>"), ("<svg", "</svg>")] {
+            while let Some(a) = h.find(open) {
+                let b = h[a..].find(close).map_or(h.len(), |b| a + b + close.len());
+                h.replace_range(a..b, " ");
+            }
+        }
+        let mut out = String::new();
+        let mut in_tag = false;
+        for c in h.chars() {
+            match c {
+                '<' => in_tag = true,
+                '>' if in_tag => in_tag = false,
+                _ if !in_tag => out.push(c),
+                _ => {}
+            }
+        }
+        out.replace("&lt;", "<")
+            .replace("&gt;", ">")
+            .replace("&quot;", "\"")
+            .replace("&amp;", "&")
+    }
+
+    #[test]
+    fn html_keeps_every_character_of_the_markdown_tables() {
+        let (study, run, summary) = run(TWO);
+        let out = tmpdir("html-text");
+        write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+        let text = visible_text(&html);
+        let mut checked = 0;
+        let mut starred = 0;
+        for line in md
+            .lines()
+            .filter(|l| l.starts_with("| ") && !l.contains("---|"))
+        {
+            let inner = line.trim_start_matches("| ").trim_end_matches(" |");
+            for cell in inner.split(" | ") {
+                // Code spans render as their text; a `*x*` pair is emphasis (markup, not text).
+                let cell = cell.replace('`', "").replace("\\|", "|");
+                if cell.matches('*').count() >= 2 {
+                    continue;
+                }
+                starred += cell.contains('*') as usize;
+                checked += 1;
+                assert!(
+                    text.contains(&cell),
+                    "html lost characters of the cell {cell:?}"
+                );
+            }
+        }
+        assert!(checked > 100, "only {checked} cells checked");
+        // The significance stars of the sensitivity table are among them.
+        assert!(
+            starred > 0,
+            "no starred cell in the report: the test proves nothing"
+        );
+        // Every table sits in a scrolling wrapper.
+        assert_eq!(
+            html.matches("<table").count(),
+            html.matches("<div class=\"table-wrap\"><table").count()
+        );
         std::fs::remove_dir_all(&out).ok();
     }
 }
