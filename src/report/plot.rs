@@ -935,7 +935,7 @@ fn draw_panel<DB: DrawingBackend>(
         let ticks = if hbars {
             hbar_label_w
         } else {
-            y_tick_texts(y, y_labels, log_y)
+            y_tick_texts(y, three_ticks(y, y_labels, log_y), log_y)
                 .iter()
                 .map(|t| text_w(t, sz.tick))
                 .max()
@@ -1022,9 +1022,18 @@ fn draw_panel<DB: DrawingBackend>(
         legend: fit.legend,
         vrows,
         line_h,
-        x_labels: ((pw as f64 / (90.0 * sz.s)) as usize).clamp(4, 10),
-        y_labels,
+        x_labels: three_ticks(
+            x,
+            ((pw as f64 / (90.0 * sz.s)) as usize).clamp(4, 10),
+            false,
+        ),
+        y_labels: if hbars {
+            y_labels
+        } else {
+            three_ticks(y, y_labels, log_y)
+        },
     };
+    record_ticks(&layout, has_data, hbars);
 
     let mut builder = ChartBuilder::on(&area);
     builder.x_label_area_size(x_area).y_label_area_size(y_area);
@@ -1138,6 +1147,102 @@ fn nice_step(r: (f64, f64), n: usize) -> f64 {
         cur /= 10.0;
     }
     best
+}
+
+/// The label count to ask for so that a linear axis over `r` shows at least three labelled
+/// ticks (a single "0" tells nothing of the magnitude): `n`, raised until [`nice_step`]'s
+/// step leaves three multiples inside `r`. Log axes keep `n` (their ticks are decades).
+fn three_ticks(r: (f64, f64), n: usize, log: bool) -> usize {
+    if log || !(r.1 > r.0) || !(r.1 - r.0).is_finite() {
+        return n;
+    }
+    let count = |n: usize| {
+        let step = nice_step(r, n);
+        (r.1 / step).floor() - (r.0 / step).ceil() + 1.0
+    };
+    let mut m = n.max(1);
+    while count(m) < 3.0 && m < n + 40 {
+        m += 1;
+    }
+    m
+}
+
+/// The labelled ticks of one drawn panel, as recorded while rendering (see [`tick_record`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PanelTicks {
+    pub title: String,
+    /// Tick labels of the x axis.
+    pub x: Vec<String>,
+    /// Tick labels of the y axis (category names for horizontal bars).
+    pub y: Vec<String>,
+    pub log_y: bool,
+    /// The y axis names categories (horizontal bars), not numbers.
+    pub categorical: bool,
+    /// Whether the panel had any data to draw.
+    pub has_data: bool,
+}
+
+/// What is unreadable in recorded panels: an empty panel, or a linear numeric axis with
+/// fewer than three labelled ticks. One line per problem (empty when all is well).
+pub fn tick_problems(ticks: &[PanelTicks]) -> Vec<String> {
+    let mut out = Vec::new();
+    for t in ticks {
+        if !t.has_data {
+            out.push(format!("panel '{}': no data", t.title));
+            continue;
+        }
+        if t.x.len() < 3 {
+            out.push(format!("panel '{}': x ticks {:?}", t.title, t.x));
+        }
+        if !t.categorical && !t.log_y && t.y.len() < 3 {
+            out.push(format!("panel '{}': y ticks {:?}", t.title, t.y));
+        }
+    }
+    out
+}
+
+thread_local! {
+    static TICKS: std::cell::RefCell<Option<Vec<PanelTicks>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Render with `f` and return, beside its result, the ticks of every panel it drew on this
+/// thread: the figure check of the tests reads every axis of every figure this way.
+pub fn tick_record<R>(f: impl FnOnce() -> R) -> (R, Vec<PanelTicks>) {
+    let prev = TICKS.with(|t| t.borrow_mut().replace(Vec::new()));
+    let r = f();
+    let got = TICKS.with(|t| std::mem::replace(&mut *t.borrow_mut(), prev));
+    (r, got.unwrap_or_default())
+}
+
+fn record_ticks(lay: &Layout, has_data: bool, hbars: bool) {
+    TICKS.with(|t| {
+        if let Some(v) = t.borrow_mut().as_mut() {
+            let panel = lay.panel;
+            let y = if hbars {
+                lay.prepared
+                    .iter()
+                    .filter_map(|p| match &p.geom {
+                        Geom::HBars { labels, .. } => Some(labels.iter().map(|l| l.1.clone())),
+                        _ => None,
+                    })
+                    .flatten()
+                    .collect()
+            } else if panel.log_y {
+                let (a, b) = (lay.y.0.log10(), lay.y.1.log10());
+                y_tick_texts((a, b), lay.y_labels, true)
+            } else {
+                y_tick_texts(lay.y, lay.y_labels, false)
+            };
+            v.push(PanelTicks {
+                title: panel.title.clone(),
+                x: y_tick_texts(lay.x, lay.x_labels, false),
+                y,
+                log_y: panel.log_y,
+                categorical: hbars,
+                has_data,
+            });
+        }
+    });
 }
 
 /// The tick labels a linear (or, `log`, a log10-transformed) axis over `r` will show, for

@@ -1584,7 +1584,12 @@ mod tests {
     fn reproduce_writes_report_summary_and_figures() {
         let study = short_study();
         let dir = scratch("short");
-        let summary = reproduce(&study, &dir, 5000.0).expect("reproduce runs");
+        // Every figure it writes, every axis: at least three labelled ticks, no empty panel.
+        let (summary, ticks) = plot::tick_record(|| reproduce(&study, &dir, 5000.0));
+        let summary = summary.expect("reproduce runs");
+        assert!(ticks.len() > 20, "{} panels recorded", ticks.len());
+        let problems = plot::tick_problems(&ticks);
+        assert!(problems.is_empty(), "{problems:#?}");
         assert!(summary.contains("afsmc"), "{summary}");
         let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
         assert!(md.contains("Table 3"));

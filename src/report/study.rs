@@ -2520,4 +2520,26 @@ max = 1000.0
         );
         std::fs::remove_dir_all(&out).ok();
     }
+
+    #[test]
+    fn every_figure_of_a_run_has_readable_axes() {
+        let src = TWO.replace(
+            "dist_amp1 = { uniform = [0.5, 2.0] }",
+            "dist_amp1 = { uniform = [0.5, 2.0] }\ndist_phase1 = { uniform = [0.0, 1.0] }",
+        );
+        let (study, run, summary) = run(&src);
+        let replays = replay_worst(&study, &run, &summary).unwrap();
+        let plans = plan_figures(&study, &run, &summary, &replays);
+        assert!(plans.len() >= 8);
+        let mut problems = Vec::new();
+        for p in &plans {
+            let (r, ticks) = plot::tick_record(|| plot::render_svg(&p.figure));
+            r.unwrap();
+            assert!(!ticks.is_empty(), "{}: nothing recorded", p.stem);
+            for e in plot::tick_problems(&ticks) {
+                problems.push(format!("{}: {e}", p.stem));
+            }
+        }
+        assert!(problems.is_empty(), "{problems:#?}");
+    }
 }
