@@ -1153,7 +1153,8 @@ fn nice_step(r: (f64, f64), n: usize) -> f64 {
 /// ticks (a single "0" tells nothing of the magnitude): `n`, raised until [`nice_step`]'s
 /// step leaves three multiples inside `r`. Log axes keep `n` (their ticks are decades).
 fn three_ticks(r: (f64, f64), n: usize, log: bool) -> usize {
-    if log || !(r.1 > r.0) || !(r.1 - r.0).is_finite() {
+    let span = r.1 - r.0;
+    if log || span.is_nan() || span <= 0.0 || !span.is_finite() {
         return n;
     }
     let count = |n: usize| {
