@@ -6,10 +6,12 @@
 //!   figures of a robustness study (histogram, ECDF, scatter, tornado).
 //! - [`atomic`]: write a file so that a reader, or a run killed half-way, sees either no
 //!   file or the complete one.
+//! - [`provenance`]: version, commit, date, backend and command line of every report.
 //! - [`study`]: the output of a Monte Carlo study (summary.json, figures, report.md/html).
 
 pub mod atomic;
 pub mod plot;
 pub mod progress;
+pub mod provenance;
 pub mod reproduce;
 pub mod study;

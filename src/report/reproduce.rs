@@ -1470,7 +1470,14 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
         &verdicts,
     );
 
+    let provenance = crate::report::provenance::Provenance::collect("CPU, f64 (single-plant runs)");
+    let mut md = md;
+    let _ = writeln!(md, "\n## Provenance\n\n| | |\n|---|---|");
+    for (k, v) in provenance.rows() {
+        let _ = writeln!(md, "| {k} | {} |", v.replace('|', "\\|"));
+    }
     let summary = json!({
+        "provenance": provenance,
         "schema": SCHEMA,
         "study": study.name,
         "dt": study.sim.dt,
@@ -1592,6 +1599,11 @@ mod tests {
         assert!(problems.is_empty(), "{problems:#?}");
         assert!(summary.contains("afsmc"), "{summary}");
         let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+        assert!(md.contains("## Provenance") && md.contains("afsmc version"));
+        let js: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(js["provenance"]["afsmc_version"], env!("CARGO_PKG_VERSION"));
         assert!(md.contains("Table 3"));
         assert!(md.contains("0.0889"));
         assert!(md.chars().filter(|c| c.is_ascii_digit()).count() > 200);

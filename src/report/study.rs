@@ -23,6 +23,7 @@
 use crate::mc::{self, ControllerSummary, StudyRun, StudySummary, KEY_METRICS};
 use crate::report::atomic::write_atomic_str;
 use crate::report::plot::{self, Figure, Panel, Series, Style};
+use crate::report::provenance::Provenance;
 use crate::sim::{run_single, Mode, TracePoint};
 use crate::study::{Study, PARAMS};
 use anyhow::Context;
@@ -940,6 +941,7 @@ fn build_doc(
     replays: &[ControllerReplay],
     figs: &HashMap<String, FigOut>,
     toml: &str,
+    provenance: &Provenance,
 ) -> Vec<Block> {
     let h = summary.headline.as_str();
     let mut d: Vec<Block> = Vec::new();
@@ -1007,6 +1009,8 @@ fn build_doc(
             format!("{} per controller", study.worst),
         ],
     ];
+    let mut rows = rows;
+    rows.extend(provenance.rows().into_iter().map(|(k, v)| vec![k, v]));
     d.push(Block::Table {
         head: vec!["".into(), "".into()],
         rows,
@@ -1865,6 +1869,8 @@ struct SummaryFile<'a> {
     summary: &'a StudySummary,
     worst_replay: &'a [ControllerReplay],
     nulls: &'static str,
+    // issue 10: which afsmc, when, where, how.
+    provenance: &'a Provenance,
 }
 
 /// Paths of the non-finite numbers of a summary (they would be written as `null`).
@@ -1935,6 +1941,7 @@ pub fn summary_json(
     study_toml: &str,
     summary: &StudySummary,
     replays: &[ControllerReplay],
+    provenance: &Provenance,
 ) -> anyhow::Result<String> {
     let file = SummaryFile {
         schema: mc::SUMMARY_SCHEMA,
@@ -1942,6 +1949,7 @@ pub fn summary_json(
         summary,
         worst_replay: replays,
         nulls: NULLS_NOTE,
+        provenance,
     };
     Ok(serde_json::to_string_pretty(&file)? + "\n")
 }
@@ -1981,7 +1989,11 @@ pub fn write_all(
             bad.join(", ")
         ));
     }
-    put("summary.json", &summary_json(&toml, summary, &replays)?)?;
+    let provenance = Provenance::collect(&run.backend);
+    put(
+        "summary.json",
+        &summary_json(&toml, summary, &replays, &provenance)?,
+    )?;
 
     let fig_dir = out.join("figures");
     std::fs::create_dir_all(&fig_dir).with_context(|| format!("creating {}", fig_dir.display()))?;
@@ -1999,7 +2011,7 @@ pub fn write_all(
     }
     let figs: HashMap<String, FigOut> = rendered.into_iter().collect();
 
-    let doc = build_doc(study, summary, &replays, &figs, &toml);
+    let doc = build_doc(study, summary, &replays, &figs, &toml, &provenance);
     put("report.md", &render_md(&doc, &figs))?;
     put(
         "report.html",
@@ -2068,6 +2080,7 @@ max = 5e-4
         "summary",
         "mean_ci95",
         "step_check",
+        "git_commit",
         "probability",
         "correlation",
         "difference",
@@ -2155,6 +2168,11 @@ max = 5e-4
             assert!(OPTIONAL.contains(&key.as_str()), "unexpected null at {key}");
         }
         assert_eq!(js["summary"]["samples"], 24);
+        let pv = &js["provenance"];
+        assert_eq!(pv["afsmc_version"], env!("CARGO_PKG_VERSION"));
+        assert!(pv["date_utc"].as_str().unwrap().ends_with('Z'));
+        assert_eq!(pv["backend"], run.backend.as_str());
+        assert!(!pv["command_line"].as_str().unwrap().is_empty());
         assert!(js["study_toml"].as_str().unwrap().contains("[plant]"));
         let cs = js["summary"]["controllers"].as_array().unwrap();
         assert_eq!(cs.len(), 2);
@@ -2215,6 +2233,7 @@ max = 5e-4
         let p50 = mval("task.pos.max", s.summary.as_ref().unwrap().p50);
         assert!(md.contains(&p50), "p50 {p50} not in report");
         assert!(md.contains("Clopper–Pearson"));
+        assert!(md.contains("afsmc version") && md.contains("command line"));
         // The plant at every median is named for what it is (not "nominal").
         assert!(md.contains("median plant") && !md.contains("nominal plant"));
         assert!(md.contains("figures/c0-afsmc-headline.png"));

@@ -127,6 +127,8 @@ pub struct TuneResult {
     pub search_plants: Vec<PlantSpec>,
     #[serde(skip)]
     pub validation_plants: Vec<PlantSpec>,
+    /// Which afsmc, when, on which backend, from which command line.
+    pub provenance: crate::report::provenance::Provenance,
 }
 
 impl TuneResult {
@@ -456,6 +458,7 @@ pub fn tune(
         schema: TUNE_SCHEMA,
         study: s.name.clone(),
         backend: backend.name(),
+        provenance: crate::report::provenance::Provenance::collect(&backend.name()),
         seconds: t0.elapsed().as_secs_f64(),
         plants: plants.len(),
         seed: s.seed,

@@ -580,6 +580,19 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
     for w in &r.validation.warnings {
         p(&mut o, &format!("Warning: {w}"));
     }
+    h(&mut o, 2, "Provenance");
+    tab(
+        &mut o,
+        &Table {
+            head: vec!["".into(), "".into()],
+            rows: r
+                .provenance
+                .rows()
+                .into_iter()
+                .map(|(k, v)| vec![k, v])
+                .collect(),
+        },
+    );
     o
 }
 

@@ -159,6 +159,8 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     let js: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(js["schema"], TUNE_SCHEMA);
+    assert_eq!(js["provenance"]["afsmc_version"], env!("CARGO_PKG_VERSION"));
+    assert!(md.contains("Provenance") && md.contains("command line"));
     assert_eq!(js["winner"], r.winner as u64);
     assert!(out.join("pareto.svg").exists() && out.join("candidates.csv").exists());
     // Validation: the paired difference and the failure intervals are there.
