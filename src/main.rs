@@ -71,6 +71,34 @@ enum Cmd {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        // Issue 12: shards and resume.
+        /// Run only shard K of N (0-based: a contiguous slice of the samples) and write a
+        /// shard folder for `afsmc merge`; `auto` reads the Slurm array or Kubernetes
+        /// Indexed Job variables.
+        #[arg(long, value_name = "K/N|auto")]
+        shard: Option<String>,
+        /// The shard count for `--shard auto` (required with Kubernetes' JOB_COMPLETION_INDEX;
+        /// with Slurm it makes the array task id the shard number).
+        #[arg(long, value_name = "N")]
+        shards: Option<usize>,
+        /// Continue an interrupted run from the checkpoints in OUT.partial/.
+        #[arg(long)]
+        resume: bool,
+        /// Samples per checkpoint chunk (default: about 2·10¹⁰ plant-steps per chunk).
+        #[arg(long, value_name = "SAMPLES")]
+        checkpoint_every: Option<usize>,
+    },
+    /// Merge shard folders of one study (from `afsmc run --shard`) into the output `afsmc
+    /// run` writes for the whole study.
+    Merge {
+        /// Shard folders, or folders whose subfolders are shard folders.
+        shards: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Tune the fuzzy and robust gains over a study's uncertainty set.
     Tune {
@@ -184,7 +212,19 @@ fn run(cli: Cli) -> Result<()> {
             samples,
             seed,
             quiet,
-        } => cmd_run(study.as_deref(), out, &backend, samples, seed, quiet),
+            shard,
+            shards,
+            resume,
+            checkpoint_every,
+        } => cmd_run(
+            study.as_deref(),
+            out,
+            &backend,
+            (samples, seed),
+            quiet,
+            (shard.as_deref(), shards, resume, checkpoint_every),
+        ),
+        Cmd::Merge { shards, out, quiet } => cmd_merge(&shards, &out, quiet),
         Cmd::Tune {
             study,
             out,
@@ -255,9 +295,9 @@ fn cmd_run(
     path: Option<&Path>,
     out: Option<PathBuf>,
     b: &BackendArgs,
-    samples: Option<usize>,
-    seed: Option<u64>,
+    (samples, seed): (Option<usize>, Option<u64>),
     quiet: bool,
+    (shard, shards, resume, chunk): (Option<&str>, Option<usize>, bool, Option<usize>),
 ) -> Result<()> {
     let mut study = load_study(path, DEFAULT_STUDY)?;
     if let Some(s) = seed {
@@ -268,23 +308,115 @@ fn cmd_run(
         bail!("--samples: must be ≥ 1");
     }
     study.samples = n;
+    if chunk == Some(0) {
+        bail!("--checkpoint-every: must be ≥ 1");
+    }
+    let shard = match shard {
+        None if shards.is_some() => bail!("--shards: only with --shard auto"),
+        None => None,
+        Some("auto") => Some(
+            afsmc::mc::shard::ShardId::from_env(shards, &|k| std::env::var(k).ok())
+                .map_err(anyhow::Error::msg)?,
+        ),
+        Some(_) if shards.is_some() => bail!("--shards: only with --shard auto"),
+        Some(s) => Some(s.parse().map_err(anyhow::Error::msg)?),
+    };
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
+    let plan = afsmc::report::checkpoint::RunPlan {
+        out: out.clone(),
+        shard,
+        resume,
+        chunk,
+    };
+    // Before any work: --out usable, no partial run in the way.
+    let staged = afsmc::report::checkpoint::prepare(&study, &plan)?;
     let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
     if let Some(n) = notice {
         eprintln!("afsmc: {n}");
     }
-    let bar = afsmc::report::progress::Bar::new(quiet, &format!("{} on {}", study.name, be.name()));
-    let run = afsmc::mc::run_study(&study, n, be.as_ref(), &|d, t| bar.update(d, t))
-        .context("simulation failed")?;
+    let partial = afsmc::report::checkpoint::partial_dir(&out)?;
+    let again: Vec<String> = std::env::args()
+        .map(|a| shell_word(&a))
+        .filter(|a| a != "--resume")
+        .collect();
+    interrupt::on_interrupt(format!(
+        "\nafsmc: interrupted: {} was left as it was (the new run is not swapped in); \
+         finished chunks are kept in {}; to continue: {} --resume\n",
+        out.display(),
+        partial.display(),
+        again.join(" ")
+    ));
+    let what = match shard {
+        Some(s) => format!("{} shard {s} on {}", study.name, be.name()),
+        None => format!("{} on {}", study.name, be.name()),
+    };
+    let bar = afsmc::report::progress::Bar::new(quiet, &what);
+    let log = |m: &str| {
+        if !quiet {
+            bar.println(&format!("afsmc: {m}"))
+        }
+    };
+    let done = afsmc::report::checkpoint::run_to_folder(
+        &study,
+        be.as_ref(),
+        &plan,
+        staged,
+        &|d, t| bar.update(d, t),
+        &log,
+    )
+    .with_context(|| format!("writing {}", out.display()))?;
     bar.finish();
-    let summary = afsmc::mc::summarize(&study, &run);
-    afsmc::report::study::write_all(&study, &run, &summary, &out, &|m| {
+    if done.chunks_resumed > 0 {
+        eprintln!(
+            "afsmc: resumed: {} chunk(s) from the checkpoints, {} run now",
+            done.chunks_resumed, done.chunks_run
+        );
+    }
+    match (&done.summary, shard) {
+        (Some(summary), _) => {
+            if !quiet {
+                println!("{}", afsmc::report::study::console_summary(&study, summary));
+                println!("report: {}", out.join("report.html").display());
+            }
+        }
+        (None, Some(s)) => {
+            if !quiet {
+                let r = s.range(n);
+                println!(
+                    "shard {s}: samples {}..{} of {n} written to {} (merge with `afsmc merge`)",
+                    r.start,
+                    r.end,
+                    out.display()
+                );
+            }
+        }
+        (None, None) => unreachable!("a whole run has a summary"),
+    }
+    Ok(())
+}
+
+/// A command-line word quoted for a POSIX shell when it needs it.
+fn shell_word(a: &str) -> String {
+    if !a.is_empty()
+        && a.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:,@+%".contains(c))
+    {
+        a.to_string()
+    } else {
+        format!("'{}'", a.replace('\'', "'\\''"))
+    }
+}
+
+fn cmd_merge(shards: &[PathBuf], out: &Path, quiet: bool) -> Result<()> {
+    let log = |m: &str| {
         if !quiet {
             eprintln!("afsmc: {m}")
         }
-    })
-    .with_context(|| format!("writing {}", out.display()))?;
+    };
+    let (study, summary, what) = afsmc::report::checkpoint::merge(shards, out, &log)
+        .with_context(|| format!("merge into {}", out.display()))?;
     if !quiet {
+        println!("merged {what}");
         println!(
             "{}",
             afsmc::report::study::console_summary(&study, &summary)
@@ -292,6 +424,43 @@ fn cmd_run(
         println!("report: {}", out.join("report.html").display());
     }
     Ok(())
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM (what Slurm sends at a time limit): print a prepared line
+/// saying what was kept and what to run next, then exit 130 (128 + SIGINT) or 143.
+mod interrupt {
+    use std::sync::atomic::{AtomicPtr, AtomicUsize, Ordering};
+
+    static MSG: AtomicPtr<u8> = AtomicPtr::new(std::ptr::null_mut());
+    static LEN: AtomicUsize = AtomicUsize::new(0);
+
+    extern "C" fn handler(sig: libc::c_int) {
+        let p = MSG.load(Ordering::SeqCst);
+        let n = LEN.load(Ordering::SeqCst);
+        // SAFETY: write(2) and _exit(2) are async-signal-safe; `p..p+n` is a leaked,
+        // never-freed buffer (or null with n = 0).
+        unsafe {
+            if !p.is_null() {
+                libc::write(2, p as *const libc::c_void, n);
+            }
+            libc::_exit(128 + sig);
+        }
+    }
+
+    /// Install the handler with `msg` (leaked: it must outlive any signal).
+    pub fn on_interrupt(msg: String) {
+        let b: &'static mut [u8] = Box::leak(msg.into_bytes().into_boxed_slice());
+        LEN.store(0, Ordering::SeqCst);
+        MSG.store(b.as_mut_ptr(), Ordering::SeqCst);
+        LEN.store(b.len(), Ordering::SeqCst);
+        #[cfg(unix)]
+        // SAFETY: `handler` is an `extern "C" fn(c_int)` that only calls async-signal-safe
+        // functions.
+        unsafe {
+            libc::signal(libc::SIGINT, handler as *const () as libc::sighandler_t);
+            libc::signal(libc::SIGTERM, handler as *const () as libc::sighandler_t);
+        }
+    }
 }
 
 fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> Result<()> {

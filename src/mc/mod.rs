@@ -14,6 +14,8 @@ use crate::study::{Study, PARAMS};
 use serde::Serialize;
 use std::sync::Arc;
 
+pub mod shard;
+
 /// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
 #[derive(Debug, Clone)]
 pub struct StudyRun {
@@ -35,11 +37,26 @@ pub fn run_study(
     backend: &dyn Backend,
     progress: Progress,
 ) -> Result<StudyRun, SimError> {
+    run_range(study, n, 0..n, backend, progress)
+}
+
+/// Run samples `range` of a study of `n` samples (a shard, or a checkpoint chunk) under
+/// every controller on `backend`. The rows are those of the whole `n`-sample design (see
+/// [`shard::rows_in`]), so the records equal the same rows of [`run_study`]`(n)`.
+/// `StudyRun` indices are relative to `range.start`.
+pub fn run_range(
+    study: &Study,
+    n: usize,
+    range: std::ops::Range<usize>,
+    backend: &dyn Backend,
+    progress: Progress,
+) -> Result<StudyRun, SimError> {
     let t0 = std::time::Instant::now();
-    let rows = study.sample_matrix(n);
+    let first = range.start;
+    let rows = shard::rows_in(study, n, range);
     let plants: Vec<PlantSpec> = rows.iter().map(|r| study.plant_from_row(r)).collect();
     for (i, p) in plants.iter().enumerate() {
-        p.validate(&format!("sample {i}"))
+        p.validate(&format!("sample {}", first + i))
             .map_err(SimError::Invalid)?;
     }
     let reference = Arc::new(
@@ -47,7 +64,7 @@ pub fn run_study(
             .reference()
             .map_err(|e| SimError::Invalid(e.to_string()))?,
     );
-    let per = n as u64 * study.sim.steps;
+    let per = rows.len() as u64 * study.sim.steps;
     let total = per * study.controllers.len() as u64;
     let mut records = Vec::new();
     for (ci, c) in study.controllers.iter().enumerate() {
@@ -282,40 +299,54 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
 
 /// `samples.csv`: one row per (controller, sample) with the parameters and every metric.
 pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
+    let mut s = samples_csv_header();
+    for ci in 0..study.controllers.len() {
+        samples_csv_rows(study, run, ci, 0, &mut s);
+    }
+    s
+}
+
+/// The header line of `samples.csv` (with its newline).
+pub fn samples_csv_header() -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    let names = crate::sim::metrics::METRIC_NAMES;
     let _ = write!(s, "controller,sample");
     for p in PARAMS {
         let _ = write!(s, ",{}", p.0);
     }
     let _ = write!(s, ",diverged,diverged_at");
-    for m in names {
+    for m in crate::sim::metrics::METRIC_NAMES {
         let _ = write!(s, ",{m}");
     }
     s.push('\n');
-    for (ci, c) in study.controllers.iter().enumerate() {
-        for (i, row) in run.rows.iter().enumerate() {
-            let r = &run.records[ci][i];
-            let _ = write!(s, "{},{i}", c.name.replace(',', ";"));
-            for v in row {
-                let _ = write!(s, ",{v:e}");
-            }
-            let _ = write!(
-                s,
-                ",{},{}",
-                r.diverged as u8,
-                r.diverged_at.map(|t| format!("{t}")).unwrap_or_default()
-            );
-            for m in names {
-                if r.diverged {
-                    s.push(',');
-                } else {
-                    let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
-                }
-            }
-            s.push('\n');
-        }
-    }
     s
+}
+
+/// The `samples.csv` rows of controller `ci`, sample ids counted from `first` (a shard
+/// writes its rows with their ids in the whole study).
+pub fn samples_csv_rows(study: &Study, run: &StudyRun, ci: usize, first: usize, s: &mut String) {
+    use std::fmt::Write;
+    let names = crate::sim::metrics::METRIC_NAMES;
+    let c = &study.controllers[ci];
+    for (i, row) in run.rows.iter().enumerate() {
+        let r = &run.records[ci][i];
+        let _ = write!(s, "{},{}", c.name.replace(',', ";"), first + i);
+        for v in row {
+            let _ = write!(s, ",{v:e}");
+        }
+        let _ = write!(
+            s,
+            ",{},{}",
+            r.diverged as u8,
+            r.diverged_at.map(|t| format!("{t}")).unwrap_or_default()
+        );
+        for m in names {
+            if r.diverged {
+                s.push(',');
+            } else {
+                let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
+            }
+        }
+        s.push('\n');
+    }
 }

@@ -7,9 +7,15 @@
 //! - [`atomic`]: write a file so that a reader, or a run killed half-way, sees either no
 //!   file or the complete one.
 //! - [`study`]: the output of a Monte Carlo study (summary.json, figures, report.md/html).
+//! - [`shard`], [`checkpoint`], [`outdir`]: shard folders and `merge`, checkpoints and
+//!   `--resume`, and the output folder swapped in as one consistent set.
 
 pub mod atomic;
 pub mod plot;
 pub mod progress;
 pub mod reproduce;
 pub mod study;
+// Issue 12: shard folders, checkpoints and resume, the output folder as one set.
+pub mod checkpoint;
+pub mod outdir;
+pub mod shard;

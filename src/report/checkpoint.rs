@@ -1,0 +1,191 @@
+//! `afsmc run` (whole study or one `--shard`) and `afsmc merge` into an output folder that is
+//! always one consistent set ([`outdir::Staged`]), with checkpoints for `--resume`.
+//!
+//! A run splits its sample range into chunks ([`crate::mc::shard::chunks`]); each finished
+//! chunk is written as a shard folder `chunk-A-B` into the sibling `NAME.partial/`. At the
+//! end the chunks are read back and joined by the same code as `afsmc merge`
+//! ([`shard::combine`]), the outputs are written into the staging folder by the one report
+//! writer ([`study::write_all`], or [`shard::write_shard`] for a shard) and swapped in, and
+//! `NAME.partial/` is removed. After a kill, `--resume` reruns only the chunks without a
+//! valid `shard.json`; since a chunk's records equal the same rows of an uninterrupted run
+//! (every plant is simulated on its own), the result is the same run.
+
+use crate::mc::shard::{chunks, fingerprint, ShardId};
+use crate::mc::{self, StudySummary};
+use crate::report::outdir::{self, Staged};
+use crate::report::{shard, study as report};
+use crate::sim::Backend;
+use crate::study::Study;
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+
+/// How a run is written.
+#[derive(Debug, Clone)]
+pub struct RunPlan {
+    pub out: PathBuf,
+    /// Run only this shard and write a shard folder.
+    pub shard: Option<ShardId>,
+    /// Continue the checkpoints in `OUT.partial/`.
+    pub resume: bool,
+    /// Samples per checkpoint chunk (`None`: [`crate::mc::shard::CHUNK_PLANT_STEPS`]).
+    pub chunk: Option<usize>,
+}
+
+/// The checkpoint folder of a run into `out`: `out` + `.partial`.
+pub fn partial_dir(out: &Path) -> Result<PathBuf> {
+    outdir::sibling(out, "", ".partial")
+}
+
+/// What a finished run did.
+pub struct RunDone {
+    /// The summary (`None` for a shard, which has no report).
+    pub summary: Option<StudySummary>,
+    pub chunks_run: usize,
+    pub chunks_resumed: usize,
+}
+
+/// Checks that need no simulation: `--out` usable (and its staging folder made), and no
+/// partial run in the way unless resuming. Call before any work; returns the staging.
+pub fn prepare(study: &Study, plan: &RunPlan) -> Result<Staged> {
+    let staged = Staged::begin(&plan.out)?;
+    let partial = partial_dir(&plan.out)?;
+    if partial.is_file() {
+        bail!(
+            "{} is a file (the checkpoint folder of --out)",
+            partial.display()
+        );
+    }
+    if partial.is_dir() {
+        let done = finished_chunks(&partial, study)?;
+        if !plan.resume {
+            bail!(
+                "{} holds a partial run ({done} finished chunk(s)); continue it with \
+                 --resume, or delete that folder to start over",
+                partial.display()
+            );
+        }
+    }
+    Ok(staged)
+}
+
+/// Number of finished chunks in `partial` (erroring if they are of another study).
+fn finished_chunks(partial: &Path, study: &Study) -> Result<usize> {
+    let fp = fingerprint(study);
+    let mut n = 0;
+    for e in std::fs::read_dir(partial).with_context(|| format!("reading {}", partial.display()))? {
+        let p = e?.path();
+        if !p.join(shard::MANIFEST).is_file() {
+            continue;
+        }
+        let m = shard::read_manifest(&p).map_err(anyhow::Error::msg)?;
+        if m.fingerprint != fp {
+            bail!(
+                "{} holds a partial run of another study or seed or sample count ('{}', {}); \
+                 delete it or use another --out",
+                partial.display(),
+                m.study,
+                m.fingerprint
+            );
+        }
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// Run `study` (its `study.samples` samples, or one shard of them) on `backend` into
+/// `staged` (from [`prepare`]) with checkpoints, then swap the output in.
+pub fn run_to_folder(
+    study: &Study,
+    backend: &dyn Backend,
+    plan: &RunPlan,
+    staged: Staged,
+    progress: mc::Progress,
+    log: &dyn Fn(&str),
+) -> Result<RunDone> {
+    let n = study.samples;
+    let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
+    let partial = partial_dir(&plan.out)?;
+    std::fs::create_dir_all(&partial).with_context(|| format!("creating {}", partial.display()))?;
+    let fp = fingerprint(study);
+    let plan_chunks = chunks(study, range.clone(), plan.chunk);
+    let per_sample = study.sim.steps * study.controllers.len() as u64;
+    let total = range.len() as u64 * per_sample;
+    let mut dirs = Vec::new();
+    let (mut ran, mut kept) = (0, 0);
+    for c in &plan_chunks {
+        let dir = partial.join(format!("chunk-{}-{}", c.start, c.end));
+        let done = shard::read_manifest(&dir)
+            .ok()
+            .filter(|m| m.fingerprint == fp && m.range == [c.start, c.end]);
+        if done.is_some() {
+            kept += 1;
+        } else {
+            if dir.exists() {
+                std::fs::remove_dir_all(&dir)
+                    .with_context(|| format!("removing the unfinished {}", dir.display()))?;
+            }
+            let base = (c.start - range.start) as u64 * per_sample;
+            let run = mc::run_range(study, n, c.clone(), backend, &|d, _| {
+                progress(base + d, total)
+            })
+            .context("simulation failed")?;
+            shard::write_shard(&dir, study, &run, c.start, None, &|_| {})?;
+            log(&format!(
+                "checkpoint: samples {}..{} done ({})",
+                c.start,
+                c.end,
+                dir.display()
+            ));
+            ran += 1;
+        }
+        dirs.push(dir);
+    }
+    let joined = shard::combine(&dirs, Some(range.clone())).map_err(anyhow::Error::msg)?;
+    let summary = match plan.shard {
+        Some(s) => {
+            shard::write_shard(staged.dir(), study, &joined.run, range.start, Some(s), log)?;
+            None
+        }
+        None => {
+            let summary = mc::summarize(study, &joined.run);
+            report::write_all(study, &joined.run, &summary, staged.dir(), log)?;
+            Some(summary)
+        }
+    };
+    staged.commit()?;
+    std::fs::remove_dir_all(&partial).with_context(|| format!("removing {}", partial.display()))?;
+    Ok(RunDone {
+        summary,
+        chunks_run: ran,
+        chunks_resumed: kept,
+    })
+}
+
+/// `afsmc merge`: check and join the shard folders `args` (or parents of them) and write
+/// what `afsmc run` writes into `out`. Returns the summary and a one-line description.
+pub fn merge(
+    args: &[PathBuf],
+    out: &Path,
+    log: &dyn Fn(&str),
+) -> Result<(Study, StudySummary, String)> {
+    let dirs = shard::shard_dirs(args).map_err(anyhow::Error::msg)?;
+    let out_abs = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
+    for d in &dirs {
+        let da = std::path::absolute(d).unwrap_or_else(|_| d.clone());
+        if da.starts_with(&out_abs) {
+            bail!(
+                "--out: {} contains the shard {} (the output folder is replaced as a whole); \
+                 name another folder",
+                out.display(),
+                d.display()
+            );
+        }
+    }
+    let staged = Staged::begin(out)?;
+    let joined = shard::combine(&dirs, None).map_err(anyhow::Error::msg)?;
+    let what = shard::describe(&joined);
+    let summary = mc::summarize(&joined.study, &joined.run);
+    report::write_all(&joined.study, &joined.run, &summary, staged.dir(), log)?;
+    staged.commit()?;
+    Ok((joined.study, summary, what))
+}
