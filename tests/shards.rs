@@ -268,7 +268,7 @@ fn merge_refuses_bad_shard_sets_with_one_line_naming_the_problem() {
     // The refused merges left the earlier merge as it was.
     assert!(out.join("report.html").is_file());
     // An output folder that holds the shards is refused (it would be replaced).
-    let line = error_line(&merge(&[d.clone()], &d));
+    let line = error_line(&merge(std::slice::from_ref(&d), &d));
     assert!(line.contains("contains the shard"), "{line}");
     let _ = std::fs::remove_dir_all(&d);
 }
