@@ -299,11 +299,9 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
 
 /// `samples.csv`: one row per (controller, sample) with the parameters and every metric.
 pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
-    let mut s = samples_csv_header();
-    for ci in 0..study.controllers.len() {
-        samples_csv_rows(study, run, ci, 0, &mut s);
-    }
-    s
+    let mut v = Vec::new();
+    write_samples_csv(study, run, &mut v).expect("writing to a Vec cannot fail");
+    String::from_utf8(v).expect("the csv is UTF-8")
 }
 
 /// The header line of `samples.csv` (with its newline).
@@ -325,28 +323,60 @@ pub fn samples_csv_header() -> String {
 /// The `samples.csv` rows of controller `ci`, sample ids counted from `first` (a shard
 /// writes its rows with their ids in the whole study).
 pub fn samples_csv_rows(study: &Study, run: &StudyRun, ci: usize, first: usize, s: &mut String) {
+    for i in 0..run.rows.len() {
+        samples_csv_row(study, run, ci, i, first, s);
+    }
+}
+
+/// [`samples_csv`] streamed to `w` (a few MB buffered at a time, not the whole text).
+pub fn write_samples_csv(
+    study: &Study,
+    run: &StudyRun,
+    w: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    let mut s = samples_csv_header();
+    for ci in 0..study.controllers.len() {
+        for i in 0..run.rows.len() {
+            samples_csv_row(study, run, ci, i, 0, &mut s);
+            if s.len() > 1 << 22 {
+                w.write_all(s.as_bytes())?;
+                s.clear();
+            }
+        }
+    }
+    w.write_all(s.as_bytes())
+}
+
+/// Row `i` (sample `first + i`) of controller `ci`.
+fn samples_csv_row(
+    study: &Study,
+    run: &StudyRun,
+    ci: usize,
+    i: usize,
+    first: usize,
+    s: &mut String,
+) {
     use std::fmt::Write;
     let names = crate::sim::metrics::METRIC_NAMES;
     let c = &study.controllers[ci];
-    for (i, row) in run.rows.iter().enumerate() {
-        let r = &run.records[ci][i];
-        let _ = write!(s, "{},{}", c.name.replace(',', ";"), first + i);
-        for v in row {
-            let _ = write!(s, ",{v:e}");
-        }
-        let _ = write!(
-            s,
-            ",{},{}",
-            r.diverged as u8,
-            r.diverged_at.map(|t| format!("{t}")).unwrap_or_default()
-        );
-        for m in names {
-            if r.diverged {
-                s.push(',');
-            } else {
-                let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
-            }
-        }
-        s.push('\n');
+    let row = &run.rows[i];
+    let r = &run.records[ci][i];
+    let _ = write!(s, "{},{}", c.name.replace(',', ";"), first + i);
+    for v in row {
+        let _ = write!(s, ",{v:e}");
     }
+    let _ = write!(
+        s,
+        ",{},{}",
+        r.diverged as u8,
+        r.diverged_at.map(|t| format!("{t}")).unwrap_or_default()
+    );
+    for m in names {
+        if r.diverged {
+            s.push(',');
+        } else {
+            let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
+        }
+    }
+    s.push('\n');
 }

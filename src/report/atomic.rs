@@ -15,6 +15,15 @@ static COUNTER: AtomicU64 = AtomicU64::new(0);
 /// `rename` never crosses a file system), are `sync_all`ed, and the temporary file is
 /// renamed over `path`. On error the temporary file is removed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    write_atomic_with(path, &mut |w| w.write_all(bytes))
+}
+
+/// [`write_atomic`] of what `fill` writes (through a buffer), for a file too large to hold
+/// in memory as a whole.
+pub fn write_atomic_with(
+    path: &Path,
+    fill: &mut dyn FnMut(&mut dyn Write) -> io::Result<()>,
+) -> io::Result<()> {
     let name = path.file_name().ok_or_else(|| {
         io::Error::new(
             io::ErrorKind::InvalidInput,
@@ -33,8 +42,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
         COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
     let result = (|| {
-        let mut file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-        file.write_all(bytes)?;
+        let file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
+        let mut buf = io::BufWriter::with_capacity(1 << 20, file);
+        fill(&mut buf)?;
+        let file = buf.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;
         drop(file);
         fs::rename(&tmp, path)

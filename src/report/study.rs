@@ -1808,7 +1808,13 @@ pub fn write_all(
     };
     let toml = study.resolved_toml();
     put("study.resolved.toml", &toml)?;
-    put("samples.csv", &mc::samples_csv(study, run))?;
+    {
+        // Streamed: at 10⁶ samples the text is about 1 GB (issue 12).
+        let p = out.join("samples.csv");
+        crate::report::atomic::write_atomic_with(&p, &mut |w| mc::write_samples_csv(study, run, w))
+            .with_context(|| format!("writing {}", p.display()))?;
+        log(&format!("wrote {}", p.display()));
+    }
 
     log("replaying the worst cases in f64 on the CPU");
     let replays = replay_worst(study, run, summary)?;
