@@ -341,7 +341,7 @@ fn cmd_run(
         .collect();
     interrupt::on_interrupt(format!(
         "\nafsmc: interrupted: {} was left as it was (the new run is not swapped in); \
-         finished chunks are kept in {}; to continue: {} --resume\n",
+         finished checkpoint chunks, if any, are kept in {}; to continue: {} --resume\n",
         out.display(),
         partial.display(),
         again.join(" ")

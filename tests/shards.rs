@@ -312,6 +312,7 @@ fn a_run_killed_between_any_two_files_leaves_one_run_in_its_folder() {
         .map(|s| s.to_string())
         .collect();
     assert!(files.len() >= 5, "{err}");
+    let mut old_kept = 0;
     for (i, file) in files.iter().enumerate() {
         // The folder holds a complete old run (and a stale figure of an even older one).
         let _ = std::fs::remove_dir_all(&out);
@@ -341,23 +342,24 @@ fn a_run_killed_between_any_two_files_leaves_one_run_in_its_folder() {
         let status = child.wait().unwrap();
         assert!(seen, "never saw {probe_name}");
         let killed = !status.success();
+        // One run, whole: the old one (with its stale figure), or the new one (a kill that
+        // landed after the swap) without it.
         let (a, b, c) = which_run(&out);
-        if killed {
-            assert_eq!(
-                (a, b, c.as_str()),
-                (6, 6, "samples = 6"),
-                "killed after {probe_name}"
-            );
-            assert!(out.join("figures/stale.png").is_file());
+        let stale = out.join("figures/stale.png").is_file();
+        if (a, b, c.as_str(), stale) == (6, 6, "samples = 6", true) {
+            assert!(killed, "a finished run left the old folder");
+            old_kept += 1;
         } else {
             assert_eq!(
-                (a, b, c.as_str()),
-                (10, 10, "samples = 10"),
-                "after {probe_name}"
+                (a, b, c.as_str(), stale),
+                (10, 10, "samples = 10", false),
+                "killed = {killed} after {probe_name}"
             );
         }
         eprintln!("killed after file {i} ({probe_name}): killed = {killed}");
     }
+    // Most kills land before the swap (else the test proves little).
+    assert!(old_kept * 2 >= files.len(), "{old_kept} of {}", files.len());
     // An uninterrupted run replaces the whole folder: no stale figure survives.
     let _ = std::fs::remove_dir_all(d.join("out.partial"));
     ok(run(&new, &out, &[]));

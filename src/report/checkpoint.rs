@@ -8,7 +8,8 @@
 //! writer ([`study::write_all`], or [`shard::write_shard`] for a shard) and swapped in, and
 //! `NAME.partial/` is removed. After a kill, `--resume` reruns only the chunks without a
 //! valid `shard.json`; since a chunk's records equal the same rows of an uninterrupted run
-//! (every plant is simulated on its own), the result is the same run.
+//! (every plant is simulated on its own), the result is the same run. A run of one chunk
+//! writes no checkpoint (nothing would follow it) and keeps its records in memory.
 
 use crate::mc::shard::{chunks, fingerprint, ShardId};
 use crate::mc::{self, StudySummary};
@@ -105,11 +106,24 @@ pub fn run_to_folder(
     let n = study.samples;
     let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
     let partial = partial_dir(&plan.out)?;
-    std::fs::create_dir_all(&partial).with_context(|| format!("creating {}", partial.display()))?;
     let fp = fingerprint(study);
     let plan_chunks = chunks(study, range.clone(), plan.chunk);
     let per_sample = study.sim.steps * study.controllers.len() as u64;
     let total = range.len() as u64 * per_sample;
+    // One chunk: nothing would follow a checkpoint, so keep the run in memory (a kill loses
+    // it either way) and skip writing and rereading it.
+    if plan_chunks.len() <= 1 && !plan.resume {
+        let run = mc::run_range(study, n, range.clone(), backend, progress)
+            .context("simulation failed")?;
+        let summary = finish(study, &run, range.start, plan.shard, &staged, log)?;
+        staged.commit()?;
+        return Ok(RunDone {
+            summary,
+            chunks_run: 1,
+            chunks_resumed: 0,
+        });
+    }
+    std::fs::create_dir_all(&partial).with_context(|| format!("creating {}", partial.display()))?;
     let mut dirs = Vec::new();
     let (mut ran, mut kept) = (0, 0);
     for c in &plan_chunks {
@@ -141,23 +155,36 @@ pub fn run_to_folder(
         dirs.push(dir);
     }
     let joined = shard::combine(&dirs, Some(range.clone())).map_err(anyhow::Error::msg)?;
-    let summary = match plan.shard {
-        Some(s) => {
-            shard::write_shard(staged.dir(), study, &joined.run, range.start, Some(s), log)?;
-            None
-        }
-        None => {
-            let summary = mc::summarize(study, &joined.run);
-            report::write_all(study, &joined.run, &summary, staged.dir(), log)?;
-            Some(summary)
-        }
-    };
+    let summary = finish(study, &joined.run, range.start, plan.shard, &staged, log)?;
     staged.commit()?;
     std::fs::remove_dir_all(&partial).with_context(|| format!("removing {}", partial.display()))?;
     Ok(RunDone {
         summary,
         chunks_run: ran,
         chunks_resumed: kept,
+    })
+}
+
+/// Write the run of samples `first..` into the staging folder: a shard folder, or (whole
+/// study) what `afsmc run` writes.
+fn finish(
+    study: &Study,
+    run: &mc::StudyRun,
+    first: usize,
+    shard: Option<ShardId>,
+    staged: &Staged,
+    log: &dyn Fn(&str),
+) -> Result<Option<StudySummary>> {
+    Ok(match shard {
+        Some(s) => {
+            shard::write_shard(staged.dir(), study, run, first, Some(s), log)?;
+            None
+        }
+        None => {
+            let summary = mc::summarize(study, run);
+            report::write_all(study, run, &summary, staged.dir(), log)?;
+            Some(summary)
+        }
     })
 }
 
