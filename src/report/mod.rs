@@ -8,6 +8,8 @@
 //!   file or the complete one.
 //! - [`provenance`]: version, commit, date, backend and command line of every report.
 //! - [`study`]: the output of a Monte Carlo study (summary.json, figures, report.md/html).
+//! - [`shard`], [`checkpoint`], [`outdir`]: shard folders and `merge`, checkpoints and
+//!   `--resume`, and the output folder swapped in as one consistent set.
 
 pub mod atomic;
 pub mod plot;
@@ -15,3 +17,7 @@ pub mod progress;
 pub mod provenance;
 pub mod reproduce;
 pub mod study;
+// Issue 12: shard folders, checkpoints and resume, the output folder as one set.
+pub mod checkpoint;
+pub mod outdir;
+pub mod shard;
