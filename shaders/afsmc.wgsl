@@ -18,7 +18,7 @@ const NSETS: u32 = 5u;
 // e (2), ė (2), Δθ (2 × 5), Δμ̂ (1): `sim::NY`.
 const NY: u32 = 15u;
 // Metric quantities: `sim::metrics::NQ`.
-const NQ: u32 = 14u;
+const NQ: u32 = 16u;
 // Blocked sums flush every BLOCK steps by global step index: `sim::BLOCK`.
 const BLOCK: u32 = 1024u;
 // Invocations per workgroup; `sim::gpu::shader_with_workgroup_size` rewrites this line.
@@ -42,6 +42,11 @@ const Q_VY: u32 = 10u;
 const Q_VN: u32 = 11u;
 const Q_DTAU1: u32 = 12u;
 const Q_DTAU2: u32 = 13u;
+// Issue 11: 1 while joint i's applied torque sits at its limit.
+const Q_SAT1: u32 = 14u;
+const Q_SAT2: u32 = 15u;
+// Twin: `model::digital::MAX_DELAY`.
+const MAX_DELAY: u32 = 4u;
 
 const KIND_SMC_FIXED: u32 = 0u;
 const KIND_SMC_FUZZY: u32 = 1u;
@@ -67,6 +72,19 @@ struct Plant {
     dist_phase: array<f32, 2>,
     e0: array<f32, 2>,
     ed0: array<f32, 2>,
+    // The digital implementation (issue 11; twin: the last fields of `model::Plant`).
+    tau_max: array<f32, 2>,
+    sat_level: array<f32, 2>,
+    rate_step: array<f32, 2>,
+    quantum: array<f32, 2>,
+    inv_quantum: array<f32, 2>,
+    noise_q: array<f32, 2>,
+    noise_qd: array<f32, 2>,
+    vel_diff: f32,
+    inv_t_ctrl: f32,
+    vel_alpha: f32,
+    delay: f32,
+    noise_key: array<f32, 2>,
 }
 
 // Twin: `control::Gains<f32>`.
@@ -91,13 +109,17 @@ struct State {
     prev_tau: array<f32, 2>,
     diverged: f32,
     t_div: f32,
-    max: array<f32, 14>,
-    sum_hi: array<f32, 14>,
-    sum_lo: array<f32, 14>,
-    sq_hi: array<f32, 14>,
-    sq_lo: array<f32, 14>,
+    max: array<f32, 16>,
+    sum_hi: array<f32, 16>,
+    sum_lo: array<f32, 16>,
+    sq_hi: array<f32, 16>,
+    sq_lo: array<f32, 16>,
     dist: array<f32, 2>,
     _pad: array<f32, 1>,
+    // The digital implementation's state (issue 11; twin: the last fields of `sim::State`).
+    meas_prev: array<f32, 2>,
+    vel_filt: array<f32, 2>,
+    delay_line: array<f32, 8>,
 }
 
 // Twin: `model::kinematics::RefSample<f32>`.
@@ -443,6 +465,147 @@ fn stage_time(k: u32, half: bool, dt: f32) -> f32 {
     return kk * dt;
 }
 
+// ---------------------------------------------------------------------------------------
+// Measurement noise (twin: `sim::noise`): 32-bit integer operations only, so both sides
+// draw the same bits. The section between the markers is also compiled alone, with a
+// probe entry point, by `sim::gpu::probe` (the CPU/GPU bit-equality test).
+// NOISE BEGIN
+
+// Twin: `noise::mix` (lowbias32).
+fn noise_mix(x0: u32) -> u32 {
+    var x = x0;
+    x ^= x >> 16u;
+    x = x * 0x7feb352du;
+    x ^= x >> 15u;
+    x = x * 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
+}
+
+// Twin: `noise::tick_base`.
+fn noise_tick_base(key: u32, tick: u32) -> u32 {
+    return noise_mix(key ^ noise_mix(tick + 0x2c1b3c6du));
+}
+
+// Twin: `noise::normal`: twelve 16-bit uniforms summed, centred, scaled by 2^-16 (exact).
+fn noise_normal(base: u32, ch: u32) -> f32 {
+    var s = 0u;
+    for (var j = 0u; j < 6u; j = j + 1u) {
+        let w = noise_mix(base + (ch * 6u + j + 1u) * 0x9e3779b9u);
+        s += (w & 0xffffu) + (w >> 16u);
+    }
+    return f32(i32(s) - 393210i) * 0.0000152587890625;
+}
+// NOISE END
+
+// ---------------------------------------------------------------------------------------
+// The actuator and sensor stage (twin: `sim::digital`).
+
+// Twin: `digital::clamp_sym`.
+fn clamp_sym(x: f32, lim: f32) -> f32 {
+    return rmin(rmax(x, -lim), lim);
+}
+
+// Twin: `digital::saturate`.
+fn saturate(p: Plant, tau: array<f32, 2>) -> array<f32, 2> {
+    var o = tau;
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        o[i] = select(tau[i], clamp_sym(tau[i], p.tau_max[i]), p.tau_max[i] > 0.0);
+    }
+    return o;
+}
+
+// Twin: `digital::saturated`.
+fn saturated(p: Plant, tau: f32, i: u32) -> f32 {
+    return select(0.0, 1.0, p.tau_max[i] > 0.0 && !(abs(tau) < p.sat_level[i]));
+}
+
+// Twin: `digital::Measured`.
+struct Measured {
+    e: array<f32, 2>,
+    ed: array<f32, 2>,
+    q: array<f32, 2>,
+    v: array<f32, 2>,
+}
+
+// Twin: `digital::measure`.
+fn digital_measure(
+    p: Plant,
+    st: ptr<function, State>,
+    r0: RefSample,
+    e: array<f32, 2>,
+    ed: array<f32, 2>,
+    tick: u32,
+) -> Measured {
+    let z = 0.0;
+    let half = 0.5;
+    let first = tick == 0u;
+    let key = u32(p.noise_key[0]) | (u32(p.noise_key[1]) << 16u);
+    let base = noise_tick_base(key, tick);
+    var zq = array<f32, 2>(z, z);
+    if (p.noise_q[0] > z || p.noise_q[1] > z) {
+        zq = array<f32, 2>(noise_normal(base, 0u), noise_normal(base, 1u));
+    }
+    var zqd = array<f32, 2>(z, z);
+    if (p.noise_qd[0] > z || p.noise_qd[1] > z) {
+        zqd = array<f32, 2>(noise_normal(base, 2u), noise_normal(base, 3u));
+    }
+    var out = Measured(e, ed, array<f32, 2>(z, z), array<f32, 2>(z, z));
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        let q_true = r0.q[i] + e[i];
+        let qd_true = r0.qd[i] + ed[i];
+        let q_noisy = q_true + p.noise_q[i] * zq[i];
+        let quantized = p.quantum[i] * floor(q_noisy * p.inv_quantum[i] + half);
+        let q_m = select(q_noisy, quantized, p.quantum[i] > z);
+        let pos_on = p.quantum[i] > z || p.noise_q[i] > z;
+        out.e[i] = select(e[i], q_m - r0.q[i], pos_on);
+        out.q[i] = q_m;
+        let qd_noisy = qd_true + p.noise_qd[i] * zqd[i];
+        let ed_exact = select(ed[i], qd_noisy - r0.qd[i], p.noise_qd[i] > z);
+        var v_raw = qd_true;
+        var filtered = qd_true;
+        if (!first) {
+            v_raw = (q_m - (*st).meas_prev[i]) * p.inv_t_ctrl;
+            filtered = (*st).vel_filt[i] + p.vel_alpha * (v_raw - (*st).vel_filt[i]);
+        }
+        let v = select(v_raw, filtered, p.vel_alpha < 1.0);
+        out.v[i] = v;
+        out.ed[i] = select(ed_exact, v - r0.qd[i], p.vel_diff > half);
+    }
+    return out;
+}
+
+// Twin: `digital::actuate`: delay line, saturation, rate limit; returns the new held torque.
+fn digital_actuate(
+    p: Plant,
+    line: ptr<function, array<f32, 8>>,
+    held: array<f32, 2>,
+    tau_cmd: array<f32, 2>,
+) -> array<f32, 2> {
+    var out = tau_cmd;
+    for (var j = 0u; j < MAX_DELAY; j = j + 1u) {
+        let fj = f32(j);
+        let lag = p.delay > fj + 0.5 && p.delay < fj + 1.5;
+        for (var i = 0u; i < 2u; i = i + 1u) {
+            out[i] = select(out[i], (*line)[2u * j + i], lag);
+        }
+    }
+    for (var j = MAX_DELAY - 1u; j >= 1u; j = j - 1u) {
+        for (var i = 0u; i < 2u; i = i + 1u) {
+            (*line)[2u * j + i] = (*line)[2u * (j - 1u) + i];
+        }
+    }
+    (*line)[0] = tau_cmd[0];
+    (*line)[1] = tau_cmd[1];
+    let sat = saturate(p, out);
+    var next = sat;
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        let limited = held[i] + clamp_sym(sat[i] - held[i], p.rate_step[i]);
+        next[i] = select(sat[i], limited, p.rate_step[i] > 0.0);
+    }
+    return next;
+}
+
 // Twin: `sim::deriv`. `use_held` stands for `held = Some(τ)` (sampled mode): the law is not
 // evaluated and the adaptive rates are 0.
 fn deriv(
@@ -471,7 +634,7 @@ fn deriv(
             }
         }
         dy[NY - 1u] = out.dmu;
-        tau = out.tau;
+        tau = saturate(plant, out.tau);
     }
     let qdd = accel(plant, pose, qdot, tau, d);
     dy[0] = ed[0];
@@ -512,18 +675,26 @@ fn step(
     let t1 = stage_time(k + 1u, false, c.dt);
     var y0 = (*st).y;
     var held = (*st).held;
+    var line = (*st).delay_line;
+    var meas_q = (*st).meas_prev;
+    var meas_v = (*st).vel_filt;
     let sampled = c.every > 0u;
     if (sampled) {
         if (k % c.every == 0u) {
-            // The digital controller samples the state, holds its torque, and updates its
-            // adaptive states at its own rate (forward Euler).
-            let e = array<f32, 2>(y0[0], y0[1]);
-            let ed = array<f32, 2>(y0[2], y0[3]);
+            // The digital controller measures the state (sensor stage), holds its torque
+            // (actuator stage), and updates its adaptive states at its own rate (forward
+            // Euler). With every effect off the stage returns the true e, ė and the torque.
+            let tick = k / c.every;
+            let m = digital_measure(plant, st, r0, array<f32, 2>(y0[0], y0[1]), array<f32, 2>(y0[2], y0[3]), tick);
+            let e = m.e;
+            let ed = m.ed;
             let q = array<f32, 2>(r0.q[0] + e[0], r0.q[1] + e[1]);
             let qdot = array<f32, 2>(r0.qd[0] + ed[0], r0.qd[1] + ed[1]);
             let pose = pose_new(q);
             let out = control_law(c.kind, g, adapt_of(g, y0), pose, qdot, e, ed, r0);
-            held = out.tau;
+            held = digital_actuate(plant, &line, (*st).held, out.tau);
+            meas_q = m.q;
+            meas_v = m.v;
             for (var i = 0u; i < 2u; i = i + 1u) {
                 for (var l = 0u; l < NSETS; l = l + 1u) {
                     let j = 4u + i * NSETS + l;
@@ -580,7 +751,7 @@ fn step(
     if (!first) {
         dtau = array<f32, 2>(abs(tau[0] - (*st).prev_tau[0]), abs(tau[1] - (*st).prev_tau[1]));
     }
-    var qv: array<f32, 14>;
+    var qv: array<f32, 16>;
     qv[Q_E1] = abs(e[0]);
     qv[Q_E2] = abs(e[1]);
     qv[Q_ED1] = abs(ed[0]);
@@ -595,6 +766,8 @@ fn step(
     qv[Q_VN] = sqrt(dv.x * dv.x + dv.y * dv.y);
     qv[Q_DTAU1] = dtau[0];
     qv[Q_DTAU2] = dtau[1];
+    qv[Q_SAT1] = saturated(plant, tau[0], 0u);
+    qv[Q_SAT2] = saturated(plant, tau[1], 1u);
     let flush = (k + 1u) % BLOCK == 0u;
     for (var j = 0u; j < NQ; j = j + 1u) {
         let x = qv[j];
@@ -618,6 +791,11 @@ fn step(
         (*st).prev_tau[i] = select((*st).prev_tau[i], tau[i], keep);
         (*st).held[i] = select((*st).held[i], held[i], keep);
         (*st).dist[i] = select((*st).dist[i], dist1[i], keep);
+        (*st).meas_prev[i] = select((*st).meas_prev[i], meas_q[i], keep);
+        (*st).vel_filt[i] = select((*st).vel_filt[i], meas_v[i], keep);
+    }
+    for (var j = 0u; j < 2u * MAX_DELAY; j = j + 1u) {
+        (*st).delay_line[j] = select((*st).delay_line[j], line[j], keep);
     }
 }
 

@@ -71,7 +71,8 @@ fn plant_layout() {
         "Plant",
         size_of::<Plant<f32>>(),
         fields!(Plant<f32>; dynamics, viscous, coulomb, coulomb_vs, dist_amp, dist_freq,
-            dist_phase, e0, ed0),
+            dist_phase, e0, ed0, tau_max, sat_level, rate_step, quantum, inv_quantum, noise_q,
+            noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key),
     );
 }
 
@@ -91,7 +92,7 @@ fn state_layout() {
         "State",
         size_of::<State<f32>>(),
         fields!(State<f32>; y, held, prev_tau, diverged, t_div, max, sum_hi, sum_lo, sq_hi,
-            sq_lo, dist, _pad),
+            sq_lo, dist, _pad, meas_prev, vel_filt, delay_line),
     );
 }
 
@@ -138,6 +139,18 @@ fn shader_constants_match() {
     has(&format!("const NSETS: u32 = {}u;", afsmc::control::NSETS));
     has(&format!("const NY: u32 = {}u;", afsmc::sim::NY));
     has(&format!("const NQ: u32 = {}u;", afsmc::sim::NQ));
+    has(&format!(
+        "const MAX_DELAY: u32 = {}u;",
+        afsmc::model::digital::MAX_DELAY
+    ));
+    has(&format!(
+        "const Q_SAT1: u32 = {}u;",
+        afsmc::sim::metrics::q::SAT1
+    ));
+    has(&format!(
+        "const Q_SAT2: u32 = {}u;",
+        afsmc::sim::metrics::q::SAT2
+    ));
     has(&format!("const BLOCK: u32 = {}u;", afsmc::sim::BLOCK));
     has(&format!(
         "const WORKGROUP_SIZE: u32 = {}u;",

@@ -611,3 +611,157 @@ fn study_summary_is_the_same_on_both_backends() {
     }
     println!("study summary, GPU vs CPU-f32: worst relative difference {worst:.2e}");
 }
+
+// ---------------------------------------------------------------------------------------
+// The digital implementation (issue 11): each effect on the GPU against cpu-f32, on the
+// softened sampled loop of `parity_sampled` (every 5 steps, T = 0.5 ms), 0.5 s.
+
+fn digital_batch(seed: u64, f: impl Fn(usize, &mut afsmc::model::digital::DigitalSpec)) -> Batch {
+    let mut b = batch(
+        ControllerKind::Afsmc,
+        Mode::Sampled { every: 5 },
+        0.5,
+        seed,
+        false,
+    );
+    let g = &mut b.controllers[0].gains;
+    g.a = [20.0, 20.0];
+    g.theta0 = g.theta0.map(|r| r.map(|x| 0.1 * x));
+    g.mu0 = 0.2;
+    for (i, p) in b.plants.iter_mut().enumerate() {
+        p.digital.noise_key = afsmc::sim::noise::key(seed, i as u64);
+        f(i, &mut p.digital);
+    }
+    b
+}
+
+fn digital_parity(label: &str, b: &Batch, tol: f64) {
+    let Some(ctx) = gpu() else { return };
+    let g = run_gpu(&ctx, b, &GpuOptions::default());
+    let c = run_cpu(b, Precision::F32);
+    compare(
+        &format!("gpu vs cpu-f32 (digital: {label})"),
+        b,
+        &g,
+        &c,
+        tol,
+    );
+}
+
+#[test]
+fn digital_parity_saturation_and_rate_limit() {
+    // Limits that bind (the unlimited peak is ~8 N·m on joint 1).
+    let b = digital_batch(21, |_, d| {
+        d.tau_max = [5.0, 3.0];
+        d.rate_max = [4000.0, 4000.0];
+    });
+    digital_parity("τ_max, rate limit", &b, 1e-5);
+}
+
+#[test]
+fn digital_parity_quantization() {
+    let b = digital_batch(22, |_, d| d.counts = [4096.0, 65536.0]);
+    digital_parity("2^12 / 2^16 counts", &b, 1e-4);
+}
+
+#[test]
+fn digital_parity_noise_and_velocity() {
+    let b = digital_batch(23, |_, d| {
+        d.noise_q = [1e-4, 1e-4];
+        d.noise_qd = [1e-2, 1e-2];
+    });
+    digital_parity("noise on q and q̇", &b, 1e-5);
+    let b = digital_batch(24, |_, d| {
+        d.velocity = afsmc::model::digital::VelocityEstimate::Difference;
+        d.vel_cutoff = 400.0;
+        d.noise_q = [5e-5, 5e-5];
+    });
+    // The difference quotient turns one f32 ulp of q (1.2e-7 rad) into 2.4e-4 rad/s at
+    // T = 0.5 ms, which the sliding-mode law amplifies. Measured worst 1.3e-3 (llvmpipe GL).
+    digital_parity("differenced, filtered velocity", &b, 1e-2);
+}
+
+#[test]
+fn digital_parity_delay_and_everything() {
+    let b = digital_batch(25, |i, d| d.delay = (i % 3) as u32);
+    digital_parity("delay 0, 1, 2", &b, 1e-5);
+    let every = |counts: f64| {
+        digital_batch(26, move |_, d| {
+            d.tau_max = [6.0, 4.0];
+            d.rate_max = [8000.0, 8000.0];
+            d.counts = [counts, counts];
+            d.noise_q = [1e-4, 1e-4];
+            d.velocity = afsmc::model::digital::VelocityEstimate::Difference;
+            d.vel_cutoff = 500.0;
+            d.delay = 1;
+        })
+    };
+    // Without the encoder: per plant. Measured worst 1.2e-2 on joint2.sat (a count of
+    // saturated steps: 0.336 vs 0.332, a few ticks of 1000 that sit at the limit on one
+    // side only), 2.5e-4 on Δθ: bound 5e-2.
+    digital_parity("every effect but the encoder", &every(0.0), 5e-2);
+    // With it, a reading within an ulp of a code boundary rounds to neighbouring codes on
+    // the two backends: a quantum (9.6e-5 rad at 2^16) in q and Δ/T = 0.19 rad/s in the
+    // differenced velocity for that tick, so single trajectories part (measured: up to 14 %
+    // on a plant's mean |e2|). Both are valid runs of a discontinuous loop; what must agree
+    // is the batch: the diverged flags exactly, each metric's mean over the 256 plants
+    // within 2 %.
+    let Some(ctx) = gpu() else { return };
+    let b = every(65536.0);
+    let g = run_gpu(&ctx, &b, &GpuOptions::default());
+    let c = run_cpu(&b, Precision::F32);
+    let mut worst = (0.0f64, String::new());
+    for (i, (x, y)) in g.iter().zip(&c).enumerate() {
+        assert_eq!(x.diverged, y.diverged, "plant {i}: diverged flag");
+    }
+    for (j, (name, _)) in g[0].all().into_iter().enumerate() {
+        let mean = |m: &[Metrics]| m.iter().map(|r| r.all()[j].1).sum::<f64>() / m.len() as f64;
+        let (a, b) = (mean(&g), mean(&c));
+        let rel = (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
+        if rel > worst.0 {
+            worst = (rel, name.to_string());
+        }
+        assert!(
+            rel <= 0.02 || (a - b).abs() < FLOOR,
+            "batch mean of {name}: gpu {a:e} vs cpu {b:e}"
+        );
+    }
+    println!(
+        "gpu vs cpu-f32 (digital: every effect): worst batch-mean difference {:.3e} ({})",
+        worst.0, worst.1
+    );
+}
+
+#[test]
+fn digital_noise_is_the_same_on_both_backends_and_any_split() {
+    let Some(ctx) = gpu() else { return };
+    // The generator itself: the kernel's deviates equal sim::noise's, bit for bit.
+    let draws: Vec<[u32; 3]> = (0..4096u32)
+        .map(|i| [afsmc::sim::noise::key(7, (i / 64) as u64), i % 1000, i % 4])
+        .collect();
+    let g = ctx.noise_probe(&draws).expect("noise probe");
+    for (d, z) in draws.iter().zip(&g) {
+        let c = afsmc::sim::noise::normal(afsmc::sim::noise::tick_base(d[0], d[1]), d[2]);
+        assert_eq!(z.to_bits(), c.to_bits(), "draw {d:?}: gpu {z} vs cpu {c}");
+    }
+    // In the step: noisy plants give bitwise the same results in chunks and sub-batches.
+    let b = digital_batch(27, |_, d| {
+        d.noise_q = [1e-4, 1e-4];
+        d.noise_qd = [1e-2, 1e-2];
+    });
+    let all = GpuOptions {
+        chunk_steps: b.steps as u32,
+        ..Default::default()
+    };
+    let reference = run_gpu(&ctx, &b, &all);
+    let split = GpuOptions {
+        chunk_steps: 333,
+        max_plants_per_dispatch: Some(100),
+        ..Default::default()
+    };
+    identical(
+        "noisy: chunks of 333, 3 sub-batches",
+        &run_gpu(&ctx, &b, &split),
+        &reference,
+    );
+}

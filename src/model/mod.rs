@@ -14,6 +14,7 @@
 //! This module knows nothing of controllers. The controller's own model (`M̂`, `Ĉ`, `Ĝ`) is
 //! another [`Dyn`] built from the parameters the controller believes.
 
+pub mod digital;
 pub mod kinematics;
 
 use crate::real::Real;
@@ -317,6 +318,31 @@ pub struct Plant<T> {
     /// Initial error `e(0) = q(0) − q_d(0)`, rad, and `ė(0)`, rad/s.
     pub e0: [T; 2],
     pub ed0: [T; 2],
+    // --- The digital implementation (issue 11): actuator and sensor, see `digital` and
+    // `sim::digital`. Each 0 is "off" (and then the step is bit-identical to no stage).
+    /// Torque saturation per joint, N·m (0: none).
+    pub tau_max: [T; 2],
+    /// `τ_max (1 − 10⁻⁶)`: |τ| at or above it counts as saturated (the RK4-weighted torque
+    /// of a saturated step can round an ulp below τ_max).
+    pub sat_level: [T; 2],
+    /// Largest change of the held torque per control period, N·m (`r_max · T`; 0: none).
+    pub rate_step: [T; 2],
+    /// Encoder quantum `2π/counts`, rad (0: exact), and its inverse.
+    pub quantum: [T; 2],
+    pub inv_quantum: [T; 2],
+    /// Noise standard deviations on the measured position (rad) and velocity (rad/s).
+    pub noise_q: [T; 2],
+    pub noise_qd: [T; 2],
+    /// 1: the controller's velocity is the backward difference of measured positions.
+    pub vel_diff: T,
+    /// `1/T`, 1/s (the difference quotient; 0 in continuous mode).
+    pub inv_t_ctrl: T,
+    /// Low-pass coefficient `α = 1 − exp(−2π f_c T)` (1: no filter).
+    pub vel_alpha: T,
+    /// Computation delay in control periods (an integer, 0..=`digital::MAX_DELAY`).
+    pub delay: T,
+    /// The noise key's 16-bit halves `[lo, hi]` (exact in f32).
+    pub noise_key: [T; 2],
 }
 
 impl<T: Real> Plant<T> {
@@ -376,6 +402,8 @@ pub struct PlantSpec {
     pub dist_phase: [f64; 2],
     pub e0: [f64; 2],
     pub ed0: [f64; 2],
+    // --- The digital implementation (issue 11).
+    pub digital: digital::DigitalSpec,
 }
 
 impl PlantSpec {
@@ -391,11 +419,30 @@ impl PlantSpec {
             dist_phase: [0.0, 0.0],
             e0: [0.0; 2],
             ed0: [0.0; 2],
+            digital: digital::DigitalSpec::default(),
         }
     }
 
+    /// The plant in `T` for a continuous-mode run (no control period: the sampled-only
+    /// effects have nothing to act on). Backends use [`Self::to_at`] through `Batch::plant`.
     pub fn to<T: Real>(&self) -> Plant<T> {
+        self.to_at(0.0)
+    }
+
+    /// The plant in `T` with the digital controller's period `t_ctrl`, s (0 = continuous):
+    /// the per-period quantities are computed here, in f64, and rounded once.
+    pub fn to_at<T: Real>(&self, t_ctrl: f64) -> Plant<T> {
         let c2 = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
+        let dg = &self.digital;
+        let per_joint = |f: &dyn Fn(usize) -> f64| [T::c(f(0)), T::c(f(1))];
+        let quantum = |i: usize| {
+            if dg.counts[i] > 0.0 {
+                std::f64::consts::TAU / dg.counts[i]
+            } else {
+                0.0
+            }
+        };
+        let key = dg.noise_key_halves();
         Plant {
             dynamics: self.arm.dyn_coeffs().to(),
             viscous: c2(self.viscous),
@@ -406,6 +453,32 @@ impl PlantSpec {
             dist_phase: c2(self.dist_phase),
             e0: c2(self.e0),
             ed0: c2(self.ed0),
+            tau_max: c2(dg.tau_max),
+            sat_level: per_joint(&|i| dg.tau_max[i] * (1.0 - 1e-6)),
+            rate_step: per_joint(&|i| dg.rate_max[i] * t_ctrl),
+            quantum: per_joint(&quantum),
+            inv_quantum: per_joint(&|i| {
+                let q = quantum(i);
+                if q > 0.0 {
+                    1.0 / q
+                } else {
+                    0.0
+                }
+            }),
+            noise_q: c2(dg.noise_q),
+            noise_qd: c2(dg.noise_qd),
+            vel_diff: T::c(match dg.velocity {
+                digital::VelocityEstimate::Exact => 0.0,
+                digital::VelocityEstimate::Difference => 1.0,
+            }),
+            inv_t_ctrl: T::c(if t_ctrl > 0.0 { 1.0 / t_ctrl } else { 0.0 }),
+            vel_alpha: T::c(if dg.vel_cutoff > 0.0 {
+                1.0 - (-std::f64::consts::TAU * dg.vel_cutoff * t_ctrl).exp()
+            } else {
+                1.0
+            }),
+            delay: T::c(dg.delay as f64),
+            noise_key: [T::c(key[0]), T::c(key[1])],
         }
     }
 
@@ -445,6 +518,7 @@ impl PlantSpec {
                 self.coulomb_vs
             ));
         }
+        self.digital.validate(prefix)?;
         Ok(())
     }
 }

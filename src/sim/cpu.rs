@@ -123,7 +123,7 @@ pub fn run_scalar<T: Real>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Ve
     (0..batch.plants.len())
         .into_par_iter()
         .map(|i| {
-            let plant = batch.plants[i].to::<T>();
+            let plant = batch.plant::<T>(i);
             let gains = batch.controller_for(i).to::<T>();
             let st = run_plant(&c, &plant, &gains, &refs, |r| *r, batch.steps);
             let d = done.fetch_add(batch.steps, Ordering::Relaxed) + batch.steps;
@@ -237,7 +237,7 @@ where
         .into_par_iter()
         .map(|g| {
             let idx: Vec<usize> = (0..lanes).map(|l| (g * lanes + l).min(n - 1)).collect();
-            let ps: Vec<Plant<f32>> = idx.iter().map(|&i| batch.plants[i].to::<f32>()).collect();
+            let ps: Vec<Plant<f32>> = idx.iter().map(|&i| batch.plant::<f32>(i)).collect();
             let gs: Vec<Gains<f32>> = idx
                 .iter()
                 .map(|&i| batch.controller_for(i).to::<f32>())

@@ -4,7 +4,8 @@
 //! running maximum, their (blocked) sum and sum of squares. From those: max, mean and RMS
 //! of each joint's position and velocity error, of each task-space axis's position and
 //! velocity error (and of the Euclidean norm), torque RMS and max |τ| per joint, and the
-//! chattering index: the total variation per second of the torque actually applied.
+//! chattering index: the total variation per second of the torque actually applied; and the
+//! fraction of time each joint's torque sits at its saturation limit.
 
 use super::State;
 use crate::control::NSETS;
@@ -12,7 +13,7 @@ use crate::real::Real;
 use serde::Serialize;
 
 /// Number of accumulated quantities.
-pub const NQ: usize = 14;
+pub const NQ: usize = 16;
 /// Index of each quantity in the accumulators (shared with the shader's `Q_*` constants).
 pub mod q {
     pub const E1: usize = 0;
@@ -29,6 +30,9 @@ pub mod q {
     pub const VN: usize = 11;
     pub const DTAU1: usize = 12;
     pub const DTAU2: usize = 13;
+    /// 1 while joint i's applied torque sits at its limit (issue 11), else 0.
+    pub const SAT1: usize = 14;
+    pub const SAT2: usize = 15;
 }
 
 /// Max, mean of |x| and RMS of one quantity.
@@ -50,6 +54,8 @@ pub struct JointMetrics {
     pub tau: Stat3,
     /// Total variation of the applied torque per second, N·m/s (chattering index).
     pub tv: f64,
+    /// Fraction of the time the applied torque sits at the saturation limit (0 without one).
+    pub sat: f64,
 }
 
 /// Metrics of one task-space axis (x, y, or the Euclidean norm).
@@ -114,6 +120,10 @@ pub const METRIC_NAMES: &[&str] = &[
     "joint2.tv",
     "tv",
     "mu",
+    // --- issue 11: fraction of time in torque saturation.
+    "joint1.sat",
+    "joint2.sat",
+    "sat",
 ];
 
 impl Metrics {
@@ -151,6 +161,7 @@ impl Metrics {
             vel: stat(q::ED1 + i),
             tau: stat(q::TAU1 + i),
             tv: tv(q::DTAU1 + i),
+            sat: stat(q::SAT1 + i).mean,
         };
         let axis = |p: usize, v: usize| AxisMetrics {
             pos: stat(p),
@@ -214,6 +225,9 @@ impl Metrics {
             "joint2.tv" => j[1].tv,
             "tv" => j[0].tv + j[1].tv,
             "mu" => self.mu,
+            "joint1.sat" => j[0].sat,
+            "joint2.sat" => j[1].sat,
+            "sat" => j[0].sat.max(j[1].sat),
             _ => return None,
         })
     }

@@ -10,11 +10,14 @@
 //! updated at its own rate by forward Euler). Twin: `step` in `shaders/afsmc.wgsl`.
 
 pub mod cpu;
+pub mod digital;
 pub mod gpu;
 pub mod metrics;
+pub mod noise;
 pub mod stability;
 
 use crate::control::{control_law, Adapt, ControllerKind, GainSpec, Gains, NSETS};
+use crate::model::digital::MAX_DELAY;
 use crate::model::kinematics::{task_error, Geometry, RefSample, Reference};
 use crate::model::{ArmParams, Plant, PlantSpec, Pose};
 use crate::real::Real;
@@ -128,6 +131,15 @@ impl Batch {
         Ok(())
     }
 
+    /// Plant `i` in `T`, with the per-control-period quantities of this batch's mode.
+    pub fn plant<T: Real>(&self, i: usize) -> Plant<T> {
+        let t_ctrl = match self.mode {
+            Mode::Continuous => 0.0,
+            Mode::Sampled { every } => every as f64 * self.dt,
+        };
+        self.plants[i].to_at(t_ctrl)
+    }
+
     pub fn plant_steps(&self) -> u64 {
         self.plants.len() as u64 * self.steps
     }
@@ -177,6 +189,13 @@ pub struct State<T> {
     /// its end, so each step evaluates `d` at two times (`t + dt/2`, `t + dt`), not four.
     pub dist: [T; 2],
     pub _pad: [T; 1],
+    // --- The digital implementation's state (issue 11, `digital`).
+    /// The previous tick's measured positions, rad.
+    pub meas_prev: [T; 2],
+    /// The (filtered) velocity estimate, rad/s.
+    pub vel_filt: [T; 2],
+    /// Commands waiting to be applied: `[2j + i]` was computed `j + 1` ticks ago, N·m.
+    pub delay_line: [T; 2 * MAX_DELAY],
 }
 
 impl<T: Real> State<T> {
@@ -201,6 +220,9 @@ impl<T: Real> State<T> {
             sq_lo: [z; NQ],
             dist: [z; 2],
             _pad: [z; 1],
+            meas_prev: [z; 2],
+            vel_filt: [z; 2],
+            delay_line: [z; 2 * MAX_DELAY],
         }
     }
 
@@ -306,7 +328,7 @@ fn deriv<T: Real>(
                 }
             }
             dy[NY - 1] = out.dmu;
-            out.tau
+            digital::saturate(plant, out.tau)
         }
     };
     let qdd = plant.accel(&pose, qdot, tau, d);
@@ -353,18 +375,24 @@ pub fn step<T: Real>(
     let t1 = stage_time(k + 1, false, c.dt);
     let mut y0 = st.y;
     let mut held = st.held;
+    let mut line = st.delay_line;
+    let mut meas = (st.meas_prev, st.vel_filt);
     let mut sampled = None;
     if c.every > 0 {
         if k % c.every == 0 {
-            // The digital controller samples the state, holds its torque, and updates its
-            // adaptive states at its own rate (forward Euler).
-            let e = [y0[0], y0[1]];
-            let ed = [y0[2], y0[3]];
+            // The digital controller measures the state (sensor stage), holds its torque
+            // (actuator stage), and updates its adaptive states at its own rate (forward
+            // Euler). With every effect off the stage returns the true e, ė and the torque.
+            let tick = k / c.every;
+            let m = digital::measure(plant, st, r0, [y0[0], y0[1]], [y0[2], y0[3]], tick);
+            let e = m.e;
+            let ed = m.ed;
             let q = [r0.q[0] + e[0], r0.q[1] + e[1]];
             let qdot = [r0.qd[0] + ed[0], r0.qd[1] + ed[1]];
             let pose = Pose::new(q);
             let out = control_law(c.kind, gains, &adapt_of(gains, &y0), &pose, qdot, e, ed, r0);
-            held = out.tau;
+            held = digital::actuate(plant, &mut line, st.held, out.tau);
+            meas = (m.q, m.v);
             for i in 0..2 {
                 for l in 0..NSETS {
                     let j = 4 + i * NSETS + l;
@@ -449,6 +477,8 @@ pub fn step<T: Real>(
         (dv[0] * dv[0] + dv[1] * dv[1]).sqrt(),
         dtau(0),
         dtau(1),
+        digital::saturated(plant, tau[0], 0),
+        digital::saturated(plant, tau[1], 1),
     ];
     let flush = (k + 1) % BLOCK == 0;
     for j in 0..NQ {
@@ -473,6 +503,11 @@ pub fn step<T: Real>(
         st.prev_tau[i] = T::select(keep, tau[i], st.prev_tau[i]);
         st.held[i] = T::select(keep, held[i], st.held[i]);
         st.dist[i] = T::select(keep, d1[i], st.dist[i]);
+        st.meas_prev[i] = T::select(keep, meas.0[i], st.meas_prev[i]);
+        st.vel_filt[i] = T::select(keep, meas.1[i], st.vel_filt[i]);
+    }
+    for j in 0..2 * MAX_DELAY {
+        st.delay_line[j] = T::select(keep, line[j], st.delay_line[j]);
     }
 }
 
@@ -507,7 +542,7 @@ pub fn run_single<T: Real>(
     trace_every: Option<u64>,
 ) -> (Metrics, Vec<TracePoint>) {
     let c = StepConsts::<T>::of(batch);
-    let plant = batch.plants[i].to::<T>();
+    let plant = batch.plant::<T>(i);
     let gains = batch.controller_for(i).to::<T>();
     let g64 = batch.controller_for(i).to::<f64>();
     let mut st = State::initial(&plant, &gains);

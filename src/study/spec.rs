@@ -15,6 +15,7 @@
 use super::dist::Dist;
 use super::sample::{sample_matrix, Method};
 use crate::control::{ControllerKind, GainSpec, NSETS};
+use crate::model::digital::{DigitalSpec, VelocityEstimate, MAX_DELAY};
 use crate::model::kinematics::{CosinePath, Geometry, Reference};
 use crate::model::{ArmParams, Gravity, PlantSpec};
 use crate::sim::metrics::METRIC_NAMES;
@@ -175,10 +176,69 @@ pub const PARAMS: &[(&str, &str, &str)] = &[
     ("dist_phase2", "joint 2 disturbance phase", "cycles"),
     ("e0_1", "joint 1 initial offset", "rad"),
     ("e0_2", "joint 2 initial offset", "rad"),
+    // --- The digital implementation (issue 11, model/digital.rs); 0 = off.
+    ("tau_max1", "joint 1 torque limit (0: none)", "N·m"),
+    ("tau_max2", "joint 2 torque limit (0: none)", "N·m"),
+    (
+        "rate_max1",
+        "joint 1 torque rate limit (0: none; sampled)",
+        "N·m/s",
+    ),
+    (
+        "rate_max2",
+        "joint 2 torque rate limit (0: none; sampled)",
+        "N·m/s",
+    ),
+    (
+        "counts1",
+        "joint 1 encoder counts per revolution (0: exact; sampled)",
+        "counts",
+    ),
+    (
+        "counts2",
+        "joint 2 encoder counts per revolution (0: exact; sampled)",
+        "counts",
+    ),
+    ("noise_q1", "joint 1 position noise σ (sampled)", "rad"),
+    ("noise_q2", "joint 2 position noise σ (sampled)", "rad"),
+    (
+        "noise_qd1",
+        "joint 1 velocity noise σ (sampled, velocity = exact)",
+        "rad/s",
+    ),
+    (
+        "noise_qd2",
+        "joint 2 velocity noise σ (sampled, velocity = exact)",
+        "rad/s",
+    ),
+    (
+        "vel_cutoff",
+        "velocity low-pass cut-off (0: none; velocity = difference)",
+        "Hz",
+    ),
+    (
+        "delay",
+        "computation delay (rounded; sampled)",
+        "control periods",
+    ),
+];
+
+/// The digital parameters that need a digital controller (`sim.mode = "sampled"`).
+const SAMPLED_ONLY: &[&str] = &[
+    "rate_max1",
+    "rate_max2",
+    "counts1",
+    "counts2",
+    "noise_q1",
+    "noise_q2",
+    "noise_qd1",
+    "noise_qd2",
+    "vel_cutoff",
+    "delay",
 ];
 
 /// Plant keys that are not distributions.
-const PLANT_SCALARS: &[&str] = &["coulomb_vs", "gravity"];
+const PLANT_SCALARS: &[&str] = &["coulomb_vs", "gravity", "velocity"];
 
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -222,6 +282,8 @@ pub struct Study {
     pub dists: Vec<Dist>,
     pub coulomb_vs: f64,
     pub plant_gravity: Gravity,
+    /// The controller's velocity source (issue 11; `plant.velocity`).
+    pub velocity: VelocityEstimate,
     pub controllers: Vec<NamedController>,
     pub samples: usize,
     pub seed: u64,
@@ -459,6 +521,16 @@ impl Study {
                     let d = Dist::from_toml(v.get_ref(), Some(nom), &field)
                         .map_err(|e| StudyError::new(e.field, e.message).at(line))?;
                     plant_range(name, &d, &field).map_err(|e| e.at(line))?;
+                    if SAMPLED_ONLY.contains(name)
+                        && sim.mode == Mode::Continuous
+                        && !(d.is_fixed() && d.inverse_cdf(0.5) == 0.0)
+                    {
+                        return Err(StudyError::new(
+                            field,
+                            "a digital-controller effect: only meaningful with sim.mode = \"sampled\"",
+                        )
+                        .at(line));
+                    }
                     d
                 }
             };
@@ -466,6 +538,7 @@ impl Study {
         }
         let mut coulomb_vs = paper.coulomb_vs;
         let mut plant_gravity = model.gravity;
+        let mut velocity = VelocityEstimate::Exact;
         for key in PLANT_SCALARS {
             if let Some(v) = plant.remove(*key) {
                 let line = span_line(v.span());
@@ -480,13 +553,14 @@ impl Study {
                     ("gravity", toml::Value::String(s)) => {
                         plant_gravity = parse_gravity(&field, s).map_err(|e| e.at(line))?
                     }
-                    _ => {
-                        return Err(StudyError::new(
-                            field,
-                            "wrong type (a number for coulomb_vs, a string for gravity)",
-                        )
-                        .at(line))
+                    ("velocity", toml::Value::String(s)) => {
+                        velocity = parse_velocity(&field, s, sim.mode).map_err(|e| e.at(line))?
                     }
+                    _ => return Err(StudyError::new(
+                        field,
+                        "wrong type (a number for coulomb_vs, a string for gravity and velocity)",
+                    )
+                    .at(line)),
                 }
             }
         }
@@ -502,6 +576,8 @@ impl Study {
             )
             .at(span_line(v.span())));
         }
+
+        check_digital(&dists, velocity)?;
 
         // [controller] and [[compare]]
         let base_line = span_line(raw.controller.span());
@@ -631,6 +707,7 @@ impl Study {
             dists,
             coulomb_vs,
             plant_gravity,
+            velocity,
             controllers,
             samples,
             seed,
@@ -732,7 +809,27 @@ impl Study {
             dist_phase: [v("dist_phase1"), v("dist_phase2")],
             e0: [v("e0_1"), v("e0_2")],
             ed0: [0.0, 0.0],
+            digital: DigitalSpec {
+                tau_max: [v("tau_max1"), v("tau_max2")],
+                rate_max: [v("rate_max1"), v("rate_max2")],
+                counts: [v("counts1"), v("counts2")],
+                noise_q: [v("noise_q1"), v("noise_q2")],
+                noise_qd: [v("noise_qd1"), v("noise_qd2")],
+                velocity: self.velocity,
+                vel_cutoff: v("vel_cutoff"),
+                delay: v("delay").round().clamp(0.0, MAX_DELAY as f64) as u32,
+                noise_key: crate::sim::noise::key(self.seed, 0),
+            },
         }
+    }
+
+    /// The plant of sample `sample` (its global index in the study's sample sequence): the
+    /// plant of its row, with the noise generator keyed by (seed, sample) so that batch
+    /// splits and shards draw the same noise.
+    pub fn plant_at(&self, sample: usize, row: &[f64]) -> PlantSpec {
+        let mut p = self.plant_from_row(row);
+        p.digital.noise_key = crate::sim::noise::key(self.seed, sample as u64);
+        p
     }
 
     /// The nominal plant: every distribution at its fixed value or median-ish centre
@@ -834,6 +931,10 @@ impl Study {
             self.coulomb_vs,
             gravity_name(self.plant_gravity)
         );
+        if self.velocity == VelocityEstimate::Difference {
+            s.pop();
+            let _ = writeln!(s, "velocity = \"difference\"\n");
+        }
         let write_ctrl = |s: &mut String, c: &NamedController| {
             let g = &c.gains;
             let _ = writeln!(
@@ -920,6 +1021,49 @@ fn check_metric(field: &str, name: &str) -> Result<(), StudyError> {
     }
 }
 
+fn parse_velocity(field: &str, s: &str, mode: Mode) -> Result<VelocityEstimate, StudyError> {
+    let v = match s {
+        "exact" => VelocityEstimate::Exact,
+        "difference" => VelocityEstimate::Difference,
+        _ => {
+            return Err(StudyError::new(
+                field,
+                format!("unknown velocity '{s}' (expected \"exact\" or \"difference\")"),
+            ))
+        }
+    };
+    if v == VelocityEstimate::Difference && mode == Mode::Continuous {
+        return Err(StudyError::new(
+            field,
+            "a differenced velocity needs a digital controller: only meaningful with sim.mode = \"sampled\"",
+        ));
+    }
+    Ok(v)
+}
+
+/// The digital parameters that depend on each other (issue 11).
+fn check_digital(dists: &[Dist], velocity: VelocityEstimate) -> Result<(), StudyError> {
+    let d = |name: &str| &dists[PARAMS.iter().position(|p| p.0 == name).expect("known")];
+    let zero = |x: &Dist| x.is_fixed() && x.inverse_cdf(0.5) == 0.0;
+    if velocity != VelocityEstimate::Difference && !zero(d("vel_cutoff")) {
+        return Err(StudyError::new(
+            "plant.vel_cutoff",
+            "filters the differenced velocity: needs plant.velocity = \"difference\"",
+        ));
+    }
+    if velocity == VelocityEstimate::Difference {
+        for n in ["noise_qd1", "noise_qd2"] {
+            if !zero(d(n)) {
+                return Err(StudyError::new(
+                    format!("plant.{n}"),
+                    "noise on a measured velocity; with velocity = \"difference\" put the noise on the positions (noise_q)",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The physical range of each perturbable parameter.
 fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
     let r = match name {
@@ -931,6 +1075,13 @@ fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
             d.validate_range(field, 0.0, f64::INFINITY, true)
         }
         "e0_1" | "e0_2" => d.validate_range(field, -0.5, 0.5, true),
+        "tau_max1" | "tau_max2" | "rate_max1" | "rate_max2" | "noise_q1" | "noise_q2"
+        | "noise_qd1" | "noise_qd2" | "vel_cutoff" => {
+            d.validate_range(field, 0.0, f64::INFINITY, true)
+        }
+        "counts1" | "counts2" if d.is_fixed() && d.inverse_cdf(0.5) == 0.0 => Ok(()),
+        "counts1" | "counts2" => d.validate_range(field, 1.0, f64::INFINITY, true),
+        "delay" => d.validate_range(field, 0.0, MAX_DELAY as f64, true),
         _ => d.validate_range(field, f64::MIN, f64::MAX, true),
     };
     r.map_err(|e| StudyError::new(e.field, e.message))

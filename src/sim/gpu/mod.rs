@@ -13,6 +13,7 @@
 //! mapping, a wait that times out) is a typed [`GpuError`], never a panic or a hang.
 
 pub mod layout;
+pub mod probe;
 
 use super::{Backend, Batch, Metrics, SimError, State, StepConsts};
 use crate::control::Gains;
@@ -571,7 +572,9 @@ impl GpuContext {
             .iter()
             .map(RefSample::from_point)
             .collect();
-        let plants: Vec<Plant<f32>> = batch.plants.iter().map(|p| p.to::<f32>()).collect();
+        let plants: Vec<Plant<f32>> = (0..batch.plants.len())
+            .map(|i| batch.plant::<f32>(i))
+            .collect();
         let gains: Vec<Gains<f32>> = batch.controllers.iter().map(|g| g.to::<f32>()).collect();
         timings.upload += t.elapsed();
 

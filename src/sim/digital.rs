@@ -1,0 +1,182 @@
+//! The plant-side actuator and sensor stage of the digital controller (parameters:
+//! `model::digital`, carried in the plant's last fields).
+//!
+//! At a control tick `m = k / every` of `sampled` mode:
+//! 1. [`measure`]: the encoder reads `q + σ_q z` (noise before the encoder), quantized to
+//!    `Δ·floor(q/Δ + ½)`; the velocity is the true one (`+ σ_q̇ z`), or the backward
+//!    difference of the measured positions over the control period, optionally low-passed
+//!    (`v ← v + α (v_raw − v)`). The first tick has no previous reading: its difference is
+//!    the true velocity (the drive starts from a known state), and it seeds the filter.
+//! 2. the law runs on the measured `(e, ė)`;
+//! 3. [`actuate`]: the commanded torque enters a delay line of `delay` periods, is clamped to
+//!    `±τ_max`, and the held torque moves toward it by at most `r_max·T` per period.
+//!
+//! In `continuous` mode only [`saturate`] acts, on each RK4 stage's torque. Every effect is
+//! a lane-wise select on its parameter being non-zero, so an effect that is off leaves every
+//! bit of the step unchanged. Twin: `digital_measure`, `digital_actuate`, `saturate` in
+//! `shaders/afsmc.wgsl`.
+
+use super::noise;
+use super::State;
+use crate::model::digital::MAX_DELAY;
+use crate::model::kinematics::RefSample;
+use crate::model::Plant;
+use crate::real::Real;
+
+/// `min(max(x, −lim), lim)` with the project's select-based max/min (NaN stays visible).
+///
+/// Twin: `fn clamp_sym` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+fn clamp_sym<T: Real>(x: T, lim: T) -> T {
+    x.max(-lim).min(lim)
+}
+
+/// Torque saturation `|τ_i| ≤ τ_max,i` where a limit is set.
+///
+/// Twin: `fn saturate` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+pub fn saturate<T: Real>(p: &Plant<T>, tau: [T; 2]) -> [T; 2] {
+    let z = T::c(0.0);
+    let s = |i: usize| T::select(p.tau_max[i].gt(z), clamp_sym(tau[i], p.tau_max[i]), tau[i]);
+    [s(0), s(1)]
+}
+
+/// 1 where joint `i`'s applied torque sits at its limit, else 0 (the saturation-time metric).
+///
+/// Twin: `fn saturated` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+pub fn saturated<T: Real>(p: &Plant<T>, tau: T, i: usize) -> T {
+    let z = T::c(0.0);
+    let at = T::and(p.tau_max[i].gt(z), T::not(tau.abs().lt(p.sat_level[i])));
+    T::select(at, T::c(1.0), z)
+}
+
+/// The standard normal deviates of channels `ch0` and `ch0 + 1` at `tick`, lane by lane from
+/// each lane's key (integer code; the deviates are exact in any precision).
+#[inline(always)]
+fn normal_pair<T: Real>(p: &Plant<T>, tick: u32, ch0: u32) -> [T; 2] {
+    let mut a = [0.0f64; 16];
+    let mut b = [0.0f64; 16];
+    for l in 0..T::LANES {
+        let key = noise::key_from_halves(p.noise_key[0].lane(l), p.noise_key[1].lane(l));
+        let base = noise::tick_base(key, tick);
+        a[l] = noise::normal(base, ch0) as f64;
+        b[l] = noise::normal(base, ch0 + 1) as f64;
+    }
+    [T::from_lanes(&a[..T::LANES]), T::from_lanes(&b[..T::LANES])]
+}
+
+/// What the sensor stage gives the law: the measured errors and the new sensor state.
+pub struct Measured<T> {
+    pub e: [T; 2],
+    pub ed: [T; 2],
+    /// The measured positions (the next tick's previous reading).
+    pub q: [T; 2],
+    /// The (filtered) velocity estimate.
+    pub v: [T; 2],
+}
+
+/// The sensor at tick `tick` (see the module doc). `e`, `ed`: the true errors at `t_k`.
+///
+/// Twin: `fn digital_measure` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+pub fn measure<T: Real>(
+    p: &Plant<T>,
+    st: &State<T>,
+    r0: &RefSample<T>,
+    e: [T; 2],
+    ed: [T; 2],
+    tick: u32,
+) -> Measured<T> {
+    let z = T::c(0.0);
+    let half = T::c(0.5);
+    let first = tick == 0;
+    // The noise is drawn only when some lane has some σ (its draws cost integer work).
+    let noisy_q = T::or(p.noise_q[0].gt(z), p.noise_q[1].gt(z));
+    let noisy_qd = T::or(p.noise_qd[0].gt(z), p.noise_qd[1].gt(z));
+    let zq = if T::any(noisy_q) {
+        normal_pair(p, tick, 0)
+    } else {
+        [z, z]
+    };
+    let zqd = if T::any(noisy_qd) {
+        normal_pair(p, tick, 2)
+    } else {
+        [z, z]
+    };
+    let mut out = Measured {
+        e,
+        ed,
+        q: [z, z],
+        v: [z, z],
+    };
+    for i in 0..2 {
+        let q_true = r0.q[i] + e[i];
+        let qd_true = r0.qd[i] + ed[i];
+        let q_noisy = q_true + p.noise_q[i] * zq[i];
+        let quantized = p.quantum[i] * (q_noisy * p.inv_quantum[i] + half).floor();
+        let q_m = T::select(p.quantum[i].gt(z), quantized, q_noisy);
+        let pos_on = T::or(p.quantum[i].gt(z), p.noise_q[i].gt(z));
+        out.e[i] = T::select(pos_on, q_m - r0.q[i], e[i]);
+        out.q[i] = q_m;
+        // Velocity: a tachometer (exact + noise) or the difference of readings.
+        let qd_noisy = qd_true + p.noise_qd[i] * zqd[i];
+        let ed_exact = T::select(p.noise_qd[i].gt(z), qd_noisy - r0.qd[i], ed[i]);
+        let v_raw = if first {
+            qd_true
+        } else {
+            (q_m - st.meas_prev[i]) * p.inv_t_ctrl
+        };
+        let filtered = if first {
+            v_raw
+        } else {
+            st.vel_filt[i] + p.vel_alpha * (v_raw - st.vel_filt[i])
+        };
+        let v = T::select(p.vel_alpha.lt(T::c(1.0)), filtered, v_raw);
+        out.v[i] = v;
+        out.ed[i] = T::select(p.vel_diff.gt(half), v - r0.qd[i], ed_exact);
+    }
+    out
+}
+
+/// The actuator at a tick: `tau_cmd` enters the delay line, the delayed command is clamped
+/// to `±τ_max` and the held torque moves toward it by at most `r_max·T`. Updates the delay
+/// line in `st` and returns the new held torque.
+///
+/// Twin: `fn digital_actuate` in `shaders/afsmc.wgsl`.
+// Index loops mirror the WGSL twin.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+pub fn actuate<T: Real>(
+    p: &Plant<T>,
+    line: &mut [T; 2 * MAX_DELAY],
+    held: [T; 2],
+    tau_cmd: [T; 2],
+) -> [T; 2] {
+    let z = T::c(0.0);
+    let mut out = tau_cmd;
+    // Delay: line[2j + i] is the command of `j + 1` ticks ago.
+    for j in 0..MAX_DELAY {
+        let lag = T::and(
+            p.delay.gt(T::c(j as f64 + 0.5)),
+            p.delay.lt(T::c(j as f64 + 1.5)),
+        );
+        for i in 0..2 {
+            out[i] = T::select(lag, line[2 * j + i], out[i]);
+        }
+    }
+    for j in (1..MAX_DELAY).rev() {
+        for i in 0..2 {
+            line[2 * j + i] = line[2 * (j - 1) + i];
+        }
+    }
+    line[0] = tau_cmd[0];
+    line[1] = tau_cmd[1];
+    let sat = saturate(p, out);
+    let mut next = sat;
+    for i in 0..2 {
+        let limited = held[i] + clamp_sym(sat[i] - held[i], p.rate_step[i]);
+        next[i] = T::select(p.rate_step[i].gt(z), limited, sat[i]);
+    }
+    next
+}

@@ -1,0 +1,478 @@
+//! The digital implementation (issue 11): torque saturation and rate limit, encoder
+//! quantization, measurement noise, velocity estimate and computation delay, each off by
+//! default and then bit-identical to the runs before the stage existed. CPU only; the
+//! GPU twin is checked in `tests/parity.rs` (section "digital implementation").
+
+use afsmc::control::ControllerKind;
+use afsmc::model::digital::{DigitalSpec, VelocityEstimate};
+use afsmc::sim::cpu::{CpuBackend, Precision};
+use afsmc::sim::{run_single, Backend, Batch, Metrics, Mode};
+use afsmc::study::spec::Study;
+
+const DT: f64 = 1e-4;
+
+/// Five plants of the paper's case that differ in e0, disturbance phase and friction.
+fn batch(kind: ControllerKind, mode: Mode, horizon: f64) -> Batch {
+    let mut b = Batch::paper(kind, mode, DT, horizon).unwrap();
+    let p0 = b.plants[0];
+    b.plants = (0..5)
+        .map(|i| {
+            let mut p = p0;
+            p.e0 = [0.01 * i as f64, -0.005 * i as f64];
+            p.dist_phase = [0.1 * i as f64, 0.3];
+            p.viscous = [0.02 * i as f64, 0.01];
+            p
+        })
+        .collect();
+    b
+}
+
+/// A sampled batch whose loop is stable at `every` (the paper's gains softened as in
+/// `tests/parity.rs::parity_sampled`: fast mode ≈ 1200/s).
+fn soft(every: u32, horizon: f64) -> Batch {
+    let mut b = batch(ControllerKind::Afsmc, Mode::Sampled { every }, horizon);
+    let g = &mut b.controllers[0].gains;
+    g.a = [20.0, 20.0];
+    g.theta0 = g.theta0.map(|r| r.map(|x| 0.1 * x));
+    g.mu0 = 0.2;
+    b
+}
+
+fn with(mut b: Batch, f: impl Fn(usize, &mut DigitalSpec)) -> Batch {
+    for (i, p) in b.plants.iter_mut().enumerate() {
+        f(i, &mut p.digital);
+    }
+    b
+}
+
+fn run(b: &Batch, p: Precision) -> Vec<Metrics> {
+    CpuBackend::new(p).run(b, &|_| {}).expect("CPU run")
+}
+
+/// FNV-1a over the bits of the metrics that existed before issue 11 (the first 36 names),
+/// θ, diverged and steps.
+fn fingerprint(m: &[Metrics]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for r in m {
+        let mut xs: Vec<f64> = r.all().into_iter().take(36).map(|x| x.1).collect();
+        xs.extend(r.theta.iter().flatten());
+        xs.push(r.diverged as u8 as f64);
+        xs.push(r.steps as f64);
+        for x in xs {
+            h = (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    h
+}
+
+fn assert_identical(label: &str, a: &[Metrics], b: &[Metrics]) {
+    assert_eq!(
+        fingerprint(a),
+        fingerprint(b),
+        "{label}: not bitwise identical"
+    );
+    for (x, y) in a.iter().zip(b) {
+        for ((n, p), (_, q)) in x.all().iter().zip(y.all()) {
+            assert_eq!(p.to_bits(), q.to_bits(), "{label}: {n}: {p:e} vs {q:e}");
+        }
+    }
+}
+
+#[test]
+fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
+    // Fingerprints printed by the same batches and hash on the commit before issue 11
+    // (f86a973, `examples/golden11.rs` run on an unmodified copy): every bit of every
+    // pre-existing metric, θ and the step counts, on f64, f32 and SIMD lanes, continuous and
+    // sampled, for the three laws.
+    let golden = GOLDEN;
+    let mut i = 0;
+    for kind in [
+        ControllerKind::Afsmc,
+        ControllerKind::SmcFuzzy,
+        ControllerKind::SmcFixed,
+    ] {
+        for mode in [Mode::Continuous, Mode::Sampled { every: 5 }] {
+            for prec in [Precision::F64, Precision::F32, Precision::F32x8] {
+                let b = batch(kind, mode, 0.2);
+                let h = fingerprint(&run(&b, prec));
+                assert_eq!(
+                    h, golden[i],
+                    "{kind} {mode:?} {prec}: results changed with every effect off"
+                );
+                i += 1;
+            }
+        }
+    }
+}
+
+const GOLDEN: [u64; 18] = [
+    0x7b7106ad_2aaa1c12,
+    0xdb30688d_8745dd4c,
+    0xc60c4bbd_07f0d269,
+    0xbf0c9eb9_7385e06c,
+    0x8a7d374f_b0015608,
+    0x3debe7e9_4f17c87d,
+    0x40f90535_16ea0eb3,
+    0x6c41c397_36a30732,
+    0x0e4d9eb7_56201ed5,
+    0xf77d2787_a992b6a4,
+    0xfa8d0ded_1473c1a1,
+    0x2e59a2af_7ab2ea98,
+    0x1bd700a8_1e47e491,
+    0x0ff02c11_b643b88d,
+    0xc9c5944a_be2ec98f,
+    0xc1639150_ad511776,
+    0xd983593d_54eaf72b,
+    0xe3d0909a_7f4d012c,
+];
+
+#[test]
+fn non_binding_limits_and_zero_noise_are_bit_identical() {
+    for mode in [Mode::Continuous, Mode::Sampled { every: 5 }] {
+        let b = batch(ControllerKind::Afsmc, mode, 0.2);
+        let base = run(&b, Precision::F32);
+        let peak = base
+            .iter()
+            .map(|m| m.joint[0].tau.max.max(m.joint[1].tau.max))
+            .fold(0.0, f64::max);
+        // A limit above the unsaturated peak never binds.
+        let lim = with(b.clone(), |_, d| d.tau_max = [2.0 * peak, 2.0 * peak]);
+        let m = run(&lim, Precision::F32);
+        assert_identical(&format!("{mode:?}: τ_max above the peak"), &m, &base);
+        assert!(m
+            .iter()
+            .all(|r| r.joint[0].sat == 0.0 && r.joint[1].sat == 0.0));
+        if mode != Mode::Continuous {
+            // Zero σ with a key, delay 0, exact velocity: identical too.
+            let z = with(b.clone(), |i, d| {
+                d.noise_key = afsmc::sim::noise::key(9, i as u64);
+                d.delay = 0;
+            });
+            assert_identical("zero σ, delay 0", &run(&z, Precision::F32), &base);
+        }
+    }
+}
+
+#[test]
+fn saturation_bounds_the_torque_and_its_time_fraction_is_measured() {
+    for mode in [Mode::Continuous, Mode::Sampled { every: 5 }] {
+        let b = batch(ControllerKind::Afsmc, mode, 0.2);
+        let base = run(&b, Precision::F64);
+        let peak = base[0].joint[0].tau.max;
+        let lim = 0.5 * (peak + base[0].joint[0].tau.rms);
+        let m = run(
+            &with(b.clone(), |_, d| d.tau_max = [lim, 1e9]),
+            Precision::F64,
+        );
+        for r in &m {
+            println!(
+                "{mode:?}: saturated {:.4} of the time at τ_max = {lim:.3}",
+                r.joint[0].sat
+            );
+            assert!(
+                r.joint[0].tau.max <= lim,
+                "{mode:?}: {} > {lim}",
+                r.joint[0].tau.max
+            );
+            assert!(r.joint[0].sat > 0.0);
+            assert_eq!(r.joint[1].sat, 0.0);
+        }
+        assert!(m[0].joint[0].sat > 0.1 && m[0].joint[0].sat < 0.9);
+        // Known answer: a limit far below what gravity needs binds at every step.
+        let tiny = with(b.clone(), |_, d| d.tau_max = [1e-3, 1e-3]);
+        let mut short = tiny.clone();
+        short.steps = 500;
+        for r in run(&short, Precision::F64) {
+            assert_eq!(r.joint[0].sat, 1.0, "{mode:?}");
+            assert_eq!(r.joint[1].sat, 1.0, "{mode:?}");
+            assert!(r.joint[0].tau.max <= 1e-3);
+        }
+    }
+}
+
+#[test]
+fn rate_limit_is_respected_sample_to_sample() {
+    let every = 5;
+    let b = soft(every, 0.3);
+    let r_max = 2000.0; // N·m/s: 1 N·m per 0.5 ms control period
+    let tau_max = 4.0;
+    let b = with(b, |_, d| {
+        d.rate_max = [r_max, r_max];
+        d.tau_max = [tau_max, tau_max];
+    });
+    let step = r_max * every as f64 * DT;
+    let (m, trace) = run_single::<f64>(&b, 0, Some(1));
+    assert!(!m.diverged);
+    let mut moved = 0.0f64;
+    for w in trace[1..].windows(2) {
+        for i in 0..2 {
+            let d = (w[1].tau[i] - w[0].tau[i]).abs();
+            assert!(
+                d <= step * (1.0 + 1e-12),
+                "Δτ {d} > {step} at t = {}",
+                w[1].t
+            );
+            assert!(w[1].tau[i].abs() <= tau_max);
+            moved = moved.max(d);
+        }
+    }
+    // The limit binds (the unlimited law jumps by more than one step somewhere).
+    assert!(
+        (moved - step).abs() < 1e-9,
+        "largest Δτ {moved} vs limit {step}"
+    );
+}
+
+#[test]
+fn quantization_converges_and_a_coarse_encoder_raises_the_error_floor() {
+    let b = soft(5, 0.5);
+    let ideal = run(&b, Precision::F64);
+    let fine = run(
+        &with(b.clone(), |_, d| d.counts = [2f64.powi(30), 2f64.powi(30)]),
+        Precision::F64,
+    );
+    for (a, c) in ideal.iter().zip(&fine) {
+        let (x, y) = (a.joint[0].pos.rms, c.joint[0].pos.rms);
+        assert!((x - y).abs() <= 1e-3 * x, "2^30 counts: {y} vs ideal {x}");
+    }
+    // A coarse encoder: the held torque acts on an error known to ±Δ/2, so the true error
+    // wanders inside that band on top of the ideal one. Measured (plant 0, mean |e1|):
+    // ideal 1.65e-3; 2^6 counts (Δ = 0.098) 8.60e-3, +0.071 Δ; 2^8 (Δ = 0.025) 2.40e-3,
+    // +0.031 Δ; 2^12 +0.006 Δ; max |e1| stays within the ideal max + Δ/2. The rise is a
+    // fraction of the quantum, not all of it: the disturbance and the path dither the
+    // reading across code boundaries.
+    for c in [6, 8] {
+        let quantum = std::f64::consts::TAU / 2f64.powi(c);
+        let coarse = run(
+            &with(b.clone(), |_, d| d.counts = [2f64.powi(c), 2f64.powi(c)]),
+            Precision::F64,
+        );
+        for (a, q) in ideal.iter().zip(&coarse) {
+            let rise = q.joint[0].pos.mean - a.joint[0].pos.mean;
+            println!(
+                "2^{c} counts: mean |e1| {:e} (ideal {:e}): +{:.3} Δ",
+                q.joint[0].pos.mean,
+                a.joint[0].pos.mean,
+                rise / quantum
+            );
+            assert!(!q.diverged);
+            // 2^6: every plant's floor rises; 2^8: within the band (a plant can gain a little).
+            let floor = if c == 6 { 0.02 } else { -0.02 };
+            assert!(
+                rise > floor * quantum && rise < 0.5 * quantum,
+                "2^{c}: rise {rise} vs Δ {quantum}"
+            );
+            assert!(q.joint[0].pos.max <= a.joint[0].pos.max + 0.5 * quantum);
+        }
+    }
+}
+
+#[test]
+fn noise_statistics_match_sigma() {
+    use afsmc::model::kinematics::RefSample;
+    use afsmc::sim::digital::measure;
+    use afsmc::sim::State;
+    let mut b = soft(5, 0.1);
+    let sigma = 1e-3;
+    b.plants[0].digital.noise_q = [sigma, 2.0 * sigma];
+    b.plants[0].digital.noise_key = afsmc::sim::noise::key(3, 0);
+    let plant = b.plant::<f64>(0);
+    let gains = b.controller_for(0).to::<f64>();
+    let st = State::initial(&plant, &gains);
+    let r = RefSample::<f64>::from_point(&b.reference.points[0]);
+    let n = 200_000;
+    let mut s = [[0.0f64; 2]; 2];
+    let mut lag = 0.0;
+    let mut prev = 0.0;
+    for t in 0..n {
+        let m = measure(&plant, &st, &r, [0.0, 0.0], [0.0, 0.0], t);
+        for (acc, e) in s.iter_mut().zip(m.e) {
+            acc[0] += e;
+            acc[1] += e * e;
+        }
+        lag += m.e[0] * prev;
+        prev = m.e[0];
+    }
+    let nf = n as f64;
+    for (i, want) in [sigma, 2.0 * sigma].into_iter().enumerate() {
+        let mean = s[i][0] / nf;
+        let sd = (s[i][1] / nf - mean * mean).sqrt();
+        assert!(
+            mean.abs() < 5.0 * want / nf.sqrt(),
+            "joint {i}: mean {mean}"
+        );
+        assert!(
+            (sd / want - 1.0).abs() < 0.01,
+            "joint {i}: σ {sd} vs {want}"
+        );
+    }
+    let rho = lag / nf / (sigma * sigma);
+    assert!(rho.abs() < 0.01, "lag-1 correlation across ticks {rho}");
+}
+
+#[test]
+fn noise_is_a_function_of_seed_and_sample_not_of_the_batch() {
+    let b = soft(5, 0.2);
+    let noisy = with(b, |i, d| {
+        d.noise_q = [2e-4, 2e-4];
+        d.noise_qd = [5e-3, 5e-3];
+        d.noise_key = afsmc::sim::noise::key(1, 100 + i as u64);
+    });
+    let all = run(&noisy, Precision::F32);
+    // A permuted batch permutes the results, bit for bit: the noise follows the plant's key,
+    // not its position.
+    let mut rev = noisy.clone();
+    rev.plants.reverse();
+    let mut back = run(&rev, Precision::F32);
+    back.reverse();
+    assert_identical("reversed batch with noise", &back, &all);
+    // SIMD lanes draw the same noise: within the f32 SIMD-vs-scalar tolerance (their sin/cos
+    // differ by ulps), far closer than another noise sequence would be.
+    let simd = run(&noisy, Precision::F32x8);
+    for (a, b) in simd.iter().zip(&all) {
+        let (x, y) = (a.joint[0].pos.rms, b.joint[0].pos.rms);
+        assert!((x - y).abs() <= 1e-4 * y, "f32x8 {x} vs f32 {y}");
+    }
+    // A plant alone gives what it gave in the batch.
+    let mut one = noisy.clone();
+    one.plants = vec![noisy.plants[3]];
+    assert_identical("plant 3 alone", &run(&one, Precision::F32), &all[3..4]);
+    // Noise changes the run; another sample index changes it again.
+    let quiet = run(&soft(5, 0.2), Precision::F32);
+    assert_ne!(fingerprint(&all), fingerprint(&quiet));
+    let other = with(noisy.clone(), |i, d| {
+        d.noise_key = afsmc::sim::noise::key(1, 200 + i as u64)
+    });
+    assert_ne!(fingerprint(&run(&other, Precision::F32)), fingerprint(&all));
+}
+
+#[test]
+fn study_keys_the_noise_by_global_sample_index() {
+    let s = Study::from_toml(&digital_study("noise_q1 = 1e-4")).expect("study");
+    let rows = s.sample_matrix(10);
+    let whole: Vec<u32> = (0..10)
+        .map(|i| s.plant_at(i, &rows[i]).digital.noise_key)
+        .collect();
+    assert_eq!(s.plant_at(7, &rows[7]).digital.noise_key, whole[7]);
+    let distinct: std::collections::BTreeSet<u32> = whole.iter().copied().collect();
+    assert_eq!(distinct.len(), 10);
+    assert_eq!(whole[7], afsmc::sim::noise::key(s.seed, 7));
+}
+
+#[test]
+fn velocity_difference_tracks_the_exact_velocity_on_a_fine_encoder() {
+    let b = soft(1, 0.3);
+    let exact = run(&b, Precision::F64);
+    let diff = run(
+        &with(b.clone(), |_, d| {
+            d.velocity = VelocityEstimate::Difference;
+            d.counts = [2f64.powi(24), 2f64.powi(24)];
+        }),
+        Precision::F64,
+    );
+    let filt = run(
+        &with(b.clone(), |_, d| {
+            d.velocity = VelocityEstimate::Difference;
+            d.counts = [2f64.powi(16), 2f64.powi(16)];
+            d.vel_cutoff = 500.0;
+        }),
+        Precision::F64,
+    );
+    for ((a, c), f) in exact.iter().zip(&diff).zip(&filt) {
+        assert!(!c.diverged && !f.diverged);
+        let (x, y) = (a.task[2].pos.rms, c.task[2].pos.rms);
+        println!(
+            "task.pos.rms exact {x:e}, difference {y:e}, filtered 2^16 {:e}",
+            f.task[2].pos.rms
+        );
+        assert!((x - y).abs() < 0.05 * x, "difference {y} vs exact {x}");
+    }
+}
+
+#[test]
+fn delay_zero_is_identical_and_a_long_delay_diverges() {
+    let b = soft(10, 1.0);
+    let base = run(&b, Precision::F32);
+    assert!(
+        base.iter().all(|m| !m.diverged),
+        "the undelayed loop is stable"
+    );
+    let one = run(&with(b.clone(), |_, d| d.delay = 1), Precision::F32);
+    assert_ne!(fingerprint(&one), fingerprint(&base));
+    let long = run(&with(b.clone(), |_, d| d.delay = 4), Precision::F32);
+    for m in &long {
+        assert!(
+            m.diverged,
+            "4 periods (4 ms) of delay should destabilize the loop"
+        );
+        assert!(m.diverged_at.unwrap() < 1.0);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Study fields.
+
+fn digital_study(plant: &str) -> String {
+    format!(
+        "[sim]\nhorizon = 0.1\ndt = 1e-4\nmode = \"sampled\"\ncontrol_rate = 10000.0\n\n[plant]\n{plant}\n\n[controller]\nkind = \"afsmc\"\n\n[monte_carlo]\nsamples = 10\nseed = 5\n"
+    )
+}
+
+fn err(src: &str) -> String {
+    match Study::from_toml(src) {
+        Ok(_) => panic!("accepted:\n{src}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn digital_study_fields_are_validated_with_one_line_errors() {
+    let cases = [
+        ("counts1 = 0.5", "plant.counts1"),
+        ("noise_q2 = -1e-3", "plant.noise_q2"),
+        ("tau_max1 = -1.0", "plant.tau_max1"),
+        ("delay = 7", "plant.delay"),
+        ("velocity = \"guess\"", "plant.velocity"),
+        ("vel_cutoff = 100.0", "plant.vel_cutoff"),
+        (
+            "velocity = \"difference\"\nnoise_qd1 = 1e-3",
+            "plant.noise_qd1",
+        ),
+    ];
+    for (plant, field) in cases {
+        let e = err(&digital_study(plant));
+        assert!(e.contains(field), "{plant}: {e}");
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
+    // Sampled-only effects without a digital controller.
+    let cont = |p: &str| {
+        format!(
+            "[sim]\nhorizon = 0.1\ndt = 1e-4\n\n[plant]\n{p}\n\n[controller]\nkind = \"afsmc\"\n"
+        )
+    };
+    for (p, field) in [
+        ("delay = 1", "plant.delay"),
+        ("counts1 = 65536", "plant.counts1"),
+        ("noise_q1 = 1e-4", "plant.noise_q1"),
+        ("velocity = \"difference\"", "plant.velocity"),
+    ] {
+        let e = err(&cont(p));
+        assert!(e.contains(field) && e.contains("sampled"), "{p}: {e}");
+    }
+    // Torque saturation is fine in continuous mode; a distribution of counts is fine.
+    Study::from_toml(&cont("tau_max1 = 20.0")).expect("continuous saturation");
+    let s = Study::from_toml(&digital_study(
+        "counts1 = { uniform = [16384.0, 262144.0] }\nvelocity = \"difference\"\nvel_cutoff = 300.0\ndelay = 1",
+    ))
+    .expect("a sampled digital study");
+    let p = s.plant_at(0, &s.sample_matrix(1)[0]);
+    assert!(p.digital.counts[0] >= 16384.0 && p.digital.counts[0] <= 262144.0);
+    assert_eq!(p.digital.delay, 1);
+    assert_eq!(p.digital.velocity, VelocityEstimate::Difference);
+    // The resolved study reads back to the same digital settings.
+    let again = Study::from_toml(&s.resolved_toml()).expect("resolved toml parses");
+    assert_eq!(
+        again.plant_at(0, &again.sample_matrix(1)[0]).digital,
+        p.digital
+    );
+}
