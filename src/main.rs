@@ -128,6 +128,10 @@ enum Cmd {
         /// Repeat each measurement and keep the fastest.
         #[arg(long, default_value_t = 1)]
         repeat: usize,
+        /// The loop benched: "none" (paper-mc, continuous), "sampled" (studies/digital.toml's
+        /// plants at 10 kHz, ideal) or "digital" (the same with all its effects on).
+        #[arg(long, default_value = "none")]
+        effects: String,
         /// Also write a plot of plant-steps/s against N (STEM.png and STEM.svg).
         #[arg(long)]
         plot: Option<PathBuf>,
@@ -209,6 +213,7 @@ fn run(cli: Cli) -> Result<()> {
             ops,
             floor,
             repeat,
+            effects,
         } => {
             if ops {
                 cmd_ops()
@@ -224,6 +229,7 @@ fn run(cli: Cli) -> Result<()> {
                     adapter.as_deref(),
                     plot.as_deref(),
                     repeat,
+                    &effects,
                 )
             }
         }
@@ -385,14 +391,24 @@ fn cmd_bench(
     adapter: Option<&str>,
     plot: Option<&Path>,
     repeat: usize,
+    effects: &str,
 ) -> Result<()> {
     let kind: afsmc::control::ControllerKind = controller.parse().map_err(anyhow::Error::msg)?;
-    let recs =
-        afsmc::bench::run_best_of(plants, steps, kind, backends, adapter, repeat, &|line| {
+    let effects: afsmc::bench::Effects = effects.parse().map_err(anyhow::Error::msg)?;
+    let recs = afsmc::bench::run_effects(
+        plants,
+        steps,
+        kind,
+        backends,
+        adapter,
+        repeat,
+        effects,
+        &|line| {
             if !json {
                 eprintln!("{line}")
             }
-        })?;
+        },
+    )?;
     if json {
         println!("{}", serde_json::to_string_pretty(&recs)?);
     } else {

@@ -3,6 +3,7 @@
 //! perturbed disturbances). GPU pipeline creation, uploads and read-back are reported apart
 //! from stepping.
 
+pub mod effects;
 pub mod opcount;
 pub mod peak;
 
@@ -11,6 +12,7 @@ use crate::sim::cpu::{CpuBackend, Precision};
 use crate::sim::gpu::{GpuBackend, GpuContext};
 use crate::sim::{Backend, Batch};
 use crate::study::Study;
+pub use effects::Effects;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -85,6 +87,31 @@ pub fn run_best_of(
     repeat: usize,
     log: &dyn Fn(&str),
 ) -> anyhow::Result<Vec<BenchRecord>> {
+    run_effects(
+        plants,
+        steps,
+        kind,
+        backends,
+        adapter,
+        repeat,
+        Effects::None,
+        log,
+    )
+}
+
+/// [`run_best_of`] on the loop `effects` selects (`afsmc bench --effects`).
+// One argument per bench option.
+#[allow(clippy::too_many_arguments)]
+pub fn run_effects(
+    plants: &[usize],
+    steps: u64,
+    kind: ControllerKind,
+    backends: &[String],
+    adapter: Option<&str>,
+    repeat: usize,
+    effects: Effects,
+    log: &dyn Fn(&str),
+) -> anyhow::Result<Vec<BenchRecord>> {
     let threads = rayon::current_num_threads();
     // One context per GPU entry: `gpu` (the default workgroup size) or `gpu@N`.
     let mut gpus: Vec<(String, GpuBackend, f64)> = Vec::new();
@@ -114,7 +141,11 @@ pub fn run_best_of(
     }
     let mut out = Vec::new();
     for &n in plants {
-        let batch = bench_batch(n, steps, kind)?;
+        let batch = match effects {
+            Effects::None => bench_batch(n, steps, kind)?,
+            Effects::Sampled => effects::digital_batch(n, steps, kind, false)?,
+            Effects::Digital => effects::digital_batch(n, steps, kind, true)?,
+        };
         let work = n as f64 * steps as f64;
         for b in backends {
             let mut best: Option<BenchRecord> = None;

@@ -920,6 +920,8 @@ fn build_doc(
             "worst cases replayed".into(),
             format!("{} per controller", study.worst),
         ],
+        // issue 11: the actuator and sensor stage.
+        vec!["digital implementation".into(), study.digital_summary()],
     ];
     d.push(Block::Table {
         head: vec!["".into(), "".into()],

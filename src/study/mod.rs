@@ -11,6 +11,7 @@
 //!   sampling (each value a function of `(seed, sample, parameter)` alone, so a run
 //!   with fewer samples is a prefix of a larger one) or by Latin hypercube sampling.
 
+pub mod digital;
 pub mod dist;
 pub mod sample;
 pub mod spec;
