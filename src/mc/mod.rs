@@ -56,7 +56,12 @@ pub fn run_range(
     let t0 = std::time::Instant::now();
     let first = range.start;
     let rows = shard::rows_in(study, n, range);
-    let plants: Vec<PlantSpec> = rows.iter().map(|r| study.plant_from_row(r)).collect();
+    // Sample ids are global (first + i), so keyed noise does not depend on the split.
+    let plants: Vec<PlantSpec> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant_at(first + i, r))
+        .collect();
     for (i, p) in plants.iter().enumerate() {
         p.validate(&format!("sample {}", first + i))
             .map_err(SimError::Invalid)?;

@@ -354,7 +354,13 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
             _ => where_.push((m.backend.clone(), m.range())),
         }
     }
-    run.plants = run.rows.iter().map(|r| study.plant_from_row(r)).collect();
+    // Global sample ids, as in the run that wrote the shards (keyed noise depends on them).
+    run.plants = run
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant_at(expect.start + i, r))
+        .collect();
     run.backend = if where_.len() == 1 {
         where_[0].0.clone()
     } else {

@@ -1008,6 +1008,8 @@ fn build_doc(
             "worst cases replayed".into(),
             format!("{} per controller", study.worst),
         ],
+        // issue 11: the actuator and sensor stage.
+        vec!["digital implementation".into(), study.digital_summary()],
     ];
     let mut rows = rows;
     rows.extend(provenance.rows().into_iter().map(|(k, v)| vec![k, v]));
