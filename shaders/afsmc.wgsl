@@ -19,6 +19,8 @@ const NSETS: u32 = 5u;
 const NY: u32 = 15u;
 // Metric quantities: `sim::metrics::NQ`.
 const NQ: u32 = 14u;
+// Tones of the multi-tone load per plant: `model::MAX_TONES` (issue 13).
+const MAX_TONES: u32 = 16u;
 // Blocked sums flush every BLOCK steps by global step index: `sim::BLOCK`.
 const BLOCK: u32 = 1024u;
 // Invocations per workgroup; `sim::gpu::shader_with_workgroup_size` rewrites this line.
@@ -67,6 +69,18 @@ struct Plant {
     dist_phase: array<f32, 2>,
     e0: array<f32, 2>,
     ed0: array<f32, 2>,
+    // ---- Loads (issue 13); twin: the same block of `model::Plant` (`model/loads.rs`).
+    bias: array<f32, 2>,
+    step_load: array<f32, 2>,
+    step_time: f32,
+    carry: Dyn,
+    pick_time: f32,
+    drop_time: f32,
+    tone_count: f32,
+    tone_rms: array<f32, 2>,
+    tone_freq: array<f32, 16>,
+    tone_shape: array<f32, 16>,
+    tone_phase: array<array<f32, 16>, 2>,
 }
 
 // Twin: `control::Gains<f32>`.
@@ -275,6 +289,43 @@ fn disturbance(p: Plant, t: f32) -> array<f32, 2> {
         d[i] = p.dist_amp[i] * sin(TAU * fract_r(p.dist_freq[i] * t + p.dist_phase[i]));
     }
     return d;
+}
+
+// Twin: `Plant::load` (`model/loads.rs`): the sinusoid, then bias and step load, then the
+// multi-tone load (each `+ 0` when absent).
+fn load(p: Plant, t: f32) -> array<f32, 2> {
+    let zero = 0.0;
+    var d = disturbance(p, t);
+    let on = !(t < p.step_time);
+    let n = min(u32(p.tone_count), MAX_TONES);
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        d[i] = d[i] + (p.bias[i] + select(zero, p.step_load[i], on));
+        if (n > 0u) {
+            var acc = zero;
+            for (var k = 0u; k < n; k = k + 1u) {
+                acc = acc + p.tone_shape[k] * sin(TAU * fract_r(p.tone_freq[k] * t + p.tone_phase[i][k]));
+            }
+            d[i] = d[i] + p.tone_rms[i] * acc;
+        }
+    }
+    return d;
+}
+
+// Twin: `Plant::dynamics_at` (`model/loads.rs`): `carry` from pick to drop (both included).
+fn dynamics_at(p: Plant, t: f32) -> Dyn {
+    let on = !(t < p.pick_time) && !(t > p.drop_time);
+    var o = p.dynamics;
+    if (on) {
+        o = p.carry;
+    }
+    return o;
+}
+
+// Twin: `Plant::at`: the plant with the dynamics of time `t`.
+fn plant_at(p: Plant, t: f32) -> Plant {
+    var o = p;
+    o.dynamics = dynamics_at(p, t);
+    return o;
 }
 
 // Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` the disturbance now.
@@ -534,16 +585,19 @@ fn step(
         }
     }
     // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
+    // Loads, and the payload switch at step boundaries (the dynamics of a whole step are
+    // those at its start): `model/loads.rs` (issue 13).
     var dist0 = (*st).dist;
     if (k == 0u) {
-        dist0 = disturbance(plant, t0);
+        dist0 = load(plant, t0);
     }
-    let disth = disturbance(plant, th);
-    let dist1 = disturbance(plant, t1);
-    let d1 = deriv(c, plant, g, y0, dist0, r0, sampled, held);
-    let d2 = deriv(c, plant, g, axpy(y0, c.half_dt, d1.dy), disth, rh, sampled, held);
-    let d3 = deriv(c, plant, g, axpy(y0, c.half_dt, d2.dy), disth, rh, sampled, held);
-    let d4 = deriv(c, plant, g, axpy(y0, c.dt, d3.dy), dist1, r1, sampled, held);
+    let disth = load(plant, th);
+    let dist1 = load(plant, t1);
+    let pk = plant_at(plant, t0);
+    let d1 = deriv(c, pk, g, y0, dist0, r0, sampled, held);
+    let d2 = deriv(c, pk, g, axpy(y0, c.half_dt, d1.dy), disth, rh, sampled, held);
+    let d3 = deriv(c, pk, g, axpy(y0, c.half_dt, d2.dy), disth, rh, sampled, held);
+    let d4 = deriv(c, pk, g, axpy(y0, c.dt, d3.dy), dist1, r1, sampled, held);
     let two = 2.0;
     let sixth = SIXTH;
     var y1 = y0;

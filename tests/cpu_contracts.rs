@@ -20,7 +20,8 @@ fn batch(n: usize, horizon: f64, kind: ControllerKind, mode: Mode) -> Batch {
     let plants = study
         .sample_matrix(n)
         .iter()
-        .map(|r| study.plant_from_row(r))
+        .enumerate()
+        .map(|(i, r)| study.plant(i, r))
         .collect();
     let mut c = study.controllers[0].clone();
     c.kind = kind;

@@ -207,6 +207,7 @@ fn a_threshold_above_the_folded_pose_is_a_singularity_error_with_its_time() {
                 t,
                 sin_q2,
                 threshold,
+                ..
             } = e
             else {
                 unreachable!()

@@ -71,7 +71,10 @@ fn plant_layout() {
         "Plant",
         size_of::<Plant<f32>>(),
         fields!(Plant<f32>; dynamics, viscous, coulomb, coulomb_vs, dist_amp, dist_freq,
-            dist_phase, e0, ed0),
+            dist_phase, e0, ed0,
+            // issue 13: loads
+            bias, step_load, step_time, carry, pick_time, drop_time, tone_count, tone_rms,
+            tone_freq, tone_shape, tone_phase),
     );
 }
 
@@ -138,6 +141,14 @@ fn shader_constants_match() {
     has(&format!("const NSETS: u32 = {}u;", afsmc::control::NSETS));
     has(&format!("const NY: u32 = {}u;", afsmc::sim::NY));
     has(&format!("const NQ: u32 = {}u;", afsmc::sim::NQ));
+    has(&format!(
+        "const MAX_TONES: u32 = {}u;",
+        afsmc::model::MAX_TONES
+    ));
+    has(&format!(
+        "tone_freq: array<f32, {}>,",
+        afsmc::model::MAX_TONES
+    ));
     has(&format!("const BLOCK: u32 = {}u;", afsmc::sim::BLOCK));
     has(&format!(
         "const WORKGROUP_SIZE: u32 = {}u;",

@@ -393,6 +393,71 @@ fn parity_sampled() {
     compare("gpu vs cpu-f32 (afsmc, sampled every 5)", &b, &gm, &c, 1e-5);
 }
 
+/// Every plant of `batch(...)` with the issue-13 loads: a bias, a step load at a random
+/// time, a payload picked and dropped at random times, and a 1..16-tone load.
+fn with_loads(mut b: Batch, seed: u64) -> Batch {
+    let mut r = Rng(seed);
+    for p in b.plants.iter_mut() {
+        let l = &mut p.loads;
+        for j in 0..2 {
+            l.bias[j] = r.range(-0.5, 0.5);
+            l.step_load[j] = r.range(-1.0, 1.0);
+            l.tone_rms[j] = r.range(0.0, 0.8);
+        }
+        l.step_time = r.range(0.0, 1.0);
+        l.carried = r.range(0.0, 0.5);
+        l.pick_time = r.range(0.0, 0.5);
+        l.drop_time = r.range(0.5, 1.2);
+        let count = 1 + (r.next() % afsmc::model::MAX_TONES as u64) as usize;
+        l.tones = Some(afsmc::model::ToneSpec {
+            count,
+            band: [r.range(0.2, 1.0), r.range(1.0, 10.0)],
+            slope: r.range(0.0, 2.0),
+        });
+        for j in 0..2 {
+            for k in 0..count {
+                l.tone_phase[j][k] = r.unit();
+            }
+        }
+    }
+    b
+}
+
+// The loads (issue 13): the shader's `load` / `dynamics_at` against the Rust twins, with
+// a different tone count per plant. Tolerance as for parity_afsmc; measured worst on
+// llvmpipe (GL): 9.5e-7 (joint2.tv), 1.1e-6 on Δθ.
+#[test]
+fn parity_loads() {
+    let Some(ctx) = gpu() else { return };
+    let b = with_loads(
+        batch(ControllerKind::Afsmc, Mode::Continuous, 1.0, 6, false),
+        60,
+    );
+    let g = run_gpu(&ctx, &b, &GpuOptions::default());
+    let c = run_cpu(&b, Precision::F32);
+    compare("gpu vs cpu-f32 (afsmc, loads)", &b, &g, &c, 1e-5);
+}
+
+// Measured worst: f32 vs f64 4.9e-5 (joint1.tv), f32x8 vs f32 1.1e-6: the bounds of
+// cpu_f32_vs_f64 and of tests/cpu_contracts.rs.
+#[test]
+fn cpu_f32_vs_f64_with_loads() {
+    let b = with_loads(
+        batch(ControllerKind::Afsmc, Mode::Continuous, 1.0, 7, false),
+        70,
+    );
+    let a = run_cpu(&b, Precision::F32);
+    let c = run_cpu(&b, Precision::F64);
+    compare("cpu-f32 vs cpu-f64 (afsmc, loads)", &b, &a, &c, 1e-4);
+    compare(
+        "cpu-f32x8 vs cpu-f32 (afsmc, loads)",
+        &b,
+        &run_cpu(&b, Precision::F32x8),
+        &a,
+        1e-4,
+    );
+}
+
 #[test]
 fn parity_per_plant_gains() {
     parity(ControllerKind::Afsmc, Mode::Continuous, true, 5, 1e-5);

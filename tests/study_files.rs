@@ -183,8 +183,8 @@ fn check_accepted(s: &Study) {
         c.gains.validate("x").unwrap();
     }
     // Every plant the study can sample is physical.
-    for row in s.sample_matrix(3) {
-        let p = s.plant_from_row(&row);
+    for (i, row) in s.sample_matrix(3).iter().enumerate() {
+        let p = s.plant(i, row);
         p.validate("sample").unwrap();
     }
 }

@@ -47,7 +47,11 @@ pub fn bench_batch(n: usize, steps: u64, kind: ControllerKind) -> anyhow::Result
     study.sim.horizon = steps as f64 * study.sim.dt;
     let reference = Arc::new(study.reference()?);
     let rows = study.sample_matrix(n);
-    let plants = rows.iter().map(|r| study.plant_from_row(r)).collect();
+    let plants = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant(i, r))
+        .collect();
     let mut c = study.controllers[0].clone();
     c.kind = kind;
     Ok(study.batch(&c, plants, reference))

@@ -37,7 +37,11 @@ pub fn run_study(
 ) -> Result<StudyRun, SimError> {
     let t0 = std::time::Instant::now();
     let rows = study.sample_matrix(n);
-    let plants: Vec<PlantSpec> = rows.iter().map(|r| study.plant_from_row(r)).collect();
+    let plants: Vec<PlantSpec> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant(i, r))
+        .collect();
     for (i, p) in plants.iter().enumerate() {
         p.validate(&format!("sample {i}"))
             .map_err(SimError::Invalid)?;

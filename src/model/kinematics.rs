@@ -7,6 +7,7 @@
 //! f32 path keeps its digits: they evaluate `FK(q_d + e) − FK(q_d)` with the product form
 //! of `cos(a + e) − cos a`, never as a difference of two rounded positions.
 
+pub use super::paths::{Motion, PointToPoint, Spline};
 use crate::real::Real;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -60,9 +61,16 @@ pub enum KinematicsError {
         reach_max: f64,
     },
     #[error(
-        "reference reaches a singularity at t = {t:.6} s (|sin q2| = {sin_q2:.2e} < {threshold})"
+        "reference reaches a singularity at t = {t:.6} s (point ({x:.4}, {y:.4}) m, |sin q2| = {sin_q2:.2e} < {threshold})"
     )]
-    Singular { t: f64, sin_q2: f64, threshold: f64 },
+    Singular {
+        t: f64,
+        sin_q2: f64,
+        threshold: f64,
+        /// The end-effector point there, m.
+        x: f64,
+        y: f64,
+    },
 }
 
 /// Inverse kinematics as the paper writes it (eqs. 3–4, elbow branch `q2 > 0`).
@@ -132,6 +140,61 @@ impl CosinePath {
     }
 }
 
+/// What a path gives at one time: a task-space motion (followed through the inverse
+/// kinematics) or a joint-space one (used as it is).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Target {
+    Task(Motion),
+    Joint(Motion),
+}
+
+/// A path the joint reference can be built from.
+pub trait PathEval {
+    fn target(&self, t: f64) -> Target;
+}
+
+impl PathEval for CosinePath {
+    fn target(&self, t: f64) -> Target {
+        Target::Task(self.eval(t))
+    }
+}
+
+/// Every path a study can name (`[reference] kind`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Trajectory {
+    /// The paper's family (the default).
+    Cosine(CosinePath),
+    /// Minimum-jerk moves between task-space points, with dwells.
+    PointToPoint(PointToPoint),
+    /// Task-space `(t, x, y)` waypoints through a clamped cubic spline.
+    Waypoints(Spline),
+    /// Joint-space `(t, q1, q2)` waypoints through a clamped cubic spline.
+    JointWaypoints(Spline),
+}
+
+impl PathEval for Trajectory {
+    fn target(&self, t: f64) -> Target {
+        match self {
+            Trajectory::Cosine(p) => Target::Task(p.eval(t)),
+            Trajectory::PointToPoint(p) => Target::Task(p.eval(t)),
+            Trajectory::Waypoints(s) => Target::Task(s.eval(t)),
+            Trajectory::JointWaypoints(s) => Target::Joint(s.eval(t)),
+        }
+    }
+}
+
+impl Trajectory {
+    /// The study-file name of the kind.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Trajectory::Cosine(_) => "cosine",
+            Trajectory::PointToPoint(_) => "point-to-point",
+            Trajectory::Waypoints(_) => "waypoints",
+            Trajectory::JointWaypoints(_) => "joint-waypoints",
+        }
+    }
+}
+
 /// `q_d`, `q̇_d`, `q̈_d` at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RefPoint {
@@ -149,13 +212,29 @@ fn solve2(j: [[f64; 2]; 2], b: [f64; 2]) -> [f64; 2] {
 }
 
 /// The joint reference at time `t`, or why there is none.
-pub fn reference_at(
+pub fn reference_at<P: PathEval + ?Sized>(
     g: &Geometry,
-    path: &CosinePath,
+    path: &P,
     t: f64,
     singular_threshold: f64,
 ) -> Result<RefPoint, KinematicsError> {
-    let (x, xd, xdd) = path.eval(t);
+    let (x, xd, xdd) = match path.target(t) {
+        Target::Task(m) => m,
+        Target::Joint((q, qd, qdd)) => {
+            let s2 = q[1].sin().abs();
+            if s2 < singular_threshold {
+                let p = fk(g, q);
+                return Err(KinematicsError::Singular {
+                    t,
+                    sin_q2: s2,
+                    threshold: singular_threshold,
+                    x: p[0],
+                    y: p[1],
+                });
+            }
+            return Ok(RefPoint { q, qd, qdd });
+        }
+    };
     let q = ik(g, x).ok_or(KinematicsError::OutOfReach {
         t,
         x: x[0],
@@ -169,6 +248,8 @@ pub fn reference_at(
             t,
             sin_q2: s2,
             threshold: singular_threshold,
+            x: x[0],
+            y: x[1],
         });
     }
     let j = jacobian(g, q);
@@ -188,9 +269,9 @@ pub struct Reference {
 }
 
 impl Reference {
-    pub fn build(
+    pub fn build<P: PathEval + ?Sized>(
         g: &Geometry,
-        path: &CosinePath,
+        path: &P,
         dt: f64,
         steps: u64,
         singular_threshold: f64,

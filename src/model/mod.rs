@@ -15,8 +15,11 @@
 //! another [`Dyn`] built from the parameters the controller believes.
 
 pub mod kinematics;
+pub mod loads;
+pub mod paths;
 
 use crate::real::Real;
+pub use loads::{Loads, ToneSpec, MAX_TONES, NEVER};
 use serde::{Deserialize, Serialize};
 
 /// Which gravity vector to use.
@@ -317,6 +320,25 @@ pub struct Plant<T> {
     /// Initial error `e(0) = q(0) − q_d(0)`, rad, and `ė(0)`, rad/s.
     pub e0: [T; 2],
     pub ed0: [T; 2],
+    // ---- Loads (issue 13, `loads.rs`); twin: the same block in `struct Plant` of the shader.
+    /// Constant torque per joint, N·m.
+    pub bias: [T; 2],
+    /// Torque per joint from `step_time` on, N·m.
+    pub step_load: [T; 2],
+    pub step_time: T,
+    /// Dynamic coefficients while the payload is carried (`pick_time ≤ t ≤ drop_time`).
+    pub carry: Dyn<T>,
+    pub pick_time: T,
+    pub drop_time: T,
+    /// Number of tones of the multi-tone load (an integer; 0: none).
+    pub tone_count: T,
+    /// RMS of the multi-tone load per joint, N·m.
+    pub tone_rms: [T; 2],
+    /// Tone frequencies, Hz, and unit amplitudes (`Σ a² / 2 = 1`).
+    pub tone_freq: [T; MAX_TONES],
+    pub tone_shape: [T; MAX_TONES],
+    /// Phase of each tone per joint, cycles.
+    pub tone_phase: [[T; MAX_TONES]; 2],
 }
 
 impl<T: Real> Plant<T> {
@@ -376,6 +398,8 @@ pub struct PlantSpec {
     pub dist_phase: [f64; 2],
     pub e0: [f64; 2],
     pub ed0: [f64; 2],
+    /// Bias, step load, carried payload, multi-tone load (issue 13).
+    pub loads: Loads,
 }
 
 impl PlantSpec {
@@ -391,11 +415,22 @@ impl PlantSpec {
             dist_phase: [0.0, 0.0],
             e0: [0.0; 2],
             ed0: [0.0; 2],
+            loads: Loads::none(),
+        }
+    }
+
+    /// The arm while the payload is carried.
+    pub fn carrying(&self) -> ArmParams {
+        ArmParams {
+            payload: self.arm.payload + self.loads.carried,
+            ..self.arm
         }
     }
 
     pub fn to<T: Real>(&self) -> Plant<T> {
         let c2 = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
+        let l = &self.loads;
+        let (freq, shape, count) = l.tone_table();
         Plant {
             dynamics: self.arm.dyn_coeffs().to(),
             viscous: c2(self.viscous),
@@ -406,6 +441,17 @@ impl PlantSpec {
             dist_phase: c2(self.dist_phase),
             e0: c2(self.e0),
             ed0: c2(self.ed0),
+            bias: c2(l.bias),
+            step_load: c2(l.step_load),
+            step_time: T::c(l.step_time),
+            carry: self.carrying().dyn_coeffs().to(),
+            pick_time: T::c(l.pick_time),
+            drop_time: T::c(l.drop_time),
+            tone_count: T::c(count as f64),
+            tone_rms: c2(l.tone_rms),
+            tone_freq: freq.map(T::c),
+            tone_shape: shape.map(T::c),
+            tone_phase: l.tone_phase.map(|p| p.map(T::c)),
         }
     }
 
@@ -445,6 +491,6 @@ impl PlantSpec {
                 self.coulomb_vs
             ));
         }
-        Ok(())
+        self.loads.validate(prefix)
     }
 }

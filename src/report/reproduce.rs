@@ -1604,7 +1604,11 @@ pub fn check_step(study: &Study, samples: usize) -> anyhow::Result<Vec<CheckRow>
         bail!("check_step: need at least one sample");
     }
     let rows = study.sample_matrix(samples);
-    let plants: Vec<_> = rows.iter().map(|r| study.plant_from_row(r)).collect();
+    let plants: Vec<_> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant(i, r))
+        .collect();
     let half = study.halved_step();
     let r_dt = Arc::new(study.reference().map_err(|e| anyhow!("reference: {e}"))?);
     let r_half = Arc::new(

@@ -376,16 +376,15 @@ pub fn step<T: Real>(
         sampled = Some(held);
     }
     // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
-    let d0 = if k == 0 {
-        plant.disturbance(t0)
-    } else {
-        st.dist
-    };
-    let dh = plant.disturbance(th);
-    let d1 = plant.disturbance(t1);
-    let (k1, tau1) = deriv(c, plant, gains, &y0, d0, r0, sampled);
-    let (k2, tau2) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k1), dh, rh, sampled);
-    let (k3, tau3) = deriv(c, plant, gains, &axpy(&y0, c.half_dt, &k2), dh, rh, sampled);
+    // Loads, and the payload switch at step boundaries (the dynamics of a whole step are
+    // those at its start, so no RK4 step straddles the jump): `model/loads.rs` (issue 13).
+    let d0 = if k == 0 { plant.load(t0) } else { st.dist };
+    let dh = plant.load(th);
+    let d1 = plant.load(t1);
+    let pk = plant.at(t0);
+    let (k1, tau1) = deriv(c, &pk, gains, &y0, d0, r0, sampled);
+    let (k2, tau2) = deriv(c, &pk, gains, &axpy(&y0, c.half_dt, &k1), dh, rh, sampled);
+    let (k3, tau3) = deriv(c, &pk, gains, &axpy(&y0, c.half_dt, &k2), dh, rh, sampled);
     // `k1 + 2 (k2 + k3)` before the last stage, so k1..k3 need not live through it (fewer
     // registers spilled in SIMD); the sum is the same expression as in the shader.
     let two = T::c(2.0);
@@ -398,7 +397,7 @@ pub fn step<T: Real>(
         tau1[0] + two * (tau2[0] + tau3[0]),
         tau1[1] + two * (tau2[1] + tau3[1]),
     ];
-    let (k4, tau4) = deriv(c, plant, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
+    let (k4, tau4) = deriv(c, &pk, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
     let mut y1 = y0;
     for i in 0..NY {
         y1[i] = y0[i] + c.sixth_dt * (acc[i] + k4[i]);

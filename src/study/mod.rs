@@ -13,6 +13,8 @@
 
 pub mod dist;
 pub mod sample;
+// issue 13: the `[reference]` kinds and the `[plant] tones` spectrum.
+pub mod scenario;
 pub mod spec;
 
 pub use spec::{NamedController, SpecLine, Study, StudyError, PARAMS};

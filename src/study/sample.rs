@@ -193,6 +193,16 @@ fn key(words: &[u64]) -> u64 {
     })
 }
 
+/// Domain tag of the multi-tone phases (issue 13).
+const TAG_TONE: u64 = 3;
+
+/// The phase (cycles, in `[0, 1)`) of tone `k` on joint `j` of sample `i`: a pure function of
+/// `(seed, i, j, k)`, so every backend, batch split and shard draws the same phases.
+pub fn tone_phase(seed: u64, i: usize, j: usize, k: usize) -> f64 {
+    let h = key(&[TAG_TONE, seed, i as u64, j as u64, k as u64]);
+    (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

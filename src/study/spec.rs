@@ -14,9 +14,10 @@
 
 use super::dist::Dist;
 use super::sample::{sample_matrix, Method};
+use super::scenario;
 use crate::control::{ControllerKind, GainSpec, NSETS};
-use crate::model::kinematics::{CosinePath, Geometry, Reference};
-use crate::model::{ArmParams, Gravity, PlantSpec};
+use crate::model::kinematics::{CosinePath, Geometry, Reference, Trajectory};
+use crate::model::{ArmParams, Gravity, Loads, PlantSpec, ToneSpec, MAX_TONES, NEVER};
 use crate::sim::metrics::METRIC_NAMES;
 use crate::sim::stability::{check_step, fast_mode, StepCheck};
 use crate::sim::{Batch, Bounds, ControllerSpec, Mode};
@@ -58,7 +59,7 @@ struct RawStudy {
     name: Option<String>,
     description: Option<String>,
     sim: Spanned<RawSim>,
-    reference: Option<RawPath>,
+    reference: Option<Spanned<RawPath>>,
     model: Option<Spanned<RawModel>>,
     plant: Option<BTreeMap<String, Spanned<toml::Value>>>,
     controller: Spanned<RawController>,
@@ -91,6 +92,12 @@ struct RawPath {
     ay: Option<f64>,
     wy: Option<f64>,
     phy: Option<f64>,
+    // ---- issue 13: the user's own paths (see `scenario.rs`).
+    kind: Option<String>,
+    points: Option<Vec<Vec<f64>>>,
+    move_time: Option<toml::Value>,
+    dwell: Option<toml::Value>,
+    file: Option<String>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -175,10 +182,21 @@ pub const PARAMS: &[(&str, &str, &str)] = &[
     ("dist_phase2", "joint 2 disturbance phase", "cycles"),
     ("e0_1", "joint 1 initial offset", "rad"),
     ("e0_2", "joint 2 initial offset", "rad"),
+    // ---- issue 13: loads (model/loads.rs).
+    ("bias1", "joint 1 constant load", "N·m"),
+    ("bias2", "joint 2 constant load", "N·m"),
+    ("step_load1", "joint 1 step load", "N·m"),
+    ("step_load2", "joint 2 step load", "N·m"),
+    ("step_time", "step load switch-on time", "s"),
+    ("payload_carried", "payload carried from pick to drop", "kg"),
+    ("pick_time", "payload pick-up time", "s"),
+    ("drop_time", "payload drop time", "s"),
+    ("tone_rms1", "joint 1 multi-tone load RMS", "N·m"),
+    ("tone_rms2", "joint 2 multi-tone load RMS", "N·m"),
 ];
 
 /// Plant keys that are not distributions.
-const PLANT_SCALARS: &[&str] = &["coulomb_vs", "gravity"];
+const PLANT_SCALARS: &[&str] = &["coulomb_vs", "gravity", "tones"];
 
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -230,6 +248,11 @@ pub struct Study {
     pub headline: String,
     pub worst: usize,
     pub trace_every: u64,
+    // ---- issue 13: scenarios.
+    /// The path the reference follows (`Trajectory::Cosine(path)` by default).
+    pub trajectory: Trajectory,
+    /// The multi-tone load's spectrum (`[plant] tones`), if any.
+    pub tones: Option<ToneSpec>,
 }
 
 /// Largest number of RK4 steps a study may ask for (the shared reference table holds
@@ -267,6 +290,12 @@ fn parse_gravity(field: &str, s: &str) -> Result<Gravity, StudyError> {
 impl Study {
     /// Parse and validate a study from its TOML text.
     pub fn from_toml(src: &str) -> Result<Study, StudyError> {
+        Study::from_toml_in(src, None)
+    }
+
+    /// [`Study::from_toml`] for a file in `dir`: files the study names (a waypoint CSV) are
+    /// read relative to it (to the working directory when `None`).
+    pub fn from_toml_in(src: &str, dir: Option<&std::path::Path>) -> Result<Study, StudyError> {
         let raw: RawStudy = toml::from_str(src).map_err(|e| {
             let line = e.span().map(|s| line_of(src, s.start));
             let msg = e.message().replace('\n', " ");
@@ -276,17 +305,21 @@ impl Study {
                 message: msg.trim().to_string(),
             }
         })?;
-        Study::from_raw(raw, src)
+        Study::from_raw(raw, src, dir)
     }
 
     /// Read, parse and validate a study file; errors carry the file name.
     pub fn from_file(path: &std::path::Path) -> Result<Study, String> {
         let src = std::fs::read_to_string(path)
             .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        Study::from_toml(&src).map_err(|e| format!("{}: {e}", path.display()))
+        Study::from_toml_in(&src, path.parent()).map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    fn from_raw(raw: RawStudy, src: &str) -> Result<Study, StudyError> {
+    fn from_raw(
+        raw: RawStudy,
+        src: &str,
+        dir: Option<&std::path::Path>,
+    ) -> Result<Study, StudyError> {
         let span_line = |s: std::ops::Range<usize>| Some(line_of(src, s.start));
 
         // [sim]
@@ -369,7 +402,10 @@ impl Study {
         .map_err(|e| e.at(sim_line))?;
 
         // [reference]
-        let rp = raw.reference.unwrap_or_default();
+        let (ref_line, rp) = match raw.reference {
+            Some(r) => (span_line(r.span()), r.into_inner()),
+            None => (None, RawPath::default()),
+        };
         let p0 = CosinePath::paper();
         let path = CosinePath {
             cx: rp.cx.unwrap_or(p0.cx),
@@ -429,6 +465,33 @@ impl Study {
                 message: m,
             })
             .map_err(split_field)?;
+        let geometry = Geometry {
+            l1: model.l1,
+            l2: model.l2,
+        };
+        let trajectory = scenario::trajectory(
+            &scenario::PathKeys {
+                kind: rp.kind.as_deref(),
+                cosine_set: [
+                    ("cx", rp.cx.is_some()),
+                    ("ax", rp.ax.is_some()),
+                    ("wx", rp.wx.is_some()),
+                    ("phx", rp.phx.is_some()),
+                    ("cy", rp.cy.is_some()),
+                    ("ay", rp.ay.is_some()),
+                    ("wy", rp.wy.is_some()),
+                    ("phy", rp.phy.is_some()),
+                ],
+                points: rp.points.as_deref(),
+                move_time: rp.move_time.as_ref(),
+                dwell: rp.dwell.as_ref(),
+                file: rp.file.as_deref(),
+            },
+            path,
+            &geometry,
+            dir,
+        )
+        .map_err(|(f, m)| StudyError::new(f, m).at(ref_line))?;
 
         // [plant]
         let paper = PlantSpec::paper();
@@ -444,6 +507,7 @@ impl Study {
                 "dist_amp2" => paper.dist_amp[1],
                 "dist_freq1" => paper.dist_freq[0],
                 "dist_freq2" => paper.dist_freq[1],
+                "step_time" | "pick_time" | "drop_time" => NEVER,
                 _ => 0.0,
             }
         };
@@ -466,6 +530,7 @@ impl Study {
         }
         let mut coulomb_vs = paper.coulomb_vs;
         let mut plant_gravity = model.gravity;
+        let mut tones = None;
         for key in PLANT_SCALARS {
             if let Some(v) = plant.remove(*key) {
                 let line = span_line(v.span());
@@ -480,10 +545,16 @@ impl Study {
                     ("gravity", toml::Value::String(s)) => {
                         plant_gravity = parse_gravity(&field, s).map_err(|e| e.at(line))?
                     }
+                    ("tones", v) => {
+                        tones = Some(
+                            scenario::tone_spec(v, &field)
+                                .map_err(|(f, m)| StudyError::new(f, m).at(line))?,
+                        )
+                    }
                     _ => {
                         return Err(StudyError::new(
                             field,
-                            "wrong type (a number for coulomb_vs, a string for gravity)",
+                            "wrong type (a number for coulomb_vs, a string for gravity, a table for tones)",
                         )
                         .at(line))
                     }
@@ -639,7 +710,21 @@ impl Study {
             headline,
             worst: worst as usize,
             trace_every: trace_every as u64,
+            trajectory,
+            tones,
         };
+        for name in ["tone_rms1", "tone_rms2"] {
+            let j = PARAMS
+                .iter()
+                .position(|p| p.0 == name)
+                .expect("known param");
+            if study.tones.is_none() && !matches!(study.dists[j], Dist::Fixed(x) if x == 0.0) {
+                return Err(StudyError::new(
+                    format!("plant.{name}"),
+                    "needs a spectrum: [plant] tones = { count = …, band = [lo, hi] }",
+                ));
+            }
+        }
         // Step-size safety, with the study's own gains, on the model plant.
         for c in &study.controllers {
             if let StepCheck::Error(m) = study.step_check(c, &study.model) {
@@ -690,7 +775,7 @@ impl Study {
     pub fn reference(&self) -> Result<Reference, crate::model::kinematics::KinematicsError> {
         Reference::build(
             &self.geometry(),
-            &self.path,
+            &self.trajectory,
             self.sim.dt,
             self.sim.steps,
             self.sim.singularity_threshold,
@@ -702,8 +787,9 @@ impl Study {
         sample_matrix(&self.dists, n, self.seed, self.method)
     }
 
-    /// The plant of one sample row.
-    pub fn plant_from_row(&self, row: &[f64]) -> PlantSpec {
+    /// The plant of sample `i` (its global index: the multi-tone phases are a function of
+    /// the seed and `i`) from its row of the sample matrix.
+    pub fn plant(&self, i: usize, row: &[f64]) -> PlantSpec {
         let v = |name: &str| {
             row[PARAMS
                 .iter()
@@ -732,14 +818,36 @@ impl Study {
             dist_phase: [v("dist_phase1"), v("dist_phase2")],
             e0: [v("e0_1"), v("e0_2")],
             ed0: [0.0, 0.0],
+            loads: Loads {
+                bias: [v("bias1"), v("bias2")],
+                step_load: [v("step_load1"), v("step_load2")],
+                step_time: v("step_time"),
+                carried: v("payload_carried"),
+                pick_time: v("pick_time"),
+                drop_time: v("drop_time"),
+                tone_rms: [v("tone_rms1"), v("tone_rms2")],
+                tones: self.tones,
+                tone_phase: match self.tones {
+                    None => [[0.0; MAX_TONES]; 2],
+                    Some(t) => std::array::from_fn(|j| {
+                        std::array::from_fn(|k| {
+                            if k < t.count {
+                                super::sample::tone_phase(self.seed, i, j, k)
+                            } else {
+                                0.0
+                            }
+                        })
+                    }),
+                },
+            },
         }
     }
 
     /// The nominal plant: every distribution at its fixed value or median-ish centre
-    /// (the inverse CDF at 1/2).
+    /// (the inverse CDF at 1/2), with the multi-tone phases of sample 0.
     pub fn nominal_plant(&self) -> PlantSpec {
         let row: Vec<f64> = self.dists.iter().map(|d| d.inverse_cdf(0.5)).collect();
-        self.plant_from_row(&row)
+        self.plant(0, &row)
     }
 
     /// Indices of the parameters that actually vary.
@@ -812,12 +920,18 @@ impl Study {
             "divergence_error = {:?}\ndivergence_rate = {:?}\nsingularity_threshold = {:?}\n",
             self.sim.bounds.e_max, self.sim.bounds.ed_max, self.sim.singularity_threshold
         );
-        let p = &self.path;
-        let _ = writeln!(
-            s,
-            "[reference]\ncx = {:?}\nax = {:?}\nwx = {:?}\nphx = {:?}\ncy = {:?}\nay = {:?}\nwy = {:?}\nphy = {:?}\n",
-            p.cx, p.ax, p.wx, p.phx, p.cy, p.ay, p.wy, p.phy
-        );
+        match &self.trajectory {
+            Trajectory::Cosine(p) => {
+                let _ = writeln!(
+                    s,
+                    "[reference]\ncx = {:?}\nax = {:?}\nwx = {:?}\nphx = {:?}\ncy = {:?}\nay = {:?}\nwy = {:?}\nphy = {:?}\n",
+                    p.cx, p.ax, p.wx, p.phx, p.cy, p.ay, p.wy, p.phy
+                );
+            }
+            t => {
+                let _ = writeln!(s, "{}", scenario::resolved_reference(t));
+            }
+        }
         let m = &self.model;
         let _ = writeln!(
             s,
@@ -830,10 +944,18 @@ impl Study {
         }
         let _ = writeln!(
             s,
-            "coulomb_vs = {:?}\ngravity = \"{}\"\n",
+            "coulomb_vs = {:?}\ngravity = \"{}\"",
             self.coulomb_vs,
             gravity_name(self.plant_gravity)
         );
+        if let Some(t) = &self.tones {
+            let _ = writeln!(
+                s,
+                "tones = {{ count = {}, band = [{:?}, {:?}], slope = {:?} }}",
+                t.count, t.band[0], t.band[1], t.slope
+            );
+        }
+        let _ = writeln!(s);
         let write_ctrl = |s: &mut String, c: &NamedController| {
             let g = &c.gains;
             let _ = writeln!(
@@ -931,6 +1053,9 @@ fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
             d.validate_range(field, 0.0, f64::INFINITY, true)
         }
         "e0_1" | "e0_2" => d.validate_range(field, -0.5, 0.5, true),
+        "step_time" | "payload_carried" | "pick_time" | "drop_time" | "tone_rms1" | "tone_rms2" => {
+            d.validate_range(field, 0.0, f64::INFINITY, true)
+        }
         _ => d.validate_range(field, f64::MIN, f64::MAX, true),
     };
     r.map_err(|e| StudyError::new(e.field, e.message))

@@ -141,7 +141,11 @@ fn plants_of(study: &crate::study::Study, n: usize, seed: u64) -> anyhow::Result
     s.seed = seed;
     s.samples = n;
     let rows = s.sample_matrix(n);
-    let plants: Vec<PlantSpec> = rows.iter().map(|r| s.plant_from_row(r)).collect();
+    let plants: Vec<PlantSpec> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| s.plant(i, r))
+        .collect();
     for (i, p) in plants.iter().enumerate() {
         p.validate(&format!("sample {i} (seed {seed})"))
             .map_err(anyhow::Error::msg)?;

@@ -1,0 +1,716 @@
+//! Scenarios (issue 13): the user's own paths (point-to-point minimum-jerk moves, task- and
+//! joint-space waypoint splines) and loads (bias, step load, payload pick/drop, multi-tone
+//! load), each against a closed form or an independent run; the default path's results
+//! against fingerprints minted before scenarios existed; and the scenario errors.
+
+use afsmc::model::kinematics::{
+    fk, ik, reference_at, Geometry, PathEval, PointToPoint, Reference, Spline, Target, Trajectory,
+};
+use afsmc::model::paths::min_jerk;
+use afsmc::model::{Loads, PlantSpec, ToneSpec, MAX_TONES};
+use afsmc::sim::cpu::{CpuBackend, Precision};
+use afsmc::sim::{step, Backend, Batch, Mode, State, StepConsts};
+use afsmc::study::Study;
+use std::sync::Arc;
+
+const GEO: Geometry = Geometry { l1: 0.25, l2: 0.25 };
+
+// ---------------------------------------------------------------------------------------
+// Paths.
+
+#[test]
+fn min_jerk_move_matches_the_closed_form() {
+    let (a, b) = ([0.30, 0.10], [0.10, 0.30]);
+    let (dwell, t_move) = (0.4, 1.2);
+    let p = PointToPoint {
+        points: vec![a, b],
+        move_time: vec![t_move],
+        dwell: vec![dwell, 0.0],
+    };
+    // Rest at the endpoints, before and after the move.
+    for t in [0.0, 0.2, dwell] {
+        let (x, v, acc) = p.eval(t);
+        assert_eq!((x, v, acc), (a, [0.0; 2], [0.0; 2]), "t = {t}");
+    }
+    for t in [dwell + t_move, 3.0] {
+        let (x, v, acc) = p.eval(t);
+        assert_eq!((x, v, acc), (b, [0.0; 2], [0.0; 2]), "t = {t}");
+    }
+    // Velocity and acceleration tend to 0 at both ends of the move (no jump).
+    let eps = 1e-6;
+    for t in [dwell + eps, dwell + t_move - eps] {
+        let (_, v, acc) = p.eval(t);
+        assert!(v[0].abs() < 1e-9 && v[1].abs() < 1e-9, "{v:?}");
+        assert!(acc[0].abs() < 1e-3 && acc[1].abs() < 1e-3, "{acc:?}");
+    }
+    // Peak speed 1.875·D/T at mid-move, and nowhere higher.
+    let d = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let speed = |t: f64| {
+        let v = p.eval(t).1;
+        (v[0] * v[0] + v[1] * v[1]).sqrt()
+    };
+    let peak = 1.875 * d / t_move;
+    assert!((speed(dwell + 0.5 * t_move) - peak).abs() < 1e-12 * peak);
+    let max = (0..=10_000)
+        .map(|i| speed(dwell + t_move * i as f64 / 10_000.0))
+        .fold(0.0, f64::max);
+    assert!((max - peak).abs() < 1e-12 * peak, "{max} vs {peak}");
+    // The profile itself: s(½) = ½, s'(½) = 15/8, s'' = 0 there and at the ends.
+    assert_eq!(min_jerk(0.5), (0.5, 1.875, 0.0));
+    assert_eq!(min_jerk(0.0), (0.0, 0.0, 0.0));
+    assert_eq!(min_jerk(1.0), (1.0, 0.0, 0.0));
+    // Position on the straight line at the quarter point: s(¼) = 0.103515625.
+    let x = p.eval(dwell + 0.25 * t_move).0;
+    let s = 0.103_515_625;
+    assert!((x[0] - (a[0] + s * (b[0] - a[0]))).abs() < 1e-15);
+    assert!((x[1] - (a[1] + s * (b[1] - a[1]))).abs() < 1e-15);
+}
+
+fn sweep() -> (Vec<f64>, Vec<[f64; 2]>) {
+    (
+        vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
+        vec![
+            [0.30, 0.00],
+            [0.32, 0.08],
+            [0.28, 0.18],
+            [0.18, 0.26],
+            [0.05, 0.30],
+            [-0.08, 0.28],
+        ],
+    )
+}
+
+/// Largest jump of `q̈_d` between neighbouring half-step samples, and the largest gap between
+/// the table's `q̈_d` and the central difference of its `q̇_d`.
+fn accel_continuity(r: &Reference) -> (f64, f64) {
+    let h = 0.5 * r.dt;
+    let mut jump: f64 = 0.0;
+    let mut fd: f64 = 0.0;
+    for w in r.points.windows(3) {
+        for c in 0..2 {
+            jump = jump.max((w[1].qdd[c] - w[0].qdd[c]).abs());
+            let d = (w[2].qd[c] - w[0].qd[c]) / (2.0 * h);
+            fd = fd.max((d - w[1].qdd[c]).abs());
+        }
+    }
+    (jump, fd)
+}
+
+#[test]
+fn waypoint_spline_passes_through_every_point_with_continuous_acceleration() {
+    let (t, y) = sweep();
+    let s = Spline::new(t.clone(), y.clone());
+    for (ti, yi) in t.iter().zip(&y) {
+        let p = s.eval(*ti).0;
+        assert!((p[0] - yi[0]).abs() < 1e-15 && (p[1] - yi[1]).abs() < 1e-15);
+    }
+    // Clamped: at rest at both ends.
+    assert!(s.eval(0.5 + 1e-9).1.iter().all(|v| v.abs() < 1e-7));
+    assert!(s.eval(3.0 - 1e-9).1.iter().all(|v| v.abs() < 1e-7));
+    // The tabulated joint reference between the first and the last row: q̈_d continuous
+    // (neighbouring samples within a small multiple of dt) and equal to the finite
+    // difference of q̇_d (a jump would show as a gap of the jump's size).
+    let dt = 1e-3;
+    let traj = Trajectory::Waypoints(s.clone());
+    let full = Reference::build(&GEO, &traj, dt, 3000, 0.05).unwrap();
+    let inner = Reference {
+        dt,
+        steps: 2000,
+        points: full.points[1001..=5999].to_vec(),
+    };
+    let (jump, fd) = accel_continuity(&inner);
+    let scale = inner
+        .points
+        .iter()
+        .flat_map(|p| p.qdd)
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(scale > 0.1, "the path accelerates ({scale})");
+    assert!(jump < 0.02 * scale, "q̈_d jumps by {jump} (scale {scale})");
+    assert!(fd < 1e-3 * scale, "q̈_d vs finite difference of q̇_d: {fd}");
+    // IK/FK round trip along the path: FK(q_d(t)) is the spline's point, and J q̇_d its
+    // velocity.
+    for j in (0..full.points.len()).step_by(37) {
+        let tt = j as f64 * 0.5 * dt;
+        let (x, v, _) = s.eval(tt);
+        let r = full.points[j];
+        let p = fk(&GEO, r.q);
+        assert!(
+            (p[0] - x[0]).abs() < 1e-12 && (p[1] - x[1]).abs() < 1e-12,
+            "t = {tt}"
+        );
+        let jac = afsmc::model::kinematics::jacobian(&GEO, r.q);
+        for c in 0..2 {
+            let jv = jac[c][0] * r.qd[0] + jac[c][1] * r.qd[1];
+            assert!((jv - v[c]).abs() < 1e-10, "t = {tt}: {jv} vs {}", v[c]);
+        }
+    }
+}
+
+#[test]
+fn joint_space_waypoints_round_trip() {
+    // Joint waypoints made from the task-space sweep by IK: the joint reference passes
+    // through them exactly, and FK/IK of it round-trips.
+    let (t, y) = sweep();
+    let q: Vec<[f64; 2]> = y.iter().map(|p| ik(&GEO, *p).unwrap()).collect();
+    let traj = Trajectory::JointWaypoints(Spline::new(t.clone(), q.clone()));
+    for (ti, qi) in t.iter().zip(&q) {
+        let r = reference_at(&GEO, &traj, *ti, 0.05).unwrap();
+        assert_eq!(r.q, *qi);
+        let p = fk(&GEO, r.q);
+        let back = ik(&GEO, p).unwrap();
+        assert!((back[0] - qi[0]).abs() < 1e-12 && (back[1] - qi[1]).abs() < 1e-12);
+    }
+    // Between the knots the reference is the spline itself (no IK involved).
+    let Target::Joint((q_mid, qd_mid, qdd_mid)) = traj.target(1.25) else {
+        panic!("joint target")
+    };
+    let r = reference_at(&GEO, &traj, 1.25, 0.05).unwrap();
+    assert_eq!((r.q, r.qd, r.qdd), (q_mid, qd_mid, qdd_mid));
+    let full = Reference::build(&GEO, &traj, 1e-3, 3000, 0.05).unwrap();
+    let inner = Reference {
+        dt: 1e-3,
+        steps: 2000,
+        points: full.points[1001..=5999].to_vec(),
+    };
+    let (jump, fd) = accel_continuity(&inner);
+    let scale = inner
+        .points
+        .iter()
+        .flat_map(|p| p.qdd)
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(scale > 0.1, "the path accelerates ({scale})");
+    assert!(jump < 0.02 * scale, "q̈_d jumps by {jump} (scale {scale})");
+    assert!(
+        fd < 1e-3 * scale,
+        "q̈_d vs finite difference of q̇_d: {fd} (scale {scale})"
+    );
+}
+
+#[test]
+fn the_whole_path_is_checked_before_simulation() {
+    // Both endpoints are reachable, but the straight move between them passes through the
+    // base (r = 0, where l1 = l2 makes the arm fold: sin q2 → 0).
+    let src = study_with(
+        "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.0], [-0.3, 0.0]]\nmove_time = 1.0\ndwell = 0.5\n",
+        "",
+    );
+    let e = Study::from_toml(&src).unwrap_err().to_string();
+    assert!(
+        e.starts_with("reference: reference reaches a singularity at t = "),
+        "{e}"
+    );
+    // The first violation lies in the move, on the line y = 0, before the base.
+    let t: f64 = e["reference: reference reaches a singularity at t = ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(t > 0.5 && t < 1.0, "{e}");
+    assert!(e.contains("point (") && e.contains(", 0.0000) m"), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------
+// The default path and no loads: the same results as before scenarios.
+
+fn fnv(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
+    let mut study = Study::from_toml(src).unwrap();
+    study.sim.horizon = 0.5;
+    study.sim.steps = (0.5 / study.sim.dt).round() as u64;
+    study.sim.mode = mode;
+    let reference = Arc::new(study.reference().unwrap());
+    let plants = study
+        .sample_matrix(9)
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant(i, r))
+        .collect();
+    let b = study.batch(&study.controllers[0], plants, reference);
+    let m = CpuBackend::new(p).run(&b, &|_| {}).unwrap();
+    fnv(&format!("{m:?}"))
+}
+
+/// Minted at f86a973 (before scenarios) with this same function: the `Debug` text of every
+/// metrics record, hashed. A change to `Metrics` itself (new fields) changes the text too:
+/// re-mint then from the commit before the change, and say so.
+#[test]
+fn default_path_results_are_bit_identical_to_before_scenarios() {
+    let golden: [(&str, Mode, Precision, u64); 12] = [
+        (
+            "paper-mc",
+            Mode::Continuous,
+            Precision::F64,
+            0x0bc402cdca6d25b4,
+        ),
+        (
+            "paper-mc",
+            Mode::Continuous,
+            Precision::F32,
+            0x6400fba4e413fbe6,
+        ),
+        (
+            "paper-mc",
+            Mode::Continuous,
+            Precision::F32x8,
+            0xf7201a7999cdcb2e,
+        ),
+        (
+            "paper-mc",
+            Mode::Sampled { every: 10 },
+            Precision::F64,
+            0x0d8cd8196fe8be7a,
+        ),
+        (
+            "paper-mc",
+            Mode::Sampled { every: 10 },
+            Precision::F32,
+            0x41d0a45892141f66,
+        ),
+        (
+            "paper-mc",
+            Mode::Sampled { every: 10 },
+            Precision::F32x8,
+            0xbab65cfd098eeff5,
+        ),
+        (
+            "friction",
+            Mode::Continuous,
+            Precision::F64,
+            0x5c4255bcb258fe8b,
+        ),
+        (
+            "friction",
+            Mode::Continuous,
+            Precision::F32,
+            0xda3bdd507cd16606,
+        ),
+        (
+            "friction",
+            Mode::Continuous,
+            Precision::F32x8,
+            0x25f8667185c5de97,
+        ),
+        (
+            "friction",
+            Mode::Sampled { every: 10 },
+            Precision::F64,
+            0x1adbf35f66be3906,
+        ),
+        (
+            "friction",
+            Mode::Sampled { every: 10 },
+            Precision::F32,
+            0x9f48a834ffa59204,
+        ),
+        (
+            "friction",
+            Mode::Sampled { every: 10 },
+            Precision::F32x8,
+            0x49167ee1a1a02fc7,
+        ),
+    ];
+    for (name, mode, p, want) in golden {
+        let src = match name {
+            "paper-mc" => include_str!("../studies/paper-mc.toml"),
+            _ => include_str!("../studies/friction.toml"),
+        };
+        let got = fingerprint(src, mode, p);
+        assert_eq!(
+            got, want,
+            "{name} {mode:?} {p:?}: {got:#018x} vs {want:#018x}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Loads.
+
+/// Step one plant in f64 from `st` over steps `k0..k1` of `batch`'s reference.
+fn advance(batch: &Batch, plant: &PlantSpec, st: &mut State<f64>, k0: u64, k1: u64) {
+    let c = StepConsts::<f64>::of(batch);
+    let p = plant.to::<f64>();
+    let g = batch.controllers[0].to::<f64>();
+    let r = &batch.reference;
+    for k in k0..k1 {
+        let j = 2 * k as usize;
+        step(
+            &c,
+            &p,
+            &g,
+            st,
+            k as u32,
+            &r.sample(j),
+            &r.sample(j + 1),
+            &r.sample(j + 2),
+        );
+    }
+}
+
+#[test]
+fn payload_pick_up_switches_the_plant_not_the_controller() {
+    for mode in [Mode::Continuous, Mode::Sampled { every: 5 }] {
+        let batch = Batch::paper(afsmc::control::ControllerKind::Afsmc, mode, 1e-4, 0.3).unwrap();
+        let k_pick = 1700u64;
+        let bare = PlantSpec::paper();
+        let mut picking = bare;
+        picking.loads.carried = 0.4;
+        picking.loads.pick_time = k_pick as f64 * batch.dt;
+        picking.loads.drop_time = afsmc::model::NEVER;
+        let mut loaded = bare;
+        loaded.arm.payload = 0.4;
+        let g = batch.controllers[0].to::<f64>();
+        let st0 = State::initial(&picking.to::<f64>(), &g);
+        // Before the switch: bit-identical to the run without the payload.
+        let (mut a, mut b) = (st0, st0);
+        advance(&batch, &picking, &mut a, 0, k_pick);
+        advance(&batch, &bare, &mut b, 0, k_pick);
+        assert_eq!(a, b, "{mode:?}: before the pick");
+        // After it: the run that started with the payload from the same state.
+        let mut c = a;
+        advance(&batch, &picking, &mut a, k_pick, batch.steps);
+        advance(&batch, &loaded, &mut c, k_pick, batch.steps);
+        assert_eq!(a, c, "{mode:?}: after the pick");
+        // And the payload does change the motion (the test can fail).
+        advance(&batch, &bare, &mut b, k_pick, batch.steps);
+        assert!(
+            (a.y[0] - b.y[0]).abs() > 1e-9,
+            "{mode:?}: payload had no effect"
+        );
+    }
+}
+
+#[test]
+fn payload_drop_returns_to_the_bare_arm() {
+    let batch = Batch::paper(
+        afsmc::control::ControllerKind::Afsmc,
+        Mode::Continuous,
+        1e-4,
+        0.3,
+    )
+    .unwrap();
+    let k_drop = 1300u64;
+    let mut carrying = PlantSpec::paper();
+    carrying.loads.carried = 0.3;
+    carrying.loads.pick_time = 0.0;
+    // Carried by every step starting at t ≤ drop_time: steps 0..k_drop.
+    carrying.loads.drop_time = (k_drop as f64 - 0.25) * batch.dt;
+    let mut loaded = PlantSpec::paper();
+    loaded.arm.payload = 0.3;
+    let g = batch.controllers[0].to::<f64>();
+    let st0 = State::initial(&carrying.to::<f64>(), &g);
+    let (mut a, mut b) = (st0, st0);
+    advance(&batch, &carrying, &mut a, 0, k_drop);
+    advance(&batch, &loaded, &mut b, 0, k_drop);
+    assert_eq!(a, b, "carrying = started with the payload");
+    let mut c = a;
+    advance(&batch, &carrying, &mut a, k_drop, batch.steps);
+    advance(&batch, &PlantSpec::paper(), &mut c, k_drop, batch.steps);
+    assert_eq!(a, c, "after the drop = the bare arm");
+    advance(&batch, &loaded, &mut b, k_drop, batch.steps);
+    assert!((a.y[0] - b.y[0]).abs() > 1e-9, "the drop had no effect");
+}
+
+#[test]
+fn bias_and_step_load_add_to_the_disturbance() {
+    let mut p = PlantSpec::paper();
+    p.loads.bias = [0.3, -0.2];
+    p.loads.step_load = [1.5, 0.0];
+    p.loads.step_time = 0.75;
+    let plant = p.to::<f64>();
+    for t in [0.0, 0.5, 0.7499, 0.75, 1.3] {
+        let d = plant.load(t);
+        let sin = plant.disturbance(t);
+        let on = if t >= 0.75 { 1.5 } else { 0.0 };
+        assert_eq!(d, [sin[0] + (0.3 + on), sin[1] + -0.2], "t = {t}");
+    }
+    // With no loads the load is the paper's sinusoid, bit for bit.
+    let bare = PlantSpec::paper().to::<f64>();
+    for t in [0.0, 0.123, 1.0, 7.77] {
+        assert_eq!(bare.load(t), bare.disturbance(t));
+    }
+}
+
+fn multitone_plant(rms: [f64; 2], spec: ToneSpec, seed: u64, sample: usize) -> PlantSpec {
+    let mut p = PlantSpec::paper();
+    p.dist_amp = [0.0; 2];
+    p.loads = Loads {
+        tone_rms: rms,
+        tones: Some(spec),
+        tone_phase: std::array::from_fn(|j| {
+            std::array::from_fn(|k| afsmc::study::sample::tone_phase(seed, sample, j, k))
+        }),
+        ..Loads::none()
+    };
+    p
+}
+
+#[test]
+fn multitone_rms_and_line_amplitudes_follow_the_spectrum() {
+    // 8 tones on 0.5..4 Hz (spacing 0.5 Hz): every tone has a whole number of cycles in 2 s,
+    // so over that period the mean square is Σ a_k²/2 exactly and each line is recovered by
+    // projection onto sin and cos.
+    let spec = ToneSpec {
+        count: 8,
+        band: [0.5, 4.0],
+        slope: 1.0,
+    };
+    let (f, a) = spec.tones();
+    let power: f64 = a.iter().map(|x| 0.5 * x * x).sum();
+    assert!((power - 1.0).abs() < 1e-14);
+    // Pink: amplitude ∝ f^(−1/2).
+    assert!((a[0] / a[7] - (f[7] / f[0]).sqrt()).abs() < 1e-12);
+    assert_eq!(a[8..], [0.0; MAX_TONES - 8]);
+    let rms = [0.7, 0.2];
+    let p = multitone_plant(rms, spec, 42, 3).to::<f64>();
+    let n = 20_000;
+    let period = 2.0;
+    let mut ms = [0.0; 2];
+    let mut proj = vec![[[0.0; 2]; 2]; 8];
+    for i in 0..n {
+        let t = period * i as f64 / n as f64;
+        let d = p.load(t);
+        for j in 0..2 {
+            ms[j] += d[j] * d[j] / n as f64;
+            for (k, fk) in f.iter().take(8).enumerate() {
+                let (s, c) = (std::f64::consts::TAU * fk * t).sin_cos();
+                proj[k][j][0] += 2.0 * d[j] * s / n as f64;
+                proj[k][j][1] += 2.0 * d[j] * c / n as f64;
+            }
+        }
+    }
+    for j in 0..2 {
+        assert!(
+            (ms[j].sqrt() - rms[j]).abs() < 1e-9 * rms[j],
+            "joint {j}: RMS {} vs {}",
+            ms[j].sqrt(),
+            rms[j]
+        );
+        for k in 0..8 {
+            let amp = (proj[k][j][0].powi(2) + proj[k][j][1].powi(2)).sqrt();
+            assert!(
+                (amp - rms[j] * a[k]).abs() < 1e-9,
+                "joint {j} tone {k}: {amp} vs {}",
+                rms[j] * a[k]
+            );
+            // The phase is the drawn one: d = A sin(2π(f t + φ)) → projections (cos 2πφ, sin 2πφ)·A.
+            let phi = afsmc::study::sample::tone_phase(42, 3, j, k);
+            let (s, c) = (std::f64::consts::TAU * phi).sin_cos();
+            assert!(
+                (proj[k][j][0] - amp * c).abs() < 1e-9 && (proj[k][j][1] - amp * s).abs() < 1e-9
+            );
+        }
+    }
+}
+
+#[test]
+fn multitone_phases_are_a_function_of_seed_and_sample() {
+    let src = study_with(
+        "",
+        "tones = { count = 6, band = [1.0, 6.0] }\ntone_rms1 = { uniform = [0.1, 0.5] }\n",
+    );
+    let s = Study::from_toml(&src).unwrap();
+    let rows = s.sample_matrix(8);
+    let a: Vec<PlantSpec> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| s.plant(i, r))
+        .collect();
+    let again = Study::from_toml(&src).unwrap();
+    // A batch split or shard that builds sample 5 alone gets the same plant.
+    assert_eq!(again.plant(5, &rows[5]), a[5]);
+    assert_ne!(a[4].loads.tone_phase, a[5].loads.tone_phase);
+    assert_eq!(a[5].loads.tone_phase[0][6..], [0.0; MAX_TONES - 6]);
+    let other = Study::from_toml(&src.replace("seed = 11", "seed = 12")).unwrap();
+    assert_ne!(
+        other.plant(5, &rows[5]).loads.tone_phase,
+        a[5].loads.tone_phase
+    );
+    // A batch split does not change a plant's result: the SIMD lanes regrouped (sample 3
+    // moves from lane 3 to lane 0) give the same bits (GPU against CPU, f32 against f64 with
+    // these loads: tests/parity.rs parity_loads and cpu_f32_vs_f64_with_loads).
+    let mut b = small_batch(&s, a.clone());
+    b.steps = 3000;
+    let simd = CpuBackend::new(Precision::F32x8).run(&b, &|_| {}).unwrap();
+    let mut b2 = b.clone();
+    b2.plants = a[3..].to_vec();
+    let part = CpuBackend::new(Precision::F32x8).run(&b2, &|_| {}).unwrap();
+    assert_eq!(part, simd[3..].to_vec());
+}
+
+fn small_batch(s: &Study, plants: Vec<PlantSpec>) -> Batch {
+    let reference = Arc::new(s.reference().unwrap());
+    s.batch(&s.controllers[0], plants, reference)
+}
+
+// ---------------------------------------------------------------------------------------
+// Study files.
+
+/// A small study: `reference` replaces the default [reference], `plant` goes into [plant].
+fn study_with(reference: &str, plant: &str) -> String {
+    format!(
+        "[sim]\nhorizon = 2.0\ndt = 1e-4\n\n{reference}\n[plant]\nm1 = {{ pct = 10 }}\n{plant}\n[controller]\nkind = \"afsmc\"\n\n[monte_carlo]\nsamples = 8\nseed = 11\n"
+    )
+}
+
+#[test]
+fn shipped_scenario_studies_parse_and_round_trip() {
+    for name in ["pick-and-place", "waypoints"] {
+        let path = std::path::PathBuf::from(format!("studies/{name}.toml"));
+        let s = Study::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_ne!(s.trajectory.kind(), "cosine", "{name}");
+        // The resolved echo is self-contained (waypoints inline) and parses back the same.
+        let echo = s.resolved_toml();
+        let back = Study::from_toml(&echo).unwrap_or_else(|e| panic!("{name} echo: {e}"));
+        assert_eq!(back.resolved_toml(), echo, "{name}");
+        assert_eq!(back.trajectory, s.trajectory, "{name}");
+        assert_eq!(back.dists, s.dists, "{name}");
+        let rows = s.sample_matrix(2);
+        assert_eq!(back.plant(1, &rows[1]), s.plant(1, &rows[1]), "{name}");
+    }
+}
+
+#[test]
+fn pick_and_place_runs_end_to_end_on_the_cpu() {
+    let mut s = Study::from_file(std::path::Path::new("studies/pick-and-place.toml")).unwrap();
+    s.sim.horizon = 3.0;
+    s.sim.steps = 30_000;
+    let rows = s.sample_matrix(4);
+    let plants: Vec<PlantSpec> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| s.plant(i, r))
+        .collect();
+    assert!(plants
+        .iter()
+        .all(|p| p.loads.carried >= 0.2 && p.loads.tones.is_some()));
+    let b = small_batch(&s, plants);
+    let m = CpuBackend::new(Precision::F64).run(&b, &|_| {}).unwrap();
+    for x in &m {
+        assert!(!x.diverged, "{x:?}");
+        let e = x.task[2].pos.max;
+        assert!(e > 0.0 && e < 0.02, "task error {e}");
+    }
+}
+
+#[test]
+fn bad_scenarios_give_one_line_errors_naming_the_field_or_row() {
+    let dir = std::env::temp_dir().join(format!("afsmc-scenarios-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = |name: &str, body: &str| {
+        std::fs::write(dir.join(name), body).unwrap();
+        format!("[reference]\nkind = \"waypoints\"\nfile = \"{name}\"\n")
+    };
+    let cases: Vec<(String, &str, &str)> = vec![
+        (
+            csv("unsorted.csv", "t, x, y\n0.0, 0.3, 0.0\n1.0, 0.2, 0.1\n0.5, 0.1, 0.2\n"),
+            "",
+            "unsorted.csv: row 4: t = 0.5 is not after the previous row's t = 1",
+        ),
+        (
+            csv("nan.csv", "0.0, 0.3, 0.0\n1.0, NaN, 0.1\n"),
+            "",
+            "nan.csv: row 2: column 2 is not a finite number (got 'NaN')",
+        ),
+        (
+            csv("one.csv", "# only one\n0.0, 0.3, 0.0\n"),
+            "",
+            "one.csv: needs at least two waypoint rows (got 1)",
+        ),
+        (
+            csv("far.csv", "0.0, 0.3, 0.0\n1.0, 0.6, 0.1\n"),
+            "",
+            "far.csv: row 2: point (0.6, 0.1) m is outside the workspace (reach 0..0.5 m)",
+        ),
+        (
+            csv("cols.csv", "0.0, 0.3\n"),
+            "",
+            "cols.csv: row 1: expected 3 columns",
+        ),
+        (
+            "[reference]\nkind = \"waypoints\"\nfile = \"missing.csv\"\n".into(),
+            "",
+            "reference.file: ",
+        ),
+        (
+            "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.1], [0.1, 0.3]]\n".into(),
+            "",
+            "reference.move_time: kind = \"point-to-point\" needs move_time",
+        ),
+        (
+            "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.1], [0.9, 0.3]]\nmove_time = 1.0\n".into(),
+            "",
+            "reference.points[1]: point (0.9, 0.3) m is outside the workspace",
+        ),
+        (
+            "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.1], [0.1, 0.3]]\nmove_time = [1.0, 2.0]\n".into(),
+            "",
+            "reference.move_time: expected 1 numbers (got 2)",
+        ),
+        (
+            "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.1], [0.1, 0.3]]\nmove_time = 1.0\ndwell = -1.0\n".into(),
+            "",
+            "reference.dwell[0]: must be a finite number ≥ 0 (got -1)",
+        ),
+        (
+            "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.1], [0.1, 0.3]]\nmove_time = 1.0\nax = 0.1\n".into(),
+            "",
+            "reference.ax: not used by kind = \"point-to-point\"",
+        ),
+        (
+            "[reference]\nkind = \"spiral\"\n".into(),
+            "",
+            "reference.kind: unknown kind 'spiral'",
+        ),
+        (
+            "[reference]\nkind = \"joint-waypoints\"\npoints = [[0.0, 0.1, 1.0], [0.0, 0.2, 1.1]]\n".into(),
+            "",
+            "reference.points: entry 2: t = 0 is not after",
+        ),
+        (
+            String::new(),
+            "tone_rms1 = 0.3\n",
+            "plant.tone_rms1: needs a spectrum",
+        ),
+        (
+            String::new(),
+            "tones = { count = 40, band = [1.0, 2.0] }\n",
+            "plant.tones.count: must be an integer in 1..=16 (got 40)",
+        ),
+        (
+            String::new(),
+            "tones = { count = 4, band = [2.0, 1.0] }\n",
+            "plant.tones.band: must be [lo, hi] Hz with 0 < lo ≤ hi",
+        ),
+        (
+            String::new(),
+            "tones = { count = 4, band = [1.0, 2.0], colour = 1 }\n",
+            "plant.tones.colour: unknown key",
+        ),
+        (
+            String::new(),
+            "payload_carried = -0.1\n",
+            "plant.payload_carried: ",
+        ),
+        (
+            String::new(),
+            "pick_time = { uniform = [-1.0, 1.0] }\n",
+            "plant.pick_time: ",
+        ),
+    ];
+    for (reference, plant, want) in cases {
+        let src = study_with(&reference, plant);
+        let e = match Study::from_toml_in(&src, Some(&dir)) {
+            Ok(_) => panic!("accepted:\n{src}"),
+            Err(e) => e.to_string(),
+        };
+        assert!(e.contains(want), "error `{e}` lacks `{want}`");
+        assert!(!e.contains('\n'), "not one line: {e}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
