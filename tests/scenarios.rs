@@ -714,3 +714,26 @@ fn bad_scenarios_give_one_line_errors_naming_the_field_or_row() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn tune_accepts_a_waypoint_file_and_writes_a_self_contained_study() {
+    let dir = std::env::temp_dir().join(format!("afsmc-tune-wp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy("studies/waypoints.csv", dir.join("sweep.csv")).unwrap();
+    let src = include_str!("../studies/tune-afsmc.toml").replacen(
+        "[sim]",
+        "[reference]\nkind = \"waypoints\"\nfile = \"sweep.csv\"\n\n[sim]",
+        1,
+    );
+    std::fs::write(dir.join("tune.toml"), &src).unwrap();
+    let ts = afsmc::tune::TuneStudy::from_file(&dir.join("tune.toml")).unwrap();
+    assert_eq!(ts.study.trajectory.kind(), "waypoints");
+    let own = Study::from_file(std::path::Path::new("studies/waypoints.toml")).unwrap();
+    assert_eq!(ts.study.trajectory, own.trajectory);
+    // The study written from it (tuned.toml) parses anywhere: the waypoints are inline.
+    let g = ts.study.controllers[0].gains;
+    let text = ts.study_toml_with("tuned", &g, "# tuned\n");
+    let back = Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(back.trajectory, own.trajectory);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -553,9 +553,39 @@ fn int_in(
     Ok(x)
 }
 
+/// A waypoint file named by the base study becomes inline `points` in the documents written
+/// from it (tuned.toml lives elsewhere and must not depend on the study's directory).
+fn inline_waypoints(doc: &mut toml::Table, study: &Study) {
+    use crate::model::kinematics::Trajectory;
+    let Some(toml::Value::Table(r)) = doc.get_mut("reference") else {
+        return;
+    };
+    if let (Some(_), Trajectory::Waypoints(sp) | Trajectory::JointWaypoints(sp)) =
+        (r.remove("file"), &study.trajectory)
+    {
+        let rows =
+            sp.t.iter()
+                .zip(&sp.y)
+                .map(|(t, y)| {
+                    toml::Value::Array(vec![
+                        toml::Value::Float(*t),
+                        toml::Value::Float(y[0]),
+                        toml::Value::Float(y[1]),
+                    ])
+                })
+                .collect();
+        r.insert("points".into(), toml::Value::Array(rows));
+    }
+}
+
 impl TuneStudy {
     /// Parse and validate a tune study from its TOML text.
     pub fn from_toml(src: &str) -> Result<TuneStudy, StudyError> {
+        TuneStudy::from_toml_in(src, None)
+    }
+
+    /// [`TuneStudy::from_toml`] for a file in `dir` (a waypoint file is read relative to it).
+    pub fn from_toml_in(src: &str, dir: Option<&std::path::Path>) -> Result<TuneStudy, StudyError> {
         let mut doc: toml::Table = toml::from_str(src).map_err(|e| {
             let line = e.span().map(|s| line_of(src, s.start));
             err(
@@ -579,7 +609,8 @@ impl TuneStudy {
             Ok(t) if t == doc => blanked,
             _ => toml::to_string(&doc).map_err(|e| err("study", e.to_string(), None))?,
         };
-        let study = Study::from_toml(&base_src)?;
+        let study = Study::from_toml_in(&base_src, dir)?;
+        inline_waypoints(&mut doc, &study);
 
         let tune_sp = only.tune.ok_or_else(|| {
             err(
@@ -809,7 +840,7 @@ impl TuneStudy {
     pub fn from_file(path: &std::path::Path) -> Result<TuneStudy, String> {
         let src = std::fs::read_to_string(path)
             .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        TuneStudy::from_toml(&src).map_err(|e| format!("{}: {e}", path.display()))
+        TuneStudy::from_toml_in(&src, path.parent()).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// The base study with `gains` in `[controller]` (named `name`) and no `[tune]`: a
