@@ -737,3 +737,38 @@ fn tune_accepts_a_waypoint_file_and_writes_a_self_contained_study() {
     assert_eq!(back.trajectory, own.trajectory);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn readme_scenario_examples_parse() {
+    // Every [reference] example and the [plant] loads example of README.md's Scenarios
+    // section, each in a small study (the waypoint file as shipped in studies/).
+    let readme = include_str!("../README.md");
+    let sec = &readme[readme.find("### Scenarios").expect("Scenarios section")..];
+    let sec = &sec[..sec.find("\n## ").unwrap_or(sec.len())];
+    let blocks: Vec<&str> = sec
+        .split("```toml\n")
+        .skip(1)
+        .map(|b| &b[..b.find("```").unwrap()])
+        .collect();
+    assert_eq!(blocks.len(), 2);
+    let refs: Vec<String> = blocks[0]
+        .split("[reference]")
+        .skip(1)
+        .map(|r| format!("[reference]{r}"))
+        .collect();
+    assert_eq!(refs.len(), 3);
+    let dir = std::path::Path::new("studies");
+    let mut kinds = vec![];
+    for r in &refs {
+        let s = Study::from_toml_in(&study_with(r, ""), Some(dir))
+            .unwrap_or_else(|e| panic!("{e}\n{r}"));
+        kinds.push(s.trajectory.kind());
+    }
+    assert_eq!(kinds, ["point-to-point", "waypoints", "joint-waypoints"]);
+    let plant = blocks[1].replacen("[plant]\n", "", 1);
+    let s = Study::from_toml(&study_with("", &plant)).unwrap_or_else(|e| panic!("{e}"));
+    let p = s.plant(0, &s.sample_matrix(1)[0]);
+    assert_eq!(p.loads.bias[0], 0.5);
+    assert_eq!(p.loads.tones.map(|t| t.count), Some(12));
+    assert_eq!(p.loads.tone_rms[1], 0.2);
+}
