@@ -80,20 +80,31 @@ fn sweep() -> (Vec<f64>, Vec<[f64; 2]>) {
     )
 }
 
-/// Largest jump of `q̈_d` between neighbouring half-step samples, and the largest gap between
-/// the table's `q̈_d` and the central difference of its `q̇_d`.
-fn accel_continuity(r: &Reference) -> (f64, f64) {
-    let h = 0.5 * r.dt;
-    let mut jump: f64 = 0.0;
-    let mut fd: f64 = 0.0;
-    for w in r.points.windows(3) {
+/// The joint reference of `traj` tabulated at dt = 1 ms over 0..3 s; between the first and
+/// the last row (0.5..3 s): `q̈_d` continuous (neighbouring half-step samples within 2 % of
+/// its range) and equal to the central difference of `q̇_d` (a jump would show as a gap of
+/// the jump's size). Returns the table.
+fn assert_continuous_accel(traj: &Trajectory) -> Reference {
+    let dt = 1e-3;
+    let full = Reference::build(&GEO, traj, dt, 3000, 0.05).unwrap();
+    let inner = &full.points[1001..=5999];
+    let h = 0.5 * dt;
+    let (mut jump, mut fd, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+    for w in inner.windows(3) {
         for c in 0..2 {
+            scale = scale.max(w[1].qdd[c].abs());
             jump = jump.max((w[1].qdd[c] - w[0].qdd[c]).abs());
             let d = (w[2].qd[c] - w[0].qd[c]) / (2.0 * h);
             fd = fd.max((d - w[1].qdd[c]).abs());
         }
     }
-    (jump, fd)
+    assert!(scale > 0.1, "the path accelerates ({scale})");
+    assert!(jump < 0.02 * scale, "q̈_d jumps by {jump} (scale {scale})");
+    assert!(
+        fd < 1e-3 * scale,
+        "q̈_d vs finite difference of q̇_d: {fd} (scale {scale})"
+    );
+    full
 }
 
 #[test]
@@ -107,26 +118,8 @@ fn waypoint_spline_passes_through_every_point_with_continuous_acceleration() {
     // Clamped: at rest at both ends.
     assert!(s.eval(0.5 + 1e-9).1.iter().all(|v| v.abs() < 1e-7));
     assert!(s.eval(3.0 - 1e-9).1.iter().all(|v| v.abs() < 1e-7));
-    // The tabulated joint reference between the first and the last row: q̈_d continuous
-    // (neighbouring samples within a small multiple of dt) and equal to the finite
-    // difference of q̇_d (a jump would show as a gap of the jump's size).
     let dt = 1e-3;
-    let traj = Trajectory::Waypoints(s.clone());
-    let full = Reference::build(&GEO, &traj, dt, 3000, 0.05).unwrap();
-    let inner = Reference {
-        dt,
-        steps: 2000,
-        points: full.points[1001..=5999].to_vec(),
-    };
-    let (jump, fd) = accel_continuity(&inner);
-    let scale = inner
-        .points
-        .iter()
-        .flat_map(|p| p.qdd)
-        .fold(0.0f64, |m, x| m.max(x.abs()));
-    assert!(scale > 0.1, "the path accelerates ({scale})");
-    assert!(jump < 0.02 * scale, "q̈_d jumps by {jump} (scale {scale})");
-    assert!(fd < 1e-3 * scale, "q̈_d vs finite difference of q̇_d: {fd}");
+    let full = assert_continuous_accel(&Trajectory::Waypoints(s.clone()));
     // IK/FK round trip along the path: FK(q_d(t)) is the spline's point, and J q̇_d its
     // velocity.
     for j in (0..full.points.len()).step_by(37) {
@@ -166,24 +159,7 @@ fn joint_space_waypoints_round_trip() {
     };
     let r = reference_at(&GEO, &traj, 1.25, 0.05).unwrap();
     assert_eq!((r.q, r.qd, r.qdd), (q_mid, qd_mid, qdd_mid));
-    let full = Reference::build(&GEO, &traj, 1e-3, 3000, 0.05).unwrap();
-    let inner = Reference {
-        dt: 1e-3,
-        steps: 2000,
-        points: full.points[1001..=5999].to_vec(),
-    };
-    let (jump, fd) = accel_continuity(&inner);
-    let scale = inner
-        .points
-        .iter()
-        .flat_map(|p| p.qdd)
-        .fold(0.0f64, |m, x| m.max(x.abs()));
-    assert!(scale > 0.1, "the path accelerates ({scale})");
-    assert!(jump < 0.02 * scale, "q̈_d jumps by {jump} (scale {scale})");
-    assert!(
-        fd < 1e-3 * scale,
-        "q̈_d vs finite difference of q̇_d: {fd} (scale {scale})"
-    );
+    assert_continuous_accel(&traj);
 }
 
 #[test]
@@ -241,90 +217,36 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// re-mint then from the commit before the change, and say so.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
-    let golden: [(&str, Mode, Precision, u64); 12] = [
-        (
-            "paper-mc",
-            Mode::Continuous,
-            Precision::F64,
-            0x0bc402cdca6d25b4,
-        ),
-        (
-            "paper-mc",
-            Mode::Continuous,
-            Precision::F32,
-            0x6400fba4e413fbe6,
-        ),
-        (
-            "paper-mc",
-            Mode::Continuous,
-            Precision::F32x8,
-            0xf7201a7999cdcb2e,
-        ),
-        (
-            "paper-mc",
-            Mode::Sampled { every: 10 },
-            Precision::F64,
-            0x0d8cd8196fe8be7a,
-        ),
-        (
-            "paper-mc",
-            Mode::Sampled { every: 10 },
-            Precision::F32,
-            0x41d0a45892141f66,
-        ),
-        (
-            "paper-mc",
-            Mode::Sampled { every: 10 },
-            Precision::F32x8,
-            0xbab65cfd098eeff5,
-        ),
-        (
-            "friction",
-            Mode::Continuous,
-            Precision::F64,
-            0x5c4255bcb258fe8b,
-        ),
-        (
-            "friction",
-            Mode::Continuous,
-            Precision::F32,
-            0xda3bdd507cd16606,
-        ),
-        (
-            "friction",
-            Mode::Continuous,
-            Precision::F32x8,
-            0x25f8667185c5de97,
-        ),
-        (
-            "friction",
-            Mode::Sampled { every: 10 },
-            Precision::F64,
-            0x1adbf35f66be3906,
-        ),
-        (
-            "friction",
-            Mode::Sampled { every: 10 },
-            Precision::F32,
-            0x9f48a834ffa59204,
-        ),
-        (
-            "friction",
-            Mode::Sampled { every: 10 },
-            Precision::F32x8,
-            0x49167ee1a1a02fc7,
-        ),
+    // In the minting loop's order: study × mode × precision.
+    let golden: [u64; 12] = [
+        0x0bc402cdca6d25b4,
+        0x6400fba4e413fbe6,
+        0xf7201a7999cdcb2e,
+        0x0d8cd8196fe8be7a,
+        0x41d0a45892141f66,
+        0xbab65cfd098eeff5,
+        0x5c4255bcb258fe8b,
+        0xda3bdd507cd16606,
+        0x25f8667185c5de97,
+        0x1adbf35f66be3906,
+        0x9f48a834ffa59204,
+        0x49167ee1a1a02fc7,
     ];
-    for (name, mode, p, want) in golden {
-        let src = match name {
-            "paper-mc" => include_str!("../studies/paper-mc.toml"),
-            _ => include_str!("../studies/friction.toml"),
-        };
-        let got = fingerprint(src, mode, p);
-        assert_eq!(
-            got, want,
-            "{name} {mode:?} {p:?}: {got:#018x} vs {want:#018x}"
-        );
+    let mut want = golden.iter();
+    for (name, src) in [
+        ("paper-mc", include_str!("../studies/paper-mc.toml")),
+        ("friction", include_str!("../studies/friction.toml")),
+    ] {
+        for mode in [Mode::Continuous, Mode::Sampled { every: 10 }] {
+            for p in [Precision::F64, Precision::F32, Precision::F32x8] {
+                let got = fingerprint(src, mode, p);
+                let want = *want.next().unwrap();
+                assert_eq!(
+                    got, want,
+                    "{name} {mode:?} {p:?}: {got:#018x} vs {want:#018x}"
+                );
+            }
+        }
     }
 }
 
