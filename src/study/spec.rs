@@ -233,6 +233,8 @@ pub struct Study {
     pub name: String,
     pub description: String,
     pub sim: SimSettings,
+    /// The cosine family's parameters (what `trajectory` is when `[reference] kind` is
+    /// `"cosine"`, the default; the paper's values otherwise).
     pub path: CosinePath,
     /// What the controller believes.
     pub model: ArmParams,

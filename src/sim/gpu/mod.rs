@@ -466,7 +466,8 @@ impl GpuContext {
     /// Most plants one dispatch can hold under the device's limits (storage binding size,
     /// buffer size, workgroups per dimension).
     pub fn max_plants_per_dispatch(&self) -> usize {
-        let st = std::mem::size_of::<State<f32>>() as u64;
+        // The largest per-plant record (the plant grew past the state with the loads).
+        let st = std::mem::size_of::<State<f32>>().max(std::mem::size_of::<Plant<f32>>()) as u64;
         let by_binding = self.limits.max_storage_buffer_binding_size / st;
         let by_buffer = self.limits.max_buffer_size / st;
         let by_dispatch =
