@@ -351,9 +351,9 @@ fn study_keys_the_noise_by_global_sample_index() {
     let s = Study::from_toml(&digital_study("noise_q1 = 1e-4")).expect("study");
     let rows = s.sample_matrix(10);
     let whole: Vec<u32> = (0..10)
-        .map(|i| s.plant_at(i, &rows[i]).digital.noise_key)
+        .map(|i| s.plant(i, &rows[i]).digital.noise_key)
         .collect();
-    assert_eq!(s.plant_at(7, &rows[7]).digital.noise_key, whole[7]);
+    assert_eq!(s.plant(7, &rows[7]).digital.noise_key, whole[7]);
     let distinct: std::collections::BTreeSet<u32> = whole.iter().copied().collect();
     assert_eq!(distinct.len(), 10);
     assert_eq!(whole[7], afsmc::sim::noise::key(s.seed, 7));
@@ -465,14 +465,14 @@ fn digital_study_fields_are_validated_with_one_line_errors() {
         "counts1 = { uniform = [16384.0, 262144.0] }\nvelocity = \"difference\"\nvel_cutoff = 300.0\ndelay = 1",
     ))
     .expect("a sampled digital study");
-    let p = s.plant_at(0, &s.sample_matrix(1)[0]);
+    let p = s.plant(0, &s.sample_matrix(1)[0]);
     assert!(p.digital.counts[0] >= 16384.0 && p.digital.counts[0] <= 262144.0);
     assert_eq!(p.digital.delay, 1);
     assert_eq!(p.digital.velocity, VelocityEstimate::Difference);
     // The resolved study reads back to the same digital settings.
     let again = Study::from_toml(&s.resolved_toml()).expect("resolved toml parses");
     assert_eq!(
-        again.plant_at(0, &again.sample_matrix(1)[0]).digital,
+        again.plant(0, &again.sample_matrix(1)[0]).digital,
         p.digital
     );
 }

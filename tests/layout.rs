@@ -72,7 +72,10 @@ fn plant_layout() {
         size_of::<Plant<f32>>(),
         fields!(Plant<f32>; dynamics, viscous, coulomb, coulomb_vs, dist_amp, dist_freq,
             dist_phase, e0, ed0, tau_max, sat_level, rate_step, quantum, inv_quantum, noise_q,
-            noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key),
+            noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key,
+            // issue 13: loads
+            bias, step_load, step_time, carry, pick_time, drop_time, tone_count, tone_rms,
+            tone_freq, tone_shape, tone_phase),
     );
 }
 
@@ -150,6 +153,12 @@ fn shader_constants_match() {
     has(&format!(
         "const Q_SAT2: u32 = {}u;",
         afsmc::sim::metrics::q::SAT2
+        "const MAX_TONES: u32 = {}u;",
+        afsmc::model::MAX_TONES
+    ));
+    has(&format!(
+        "tone_freq: array<f32, {}>,",
+        afsmc::model::MAX_TONES
     ));
     has(&format!("const BLOCK: u32 = {}u;", afsmc::sim::BLOCK));
     has(&format!(

@@ -49,7 +49,7 @@ pub fn digital_batch(
         .iter()
         .enumerate()
         .map(|(i, r)| {
-            let mut p = study.plant_at(i, r);
+            let mut p = study.plant(i, r);
             if !on {
                 p.digital = DigitalSpec {
                     noise_key: p.digital.noise_key,

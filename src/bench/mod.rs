@@ -52,7 +52,7 @@ pub fn bench_batch(n: usize, steps: u64, kind: ControllerKind) -> anyhow::Result
     let plants = rows
         .iter()
         .enumerate()
-        .map(|(i, r)| study.plant_at(i, r))
+        .map(|(i, r)| study.plant(i, r))
         .collect();
     let mut c = study.controllers[0].clone();
     c.kind = kind;

@@ -60,7 +60,7 @@ pub fn run_range(
     let plants: Vec<PlantSpec> = rows
         .iter()
         .enumerate()
-        .map(|(i, r)| study.plant_at(first + i, r))
+        .map(|(i, r)| study.plant(first + i, r))
         .collect();
     for (i, p) in plants.iter().enumerate() {
         p.validate(&format!("sample {}", first + i))

@@ -74,7 +74,7 @@ pub fn check_step_metrics(
     let plants: Vec<_> = rows
         .iter()
         .enumerate()
-        .map(|(i, r)| study.plant_at(i, r))
+        .map(|(i, r)| study.plant(i, r))
         .collect();
     let half = study.halved_step();
     let r_dt = Arc::new(study.reference().map_err(|e| anyhow!("reference: {e}"))?);

@@ -359,7 +359,7 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
         .rows
         .iter()
         .enumerate()
-        .map(|(i, r)| study.plant_at(expect.start + i, r))
+        .map(|(i, r)| study.plant(expect.start + i, r))
         .collect();
     run.backend = if where_.len() == 1 {
         where_[0].0.clone()

@@ -146,7 +146,7 @@ fn plants_of(study: &crate::study::Study, n: usize, seed: u64) -> anyhow::Result
     let plants: Vec<PlantSpec> = rows
         .iter()
         .enumerate()
-        .map(|(i, r)| s.plant_at(i, r))
+        .map(|(i, r)| s.plant(i, r))
         .collect();
     for (i, p) in plants.iter().enumerate() {
         p.validate(&format!("sample {i} (seed {seed})"))
