@@ -153,6 +153,8 @@ fn shader_constants_match() {
     has(&format!(
         "const Q_SAT2: u32 = {}u;",
         afsmc::sim::metrics::q::SAT2
+    ));
+    has(&format!(
         "const MAX_TONES: u32 = {}u;",
         afsmc::model::MAX_TONES
     ));

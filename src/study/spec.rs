@@ -635,6 +635,7 @@ impl Study {
                             "wrong type (a number for coulomb_vs, a string for gravity and velocity, a table for tones)",
                         )
                         .at(line))
+                    }
                 }
             }
         }
