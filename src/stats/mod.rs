@@ -12,7 +12,9 @@
 //!   performance metric, with ties ([`Correlation`]);
 //! - [`paired_difference`]: paired comparison of two controllers on the same plants
 //!   ([`PairedDiff`]);
-//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]).
+//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]);
+//! - [`sobol::sobol_indices`]: first-order and total Sobol indices of a Saltelli design
+//!   with percentile-bootstrap intervals.
 //!
 //! # Conventions
 //!
@@ -34,6 +36,8 @@ mod descriptive;
 mod paired;
 mod proportion;
 mod rank;
+// issue 14: Sobol indices and their bootstrap intervals.
+pub mod sobol;
 
 pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
 pub use paired::{paired_difference, PairedDiff};

@@ -1221,7 +1221,7 @@ mod tests {
             Dist::Fixed(0.3),
         ];
         let n = 20_000;
-        for method in [Method::Random, Method::LatinHypercube] {
+        for method in [Method::Random, Method::LatinHypercube, Method::Sobol] {
             let m = sample_matrix(&dists, n, 2024, method);
             assert_eq!(m.len(), n);
             for (j, d) in dists.iter().enumerate() {

@@ -13,6 +13,8 @@
 
 pub mod dist;
 pub mod sample;
+// issue 14: the scrambled Sobol sequence and the Saltelli design.
+pub mod sobol;
 pub mod spec;
 
 pub use spec::{NamedController, SpecLine, Study, StudyError, PARAMS};

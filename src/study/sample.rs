@@ -39,6 +39,10 @@ pub enum Method {
     Random,
     /// Latin hypercube: one sample per equal-probability stratum per parameter.
     LatinHypercube,
+    // issue 14: scrambled Sobol points (see `study::sobol`).
+    /// Scrambled Sobol low-discrepancy points: value `(i, j)` is a function of
+    /// `(seed, i, j)` (a prefix of a power-of-two length keeps its balance).
+    Sobol,
 }
 
 impl fmt::Display for Method {
@@ -46,6 +50,7 @@ impl fmt::Display for Method {
         f.write_str(match self {
             Method::Random => "random",
             Method::LatinHypercube => "lhs",
+            Method::Sobol => "sobol",
         })
     }
 }
@@ -53,13 +58,14 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = String;
 
-    /// `random`, or `lhs` / `latin-hypercube` / `latin_hypercube`.
+    /// `random`, `lhs` / `latin-hypercube` / `latin_hypercube`, or `sobol`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "random" => Ok(Method::Random),
             "lhs" | "latin-hypercube" | "latin_hypercube" => Ok(Method::LatinHypercube),
+            "sobol" => Ok(Method::Sobol),
             other => Err(format!(
-                "unknown sampling method '{}' (expected random or lhs)",
+                "unknown sampling method '{}' (expected random, lhs or sobol)",
                 other.escape_debug()
             )),
         }
@@ -67,8 +73,14 @@ impl FromStr for Method {
 }
 
 /// The `n × dists.len()` sample matrix (row = sample, column = parameter).
+///
+/// # Panics
+/// With [`Method::Sobol`], if more than [`super::sobol::MAX_DIMS`] parameters vary or `n`
+/// exceeds 2³² (a validated [`super::Study`] has neither).
 pub fn sample_matrix(dists: &[Dist], n: usize, seed: u64, method: Method) -> Vec<Vec<f64>> {
     match method {
+        Method::Sobol => super::sobol::sobol_matrix(dists, n, seed)
+            .unwrap_or_else(|e| panic!("sample_matrix: {e}")),
         Method::Random => (0..n).map(|i| sample_row(dists, i, seed)).collect(),
         Method::LatinHypercube => {
             let mut rows = vec![vec![0.0; dists.len()]; n];
@@ -186,7 +198,7 @@ fn splitmix64(mut z: u64) -> u64 {
 
 /// Hashes a word sequence into one 64-bit key. Each step is a bijection of the next
 /// word for a fixed prefix, so keys differing in one word never collide.
-fn key(words: &[u64]) -> u64 {
+pub(crate) fn key(words: &[u64]) -> u64 {
     const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
     words.iter().fold(0x243F_6A88_85A3_08D3, |h, &w| {
         splitmix64(h ^ splitmix64(w.wrapping_add(1).wrapping_mul(GOLDEN)))
@@ -229,7 +241,7 @@ mod tests {
     #[test]
     fn same_seed_same_matrix_different_seed_different() {
         let d = dists();
-        for method in [Method::Random, Method::LatinHypercube] {
+        for method in [Method::Random, Method::LatinHypercube, Method::Sobol] {
             let a = sample_matrix(&d, 64, 42, method);
             let b = sample_matrix(&d, 64, 42, method);
             let c = sample_matrix(&d, 64, 43, method);
@@ -374,7 +386,9 @@ mod tests {
             "latin-hypercube".parse::<Method>(),
             Ok(Method::LatinHypercube)
         );
-        assert!("sobol".parse::<Method>().unwrap_err().contains("'sobol'"));
+        assert!("halton".parse::<Method>().unwrap_err().contains("'halton'"));
+        assert_eq!("sobol".parse::<Method>(), Ok(Method::Sobol));
+        assert_eq!(Method::Sobol.to_string(), "sobol");
         assert_eq!(Method::LatinHypercube.to_string(), "lhs");
         assert_eq!(Method::default(), Method::Random);
     }

@@ -66,6 +66,8 @@ struct RawStudy {
     monte_carlo: Option<Spanned<RawMc>>,
     spec: Option<Vec<Spanned<RawSpecLine>>>,
     report: Option<Spanned<RawReport>>,
+    // issue 14: variance-based sensitivity (Sobol indices).
+    sensitivity: Option<Spanned<super::sobol::RawSensitivity>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -230,6 +232,8 @@ pub struct Study {
     pub headline: String,
     pub worst: usize,
     pub trace_every: u64,
+    // issue 14: `[sensitivity] method = "sobol"`: the run is the Saltelli design.
+    pub sensitivity: Option<super::sobol::SobolSpec>,
 }
 
 /// Largest number of RK4 steps a study may ask for (the shared reference table holds
@@ -535,6 +539,16 @@ impl Study {
         }
 
         // [monte_carlo]
+        let mc_given = super::sobol::McGiven {
+            samples: raw
+                .monte_carlo
+                .as_ref()
+                .is_some_and(|m| m.get_ref().samples.is_some()),
+            method: raw
+                .monte_carlo
+                .as_ref()
+                .and_then(|m| m.get_ref().method.clone()),
+        };
         let (mc_line, mc) = match raw.monte_carlo {
             Some(m) => (span_line(m.span()), Some(m.into_inner())),
             None => (None, None),
@@ -561,13 +575,14 @@ impl Study {
                 let method = match m.method.as_deref().unwrap_or("random") {
                     "random" => Method::Random,
                     "lhs" | "latin-hypercube" => Method::LatinHypercube,
-                    other => {
-                        return Err(StudyError::new(
-                            "monte_carlo.method",
-                            format!("unknown method '{other}' (expected \"random\" or \"lhs\")"),
-                        )
-                        .at(mc_line))
-                    }
+                    "sobol" => Method::Sobol,
+                    other => return Err(StudyError::new(
+                        "monte_carlo.method",
+                        format!(
+                            "unknown method '{other}' (expected \"random\", \"lhs\" or \"sobol\")"
+                        ),
+                    )
+                    .at(mc_line)),
                 };
                 (samples as usize, seed as u64, method)
             }
@@ -622,6 +637,31 @@ impl Study {
             .at(rep_line));
         }
 
+        // [sensitivity] (issue 14): replaces the sample count and method by the design's.
+        let (sensitivity, samples, method) = match raw.sensitivity {
+            None => (None, samples, method),
+            Some(v) => {
+                let line = span_line(v.span());
+                let spec = super::sobol::SobolSpec::from_raw(v.into_inner(), &dists, mc_given)
+                    .map_err(|e| e.at(line))?;
+                let n = spec.design_size(&dists);
+                (Some(spec), n, Method::Sobol)
+            }
+        };
+        if method == Method::Sobol && sensitivity.is_none() {
+            let d = dists.iter().filter(|d| !d.is_fixed()).count();
+            if d > super::sobol::MAX_DIMS {
+                return Err(StudyError::new(
+                    "monte_carlo.method",
+                    format!(
+                        "\"sobol\" has {} dimensions; {d} parameters vary",
+                        super::sobol::MAX_DIMS
+                    ),
+                )
+                .at(mc_line));
+            }
+        }
+
         let study = Study {
             name: raw.name.unwrap_or_else(|| "study".into()),
             description: raw.description.unwrap_or_default(),
@@ -639,6 +679,7 @@ impl Study {
             headline,
             worst: worst as usize,
             trace_every: trace_every as u64,
+            sensitivity,
         };
         // Step-size safety, with the study's own gains, on the model plant.
         for c in &study.controllers {
@@ -699,6 +740,10 @@ impl Study {
 
     /// The sample matrix (row = sample, column = [`PARAMS`]) for `n` samples.
     pub fn sample_matrix(&self, n: usize) -> Vec<Vec<f64>> {
+        // issue 14: a [sensitivity] study's rows are its Saltelli design.
+        if let Some(sp) = &self.sensitivity {
+            return sp.design(&self.dists, self.seed);
+        }
         sample_matrix(&self.dists, n, self.seed, self.method)
     }
 
@@ -862,15 +907,19 @@ impl Study {
                 write_ctrl(&mut s, c);
             }
         }
-        let method = match self.method {
-            Method::Random => "random",
-            Method::LatinHypercube => "lhs",
-        };
-        let _ = writeln!(
-            s,
-            "[monte_carlo]\nsamples = {}\nseed = {}\nmethod = \"{method}\"\n",
-            self.samples, self.seed
-        );
+        let method = self.method.to_string();
+        match &self.sensitivity {
+            None => {
+                let _ = writeln!(
+                    s,
+                    "[monte_carlo]\nsamples = {}\nseed = {}\nmethod = \"{method}\"\n",
+                    self.samples, self.seed
+                );
+            }
+            Some(sp) => {
+                let _ = writeln!(s, "[monte_carlo]\nseed = {}\n\n{}", self.seed, sp.to_toml());
+            }
+        }
         for sp in &self.specs {
             let _ = writeln!(
                 s,
