@@ -268,6 +268,10 @@ fn cmd_run(
         bail!("--samples: must be ≥ 1");
     }
     study.samples = n;
+    // issue 14: a Sobol point count that is not a power of two loses its balance.
+    if let Some(w) = afsmc::study::sobol::sampling_warning(&study, n) {
+        eprintln!("afsmc: warning: {w}");
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
     let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
     if let Some(n) = notice {

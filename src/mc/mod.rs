@@ -14,6 +14,9 @@ use crate::study::{Study, PARAMS};
 use serde::Serialize;
 use std::sync::Arc;
 
+// issue 14: Sobol indices of a [sensitivity] study.
+pub mod sobol;
+
 /// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
 #[derive(Debug, Clone)]
 pub struct StudyRun {
@@ -36,6 +39,15 @@ pub fn run_study(
     progress: Progress,
 ) -> Result<StudyRun, SimError> {
     let t0 = std::time::Instant::now();
+    // issue 14: a [sensitivity] study runs its whole Saltelli design.
+    if let Some(sp) = &study.sensitivity {
+        let size = sp.design_size(&study.dists);
+        if n != size {
+            return Err(SimError::Invalid(format!(
+                "samples: a [sensitivity] study runs its Saltelli design of N·(d + 2) = {size} plants (got {n}); change sensitivity.base instead"
+            )));
+        }
+    }
     let rows = study.sample_matrix(n);
     let plants: Vec<PlantSpec> = rows.iter().map(|r| study.plant_from_row(r)).collect();
     for (i, p) in plants.iter().enumerate() {
@@ -136,6 +148,9 @@ pub struct StudySummary {
     pub varying_parameters: Vec<String>,
     pub controllers: Vec<ControllerSummary>,
     pub comparisons: Vec<Comparison>,
+    // issue 14: Sobol indices ([sensitivity] studies only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sobol: Option<sobol::SobolSummary>,
 }
 
 /// The schema tag of `summary.json`.
@@ -150,7 +165,7 @@ pub const KEY_METRICS: &[&str] = &[
     "tv",
 ];
 
-fn key_metrics(headline: &str) -> Vec<String> {
+pub(crate) fn key_metrics(headline: &str) -> Vec<String> {
     let mut v = vec![headline.to_string()];
     for m in KEY_METRICS {
         if *m != headline {
@@ -277,6 +292,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         varying_parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
         controllers,
         comparisons,
+        sobol: sobol::sobol_summary(study, run),
     }
 }
 
@@ -292,6 +308,11 @@ pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
     let _ = write!(s, ",diverged,diverged_at");
     for m in names {
         let _ = write!(s, ",{m}");
+    }
+    // issue 14: each row's matrix (A, B, AB_i) and base row in a Saltelli design.
+    let design = study.sensitivity.as_ref().map(|_| study.varying().len());
+    if design.is_some() {
+        s.push_str(",matrix,base");
     }
     s.push('\n');
     for (ci, c) in study.controllers.iter().enumerate() {
@@ -313,6 +334,9 @@ pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
                 } else {
                     let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
                 }
+            }
+            if let Some(d) = design {
+                let _ = write!(s, ",{}", sobol::csv_cells(i, d));
             }
             s.push('\n');
         }

@@ -12,4 +12,6 @@ pub mod atomic;
 pub mod plot;
 pub mod progress;
 pub mod reproduce;
+// issue 14: the Sobol section of a study report.
+pub mod sobol;
 pub mod study;

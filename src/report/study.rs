@@ -752,6 +752,18 @@ fn plan_figures(
             });
         }
     }
+    // issue 14: the Sobol section's figures.
+    if let Some(sb) = &summary.sobol {
+        for (ci, cs) in summary.controllers.iter().enumerate() {
+            for f in super::sobol::figures(sb, ci, &slug(ci, &cs.name)) {
+                plans.push(FigPlan {
+                    stem: f.stem,
+                    caption: f.caption,
+                    figure: f.figure,
+                });
+            }
+        }
+    }
     plans
 }
 
@@ -1341,6 +1353,19 @@ fn controller_section(
         d.push(Block::Table { head, rows });
         fig(d, format!("{sl}-sensitivity"));
         fig(d, format!("{sl}-scatter"));
+    }
+
+    // issue 14: Sobol indices beside the Spearman table.
+    if let Some(sb) = &summary.sobol {
+        for p in super::sobol::section(sb, ci, &sl) {
+            match p {
+                super::sobol::Piece::Heading(l, t, id) => d.push(Block::H(l, t, id)),
+                super::sobol::Piece::Para(t) => d.push(Block::P(t)),
+                super::sobol::Piece::Note(t) => d.push(Block::Note(t)),
+                super::sobol::Piece::Table { head, rows } => d.push(Block::Table { head, rows }),
+                super::sobol::Piece::Figure(stem) => fig(d, stem),
+            }
+        }
     }
 
     // Worst cases.

@@ -576,13 +576,15 @@ impl Study {
                     "random" => Method::Random,
                     "lhs" | "latin-hypercube" => Method::LatinHypercube,
                     "sobol" => Method::Sobol,
-                    other => return Err(StudyError::new(
-                        "monte_carlo.method",
-                        format!(
+                    other => {
+                        return Err(StudyError::new(
+                            "monte_carlo.method",
+                            format!(
                             "unknown method '{other}' (expected \"random\", \"lhs\" or \"sobol\")"
                         ),
-                    )
-                    .at(mc_line)),
+                        )
+                        .at(mc_line))
+                    }
                 };
                 (samples as usize, seed as u64, method)
             }

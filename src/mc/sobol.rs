@@ -1,0 +1,132 @@
+//! Sobol indices of a `[sensitivity] method = "sobol"` study.
+//!
+//! The study's sample matrix is its Saltelli design ([`crate::study::sobol`]), so
+//! [`super::run_study`] runs every matrix in one batch per controller on the backend, like
+//! any other study. This module splits each controller's records back into `f_A`, `f_B` and
+//! `f_AB⁽ⁱ⁾` per key metric and hands them to [`crate::stats::sobol::sobol_indices`].
+//!
+//! A base row with a diverged plant in any of its `d + 2` matrices has no value for the
+//! estimators: the whole base row is left out, counted and reported
+//! ([`ControllerSobol::excluded`]), never averaged in.
+
+use super::{key_metrics, StudyRun};
+use crate::stats::sobol::{sobol_indices, SobolIndices};
+use crate::study::sample::key;
+use crate::study::sobol::{design_index, Matrix};
+use crate::study::{Study, PARAMS};
+use serde::Serialize;
+
+/// Confidence level of the bootstrap intervals.
+pub const LEVEL: f64 = 0.95;
+/// Domain tag of the bootstrap seeds.
+const TAG_BOOT: u64 = 4;
+
+/// The indices of one metric under one controller (`None`: too few base rows left, or the
+/// metric does not vary).
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricSobol {
+    pub metric: String,
+    pub indices: Option<SobolIndices>,
+}
+
+/// One controller's indices.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerSobol {
+    pub name: String,
+    /// Base rows left out because a plant of the row diverged.
+    pub excluded: usize,
+    pub metrics: Vec<MetricSobol>,
+}
+
+/// Everything `summary.json` holds about the Sobol indices.
+#[derive(Debug, Clone, Serialize)]
+pub struct SobolSummary {
+    /// N, the base rows of the design; the design ran `N·(d + 2)` plants.
+    pub base: usize,
+    pub plants: usize,
+    pub resamples: usize,
+    pub level: f64,
+    pub interval: &'static str,
+    /// The varying parameters, in the order of every `indices` list.
+    pub parameters: Vec<String>,
+    pub controllers: Vec<ControllerSobol>,
+}
+
+/// The Sobol indices of a run of a `[sensitivity]` study (`None` for any other study, or
+/// a run whose rows are not the study's design).
+pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
+    let spec = study.sensitivity.as_ref()?;
+    let varying = study.varying();
+    let d = varying.len();
+    let n = spec.base;
+    if run.rows.len() != n * (d + 2) {
+        return None;
+    }
+    let keys = key_metrics(&study.headline);
+    let controllers = study
+        .controllers
+        .iter()
+        .enumerate()
+        .map(|(ci, c)| {
+            let recs = &run.records[ci];
+            let rows_of = |k: usize| {
+                (0..d + 2).map(move |m| {
+                    let mat = match m {
+                        0 => Matrix::A,
+                        m if m == d + 1 => Matrix::B,
+                        m => Matrix::AB(m - 1),
+                    };
+                    design_index(mat, k, d)
+                })
+            };
+            let kept: Vec<usize> = (0..n)
+                .filter(|&k| rows_of(k).all(|r| !recs[r].diverged))
+                .collect();
+            let metrics = keys
+                .iter()
+                .enumerate()
+                .map(|(mi, m)| {
+                    let col = |mat: Matrix| -> Vec<f64> {
+                        kept.iter()
+                            .map(|&k| recs[design_index(mat, k, d)].get(m).unwrap_or(f64::NAN))
+                            .collect()
+                    };
+                    let fab: Vec<Vec<f64>> = (0..d).map(|i| col(Matrix::AB(i))).collect();
+                    let seed = key(&[TAG_BOOT, study.seed, ci as u64, mi as u64]);
+                    MetricSobol {
+                        metric: m.clone(),
+                        indices: sobol_indices(
+                            &col(Matrix::A),
+                            &col(Matrix::B),
+                            &fab,
+                            spec.resamples,
+                            LEVEL,
+                            seed,
+                        ),
+                    }
+                })
+                .collect();
+            ControllerSobol {
+                name: c.name.clone(),
+                excluded: n - kept.len(),
+                metrics,
+            }
+        })
+        .collect();
+    Some(SobolSummary {
+        base: n,
+        plants: run.rows.len(),
+        resamples: spec.resamples,
+        level: LEVEL,
+        interval: "percentile bootstrap over the base rows",
+        parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
+        controllers,
+    })
+}
+
+/// The `matrix` and `base` cells of `samples.csv` for design row `r` of a study with `d`
+/// varying parameters.
+pub fn csv_cells(r: usize, d: usize) -> String {
+    let (m, k) = crate::study::sobol::design_row(r, d);
+    format!("{m},{k}")
+}
