@@ -34,9 +34,13 @@ fn short(src: &str, horizon: f64, base: usize) -> String {
 }
 
 fn run_src(src: &str, threads: usize) -> (Study, StudyRun, StudySummary) {
+    run_with(src, threads, Precision::F64)
+}
+
+fn run_with(src: &str, threads: usize, precision: Precision) -> (Study, StudyRun, StudySummary) {
     let study = Study::from_toml(src).unwrap_or_else(|e| panic!("{e}"));
     let be = CpuBackend {
-        precision: Precision::F64,
+        precision,
         threads: Some(threads),
     };
     let run = run_study(&study, study.samples, &be, &|_, _| {}).expect("run");
@@ -214,7 +218,7 @@ resamples = 500
 #[test]
 fn paper_mc_dominant_parameter_agrees_with_spearman_and_csv_recomputes() {
     let src = short(SHIPPED, 2.0, 64);
-    let (study, run, summary) = run_src(&src, 2);
+    let (study, run, summary) = run_with(&src, 2, Precision::simd());
     let h = study.headline.clone();
     let sb = summary.sobol.as_ref().unwrap();
     let ix = sb.controllers[0].metrics[0].indices.as_ref().unwrap();
@@ -270,13 +274,13 @@ fn paper_mc_dominant_parameter_agrees_with_spearman_and_csv_recomputes() {
         .map(|y| (y - mean).powi(2))
         .sum::<f64>()
         / (2 * n) as f64;
-    for i in 0..d {
+    for (i, fi) in fab.iter().enumerate() {
         let s = (0..n)
-            .map(|k| (fb[k] - mean) * (fab[i][k] - fa[k]))
+            .map(|k| (fb[k] - mean) * (fi[k] - fa[k]))
             .sum::<f64>()
             / n as f64
             / var;
-        let st = (0..n).map(|k| (fa[k] - fab[i][k]).powi(2)).sum::<f64>() / (2 * n) as f64 / var;
+        let st = (0..n).map(|k| (fa[k] - fi[k]).powi(2)).sum::<f64>() / (2 * n) as f64 / var;
         assert!(
             (s - ix.indices[i].first).abs() < 1e-9,
             "S_{i}: {s} vs {}",
@@ -290,7 +294,7 @@ fn paper_mc_dominant_parameter_agrees_with_spearman_and_csv_recomputes() {
     }
 
     // One thread: the same design, the same indices.
-    let (_, run1, summary1) = run_src(&src, 1);
+    let (_, run1, summary1) = run_with(&src, 1, Precision::simd());
     assert_eq!(run1.rows, run.rows);
     let ix1 = summary1.sobol.as_ref().unwrap().controllers[0].metrics[0]
         .indices
