@@ -69,16 +69,8 @@ pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
         .enumerate()
         .map(|(ci, c)| {
             let recs = &run.records[ci];
-            let rows_of = |k: usize| {
-                (0..d + 2).map(move |m| {
-                    let mat = match m {
-                        0 => Matrix::A,
-                        m if m == d + 1 => Matrix::B,
-                        m => Matrix::AB(m - 1),
-                    };
-                    design_index(mat, k, d)
-                })
-            };
+            // The d + 2 design rows of base row k are contiguous (A first, B last).
+            let rows_of = |k: usize| design_index(Matrix::A, k, d)..=design_index(Matrix::B, k, d);
             let kept: Vec<usize> = (0..n)
                 .filter(|&k| rows_of(k).all(|r| !recs[r].diverged))
                 .collect();

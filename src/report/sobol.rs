@@ -165,12 +165,27 @@ fn bars_panel(title: &str, names: &[String], vals: &[(f64, Interval)], order: &[
             wy.push(y);
         }
     }
+    // Room left of zero for the values written next to it: an invisible one-point line.
+    let lo = wx
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(0.0, f64::min);
+    let hi = wx
+        .iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(0.0, f64::max);
+    let pad = 0.18 * (hi - lo).max(0.05);
     panel
         .series
         .push(Series::new("", xs, ys, Style::HBars { labels }));
     panel
         .series
         .push(Series::new("95 % interval", wx, wy, Style::Line));
+    panel
+        .series
+        .push(Series::new("", vec![lo - pad], vec![0.0], Style::Line));
     panel.vlines = vec![(0.0, String::new())];
     panel
 }
