@@ -165,7 +165,7 @@ fn bars_panel(title: &str, names: &[String], vals: &[(f64, Interval)], order: &[
             wy.push(y);
         }
     }
-    // Room left of zero for the values written next to it: an invisible one-point line.
+    // Room left of zero for the values written next to it
     let lo = wx
         .iter()
         .copied()
@@ -183,10 +183,8 @@ fn bars_panel(title: &str, names: &[String], vals: &[(f64, Interval)], order: &[
     panel
         .series
         .push(Series::new("95 % interval", wx, wy, Style::Line));
-    panel
-        .series
-        .push(Series::new("", vec![lo - pad], vec![0.0], Style::Line));
-    panel.vlines = vec![(0.0, String::new())];
+    // (a light dashed line at the left edge, as the tornado chart's ±1).
+    panel.vlines = vec![(lo - pad, String::new()), (0.0, String::new())];
     panel
 }
 
