@@ -59,6 +59,10 @@ fn shipped_study_is_the_saltelli_design_of_paper_mc() {
     assert_eq!(s.samples, 1024 * 12);
     assert_eq!(s.method.to_string(), "sobol");
     assert_eq!(sampling_warning(&s, s.samples), None);
+    // Fewer rows (e.g. a --samples prefix for a check) are a prefix of the design.
+    let all = s.sample_matrix(s.samples);
+    assert_eq!(all.len(), s.samples);
+    assert_eq!(s.sample_matrix(30)[..], all[..30]);
     let back = Study::from_toml(&s.resolved_toml()).unwrap_or_else(|e| panic!("echo: {e}"));
     assert_eq!(back.resolved_toml(), s.resolved_toml());
     assert_eq!(back.sensitivity, s.sensitivity);

@@ -517,12 +517,18 @@ impl SobolSpec {
         self.base * (dists.iter().filter(|d| !d.is_fixed()).count() + 2)
     }
 
-    /// The design's sample matrix (see [`saltelli_design`]).
+    /// The first `n` rows of the design's sample matrix (see [`saltelli_design`]; the
+    /// whole design is `n = design_size`). Rows past the design continue it with further
+    /// base rows.
     ///
     /// # Panics
     /// If `dists` break the limits [`SobolSpec`] was validated against.
-    pub fn design(&self, dists: &[Dist], seed: u64) -> Vec<Vec<f64>> {
-        saltelli_design(dists, self.base, seed).unwrap_or_else(|e| panic!("design: {e}"))
+    pub fn design(&self, dists: &[Dist], n: usize, seed: u64) -> Vec<Vec<f64>> {
+        let per = dists.iter().filter(|d| !d.is_fixed()).count() + 2;
+        let mut rows =
+            saltelli_design(dists, n.div_ceil(per), seed).unwrap_or_else(|e| panic!("design: {e}"));
+        rows.truncate(n);
+        rows
     }
 
     /// The `[sensitivity]` table of the resolved study.

@@ -742,9 +742,9 @@ impl Study {
 
     /// The sample matrix (row = sample, column = [`PARAMS`]) for `n` samples.
     pub fn sample_matrix(&self, n: usize) -> Vec<Vec<f64>> {
-        // issue 14: a [sensitivity] study's rows are its Saltelli design.
+        // issue 14: a [sensitivity] study's rows are (a prefix of) its Saltelli design.
         if let Some(sp) = &self.sensitivity {
-            return sp.design(&self.dists, self.seed);
+            return sp.design(&self.dists, n, self.seed);
         }
         sample_matrix(&self.dists, n, self.seed, self.method)
     }
