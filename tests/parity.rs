@@ -611,3 +611,36 @@ fn study_summary_is_the_same_on_both_backends() {
     }
     println!("study summary, GPU vs CPU-f32: worst relative difference {worst:.2e}");
 }
+
+// ---------------------------------------------------------------------------------------
+// issue 14: a [sensitivity] study (its Saltelli design) on both backends.
+
+#[test]
+fn sobol_indices_are_the_same_on_both_backends() {
+    let Some(ctx) = gpu() else { return };
+    let src = include_str!("../studies/sensitivity.toml")
+        .replace("horizon = 10.0", "horizon = 0.5")
+        .replace("base = 1024", "base = 8");
+    let study = afsmc::study::Study::from_toml(&src).unwrap();
+    assert_eq!(study.samples, 8 * 12);
+    let cpu = afsmc::sim::cpu::CpuBackend::new(afsmc::sim::cpu::Precision::F32);
+    let gpub = afsmc::sim::gpu::GpuBackend::new(ctx);
+    let a = afsmc::mc::run_study(&study, study.samples, &cpu, &|_, _| {}).unwrap();
+    let b = afsmc::mc::run_study(&study, study.samples, &gpub, &|_, _| {}).unwrap();
+    let sa = afsmc::mc::summarize(&study, &a).sobol.unwrap();
+    let sb = afsmc::mc::summarize(&study, &b).sobol.unwrap();
+    let mut worst = 0.0f64;
+    for (ma, mb) in sa.controllers[0]
+        .metrics
+        .iter()
+        .zip(&sb.controllers[0].metrics)
+    {
+        let (x, y) = (ma.indices.as_ref().unwrap(), mb.indices.as_ref().unwrap());
+        for (u, v) in x.indices.iter().zip(&y.indices) {
+            for (p, q) in [(u.first, v.first), (u.total, v.total)] {
+                worst = worst.max((p - q).abs());
+            }
+        }
+    }
+    assert!(worst < 2e-3, "largest index difference {worst:e}");
+}

@@ -81,7 +81,7 @@ fn malformed_studies_give_one_line_errors_naming_the_field() {
         (with_line(MC, "m1", "m1 = { normal = [0.8, 0.1] }"), "plant.m1", "min"),
         (with_line(MC, "I1", "I1 = { unifrom = [0.04, 0.06] }"), "plant.I1", "unknown distribution"),
         (with_line(MC, "samples", "samples = 0"), "monte_carlo.samples", "1..="),
-        (with_line(MC, "method", "method = \"sobol\""), "monte_carlo.method", "unknown method"),
+        (with_line(MC, "method", "method = \"halton\""), "monte_carlo.method", "unknown method"),
         (with_line(MC, "metric", "metric = \"task.pos.maximum\""), "spec[0].metric", "unknown metric"),
         (with_line(MC, "max", "max = -1.0"), "spec[0].max", "≥ 0"),
         (format!("{MC}\n[[compare]]\nname = \"x\"\nkind = \"afsmc\"\n[[compare]]\nname = \"x\"\nkind = \"afsmc\"\n"), "compare[1].name", "duplicate"),
