@@ -9,7 +9,10 @@
 //! - [`spec`]: the study file itself, parsed and validated into a [`Study`].
 //! - [`sample`]: the sample matrix (row = plant, column = parameter), by plain random
 //!   sampling (each value a function of `(seed, sample, parameter)` alone, so a run
-//!   with fewer samples is a prefix of a larger one) or by Latin hypercube sampling.
+//!   with fewer samples is a prefix of a larger one), by Latin hypercube sampling, or by
+//!   scrambled Sobol points.
+//! - [`sobol`]: the scrambled Sobol sequence (Joe–Kuo direction numbers, Owen-type
+//!   scrambling) and the Saltelli design of a `[sensitivity] method = "sobol"` study.
 
 pub mod dist;
 pub mod sample;
