@@ -350,3 +350,44 @@ fn report_has_a_sobol_section_and_summary_json_the_indices() {
     assert!(csv.lines().nth(12).unwrap().ends_with(",B,0"));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The CLI: a base count that is not a power of two runs with the warning; `--samples`
+/// other than the design size fails with a one-line message naming the fix.
+#[test]
+fn cli_warns_for_a_base_that_is_not_a_power_of_two() {
+    let dir = std::env::temp_dir().join(format!("afsmc-sobol-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("s.toml");
+    std::fs::write(&file, short(SHIPPED, 0.05, 6)).unwrap();
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_afsmc"))
+            .args([
+                "run",
+                file.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--quiet",
+                "--out",
+            ])
+            .arg(dir.join("out"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let ok = run(&[]);
+    let err = String::from_utf8_lossy(&ok.stderr);
+    assert!(ok.status.success(), "{err}");
+    assert!(
+        err.contains("warning: sensitivity.base = 6 is not a power of two")
+            && err.contains("use 4 or 8"),
+        "{err}"
+    );
+    let md = std::fs::read_to_string(dir.join("out/report.md")).unwrap();
+    assert!(md.contains("N = 6 base rows"), "{md}");
+    let bad = run(&["--samples", "5"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success());
+    assert!(err.contains("N·(d + 2) = 72 plants (got 5)"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
