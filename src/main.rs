@@ -346,6 +346,10 @@ fn cmd_run(
         Some(_) if shards.is_some() => bail!("--shards: only with --shard auto"),
         Some(s) => Some(s.parse().map_err(anyhow::Error::msg)?),
     };
+    // issue 14: a Sobol point count that is not a power of two loses its balance.
+    if let Some(w) = afsmc::study::sobol::sampling_warning(&study, n) {
+        eprintln!("afsmc: warning: {w}");
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
     let plan = afsmc::report::checkpoint::RunPlan {
         out: out.clone(),

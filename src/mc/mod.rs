@@ -17,6 +17,8 @@ use serde::Serialize;
 use std::sync::Arc;
 
 pub mod shard;
+// issue 14: Sobol indices of a [sensitivity] study.
+pub mod sobol;
 
 /// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
 #[derive(Debug, Clone)]
@@ -54,6 +56,15 @@ pub fn run_range(
     progress: Progress,
 ) -> Result<StudyRun, SimError> {
     let t0 = std::time::Instant::now();
+    // issue 14: a [sensitivity] study runs its whole Saltelli design.
+    if let Some(sp) = &study.sensitivity {
+        let size = sp.design_size(&study.dists);
+        if n != size {
+            return Err(SimError::Invalid(format!(
+                "samples: a [sensitivity] study runs its Saltelli design of N·(d + 2) = {size} plants (got {n}); change sensitivity.base instead"
+            )));
+        }
+    }
     let first = range.start;
     let rows = shard::rows_in(study, n, range);
     // Sample ids are global (first + i), so keyed noise does not depend on the split.
@@ -178,6 +189,9 @@ pub struct StudySummary {
     /// The step-size self-check (`afsmc run` performs it on a few samples; `None` when
     /// skipped with `--step-check 0`).
     pub step_check: Option<step_check::SelfCheck>,
+    // issue 14: Sobol indices ([sensitivity] studies only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sobol: Option<sobol::SobolSummary>,
 }
 
 /// The schema tag of `summary.json`.
@@ -192,7 +206,7 @@ pub const KEY_METRICS: &[&str] = &[
     "tv",
 ];
 
-fn key_metrics(headline: &str) -> Vec<String> {
+pub(crate) fn key_metrics(headline: &str) -> Vec<String> {
     let mut v = vec![headline.to_string()];
     for m in KEY_METRICS {
         if *m != headline {
@@ -329,6 +343,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         controllers,
         comparisons,
         step_check: None,
+        sobol: sobol::sobol_summary(study, run),
     }
 }
 
@@ -340,7 +355,7 @@ pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
 }
 
 /// The header line of `samples.csv` (with its newline).
-pub fn samples_csv_header() -> String {
+pub fn samples_csv_header(study: &Study) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let _ = write!(s, "controller,sample");
@@ -350,6 +365,11 @@ pub fn samples_csv_header() -> String {
     let _ = write!(s, ",diverged,diverged_at");
     for m in crate::sim::metrics::METRIC_NAMES {
         let _ = write!(s, ",{m}");
+    }
+    // issue 14: each row's matrix (A, B, AB_i) and base row in a Saltelli design.
+    let design = study.sensitivity.as_ref().map(|_| study.varying().len());
+    if design.is_some() {
+        s.push_str(",matrix,base");
     }
     s.push('\n');
     s
@@ -369,7 +389,7 @@ pub fn write_samples_csv(
     run: &StudyRun,
     w: &mut dyn std::io::Write,
 ) -> std::io::Result<()> {
-    let mut s = samples_csv_header();
+    let mut s = samples_csv_header(study);
     for ci in 0..study.controllers.len() {
         for i in 0..run.rows.len() {
             samples_csv_row(study, run, ci, i, 0, &mut s);
@@ -412,6 +432,10 @@ fn samples_csv_row(
         } else {
             let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
         }
+    }
+    // issue 14: the Saltelli matrix and base row of the (global) sample id.
+    if study.sensitivity.is_some() {
+        let _ = write!(s, ",{}", sobol::csv_cells(first + i, study.varying().len()));
     }
     s.push('\n');
 }

@@ -16,6 +16,8 @@ pub mod plot;
 pub mod progress;
 pub mod provenance;
 pub mod reproduce;
+// issue 14: the Sobol section of a study report.
+pub mod sobol;
 pub mod study;
 // Issue 12: shard folders, checkpoints and resume, the output folder as one set.
 pub mod checkpoint;

@@ -95,7 +95,7 @@ pub fn write_shard(
         Ok(())
     };
     put("study.resolved.toml", &study.resolved_toml())?;
-    let mut csv = mc::samples_csv_header();
+    let mut csv = mc::samples_csv_header(study);
     for ci in 0..study.controllers.len() {
         mc::samples_csv_rows(study, run, ci, first, &mut csv);
     }
@@ -400,7 +400,7 @@ fn read_rows(
     }
     let bad = |line: usize, what: String| format!("{}:{}: {what}", p.display(), line + 1);
     let mut lines = text.lines().enumerate();
-    let header = mc::samples_csv_header();
+    let header = mc::samples_csv_header(study);
     match lines.next() {
         Some((_, h)) if h == header.trim_end() => {}
         _ => {

@@ -15,7 +15,9 @@
 //!   metric, where a rank correlation would treat the wrap-around as a jump;
 //! - [`paired_difference`]: paired comparison of two controllers on the same plants
 //!   ([`PairedDiff`]);
-//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]).
+//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]);
+//! - [`sobol::sobol_indices`]: first-order and total Sobol indices of a Saltelli design
+//!   with percentile-bootstrap intervals.
 //!
 //! # Conventions
 //!
@@ -38,6 +40,8 @@ mod descriptive;
 mod paired;
 mod proportion;
 mod rank;
+// issue 14: Sobol indices and their bootstrap intervals.
+pub mod sobol;
 
 pub use circular::circular_linear;
 pub use descriptive::{
