@@ -14,6 +14,9 @@ use crate::study::{Study, PARAMS};
 use serde::Serialize;
 use std::sync::Arc;
 
+// issue 15: subset simulation of rare failures (`[[spec]] estimate = "subset"`).
+pub mod subset;
+
 /// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
 #[derive(Debug, Clone)]
 pub struct StudyRun {
@@ -136,6 +139,9 @@ pub struct StudySummary {
     pub varying_parameters: Vec<String>,
     pub controllers: Vec<ControllerSummary>,
     pub comparisons: Vec<Comparison>,
+    /// issue 15: subset-simulation estimates of the subset specs (filled by
+    /// [`subset::run_all`]; empty without subset specs).
+    pub subset: Vec<subset::SubsetResult>,
 }
 
 /// The schema tag of `summary.json`.
@@ -277,6 +283,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         varying_parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
         controllers,
         comparisons,
+        subset: Vec::new(),
     }
 }
 

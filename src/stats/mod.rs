@@ -12,7 +12,9 @@
 //!   performance metric, with ties ([`Correlation`]);
 //! - [`paired_difference`]: paired comparison of two controllers on the same plants
 //!   ([`PairedDiff`]);
-//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]).
+//! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]);
+//! - [`subset`]: subset simulation of a rare failure probability (Au & Beck 2001) over a
+//!   batched limit-state function.
 //!
 //! # Conventions
 //!
@@ -34,6 +36,8 @@ mod descriptive;
 mod paired;
 mod proportion;
 mod rank;
+// issue 15: subset simulation (rare failure probabilities).
+pub mod subset;
 
 pub use descriptive::{ecdf, histogram, quantile_sorted, summarize, Histogram, Summary};
 pub use paired::{paired_difference, PairedDiff};

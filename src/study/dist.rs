@@ -221,6 +221,23 @@ impl Dist {
         }
     }
 
+    /// The value whose quantile is `Φ(z)`: maps a standard normal `z` onto this
+    /// distribution (the isoprobabilistic transform subset simulation samples through).
+    /// `Φ(z)` rounds to 1 above `z ≈ 8.2`, where the inverse CDF's clamp takes over (the
+    /// largest finite quantile). Fixed → its value.
+    pub fn from_standard_normal(&self, z: f64) -> f64 {
+        if z.is_nan() {
+            return f64::NAN;
+        }
+        self.inverse_cdf(std_cdf(z))
+    }
+
+    /// `Φ⁻¹(F(x))`, the inverse of [`from_standard_normal`](Self::from_standard_normal)
+    /// (clamped to ±40 at the ends of the support).
+    pub fn to_standard_normal(&self, x: f64) -> f64 {
+        std_inverse_cdf(self.cdf(x))
+    }
+
     /// The cumulative distribution function at `x`.
     pub fn cdf(&self, x: f64) -> f64 {
         if x.is_nan() {

@@ -186,7 +186,8 @@ fn splitmix64(mut z: u64) -> u64 {
 
 /// Hashes a word sequence into one 64-bit key. Each step is a bijection of the next
 /// word for a fixed prefix, so keys differing in one word never collide.
-fn key(words: &[u64]) -> u64 {
+/// (Also keys the subset-simulation chains, `stats::subset`.)
+pub(crate) fn key(words: &[u64]) -> u64 {
     const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
     words.iter().fold(0x243F_6A88_85A3_08D3, |h, &w| {
         splitmix64(h ^ splitmix64(w.wrapping_add(1).wrapping_mul(GOLDEN)))

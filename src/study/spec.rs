@@ -141,6 +141,12 @@ struct RawSpecLine {
     metric: String,
     max: f64,
     label: Option<String>,
+    // issue 15: subset simulation of this spec's failure probability.
+    estimate: Option<String>,
+    p0: Option<f64>,
+    samples_per_level: Option<i64>,
+    max_levels: Option<i64>,
+    seed: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -207,6 +213,9 @@ pub struct SpecLine {
     pub metric: String,
     pub max: f64,
     pub label: String,
+    /// `estimate = "subset"`: also estimate this spec's failure probability by subset
+    /// simulation (`stats::subset`, driven by `mc::subset`) with these settings.
+    pub subset: Option<crate::stats::subset::SubsetConfig>,
 }
 
 /// The validated study.
@@ -586,12 +595,15 @@ impl Study {
                 )
                 .at(line));
             }
+            let subset = subset_settings(i, &s, seed, dists.iter().any(|d| !d.is_fixed()))
+                .map_err(|e| e.at(line))?;
             specs.push(SpecLine {
                 label: s
                     .label
                     .unwrap_or_else(|| format!("{} ≤ {}", s.metric, s.max)),
                 metric: s.metric,
                 max: s.max,
+                subset,
             });
         }
 
@@ -874,9 +886,17 @@ impl Study {
         for sp in &self.specs {
             let _ = writeln!(
                 s,
-                "[[spec]]\nmetric = {:?}\nmax = {:?}\nlabel = {:?}\n",
+                "[[spec]]\nmetric = {:?}\nmax = {:?}\nlabel = {:?}",
                 sp.metric, sp.max, sp.label
             );
+            if let Some(c) = &sp.subset {
+                let _ = writeln!(
+                    s,
+                    "estimate = \"subset\"\np0 = {:?}\nsamples_per_level = {}\nmax_levels = {}\nseed = {}",
+                    c.p0, c.samples_per_level, c.max_levels, c.seed
+                );
+            }
+            s.push('\n');
         }
         let _ = writeln!(
             s,
@@ -884,6 +904,74 @@ impl Study {
             self.headline, self.worst, self.trace_every
         );
         s
+    }
+}
+
+/// The subset-simulation settings of `[[spec]]` number `i` (issue 15): `None` for plain
+/// Monte Carlo; the seed defaults to the study's.
+fn subset_settings(
+    i: usize,
+    s: &RawSpecLine,
+    study_seed: u64,
+    any_varying: bool,
+) -> Result<Option<crate::stats::subset::SubsetConfig>, StudyError> {
+    let f = |k: &str| format!("spec[{i}].{k}");
+    match s.estimate.as_deref().unwrap_or("mc") {
+        "mc" => {
+            for (k, set) in [
+                ("p0", s.p0.is_some()),
+                ("samples_per_level", s.samples_per_level.is_some()),
+                ("max_levels", s.max_levels.is_some()),
+                ("seed", s.seed.is_some()),
+            ] {
+                if set {
+                    return Err(StudyError::new(
+                        f(k),
+                        "only meaningful with estimate = \"subset\"",
+                    ));
+                }
+            }
+            Ok(None)
+        }
+        "subset" => {
+            if !any_varying {
+                return Err(StudyError::new(
+                    f("estimate"),
+                    "subset simulation needs at least one distributed [plant] parameter (every one is fixed, so there is no CDF to map to standard normals)",
+                ));
+            }
+            let count = |k: &str, v: Option<i64>, def: i64| -> Result<usize, StudyError> {
+                let v = v.unwrap_or(def);
+                usize::try_from(v)
+                    .map_err(|_| StudyError::new(f(k), format!("must be ≥ 0 (got {v})")))
+            };
+            let seed = match s.seed {
+                None => study_seed,
+                Some(v) => u64::try_from(v)
+                    .map_err(|_| StudyError::new(f("seed"), format!("must be ≥ 0 (got {v})")))?,
+            };
+            let c = crate::stats::subset::SubsetConfig {
+                p0: s.p0.unwrap_or(0.1),
+                samples_per_level: count("samples_per_level", s.samples_per_level, 1000)?,
+                max_levels: count("max_levels", s.max_levels, 10)?,
+                seed,
+            };
+            if c.samples_per_level > MAX_SAMPLES {
+                return Err(StudyError::new(
+                    f("samples_per_level"),
+                    format!("must be ≤ {MAX_SAMPLES} (got {})", c.samples_per_level),
+                ));
+            }
+            c.validate().map_err(|m| {
+                let (k, m) = m.split_once(": ").unwrap_or(("estimate", &m));
+                StudyError::new(f(k), m.to_string())
+            })?;
+            Ok(Some(c))
+        }
+        other => Err(StudyError::new(
+            f("estimate"),
+            format!("unknown estimate '{other}' (expected \"mc\" or \"subset\")"),
+        )),
     }
 }
 

@@ -1,0 +1,378 @@
+//! Subset simulation (issue 15): the estimator of `stats::subset` on limit states with a
+//! known answer (a cheap function in place of the plant), the plant driver of
+//! `mc::subset` against plain Monte Carlo, reproducibility across backends and batch
+//! splits, and the study-file errors of a subset spec.
+//!
+//! GPU checks print `SKIPPED` and pass without an adapter unless `AFSMC_REQUIRE_GPU=1`.
+
+use afsmc::mc::subset::run_subset;
+use afsmc::sim::cpu::{CpuBackend, Precision};
+use afsmc::sim::gpu::{GpuBackend, GpuContext, GpuError};
+use afsmc::stats::subset::{subset_simulation, SubsetConfig, SubsetEstimate};
+use afsmc::study::dist::Dist;
+use afsmc::study::Study;
+use std::sync::Arc;
+
+fn cfg(seed: u64) -> SubsetConfig {
+    SubsetConfig {
+        p0: 0.1,
+        samples_per_level: 1000,
+        max_levels: 12,
+        seed,
+    }
+}
+
+/// Φ(−x) for x > 0 via the complementary error function.
+fn phi_minus(x: f64) -> f64 {
+    0.5 * statrs::function::erf::erfc(x / std::f64::consts::SQRT_2)
+}
+
+/// Run 20 seeds; check the mean against `truth` (within 2 standard errors) and the mean
+/// reported CoV against the spread of the estimates (within a factor 1.5).
+fn check_twenty_seeds(name: &str, truth: f64, run: impl Fn(u64) -> SubsetEstimate) {
+    let est: Vec<SubsetEstimate> = (0..20).map(|s| run(1000 + s)).collect();
+    let p: Vec<f64> = est.iter().map(|e| e.probability).collect();
+    let n = p.len() as f64;
+    let mean = p.iter().sum::<f64>() / n;
+    let sd = (p.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let se = sd / n.sqrt();
+    let reported: f64 = est.iter().map(|e| e.cov.expect("cov")).sum::<f64>() / n;
+    let observed = sd / mean;
+    let runs = est.iter().map(|e| e.runs).sum::<usize>() as f64 / n;
+    let acc: Vec<f64> = est[0].levels.iter().filter_map(|l| l.acceptance).collect();
+    eprintln!(
+        "{name}: truth {truth:.4e}, mean {mean:.4e} ± {se:.2e} (se), CoV reported {reported:.3} observed {observed:.3}, {runs:.0} runs/estimate, levels {}, acceptance {acc:.2?}",
+        est[0].levels.len()
+    );
+    assert!(est.iter().all(|e| e.reached), "{name}: every run reaches b");
+    assert!(
+        (mean - truth).abs() <= 2.0 * se,
+        "{name}: mean {mean:e} vs truth {truth:e}, 2 se = {:e}",
+        2.0 * se
+    );
+    let ratio = reported / observed;
+    assert!(
+        (1.0 / 1.5..=1.5).contains(&ratio),
+        "{name}: reported CoV {reported} vs observed {observed}"
+    );
+    // The acceptance rates of the chain levels sit near the adaptation's target.
+    assert!(
+        acc.iter().all(|&a| (0.2..=0.7).contains(&a)),
+        "{name}: acceptance {acc:?}"
+    );
+}
+
+#[test]
+fn linear_limit_state_beta_4_75_in_ten_dimensions() {
+    // y = Σ u_i / √10 is standard normal: P(y > 4.75) = Φ(−4.75) ≈ 1.02e-6.
+    let d = 10;
+    let truth = phi_minus(4.75);
+    assert!((truth - 1.017e-6).abs() < 1e-9);
+    check_twenty_seeds("linear β = 4.75, d = 10", truth, |seed| {
+        subset_simulation::<()>(d, 4.75, &cfg(seed), |u| {
+            Ok(u.iter()
+                .map(|x| x.iter().sum::<f64>() / (d as f64).sqrt())
+                .collect())
+        })
+        .unwrap()
+    });
+}
+
+#[test]
+fn nonlinear_limit_state_parabola() {
+    // y = v₁ − κ v₂² in d = 10, with v₁ = Σ u_i/√10 and v₂ = (u₁ − u₂)/√2 orthonormal
+    // directions (so v₁, v₂ are independent standard normals): P(y > b) =
+    // ∫ φ(t) Φ(−b − κ t²) dt, by the trapezoidal rule on [−12, 12] (smooth integrand,
+    // negligible beyond). The failure region {v₁ > b + κ v₂²} is one curved region.
+    let (kappa, b) = (0.15_f64, 4.0_f64);
+    let h = 1e-3;
+    let phi = |t: f64| (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let f = |t: f64| phi(t) * phi_minus(b + kappa * t * t);
+    let m = (24.0 / h) as usize;
+    let truth =
+        h * ((1..m).map(|i| f(-12.0 + i as f64 * h)).sum::<f64>() + 0.5 * (f(-12.0) + f(12.0)));
+    // Below the flat (κ = 0) value Φ(−b); above half the Laplace value Φ(−b)/√(1 + 2κb).
+    assert!(
+        truth < phi_minus(b) && truth > 0.5 * phi_minus(b) / (1.0 + 2.0 * kappa * b).sqrt(),
+        "{truth}"
+    );
+    let d = 10;
+    check_twenty_seeds("parabola v₁ − 0.15 v₂² > 4, d = 10", truth, |seed| {
+        subset_simulation::<()>(d, b, &cfg(seed), |u| {
+            Ok(u.iter()
+                .map(|x| {
+                    let v1 = x.iter().sum::<f64>() / (d as f64).sqrt();
+                    let v2 = (x[0] - x[1]) / 2f64.sqrt();
+                    v1 - kappa * v2 * v2
+                })
+                .collect())
+        })
+        .unwrap()
+    });
+}
+
+#[test]
+fn estimator_reproducible_from_seed_and_reports_levels() {
+    let run = |seed| {
+        subset_simulation::<()>(3, 3.5, &cfg(seed), |u| {
+            Ok(u.iter().map(|x| x[0] + 0.2 * x[1] * x[2]).collect())
+        })
+        .unwrap()
+    };
+    let (a, b, c) = (run(5), run(5), run(6));
+    assert_eq!(a.all_samples, b.all_samples);
+    assert_eq!(a.probability, b.probability);
+    assert_ne!(a.all_samples, c.all_samples);
+    // Thresholds increase; every intermediate level keeps p0 of its samples.
+    let th: Vec<f64> = a.levels.iter().map(|l| l.threshold).collect();
+    assert!(th.windows(2).all(|w| w[0] < w[1]), "{th:?}");
+    assert_eq!(*th.last().unwrap(), 3.5);
+    for l in &a.levels[..a.levels.len() - 1] {
+        assert!((l.probability - 0.1).abs() < 1e-12, "{l:?}");
+    }
+    // Runs: 1000 at level 0, at most 900 per chain level.
+    assert!(a.runs >= 1000 && a.runs <= 1000 + 900 * (a.levels.len() - 1));
+    // The interval contains the estimate; the design point fails.
+    let [lo, hi] = a.interval.unwrap();
+    assert!(lo < a.probability && a.probability < hi);
+    let (u, y) = a.design_point.clone().unwrap();
+    assert!(y > 3.5 && (u[0] + 0.2 * u[1] * u[2] - y).abs() < 1e-12);
+}
+
+#[test]
+fn standard_normal_map_inverts_and_handles_every_kind() {
+    let ds = [
+        Dist::Uniform { lo: 0.5, hi: 2.0 },
+        Dist::Normal {
+            mean: 1.0,
+            sd: 0.1,
+            min: None,
+            max: None,
+        },
+        Dist::Normal {
+            mean: 0.125,
+            sd: 0.01,
+            min: Some(0.1),
+            max: Some(0.15),
+        },
+        Dist::LogNormal {
+            median: 0.2,
+            sigma: 0.5,
+        },
+    ];
+    for d in ds {
+        for z in [-3.0, -1.0, 0.0, 0.7, 2.5] {
+            let x = d.from_standard_normal(z);
+            let (lo, hi) = d.support();
+            assert!(x >= lo && x <= hi, "{d}: {x}");
+            assert!((d.to_standard_normal(x) - z).abs() < 1e-7, "{d} at {z}");
+        }
+    }
+    // Uniform: Φ(1) of the way along.
+    let u = Dist::Uniform { lo: 0.0, hi: 2.0 }.from_standard_normal(1.0);
+    assert!((u - 2.0 * (1.0 - phi_minus(1.0))).abs() < 1e-14);
+    // Normal: the identity up to location and scale.
+    let n = Dist::Normal {
+        mean: 1.0,
+        sd: 0.1,
+        min: None,
+        max: None,
+    };
+    assert!((n.from_standard_normal(-2.0) - 0.8).abs() < 1e-8);
+    assert_eq!(Dist::Fixed(0.3).from_standard_normal(5.0), 0.3);
+}
+
+// ------------------------------------------------------------------------------- plant
+
+/// A short study with four varying parameters; `spec` is appended.
+fn plant_study(spec: &str) -> Study {
+    let src = format!(
+        r#"
+name = "subset-plant"
+[sim]
+horizon = 0.3
+dt = 2e-4
+[plant]
+m2 = {{ pct = 20 }}
+I2 = {{ pct = 20 }}
+dist_amp1 = {{ uniform = [0.5, 2.0] }}
+dist_amp2 = {{ uniform = [0.5, 2.0] }}
+[controller]
+kind = "afsmc"
+[monte_carlo]
+samples = 10000
+seed = 11
+{spec}
+"#
+    );
+    Study::from_toml(&src).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The threshold of the plant test: about the 99.4 % quantile of task.pos.max in this study
+/// (a 30 000-plant run gave P = 0.0058 [0.0050, 0.0068]; the test checks the plain MC
+/// rate it gives).
+const PLANT_MAX: f64 = 2.29e-4;
+
+fn plant_subset_spec(n: usize, seed: u64) -> String {
+    format!(
+        "[[spec]]\nmetric = \"task.pos.max\"\nmax = {PLANT_MAX:e}\nestimate = \"subset\"\np0 = 0.1\nsamples_per_level = {n}\nseed = {seed}\n"
+    )
+}
+
+#[test]
+fn plant_subset_agrees_with_plain_monte_carlo_near_one_percent() {
+    let study = plant_study(&plant_subset_spec(1000, 3));
+    let be = CpuBackend::new(Precision::F32x8);
+    // Plain Monte Carlo of the same spec.
+    let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
+    let summary = afsmc::mc::summarize(&study, &run);
+    let mc = summary.controllers[0].specs[0].probability.clone().unwrap();
+    let sub = run_subset(&study, 0, 0, &be, 4096).unwrap();
+    let [lo, hi] = sub.interval.unwrap();
+    eprintln!(
+        "plain MC {:.4} [{:.4}, {:.4}] ({} plants); subset {:.4} [{lo:.4}, {hi:.4}] CoV {:.3} ({} runs, {} levels)",
+        mc.p_hat,
+        mc.lo,
+        mc.hi,
+        study.samples,
+        sub.probability,
+        sub.cov.unwrap(),
+        sub.runs,
+        sub.levels.len()
+    );
+    assert!(
+        (0.002..0.02).contains(&mc.p_hat),
+        "threshold gives P ≈ 1e-2"
+    );
+    // They agree within their intervals (the 95 % intervals overlap), and the estimates
+    // are within a factor 2 of each other.
+    assert!(lo <= mc.hi && mc.lo <= hi, "intervals overlap");
+    assert!((sub.probability / mc.p_hat).ln().abs() < 2f64.ln());
+    assert!(sub.levels.len() >= 2, "needs a chain level");
+    // The design point fails and its f64 replay agrees with the batch value.
+    let dp = sub.design_point.as_ref().unwrap();
+    let (b, r) = (dp.batch_value.unwrap(), dp.replay_value.unwrap());
+    assert!(b > PLANT_MAX);
+    assert!((b - r).abs() <= 1e-3 * r, "batch {b} vs f64 replay {r}");
+}
+
+fn gpu() -> Option<Arc<GpuContext>> {
+    let require = std::env::var("AFSMC_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    match GpuContext::new(std::env::var("AFSMC_GPU_ADAPTER").ok().as_deref()) {
+        Ok(c) => Some(Arc::new(c)),
+        Err(GpuError::NoAdapter(m)) => {
+            assert!(!require, "no GPU adapter and AFSMC_REQUIRE_GPU=1{m}");
+            println!("SKIPPED: no GPU adapter (set AFSMC_REQUIRE_GPU=1 to make this a failure)");
+            None
+        }
+        Err(e) => panic!("GPU context: {e}"),
+    }
+}
+
+#[test]
+fn plant_chains_reproducible_across_backends_and_batch_splits() {
+    let study = plant_study(&plant_subset_spec(100, 9));
+    let base = run_subset(&study, 0, 0, &CpuBackend::new(Precision::F32), 4096).unwrap();
+    assert!(base.levels.len() >= 2, "a chain level is exercised");
+    let one_thread = CpuBackend {
+        precision: Precision::F32x8,
+        threads: Some(1),
+    };
+    let mut runs = vec![
+        (
+            "cpu-f32x8, 1 thread, batches of 7",
+            run_subset(&study, 0, 0, &one_thread, 7),
+        ),
+        (
+            "cpu-f32x16, batches of 33",
+            run_subset(&study, 0, 0, &CpuBackend::new(Precision::F32x16), 33),
+        ),
+    ];
+    if let Some(ctx) = gpu() {
+        runs.push(("gpu", run_subset(&study, 0, 0, &GpuBackend::new(ctx), 4096)));
+    }
+    for (name, r) in runs {
+        let r = r.unwrap();
+        assert_eq!(r.samples, base.samples, "{name}: chains differ");
+        assert_eq!(r.probability, base.probability, "{name}");
+        assert_eq!(r.runs, base.runs, "{name}");
+        for (a, b) in r.levels.iter().zip(&base.levels) {
+            assert!(
+                (a.threshold - b.threshold).abs() <= 1e-4 * b.threshold.abs(),
+                "{name}: thresholds {} vs {}",
+                a.threshold,
+                b.threshold
+            );
+        }
+    }
+    // Another seed gives other chains.
+    let other = plant_study(&plant_subset_spec(100, 10));
+    let o = run_subset(&other, 0, 0, &CpuBackend::new(Precision::F32), 4096).unwrap();
+    assert_ne!(o.samples, base.samples);
+}
+
+// ------------------------------------------------------------------------------ errors
+
+fn err(spec: &str) -> String {
+    let src = format!(
+        "[sim]\nhorizon = 0.1\ndt = 1e-4\n[plant]\nm1 = {{ pct = 10 }}\n[controller]\nkind = \"afsmc\"\n{spec}"
+    );
+    match Study::from_toml(&src) {
+        Ok(_) => panic!("accepted: {spec}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn subset_spec_errors_are_one_line_and_name_the_field() {
+    let spec = |extra: &str| {
+        format!("[[spec]]\nmetric = \"task.pos.max\"\nmax = 1e-3\nestimate = \"subset\"\n{extra}")
+    };
+    for (extra, field, want) in [
+        ("p0 = 0.0", "spec[0].p0", "(0, 0.5]"),
+        ("p0 = 0.7", "spec[0].p0", "(0, 0.5]"),
+        ("p0 = -0.1", "spec[0].p0", "(0, 0.5]"),
+        ("samples_per_level = 5", "spec[0].samples_per_level", "≥ 10"),
+        (
+            "samples_per_level = 1234",
+            "spec[0].samples_per_level",
+            "whole number",
+        ),
+        ("samples_per_level = -3", "spec[0].samples_per_level", "≥ 0"),
+        ("max_levels = 1", "spec[0].max_levels", "2..=50"),
+        ("seed = -1", "spec[0].seed", "≥ 0"),
+    ] {
+        let e = err(&spec(extra));
+        assert!(e.contains(field) && e.contains(want), "{extra}: {e}");
+        assert!(!e.contains('\n'), "{e}");
+        assert!(e.starts_with("line "), "carries the line: {e}");
+    }
+    // Unknown estimator; subset settings on a plain spec.
+    let e = err("[[spec]]\nmetric = \"tv\"\nmax = 1.0\nestimate = \"importance\"\n");
+    assert!(
+        e.contains("spec[0].estimate") && e.contains("unknown estimate"),
+        "{e}"
+    );
+    let e = err("[[spec]]\nmetric = \"tv\"\nmax = 1.0\np0 = 0.1\n");
+    assert!(
+        e.contains("spec[0].p0") && e.contains("only meaningful"),
+        "{e}"
+    );
+    // A subset spec needs a threshold.
+    let e = err("[[spec]]\nmetric = \"tv\"\nestimate = \"subset\"\n");
+    assert!(e.contains("max") && !e.contains('\n'), "{e}");
+    // No distributed parameter: nothing has a CDF to map.
+    let src = "[sim]\nhorizon = 0.1\ndt = 1e-4\n[controller]\nkind = \"afsmc\"\n[[spec]]\nmetric = \"tv\"\nmax = 1.0\nestimate = \"subset\"\n";
+    let e = Study::from_toml(src).unwrap_err().to_string();
+    assert!(e.contains("spec[0].estimate") && e.contains("CDF"), "{e}");
+    // Defaults and the echo.
+    let src = "[sim]\nhorizon = 0.1\ndt = 1e-4\n[plant]\nm1 = { pct = 10 }\n[controller]\nkind = \"afsmc\"\n[monte_carlo]\nseed = 42\n[[spec]]\nmetric = \"tv\"\nmax = 1.0\nestimate = \"subset\"\n";
+    let s = Study::from_toml(src).unwrap();
+    let c = s.specs[0].subset.unwrap();
+    assert_eq!(
+        (c.p0, c.samples_per_level, c.max_levels, c.seed),
+        (0.1, 1000, 10, 42)
+    );
+    let echo = Study::from_toml(&s.resolved_toml()).unwrap();
+    assert_eq!(echo.specs, s.specs);
+}
