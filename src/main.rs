@@ -277,7 +277,14 @@ fn cmd_run(
     let run = afsmc::mc::run_study(&study, n, be.as_ref(), &|d, t| bar.update(d, t))
         .context("simulation failed")?;
     bar.finish();
-    let summary = afsmc::mc::summarize(&study, &run);
+    let mut summary = afsmc::mc::summarize(&study, &run);
+    // issue 15: subset simulation of the `estimate = "subset"` specs.
+    summary.subset = afsmc::mc::subset::run_all(&study, be.as_ref(), 1 << 16, &|m| {
+        if !quiet {
+            eprintln!("afsmc: {m}")
+        }
+    })
+    .context("subset simulation failed")?;
     afsmc::report::study::write_all(&study, &run, &summary, &out, &|m| {
         if !quiet {
             eprintln!("afsmc: {m}")

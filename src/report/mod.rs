@@ -7,9 +7,12 @@
 //! - [`atomic`]: write a file so that a reader, or a run killed half-way, sees either no
 //!   file or the complete one.
 //! - [`study`]: the output of a Monte Carlo study (summary.json, figures, report.md/html).
+//! - [`subset`]: the report section of a subset-simulation spec.
 
 pub mod atomic;
 pub mod plot;
 pub mod progress;
 pub mod reproduce;
 pub mod study;
+// issue 15: the subset-simulation section of the study report.
+pub mod subset;

@@ -1028,6 +1028,17 @@ fn build_doc(
         fig(&mut d, "compare-paired".into());
     }
 
+    // issue 15: the subset-simulation section (self-contained, report/subset.rs).
+    for part in crate::report::subset::section(&summary.subset) {
+        use crate::report::subset::Part;
+        d.push(match part {
+            Part::H(l, t, a) => Block::H(l, t, a),
+            Part::P(t) => Block::P(t),
+            Part::Note(t) => Block::Note(t),
+            Part::Table { head, rows } => Block::Table { head, rows },
+        });
+    }
+
     // Figures that could not be rendered.
     let mut failed: Vec<String> = figs
         .iter()
