@@ -376,3 +376,32 @@ fn subset_spec_errors_are_one_line_and_name_the_field() {
     let echo = Study::from_toml(&s.resolved_toml()).unwrap();
     assert_eq!(echo.specs, s.specs);
 }
+
+#[test]
+fn subset_estimate_reaches_summary_json_and_the_report() {
+    let mut study = plant_study(&plant_subset_spec(100, 4));
+    study.samples = 20;
+    let be = CpuBackend::new(Precision::F32x8);
+    let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
+    let mut summary = afsmc::mc::summarize(&study, &run);
+    summary.subset = afsmc::mc::subset::run_all(&study, &be, 4096, &|_| {}).unwrap();
+    assert_eq!(summary.subset.len(), 1);
+    let r = &summary.subset[0];
+    let dir = std::env::temp_dir().join(format!("afsmc-subset-report-{}", std::process::id()));
+    afsmc::report::study::write_all(&study, &run, &summary, &dir, &|_| {}).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let s = &json["summary"]["subset"][0];
+    assert_eq!(s["probability"].as_f64().unwrap(), r.probability);
+    assert_eq!(s["runs"].as_u64().unwrap() as usize, r.runs);
+    assert_eq!(s["levels"].as_array().unwrap().len(), r.levels.len());
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("## Rare failures: subset simulation"));
+    assert!(
+        md.contains(&afsmc::report::subset::headline(r)),
+        "headline in the report"
+    );
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("Rare failures: subset simulation"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
