@@ -228,17 +228,17 @@ fn plant_subset_agrees_with_plain_monte_carlo_near_one_percent() {
     let summary = afsmc::mc::summarize(&study, &run);
     let mc = summary.controllers[0].specs[0].probability.clone().unwrap();
     let sub = run_subset(&study, 0, 0, &be, 4096).unwrap();
-    let [lo, hi] = sub.interval.unwrap();
+    let [lo, hi] = sub.estimate.interval.unwrap();
     eprintln!(
         "plain MC {:.4} [{:.4}, {:.4}] ({} plants); subset {:.4} [{lo:.4}, {hi:.4}] CoV {:.3} ({} runs, {} levels)",
         mc.p_hat,
         mc.lo,
         mc.hi,
         study.samples,
-        sub.probability,
-        sub.cov.unwrap(),
-        sub.runs,
-        sub.levels.len()
+        sub.estimate.probability,
+        sub.estimate.cov.unwrap(),
+        sub.estimate.runs,
+        sub.estimate.levels.len()
     );
     assert!(
         (0.002..0.02).contains(&mc.p_hat),
@@ -247,8 +247,8 @@ fn plant_subset_agrees_with_plain_monte_carlo_near_one_percent() {
     // They agree within their intervals (the 95 % intervals overlap), and the estimates
     // are within a factor 2 of each other.
     assert!(lo <= mc.hi && mc.lo <= hi, "intervals overlap");
-    assert!((sub.probability / mc.p_hat).ln().abs() < 2f64.ln());
-    assert!(sub.levels.len() >= 2, "needs a chain level");
+    assert!((sub.estimate.probability / mc.p_hat).ln().abs() < 2f64.ln());
+    assert!(sub.estimate.levels.len() >= 2, "needs a chain level");
     // The design point fails and its f64 replay agrees with the batch value.
     let dp = sub.design_point.as_ref().unwrap();
     let (b, r) = (dp.batch_value.unwrap(), dp.replay_value.unwrap());
@@ -273,7 +273,10 @@ fn gpu() -> Option<Arc<GpuContext>> {
 fn plant_chains_reproducible_across_backends_and_batch_splits() {
     let study = plant_study(&plant_subset_spec(100, 9));
     let base = run_subset(&study, 0, 0, &CpuBackend::new(Precision::F32), 4096).unwrap();
-    assert!(base.levels.len() >= 2, "a chain level is exercised");
+    assert!(
+        base.estimate.levels.len() >= 2,
+        "a chain level is exercised"
+    );
     let one_thread = CpuBackend {
         precision: Precision::F32x8,
         threads: Some(1),
@@ -293,10 +296,13 @@ fn plant_chains_reproducible_across_backends_and_batch_splits() {
     }
     for (name, r) in runs {
         let r = r.unwrap();
-        assert_eq!(r.samples, base.samples, "{name}: chains differ");
-        assert_eq!(r.probability, base.probability, "{name}");
-        assert_eq!(r.runs, base.runs, "{name}");
-        for (a, b) in r.levels.iter().zip(&base.levels) {
+        assert_eq!(
+            r.estimate.all_samples, base.estimate.all_samples,
+            "{name}: chains differ"
+        );
+        assert_eq!(r.estimate.probability, base.estimate.probability, "{name}");
+        assert_eq!(r.estimate.runs, base.estimate.runs, "{name}");
+        for (a, b) in r.estimate.levels.iter().zip(&base.estimate.levels) {
             assert!(
                 (a.threshold - b.threshold).abs() <= 1e-4 * b.threshold.abs(),
                 "{name}: thresholds {} vs {}",
@@ -308,7 +314,7 @@ fn plant_chains_reproducible_across_backends_and_batch_splits() {
     // Another seed gives other chains.
     let other = plant_study(&plant_subset_spec(100, 10));
     let o = run_subset(&other, 0, 0, &CpuBackend::new(Precision::F32), 4096).unwrap();
-    assert_ne!(o.samples, base.samples);
+    assert_ne!(o.estimate.all_samples, base.estimate.all_samples);
 }
 
 // ------------------------------------------------------------------------------ errors
@@ -392,9 +398,12 @@ fn subset_estimate_reaches_summary_json_and_the_report() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let s = &json["summary"]["subset"][0];
-    assert_eq!(s["probability"].as_f64().unwrap(), r.probability);
-    assert_eq!(s["runs"].as_u64().unwrap() as usize, r.runs);
-    assert_eq!(s["levels"].as_array().unwrap().len(), r.levels.len());
+    assert_eq!(s["probability"].as_f64().unwrap(), r.estimate.probability);
+    assert_eq!(s["runs"].as_u64().unwrap() as usize, r.estimate.runs);
+    assert_eq!(
+        s["levels"].as_array().unwrap().len(),
+        r.estimate.levels.len()
+    );
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("## Rare failures: subset simulation"));
     assert!(

@@ -15,7 +15,7 @@
 
 use crate::model::PlantSpec;
 use crate::sim::{run_single, Backend, SimError};
-use crate::stats::subset::{subset_simulation, Level, SubsetConfig, SubsetError, SubsetEstimate};
+use crate::stats::subset::{subset_simulation, SubsetConfig, SubsetError, SubsetEstimate};
 use crate::stats::{quantile_sorted, summarize};
 use crate::study::{Study, PARAMS};
 use serde::Serialize;
@@ -56,14 +56,10 @@ pub struct SubsetResult {
     pub config: SubsetConfig,
     /// The parameters of the standard-normal space, in order.
     pub parameters: Vec<String>,
-    pub probability: f64,
-    pub cov: Option<f64>,
-    /// 95 % interval (log-normal with the estimate's CoV).
-    pub interval: Option<[f64; 2]>,
-    /// Plant runs used.
-    pub runs: usize,
-    pub reached: bool,
-    pub levels: Vec<Level>,
+    /// The estimate (probability, CoV, interval, plant runs, levels), flattened into
+    /// this record in `summary.json`.
+    #[serde(flatten)]
+    pub estimate: SubsetEstimate,
     /// Plain Monte Carlo plants for the same CoV: `(1 − P)/(P δ²)`.
     pub plain_mc_equivalent: Option<f64>,
     pub failing_plants: usize,
@@ -71,9 +67,6 @@ pub struct SubsetResult {
     pub design_point: Option<DesignPoint>,
     pub seconds: f64,
     pub backend: String,
-    /// The samples of every level in standard-normal space (reproducibility checks).
-    #[serde(skip)]
-    pub samples: Vec<Vec<Vec<f64>>>,
 }
 
 /// The plant-parameter row of a standard-normal point over the varying parameters.
@@ -193,19 +186,13 @@ pub fn run_subset(
         controller: c.name.clone(),
         config: cfg,
         parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
-        probability: est.probability,
-        cov: est.cov,
-        interval: est.interval,
-        runs: est.runs,
-        reached: est.reached,
-        levels: est.levels,
         plain_mc_equivalent,
         failing_plants: est.failing.len(),
         failing_parameters,
         design_point,
         seconds: t0.elapsed().as_secs_f64(),
         backend: backend.name(),
-        samples: est.all_samples,
+        estimate: est,
     })
 }
 
@@ -228,9 +215,9 @@ pub fn run_all(
                 "subset simulation of '{}' under {}: P = {:.3e}, CoV {}, {} runs, {:.1} s",
                 r.spec,
                 r.controller,
-                r.probability,
-                r.cov.map_or("n/a".into(), |c| format!("{c:.2}")),
-                r.runs,
+                r.estimate.probability,
+                r.estimate.cov.map_or("n/a".into(), |c| format!("{c:.2}")),
+                r.estimate.runs,
                 r.seconds
             ));
             out.push(r);

@@ -41,14 +41,14 @@ fn opt(x: Option<f64>) -> String {
 
 /// The headline of one estimate: `P = 1.2e-5 (CoV 0.35, 95 % interval [..]) from N runs`.
 pub fn headline(r: &SubsetResult) -> String {
-    let interval = r.interval.map_or("no interval".into(), |[a, b]| {
+    let interval = r.estimate.interval.map_or("no interval".into(), |[a, b]| {
         format!("95 % interval [{}, {}]", g(a), g(b))
     });
     format!(
         "P(fail) = {} (CoV {}, {interval}) from {} plant runs",
-        g(r.probability),
-        opt(r.cov),
-        r.runs
+        g(r.estimate.probability),
+        opt(r.estimate.cov),
+        r.estimate.runs
     )
 }
 
@@ -76,7 +76,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
         d.push(Part::P(format!(
             "**{}**; {} levels, p0 = {}, {} samples per level, seed {}, on {} in {:.1} s.",
             headline(r),
-            r.levels.len(),
+            r.estimate.levels.len(),
             g(r.config.p0),
             r.config.samples_per_level,
             r.config.seed,
@@ -87,10 +87,10 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
             d.push(Part::P(format!(
                 "Plain Monte Carlo would need about {} plants for the same CoV ((1 − P)/(P·CoV²)): {}× the runs used here.",
                 g(n.round()),
-                g((n / r.runs as f64 * 10.0).round() / 10.0)
+                g((n / r.estimate.runs as f64 * 10.0).round() / 10.0)
             )));
         }
-        if !r.reached {
+        if !r.estimate.reached {
             d.push(Part::Note(format!(
                 "The level cap ({}) was reached before the threshold {}: the estimate is the product up to the last level times its fraction above the threshold, and may be far too low (or 0). Raise max_levels.",
                 r.config.max_levels,
@@ -98,6 +98,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
             )));
         }
         let rows = r
+            .estimate
             .levels
             .iter()
             .map(|l| {
