@@ -74,7 +74,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
             anchor,
         ));
         d.push(Part::P(format!(
-            "**{}**; {} levels, p0 = {}, {} samples per level, seed {}, on {} in {:.1} s.",
+            "*{}*; {} levels, p0 = {}, {} samples per level, seed {}, on {} in {:.1} s.",
             headline(r),
             r.estimate.levels.len(),
             g(r.config.p0),
