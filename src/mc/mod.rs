@@ -19,6 +19,8 @@ use std::sync::Arc;
 pub mod shard;
 // issue 14: Sobol indices of a [sensitivity] study.
 pub mod sobol;
+// issue 15: subset simulation of rare failures (`[[spec]] estimate = "subset"`).
+pub mod subset;
 
 /// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
 #[derive(Debug, Clone)]
@@ -192,6 +194,9 @@ pub struct StudySummary {
     // issue 14: Sobol indices ([sensitivity] studies only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sobol: Option<sobol::SobolSummary>,
+    /// issue 15: subset-simulation estimates of the subset specs (filled by
+    /// [`subset::run_all`]; empty without subset specs).
+    pub subset: Vec<subset::SubsetResult>,
 }
 
 /// The schema tag of `summary.json`.
@@ -344,6 +349,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         comparisons,
         step_check: None,
         sobol: sobol::sobol_summary(study, run),
+        subset: Vec::new(),
     }
 }
 

@@ -117,7 +117,7 @@ pub fn run_to_folder(
     if plan_chunks.len() <= 1 && !plan.resume {
         let run = mc::run_range(study, n, range.clone(), backend, progress)
             .context("simulation failed")?;
-        let summary = finish(study, &run, range.start, plan, &staged, log)?;
+        let summary = finish(study, backend, &run, range.start, plan, &staged, log)?;
         staged.commit()?;
         return Ok(RunDone {
             summary,
@@ -157,7 +157,7 @@ pub fn run_to_folder(
         dirs.push(dir);
     }
     let joined = shard::combine(&dirs, Some(range.clone())).map_err(anyhow::Error::msg)?;
-    let summary = finish(study, &joined.run, range.start, plan, &staged, log)?;
+    let summary = finish(study, backend, &joined.run, range.start, plan, &staged, log)?;
     staged.commit()?;
     std::fs::remove_dir_all(&partial).with_context(|| format!("removing {}", partial.display()))?;
     Ok(RunDone {
@@ -171,6 +171,7 @@ pub fn run_to_folder(
 /// study) what `afsmc run` writes.
 fn finish(
     study: &Study,
+    backend: &dyn Backend,
     run: &mc::StudyRun,
     first: usize,
     plan: &RunPlan,
@@ -183,7 +184,7 @@ fn finish(
             None
         }
         None => {
-            let summary = summarize_checked(study, run, plan.step_check, log)?;
+            let summary = summarize_checked(study, run, plan.step_check, backend, log)?;
             report::write_all(study, run, &summary, staged.dir(), log)?;
             Some(summary)
         }
@@ -215,10 +216,14 @@ pub fn merge(
     let what = shard::describe(&joined);
     // The self-check reruns samples 0..k in f64 on the CPU: the same numbers as the
     // unsharded run's, wherever the shards ran.
+    // Subset simulations (their own seeded chains, no shard holds them) run here, on the
+    // CPU: the same chains as on any backend (tests/subset.rs).
+    let cpu = crate::sim::cpu::CpuBackend::new(crate::sim::cpu::Precision::simd());
     let summary = summarize_checked(
         &joined.study,
         &joined.run,
         mc::step_check::RUN_SAMPLES,
+        &cpu,
         log,
     )?;
     report::write_all(&joined.study, &joined.run, &summary, staged.dir(), log)?;
@@ -226,14 +231,18 @@ pub fn merge(
     Ok((joined.study, summary, what))
 }
 
-/// The study summary plus the step-size self-check on `k` samples (none with `k = 0`).
+/// The study summary plus the step-size self-check on `k` samples (none with `k = 0`) and
+/// the subset simulations of the `estimate = "subset"` specs (on `backend`).
 fn summarize_checked(
     study: &Study,
     run: &mc::StudyRun,
     k: usize,
+    backend: &dyn Backend,
     log: &dyn Fn(&str),
 ) -> Result<StudySummary> {
     let mut summary = mc::summarize(study, run);
+    summary.subset = mc::subset::run_all(study, backend, 1 << 16, log)
+        .context("subset simulation failed")?;
     if k > 0 {
         let k = k.min(study.samples);
         log(&format!(

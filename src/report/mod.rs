@@ -10,6 +10,7 @@
 //! - [`study`]: the output of a Monte Carlo study (summary.json, figures, report.md/html).
 //! - [`shard`], [`checkpoint`], [`outdir`]: shard folders and `merge`, checkpoints and
 //!   `--resume`, and the output folder swapped in as one consistent set.
+//! - [`subset`]: the report section of a subset-simulation spec.
 
 pub mod atomic;
 pub mod plot;
@@ -23,3 +24,5 @@ pub mod study;
 pub mod checkpoint;
 pub mod outdir;
 pub mod shard;
+// issue 15: the subset-simulation section of the study report.
+pub mod subset;

@@ -18,6 +18,8 @@
 //! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]);
 //! - [`sobol::sobol_indices`]: first-order and total Sobol indices of a Saltelli design
 //!   with percentile-bootstrap intervals.
+//! - [`subset`]: subset simulation of a rare failure probability (Au & Beck 2001) over a
+//!   batched limit-state function.
 //!
 //! # Conventions
 //!
@@ -42,6 +44,8 @@ mod proportion;
 mod rank;
 // issue 14: Sobol indices and their bootstrap intervals.
 pub mod sobol;
+// issue 15: subset simulation (rare failure probabilities).
+pub mod subset;
 
 pub use circular::circular_linear;
 pub use descriptive::{
