@@ -115,7 +115,11 @@ enum Cmd {
         samples: usize,
     },
     /// List the GPU adapters wgpu sees and which one `auto` picks.
-    Devices,
+    Devices {
+        /// Show which adapter `--adapter TEXT` would pick (the first whose name contains it).
+        #[arg(long)]
+        adapter: Option<String>,
+    },
     /// Plant-steps per second of each backend side by side.
     Bench {
         /// Plant counts to run.
@@ -134,6 +138,7 @@ enum Cmd {
         /// Emit a JSON array of records instead of a table.
         #[arg(long)]
         json: bool,
+        /// GPU adapter of the `gpu` backends: the first whose name contains this text.
         #[arg(long)]
         adapter: Option<String>,
         /// Repeat each measurement and keep the fastest.
@@ -222,7 +227,7 @@ fn run(cli: Cli) -> Result<()> {
             study_flag,
             samples,
         } => cmd_check_step(study.or(study_flag).as_deref(), samples),
-        Cmd::Devices => cmd_devices(),
+        Cmd::Devices { adapter } => cmd_devices(adapter.as_deref()),
         Cmd::Bench {
             plants,
             steps,
@@ -268,6 +273,20 @@ fn load_study(path: Option<&Path>, default: (&str, &str)) -> Result<Study> {
     Ok(study)
 }
 
+/// Select the backend, warning when an option has no effect.
+fn select_backend(b: &BackendArgs) -> Result<Box<dyn afsmc::sim::Backend>> {
+    if matches!(b.backend, BackendChoice::Cpu) {
+        if let Some(a) = &b.adapter {
+            eprintln!("afsmc: warning: --adapter {a} is ignored with --backend cpu");
+        }
+    }
+    let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
+    if let Some(n) = notice {
+        eprintln!("afsmc: {n}");
+    }
+    Ok(be)
+}
+
 fn precision(p: PrecisionArg) -> Precision {
     match p {
         PrecisionArg::Simd => Precision::simd(),
@@ -295,10 +314,7 @@ fn cmd_run(
     }
     study.samples = n;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
-    let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
-    if let Some(n) = notice {
-        eprintln!("afsmc: {n}");
-    }
+    let be = select_backend(b)?;
     let bar = afsmc::report::progress::Bar::new(quiet, &format!("{} on {}", study.name, be.name()));
     let run = afsmc::mc::run_study(&study, n, be.as_ref(), &|d, t| bar.update(d, t))
         .context("simulation failed")?;
@@ -330,10 +346,7 @@ fn cmd_run(
 fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> Result<()> {
     let ts = afsmc::tune::TuneStudy::from_file(path).map_err(anyhow::Error::msg)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("tune-{}", ts.study.name)));
-    let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
-    if let Some(n) = notice {
-        eprintln!("afsmc: {n}");
-    }
+    let be = select_backend(b)?;
     let bar = afsmc::report::progress::Bar::new(
         quiet,
         &format!("tune {} on {}", ts.study.name, be.name()),
@@ -396,8 +409,8 @@ fn cmd_check_step(path: Option<&Path>, samples: usize) -> Result<()> {
     Ok(())
 }
 
-fn cmd_devices() -> Result<()> {
-    let list = backend::list_adapters(None);
+fn cmd_devices(adapter: Option<&str>) -> Result<()> {
+    let list = backend::list_adapters(adapter);
     if list.is_empty() {
         println!("no GPU adapter found (the CPU backend will be used)");
         return Ok(());

@@ -238,6 +238,29 @@ fn check_step_and_bench_report_numbers() {
         last.contains("largest relative change") && last.contains("converged"),
         "{s}"
     );
+    // `devices --adapter` is accepted (it lists what the filter picks; no adapter is fine).
+    let o = afsmc()
+        .args(["devices", "--adapter", "llvmpipe"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // No subcommand option has an empty help text.
+    for sub in ["run", "tune", "reproduce", "check-step", "devices", "bench"] {
+        let o = afsmc().args([sub, "--help"]).output().unwrap();
+        let help = String::from_utf8_lossy(&o.stdout);
+        for l in help.lines() {
+            let t = l.trim_start();
+            // An option line with nothing after its name and value.
+            if t.starts_with("--") || (t.starts_with('-') && t.len() > 1) {
+                let words: Vec<&str> = t.split_whitespace().collect();
+                let described = words
+                    .iter()
+                    .skip(1)
+                    .any(|w| !w.starts_with('<') && !w.starts_with('['));
+                assert!(described, "`{sub} --help`: no help for `{t}`");
+            }
+        }
+    }
     // The old flag form still works; --samples 0 is an error, not a silent 1.
     let o = afsmc()
         .args([

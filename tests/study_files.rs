@@ -55,7 +55,7 @@ fn every_shipped_study_parses() {
 fn malformed_studies_give_one_line_errors_naming_the_field() {
     let cases: Vec<(String, &str, &str)> = vec![
         (format!("{NOMINAL}\nbogus = 1\n"), "bogus", "unknown field"),
-        (with_line(NOMINAL, "horizon", "horizonx = 10.0"), "horizonx", "unknown field"),
+        (with_line(NOMINAL, "horizon", "horizonx = 10.0"), "sim.horizonx", "unknown field"),
         (with_line(NOMINAL, "payload", "payloda = 0.0"), "plant.payloda", "unknown key"),
         (with_line(NOMINAL, "dt", ""), "dt", "missing field"),
         (with_line(NOMINAL, "m1", "m1 = -0.8"), "model.m1", "> 0"),
@@ -83,6 +83,7 @@ fn malformed_studies_give_one_line_errors_naming_the_field() {
         (with_line(MC, "samples", "samples = 0"), "monte_carlo.samples", "1..="),
         (with_line(MC, "method", "method = \"sobol\""), "monte_carlo.method", "unknown method"),
         (with_line(MC, "metric", "metric = \"task.pos.maximum\""), "spec[0].metric", "unknown metric"),
+        (with_line(MC, "metric", "metric = \"task.pos.mxa\""), "spec[0].metric", "did you mean 'task.pos.max'?"),
         (with_line(MC, "max", "max = -1.0"), "spec[0].max", "≥ 0"),
         (format!("{MC}\n[[compare]]\nname = \"x\"\nkind = \"afsmc\"\n[[compare]]\nname = \"x\"\nkind = \"afsmc\"\n"), "compare[1].name", "duplicate"),
     ];
@@ -93,6 +94,22 @@ fn malformed_studies_give_one_line_errors_naming_the_field() {
         assert!(e.contains(what), "error does not say `{what}`: {e}");
         assert!(e.starts_with("line ") || e.contains(field), "{e}");
     }
+}
+
+#[test]
+fn a_bad_sim_value_points_at_its_own_line() {
+    // `dt = 0` is reported at the dt line, not at the [sim] header's.
+    let src = with_line(NOMINAL, "dt", "dt = 0.0");
+    let line = src.lines().position(|l| l.starts_with("dt =")).unwrap() + 1;
+    let e = err(&src);
+    assert!(e.starts_with(&format!("line {line}: sim.dt")), "{e}");
+    // An unknown key names its table.
+    let src = with_line(NOMINAL, "horizon", "horizn = 10.0");
+    let e = err(&src);
+    assert!(
+        e.contains("sim.horizn") && e.contains("unknown field"),
+        "{e}"
+    );
 }
 
 #[test]

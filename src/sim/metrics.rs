@@ -234,3 +234,49 @@ impl Metrics {
             .collect()
     }
 }
+
+// issue 10: "did you mean" for a misspelt metric name.
+/// The message for an unknown metric name: the nearest known name (by edit distance) as a
+/// suggestion, then every name.
+pub fn unknown_metric_message(name: &str) -> String {
+    let dist = |a: &str, b: &str| {
+        let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for i in 1..=a.len() {
+            let mut prev = row[0];
+            row[0] = i;
+            for j in 1..=b.len() {
+                let cur = row[j];
+                row[j] = (row[j] + 1)
+                    .min(row[j - 1] + 1)
+                    .min(prev + usize::from(a[i - 1] != b[j - 1]));
+                prev = cur;
+            }
+        }
+        row[b.len()]
+    };
+    let best = METRIC_NAMES.iter().min_by_key(|m| (dist(name, m), m.len()));
+    let hint = match best {
+        Some(m) if dist(name, m) <= name.len().max(4) / 2 => format!("did you mean '{m}'? "),
+        _ => String::new(),
+    };
+    format!(
+        "unknown metric '{name}' ({hint}expected one of {})",
+        METRIC_NAMES.join(", ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_metric_suggests_the_nearest_name() {
+        assert!(unknown_metric_message("task.pos.mxa").contains("did you mean 'task.pos.max'?"));
+        assert!(unknown_metric_message("joint1.tau.rsm").contains("did you mean 'joint1.tau.rms'?"));
+        assert!(unknown_metric_message("tvv").contains("did you mean 'tv'?"));
+        // Nothing close: no suggestion, still the list.
+        let m = unknown_metric_message("zzzzzzzzzzzz");
+        assert!(!m.contains("did you mean") && m.contains("task.pos.max"));
+    }
+}

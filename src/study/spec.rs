@@ -238,6 +238,37 @@ pub const MAX_STEPS: u64 = 20_000_000;
 /// Largest sample count.
 pub const MAX_SAMPLES: usize = 10_000_000;
 
+/// The `[table]` (or `[[table]]`) whose body holds byte `offset` of `src`; `None` at the top
+/// level.
+fn table_at(src: &str, offset: usize) -> Option<String> {
+    let before = &src[..offset.min(src.len())];
+    before.lines().rev().find_map(|l| {
+        let l = l.trim();
+        let name = l.strip_prefix("[[").and_then(|r| r.split("]]").next());
+        let name = name.or_else(|| l.strip_prefix('[').and_then(|r| r.split(']').next()));
+        name.map(|n| n.trim().to_string())
+    })
+}
+
+/// The line of `key = …` inside `[table]`, for errors about a value (not the table header).
+fn key_line(src: &str, table: &str, key: &str) -> Option<usize> {
+    let mut inside = false;
+    for (i, l) in src.lines().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            inside = table_at(&format!("{t}\n"), t.len() + 1).as_deref() == Some(table);
+            continue;
+        }
+        if inside {
+            let k = t.split('=').next().unwrap_or("").trim().trim_matches('"');
+            if t.contains('=') && k == key {
+                return Some(i + 1);
+            }
+        }
+    }
+    None
+}
+
 fn line_of(src: &str, offset: usize) -> usize {
     src[..offset.min(src.len())].matches('\n').count() + 1
 }
@@ -270,9 +301,20 @@ impl Study {
         let raw: RawStudy = toml::from_str(src).map_err(|e| {
             let line = e.span().map(|s| line_of(src, s.start));
             let msg = e.message().replace('\n', " ");
+            // Name the table the error is in (`sim.horizn`, not `study`).
+            let table = e.span().and_then(|s| table_at(src, s.start));
+            let key = msg
+                .strip_prefix("unknown field `")
+                .and_then(|r| r.split('`').next());
+            let field = match (&table, key) {
+                (Some(t), Some(k)) => format!("{t}.{k}"),
+                (Some(t), None) => t.clone(),
+                (None, Some(k)) => k.to_string(),
+                (None, None) => "study".into(),
+            };
             StudyError {
                 line,
-                field: "study".into(),
+                field,
                 message: msg.trim().to_string(),
             }
         })?;
@@ -366,7 +408,12 @@ impl Study {
                 singularity_threshold: th,
             })
         })()
-        .map_err(|e| e.at(sim_line))?;
+        .map_err(|e| {
+            // The line of the offending key (`dt = 0`), else the [sim] header's.
+            let key = e.field.strip_prefix("sim.").unwrap_or("");
+            let line = key_line(src, "sim", key).or(sim_line);
+            e.at(line)
+        })?;
 
         // [reference]
         let rp = raw.reference.unwrap_or_default();
@@ -912,10 +959,7 @@ fn check_metric(field: &str, name: &str) -> Result<(), StudyError> {
     } else {
         Err(StudyError::new(
             field,
-            format!(
-                "unknown metric '{name}' (expected one of {})",
-                METRIC_NAMES.join(", ")
-            ),
+            crate::sim::metrics::unknown_metric_message(name),
         ))
     }
 }

@@ -483,10 +483,7 @@ fn parse_criterion(
     if !METRIC_NAMES.contains(&metric) {
         return Err(err(
             format!("{prefix}.metric"),
-            format!(
-                "unknown metric '{metric}' (expected one of {})",
-                METRIC_NAMES.join(", ")
-            ),
+            crate::sim::metrics::unknown_metric_message(metric),
             line,
         ));
     }
