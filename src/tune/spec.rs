@@ -982,8 +982,8 @@ no_diverged = true
         let src = format!("{}{OK}", BASE.replace("dt = 1e-4", "dt = -1"));
         let e = TuneStudy::from_toml(&src).unwrap_err();
         assert_eq!(e.field, "sim.dt");
-        // The study parser points at the [sim] table: its line in the tune file.
-        assert_eq!(e.line, Some(line_of(&src, src.find("[sim]").unwrap())));
+        // The study parser points at the offending `dt` line: its line in the tune file.
+        assert_eq!(e.line, Some(line_of(&src, src.find("dt = -1").unwrap())));
         let tune = format!(
             "{}\n[tune.space]\nA = {{ min = 3, max = 1 }}\n",
             &OK[..OK.find("[tune.space]").unwrap()]
