@@ -5,7 +5,6 @@ use crate::control::ControllerKind;
 use crate::model::digital::DigitalSpec;
 use crate::sim::Batch;
 use crate::study::Study;
-use std::sync::Arc;
 
 /// Which loop the bench batch runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,27 +38,14 @@ pub fn digital_batch(
     kind: ControllerKind,
     on: bool,
 ) -> anyhow::Result<Batch> {
-    let mut study = Study::from_toml(include_str!("../../studies/digital.toml"))
+    let study = Study::from_toml(include_str!("../../studies/digital.toml"))
         .map_err(|e| anyhow::anyhow!("embedded digital study: {e}"))?;
-    study.sim.steps = steps;
-    study.sim.horizon = steps as f64 * study.sim.dt;
-    let reference = Arc::new(study.reference()?);
-    let rows = study.sample_matrix(n);
-    let plants = rows
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let mut p = study.plant_at(i, r);
-            if !on {
-                p.digital = DigitalSpec {
-                    noise_key: p.digital.noise_key,
-                    ..DigitalSpec::default()
-                };
-            }
-            p
-        })
-        .collect();
-    let mut c = study.controllers[0].clone();
-    c.kind = kind;
-    Ok(study.batch(&c, plants, reference))
+    super::study_batch(study, n, steps, kind, |p| {
+        if !on {
+            p.digital = DigitalSpec {
+                noise_key: p.digital.noise_key,
+                ..DigitalSpec::default()
+            };
+        }
+    })
 }

@@ -43,8 +43,20 @@ pub struct BenchRecord {
 
 /// The bench batch: `n` plants of the embedded paper-mc study, `steps` steps at its dt.
 pub fn bench_batch(n: usize, steps: u64, kind: ControllerKind) -> anyhow::Result<Batch> {
-    let mut study = Study::from_toml(include_str!("../../studies/paper-mc.toml"))
+    let study = Study::from_toml(include_str!("../../studies/paper-mc.toml"))
         .map_err(|e| anyhow::anyhow!("embedded paper-mc: {e}"))?;
+    study_batch(study, n, steps, kind, |_| {})
+}
+
+/// `n` plants of `study` (each passed through `edit`), `steps` steps at its dt, under its
+/// first controller with the law `kind`.
+pub fn study_batch(
+    mut study: Study,
+    n: usize,
+    steps: u64,
+    kind: ControllerKind,
+    edit: impl Fn(&mut crate::model::PlantSpec),
+) -> anyhow::Result<Batch> {
     study.sim.steps = steps;
     study.sim.horizon = steps as f64 * study.sim.dt;
     let reference = Arc::new(study.reference()?);
@@ -52,7 +64,11 @@ pub fn bench_batch(n: usize, steps: u64, kind: ControllerKind) -> anyhow::Result
     let plants = rows
         .iter()
         .enumerate()
-        .map(|(i, r)| study.plant_at(i, r))
+        .map(|(i, r)| {
+            let mut p = study.plant_at(i, r);
+            edit(&mut p);
+            p
+        })
         .collect();
     let mut c = study.controllers[0].clone();
     c.kind = kind;
