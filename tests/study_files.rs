@@ -41,6 +41,8 @@ fn every_shipped_study_parses() {
             "compare",
             include_str!("../studies/compare-controllers.toml"),
         ),
+        // issue 11
+        ("digital", include_str!("../studies/digital.toml")),
     ] {
         let s = Study::from_toml(src).unwrap_or_else(|e| panic!("{name}: {e}"));
         // The resolved echo parses back to the same study.
