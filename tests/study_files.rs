@@ -43,6 +43,8 @@ fn every_shipped_study_parses() {
         ),
         // issue 15
         ("rare-failure", include_str!("../studies/rare-failure.toml")),
+        // issue 11
+        ("digital", include_str!("../studies/digital.toml")),
     ] {
         let s = Study::from_toml(src).unwrap_or_else(|e| panic!("{name}: {e}"));
         // The resolved echo parses back to the same study.
