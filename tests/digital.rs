@@ -80,10 +80,13 @@ fn assert_identical(label: &str, a: &[Metrics], b: &[Metrics]) {
 
 #[test]
 fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
-    // Fingerprints printed by the same batches and hash on the commit before issue 11
-    // (f86a973, `examples/golden11.rs` run on an unmodified copy): every bit of every
-    // pre-existing metric, θ and the step counts, on f64, f32 and SIMD lanes, continuous and
-    // sampled, for the three laws.
+    // Fingerprints of the same batches and hash: every bit of every pre-existing metric, θ
+    // and the step counts, on f64, f32 and SIMD lanes, continuous and sampled, for the three
+    // laws. First minted on the commit before issue 11 (f86a973, `examples/golden11.rs` on
+    // an unmodified copy). Re-minted at the merge of issues 10–15: issue 10 starts the error
+    // maxima at t = 0 (these plants have initial offsets, so their maxima changed on
+    // purpose); with that seeding switched off the merged tree reproduced the f86a973
+    // values exactly, i.e. the digital stage and the loads of issue 13 changed no bit.
     let golden = GOLDEN;
     let mut i = 0;
     for kind in [
@@ -106,24 +109,24 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
 }
 
 const GOLDEN: [u64; 18] = [
-    0x7b7106ad_2aaa1c12,
-    0xdb30688d_8745dd4c,
-    0xc60c4bbd_07f0d269,
-    0xbf0c9eb9_7385e06c,
-    0x8a7d374f_b0015608,
-    0x3debe7e9_4f17c87d,
-    0x40f90535_16ea0eb3,
-    0x6c41c397_36a30732,
-    0x0e4d9eb7_56201ed5,
-    0xf77d2787_a992b6a4,
-    0xfa8d0ded_1473c1a1,
-    0x2e59a2af_7ab2ea98,
-    0x1bd700a8_1e47e491,
-    0x0ff02c11_b643b88d,
-    0xc9c5944a_be2ec98f,
-    0xc1639150_ad511776,
-    0xd983593d_54eaf72b,
-    0xe3d0909a_7f4d012c,
+    0xd1424342413e81ee,
+    0x869293e48745dd4c,
+    0x415698dc07f0d269,
+    0xd7595a942ebdd877,
+    0x8af8eaeed0015608,
+    0x1ceee8da2f17c87d,
+    0x55d638c947bcb76b,
+    0xa45a63be56a30732,
+    0x03a7620976201ed5,
+    0x31a0fbab81c9fb32,
+    0xd9959a39b473c1a1,
+    0x9a5f783f1ab2ea98,
+    0x1b67203af7b2942b,
+    0x2a6d3bb79643b88d,
+    0x695aaa531e2ec98f,
+    0x9c34027422ed1788,
+    0x0f84daf7d4eaf72b,
+    0xba9cc926bf4d012c,
 ];
 
 #[test]

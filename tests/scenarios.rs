@@ -214,24 +214,27 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 
 /// Minted at f86a973 (before scenarios) with this same function: the `Debug` text of every
 /// metrics record, hashed. A change to `Metrics` itself (new fields) changes the text too:
-/// re-mint then from the commit before the change, and say so.
+/// re-mint then from the commit before the change, and say so. Re-minted at the merge of
+/// issues 10–15, where issue 11 added the saturation metrics to `Metrics`: the bit-identity
+/// of every pre-existing metric to f86a973 is then held by `tests/digital.rs`'s goldens
+/// (checked against f86a973's values at that merge, with issue 10's t = 0 seeding off).
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0x0bc402cdca6d25b4,
-        0x6400fba4e413fbe6,
-        0xf7201a7999cdcb2e,
-        0x0d8cd8196fe8be7a,
-        0x41d0a45892141f66,
-        0xbab65cfd098eeff5,
-        0x5c4255bcb258fe8b,
-        0xda3bdd507cd16606,
-        0x25f8667185c5de97,
-        0x1adbf35f66be3906,
-        0x9f48a834ffa59204,
-        0x49167ee1a1a02fc7,
-    ];
+        0x8943c6ca7dc636ac,
+        0x9fdb86498182e7ca,
+        0x63e0b1d142b3e1c6,
+        0xfe5752c5f59d5d66,
+        0xabda2e81d481d306,
+        0x78e34f2938f55759,
+        0x5b64b3ad6aea5617,
+        0x1db95422eb4ecc66,
+        0xbf1b70af48b98e17,
+        0xa09d221c8a302ebe,
+        0x15a927f1b970a5f0,
+        0xda8a07536e7f0c7f,
+];
     let mut want = golden.iter();
     for (name, src) in [
         ("paper-mc", include_str!("../studies/paper-mc.toml")),
