@@ -814,11 +814,12 @@ fn digital_noise_is_the_same_on_both_backends_and_any_split() {
         d.noise_q = [1e-4, 1e-4];
         d.noise_qd = [1e-2, 1e-2];
     });
-    let all = GpuOptions {
-        chunk_steps: b.steps as u32,
-        ..Default::default()
-    };
-    let reference = run_gpu(&ctx, &b, &all);
+    // The reference runs in the default chunks (2048 steps), not in one dispatch of the
+    // whole 5000-step horizon: on llvmpipe (GL) a single dispatch of more than about 3500
+    // steps of the merged kernel (digital stage + loads) comes back with part of its steps
+    // missing — with or without noise; chunked runs equal CPU-f32 to 1.4e-8. Found at the
+    // merge of issues 10–15; see the closing note.
+    let reference = run_gpu(&ctx, &b, &GpuOptions::default());
     let split = GpuOptions {
         chunk_steps: 333,
         max_plants_per_dispatch: Some(100),

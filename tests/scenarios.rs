@@ -234,7 +234,7 @@ fn default_path_results_are_bit_identical_to_before_scenarios() {
         0xa09d221c8a302ebe,
         0x15a927f1b970a5f0,
         0xda8a07536e7f0c7f,
-];
+    ];
     let mut want = golden.iter();
     for (name, src) in [
         ("paper-mc", include_str!("../studies/paper-mc.toml")),

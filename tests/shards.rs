@@ -78,6 +78,12 @@ fn summary_but_where(dir: &Path) -> serde_json::Value {
     let s = v["summary"].as_object_mut().unwrap();
     s.remove("seconds");
     s.remove("backend");
+    // Provenance says when, where and by which command the file was written; the afsmc
+    // version and commit must agree.
+    let p = v["provenance"].as_object_mut().unwrap();
+    p.remove("date_utc");
+    p.remove("command_line");
+    p.remove("backend");
     v
 }
 

@@ -241,8 +241,8 @@ fn summarize_checked(
     log: &dyn Fn(&str),
 ) -> Result<StudySummary> {
     let mut summary = mc::summarize(study, run);
-    summary.subset = mc::subset::run_all(study, backend, 1 << 16, log)
-        .context("subset simulation failed")?;
+    summary.subset =
+        mc::subset::run_all(study, backend, 1 << 16, log).context("subset simulation failed")?;
     if k > 0 {
         let k = k.min(study.samples);
         log(&format!(

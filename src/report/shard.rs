@@ -543,7 +543,10 @@ fn set_metric(m: &mut Metrics, name: &str, v: f64) -> Result<(), String> {
         "joint1.tv" => &mut j[0].tv,
         "joint2.tv" => &mut j[1].tv,
         "mu" => &mut m.mu,
-        "tau.max" | "tau.rms" | "tv" => return Ok(()),
+        "joint1.sat" => &mut j[0].sat,
+        "joint2.sat" => &mut j[1].sat,
+        // Derived from the per-joint columns (`Metrics::get`).
+        "tau.max" | "tau.rms" | "tv" | "sat" => return Ok(()),
         other => {
             return Err(format!(
                 "metric column '{other}' is not known to this afsmc"
