@@ -1470,8 +1470,10 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
         &verdicts,
     );
 
+    let digital = digital_section(study, &ctrls, &fig_dir)?;
     let provenance = crate::report::provenance::Provenance::collect("CPU, f64 (single-plant runs)");
     let mut md = md;
+    md.push_str(&digital.md);
     let _ = writeln!(md, "\n## Provenance\n\n| | |\n|---|---|");
     for (k, v) in provenance.rows() {
         let _ = writeln!(md, "| {k} | {} |", v.replace('|', "\\|"));
@@ -1502,6 +1504,7 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
             "sampled": verdicts[1].1.holds,
         },
         "figures": FIGURE_STEMS,
+        "as_built": digital.json,
         "resolved_toml": study.resolved_toml(),
     });
     let json_text = serde_json::to_string_pretty(&summary)?;
@@ -1548,6 +1551,7 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
             }
         );
     }
+    c.push_str(&digital.console);
     for (m, v) in &verdicts {
         let _ = writeln!(
             c,
@@ -1561,6 +1565,336 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
         );
     }
     Ok(c)
+}
+
+// ------------------------------------------------------------------------- digital section
+
+/// The digital setting of the section "As built": `studies/digital.toml`'s actuators and
+/// sensors (issue 11), put on this study's nominal plant.
+const DIGITAL_STUDY: &str = include_str!("../../studies/digital.toml");
+
+/// The control rates of the "As built" section, Hz: `studies/digital.toml`'s and
+/// `studies/digital-1khz.toml`'s.
+pub const DIGITAL_RATES: [f64; 2] = [10_000.0, 1_000.0];
+
+/// The figure of the "As built" section (applied torque at the first of [`DIGITAL_RATES`]).
+pub const DIGITAL_FIGURE_STEM: &str = "fig_digital_torque";
+
+/// The two controllers of `studies/digital.toml`, from the five of section 4.
+const DIGITAL_CONTROLLERS: [&str; 2] = ["afsmc", "smc-fixed K=15"];
+
+/// One run of the "As built" section: a controller at a rate, ideal or as built.
+struct DigitalRun {
+    rate: f64,
+    built: bool,
+    ctrl: NamedController,
+    metrics: Metrics,
+    trace: Vec<TracePoint>,
+}
+
+/// What the "As built" section adds to the report: its markdown, its `summary.json` entry and
+/// its console lines.
+struct DigitalSection {
+    md: String,
+    json: Value,
+    console: String,
+}
+
+/// Run the "As built" section: `afsmc` and `smc-fixed K=15` on the nominal plant at each of
+/// [`DIGITAL_RATES`], ideal sampled and with `studies/digital.toml`'s actuators and sensors
+/// (the noise keyed by this study's seed, sample 0), traced at every control update; writes
+/// [`DIGITAL_FIGURE_STEM`] into `fig_dir`.
+fn digital_section(
+    study: &Study,
+    ctrls: &[NamedController],
+    fig_dir: &Path,
+) -> anyhow::Result<DigitalSection> {
+    let setting =
+        Study::from_toml(DIGITAL_STUDY).map_err(|e| anyhow!("studies/digital.toml: {e}"))?;
+    let ideal_plant = study.nominal_plant();
+    let mut built_plant = ideal_plant;
+    built_plant.digital = crate::model::digital::DigitalSpec {
+        noise_key: ideal_plant.digital.noise_key,
+        ..setting.nominal_plant().digital
+    };
+    let reference = Arc::new(study.reference().map_err(|e| anyhow!("reference: {e}"))?);
+    let chosen: Vec<&NamedController> = DIGITAL_CONTROLLERS
+        .iter()
+        .filter_map(|n| ctrls.iter().find(|c| c.name == *n))
+        .collect();
+    let mut jobs = Vec::new();
+    let mut skipped = Vec::new();
+    for rate in DIGITAL_RATES {
+        match sampled_study(study, rate) {
+            Ok((st, every)) => {
+                for built in [false, true] {
+                    for c in &chosen {
+                        jobs.push((rate, every, built, (*c).clone(), st.clone()));
+                    }
+                }
+            }
+            Err(e) => skipped.push(format!("{} Hz not run: {e}", num(rate))),
+        }
+    }
+    let runs: Vec<DigitalRun> = jobs
+        .into_par_iter()
+        .map(
+            |(rate, every, built, ctrl, st)| -> anyhow::Result<DigitalRun> {
+                let plant = if built { built_plant } else { ideal_plant };
+                let batch = st.batch(&ctrl, vec![plant], reference.clone());
+                batch.check().map_err(|e| anyhow!("{}: {e}", ctrl.name))?;
+                let (metrics, trace) = run_single::<f64>(&batch, 0, Some(every as u64));
+                Ok(DigitalRun {
+                    rate,
+                    built,
+                    ctrl,
+                    metrics,
+                    trace,
+                })
+            },
+        )
+        .collect::<anyhow::Result<_>>()?;
+    let find = |rate: f64, built: bool, name: &str| {
+        runs.iter()
+            .find(|r| r.rate == rate && r.built == built && r.ctrl.name == name)
+    };
+    let sensing = |built: bool| if built { "as built" } else { "ideal" };
+
+    // The figure: applied (held) torque at the first rate, one panel per joint and sensing.
+    let rate = DIGITAL_RATES[0];
+    let mut panels = Vec::new();
+    for i in 0..2 {
+        for built in [false, true] {
+            let mut p = Panel::new(
+                format!(
+                    "τ{} of link {}, {} Hz, {}",
+                    i + 1,
+                    i + 1,
+                    num(rate),
+                    sensing(built)
+                ),
+                "time t [s]",
+                format!("τ{} [N·m]", i + 1),
+            );
+            // smc-fixed first, so that afsmc's narrower band is drawn on top of it.
+            for name in DIGITAL_CONTROLLERS.iter().rev() {
+                if let Some(r) = find(rate, built, name) {
+                    let note = if r.metrics.diverged {
+                        format!(", {}", diverged_note(&r.metrics))
+                    } else {
+                        String::new()
+                    };
+                    // Points, as in Figs. 5–8: a line through thousands of reversals spikes.
+                    p.series.push(Series::new(
+                        format!("{name}{note}"),
+                        times(&r.trace),
+                        col(&r.trace, |x| x.tau[i]),
+                        Style::Points,
+                    ));
+                }
+            }
+            panels.push(p);
+        }
+    }
+    if panels.iter().any(|p| !p.series.is_empty()) {
+        let mut fig = Figure::new(
+            format!(
+                "Applied torque at {} Hz, ideal sampled vs as built (every control update)",
+                num(rate)
+            ),
+            panels,
+            2,
+        );
+        fig.width = 1600;
+        fig.height = 110 + 340 * 2;
+        save_fig(&fig, fig_dir, DIGITAL_FIGURE_STEM)?;
+    }
+
+    // The table and the verdict.
+    let mut md = String::new();
+    let _ = writeln!(md, "## As built: a digital controller on real sensors\n");
+    let _ = writeln!(
+        md,
+        "The paper's afsmc and smc-fixed K = 15 on the nominal plant as a digital controller, \
+         ideal (exact state, unlimited actuator) and **as built** with the actuators and sensors \
+         of `studies/digital.toml`: {}. The noise is keyed by this study's seed (sample 0). \
+         Every control update is traced; metrics are computed at every plant step.\n",
+        setting.digital_summary()
+    );
+    for s in &skipped {
+        let _ = writeln!(md, "- {s}");
+    }
+    let _ = writeln!(
+        md,
+        "| rate | controller | sensing | peak task error [mm] | RMS torque [N·m] | TV τ1 + τ2 [N·m/s] | time at the torque limit | diverged |\n|---|---|---|---|---|---|---|---|"
+    );
+    for r in &runs {
+        let m = &r.metrics;
+        let g = |n: &str| m.get(n).unwrap_or(f64::NAN);
+        // A diverged run's metrics cover only the time before divergence: not shown.
+        let cells = if m.diverged {
+            ["—".to_string(), "—".into(), "—".into(), "—".into()]
+        } else {
+            [
+                sig(g("task.pos.max") * 1e3, 3),
+                sig(g("tau.rms"), 3),
+                sig(g("tv"), 3),
+                format!("{} %", sig(g("sat") * 100.0, 3)),
+            ]
+        };
+        let _ = writeln!(
+            md,
+            "| {} Hz | {} | {} | {} | {} | {} | {} | {} |",
+            num(r.rate),
+            r.ctrl.name,
+            sensing(r.built),
+            cells[0],
+            cells[1],
+            cells[2],
+            cells[3],
+            diverged_note(m)
+        );
+    }
+    let _ = writeln!(md);
+    let claim = |rate: f64, built: bool| -> Option<(f64, f64)> {
+        let a = find(rate, built, DIGITAL_CONTROLLERS[0])?;
+        let b = find(rate, built, DIGITAL_CONTROLLERS[1])?;
+        (!a.metrics.diverged && !b.metrics.diverged).then(|| {
+            (
+                a.metrics.get("tv").unwrap_or(f64::NAN),
+                b.metrics.get("tv").unwrap_or(f64::NAN),
+            )
+        })
+    };
+    let mut holds_json = Map::new();
+    let hi = DIGITAL_RATES[0];
+    let verdict = match (claim(hi, false), claim(hi, true)) {
+        (Some((ia, ib)), Some((ba, bb))) => {
+            let holds = ba < bb;
+            holds_json.insert("ideal".into(), json!(ia < ib));
+            holds_json.insert("as_built".into(), json!(holds));
+            format!(
+                "**Under realistic sensing the paper's chattering claim {}** at {} Hz: as built, \
+                 afsmc's torque varies {} N·m/s against smc-fixed K = 15's {} N·m/s ({}× its \
+                 value), where with ideal sensing it was {} against {} N·m/s ({}×).",
+                if holds { "holds" } else { "does not hold" },
+                num(hi),
+                sig(ba, 3),
+                sig(bb, 3),
+                sig(ratio(ba, bb), 3),
+                sig(ia, 3),
+                sig(ib, 3),
+                sig(ratio(ia, ib), 3),
+            )
+        }
+        _ => format!(
+            "**The chattering claim is not decidable at {} Hz here**: a run diverged or was not run.",
+            num(hi)
+        ),
+    };
+    let _ = writeln!(md, "{verdict}\n");
+    let lo = DIGITAL_RATES[1];
+    let slow: Vec<&DigitalRun> = runs.iter().filter(|r| r.rate == lo).collect();
+    if !slow.is_empty() {
+        let div: Vec<String> = slow
+            .iter()
+            .filter(|r| r.metrics.diverged)
+            .map(|r| {
+                format!(
+                    "{} {} ({})",
+                    r.ctrl.name,
+                    sensing(r.built),
+                    diverged_note(&r.metrics)
+                )
+            })
+            .collect();
+        let note = step_check_note(
+            &sampled_study(study, lo)
+                .map(|s| s.0)
+                .unwrap_or_else(|_| study.clone()),
+            chosen.first().copied().unwrap_or(&ctrls[0]),
+        );
+        // The runs that stay bounded: how hard they lean on the torque limit, and where.
+        let bounded: Vec<String> = slow
+            .iter()
+            .filter(|r| !r.metrics.diverged)
+            .map(|r| {
+                let g = |n: &str| r.metrics.get(n).unwrap_or(f64::NAN);
+                format!(
+                    "{} {} stays bounded, at the torque limit {} % of the time, with a peak \
+                     task error of {} mm",
+                    r.ctrl.name,
+                    sensing(r.built),
+                    sig(g("sat") * 100.0, 3),
+                    sig(g("task.pos.max") * 1e3, 3)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "At {} Hz {} of the {} runs diverged{}{}{}\n",
+            num(lo),
+            div.len(),
+            slow.len(),
+            if div.is_empty() {
+                ".".to_string()
+            } else {
+                format!(": {}.", div.join("; "))
+            },
+            if bounded.is_empty() {
+                String::new()
+            } else {
+                format!(" {}.", bounded.join("; "))
+            },
+            note.map(|n| format!(" The study's step check: {n}"))
+                .unwrap_or_default()
+        );
+        holds_json.insert(format!("diverged_at_{}hz", num(lo)), json!(div.len()));
+    }
+    let _ = writeln!(
+        md,
+        "- [Applied torque at {} Hz, ideal vs as built](figures/{DIGITAL_FIGURE_STEM}.png) ([svg](figures/{DIGITAL_FIGURE_STEM}.svg))\n",
+        num(hi)
+    );
+
+    let json = json!({
+        "setting": setting.digital_summary(),
+        "rates_hz": DIGITAL_RATES,
+        "skipped": skipped,
+        "runs": runs.iter().map(|r| {
+            let mut m = Map::new();
+            for (name, v) in r.metrics.all() {
+                m.insert(name.to_string(), json!(v));
+            }
+            json!({
+                "controller": r.ctrl.name,
+                "rate_hz": r.rate,
+                "sensing": sensing(r.built),
+                "metrics": Value::Object(m),
+                "diverged": r.metrics.diverged,
+                "diverged_at": r.metrics.diverged_at,
+            })
+        }).collect::<Vec<_>>(),
+        "chattering_claim_holds": Value::Object(holds_json),
+        "figure": DIGITAL_FIGURE_STEM,
+    });
+    let mut console = String::new();
+    for r in &runs {
+        let _ = writeln!(
+            console,
+            "  as built: {:<16} {:>6} Hz {:<8} TV = {} N·m/s{}",
+            r.ctrl.name,
+            num(r.rate),
+            sensing(r.built),
+            sig(r.metrics.get("tv").unwrap_or(f64::NAN), 3),
+            if r.metrics.diverged {
+                format!(" ({})", diverged_note(&r.metrics))
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(DigitalSection { md, json, console })
 }
 
 // ------------------------------------------------------------------------- step check
@@ -1640,6 +1974,57 @@ mod tests {
         );
         let toml = std::fs::read_to_string(dir.join("study.resolved.toml")).unwrap();
         assert!(Study::from_toml(&toml).is_ok());
+        // The "As built" section: 2 rates × ideal/as built × 2 controllers, its figure, and
+        // the effects visibly on (the torque limit is reached only as built, noise adds TV).
+        assert!(md.contains("## As built"), "as-built section");
+        assert!(md.contains(&format!("figures/{DIGITAL_FIGURE_STEM}.png")));
+        for ext in ["png", "svg"] {
+            let p = dir
+                .join("figures")
+                .join(format!("{DIGITAL_FIGURE_STEM}.{ext}"));
+            assert!(std::fs::metadata(&p)
+                .map(|m| m.len() > 1000)
+                .unwrap_or(false));
+        }
+        let ab = j["as_built"]["runs"].as_array().unwrap();
+        assert_eq!(ab.len(), 8);
+        let tv = |rate: f64, sensing: &str, ctrl: &str| {
+            ab.iter()
+                .find(|r| {
+                    r["rate_hz"] == rate && r["sensing"] == sensing && r["controller"] == ctrl
+                })
+                .map(|r| {
+                    (
+                        r["diverged"].as_bool().unwrap(),
+                        r["metrics"]["tv"].as_f64().unwrap(),
+                    )
+                })
+                .unwrap()
+        };
+        let (d_ideal, tv_ideal) = tv(10_000.0, "ideal", "afsmc");
+        let (d_built, tv_built) = tv(10_000.0, "as built", "afsmc");
+        assert!(!d_ideal && !d_built);
+        assert!(tv_built > 10.0 * tv_ideal, "{tv_built} vs {tv_ideal}");
+        assert!(md.contains("Under realistic sensing the paper's chattering claim"));
+        // At 1 kHz the paper's gains are unstable (T·λ ≈ 9): with ideal sensing every run
+        // diverges, and is counted so with no metrics shown; as built, a run either diverges
+        // too or is held by the torque limit, at which it then spends most of its time.
+        let slow: Vec<&Value> = ab.iter().filter(|r| r["rate_hz"] == 1000.0).collect();
+        let mut n_div = 0;
+        for r in &slow {
+            if r["diverged"].as_bool().unwrap() {
+                n_div += 1;
+                assert!(r["diverged_at"].as_f64().unwrap() < 0.1, "{r}");
+            } else {
+                assert_eq!(r["sensing"], "as built", "{r}");
+                assert!(r["metrics"]["sat"].as_f64().unwrap() > 0.5, "{r}");
+            }
+        }
+        assert!(n_div >= 2, "the ideal 1 kHz runs diverge");
+        assert!(
+            md.contains(&format!("At 1000 Hz {n_div} of the 4 runs diverged")),
+            "{md}"
+        );
         if std::env::var_os("AFSMC_KEEP_REPORT").is_none() {
             let _ = std::fs::remove_dir_all(&dir);
         } else {
