@@ -45,6 +45,7 @@ fn every_shipped_study_parses() {
         ("rare-failure", include_str!("../studies/rare-failure.toml")),
         // issue 11
         ("digital", include_str!("../studies/digital.toml")),
+        ("digital-1khz", include_str!("../studies/digital-1khz.toml")),
     ] {
         let s = Study::from_toml(src).unwrap_or_else(|e| panic!("{name}: {e}"));
         // The resolved echo parses back to the same study.
