@@ -1660,8 +1660,11 @@ fn digital_section(
     };
     let sensing = |built: bool| if built { "as built" } else { "ideal" };
 
-    // The figure: applied (held) torque at the first rate, one panel per joint and sensing.
+    // The figure: applied (held) torque at the first rate, one panel per joint and sensing,
+    // over the first second at most (10⁴ points a second per series already make a band).
     let rate = DIGITAL_RATES[0];
+    let shown = study.sim.horizon.min(1.0);
+    let window = |tr: &[TracePoint]| -> usize { tr.partition_point(|p| p.t <= shown + 1e-12) };
     let mut panels = Vec::new();
     for i in 0..2 {
         for built in [false, true] {
@@ -1685,10 +1688,11 @@ fn digital_section(
                         String::new()
                     };
                     // Points, as in Figs. 5–8: a line through thousands of reversals spikes.
+                    let tr = &r.trace[..window(&r.trace)];
                     p.series.push(Series::new(
                         format!("{name}{note}"),
-                        times(&r.trace),
-                        col(&r.trace, |x| x.tau[i]),
+                        times(tr),
+                        col(tr, |x| x.tau[i]),
                         Style::Points,
                     ));
                 }
@@ -1699,8 +1703,9 @@ fn digital_section(
     if panels.iter().any(|p| !p.series.is_empty()) {
         let mut fig = Figure::new(
             format!(
-                "Applied torque at {} Hz, ideal sampled vs as built (every control update)",
-                num(rate)
+                "Applied torque at {} Hz, ideal sampled vs as built (every control update, first {} s)",
+                num(rate),
+                sig(shown, 3)
             ),
             panels,
             2,
@@ -1882,15 +1887,18 @@ fn digital_section(
     for r in &runs {
         let _ = writeln!(
             console,
-            "  as built: {:<16} {:>6} Hz {:<8} TV = {} N·m/s{}",
+            "  as built: {:<16} {:>6} Hz {:<8} {}",
             r.ctrl.name,
             num(r.rate),
             sensing(r.built),
-            sig(r.metrics.get("tv").unwrap_or(f64::NAN), 3),
             if r.metrics.diverged {
-                format!(" ({})", diverged_note(&r.metrics))
+                diverged_note(&r.metrics)
             } else {
-                String::new()
+                format!(
+                    "TV = {} N·m/s, at the torque limit {} % of the time",
+                    sig(r.metrics.get("tv").unwrap_or(f64::NAN), 3),
+                    sig(r.metrics.get("sat").unwrap_or(f64::NAN) * 100.0, 3)
+                )
             }
         );
     }
