@@ -336,6 +336,8 @@ fn subset_spec_errors_are_one_line_and_name_the_field() {
     };
     for (extra, field, want) in [
         ("p0 = 0.0", "spec[0].p0", "(0, 0.5]"),
+        // issue 10: the limit state is defined on `max` only.
+        ("min = 1e-4", "spec[0].min", "upper bound"),
         ("p0 = 0.7", "spec[0].p0", "(0, 0.5]"),
         ("p0 = -0.1", "spec[0].p0", "(0, 0.5]"),
         ("samples_per_level = 5", "spec[0].samples_per_level", "≥ 10"),

@@ -114,7 +114,10 @@ pub struct MetricStats {
 pub struct SpecResult {
     pub label: String,
     pub metric: String,
-    pub max: f64,
+    /// Lower bound (issue 10), `null` in summary.json when the spec has none.
+    pub min: Option<f64>,
+    /// Upper bound, `null` in summary.json when the spec has none.
+    pub max: Option<f64>,
     pub failures: u64,
     pub probability: Option<Proportion>,
 }
@@ -249,13 +252,12 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
             .iter()
             .map(|s| {
                 let fails = (0..n)
-                    .filter(|&i| {
-                        recs[i].diverged || recs[i].get(&s.metric).is_none_or(|v| v > s.max)
-                    })
+                    .filter(|&i| recs[i].diverged || s.fails(recs[i].get(&s.metric)))
                     .count() as u64;
                 SpecResult {
                     label: s.label.clone(),
                     metric: s.metric.clone(),
+                    min: s.min,
                     max: s.max,
                     failures: fails,
                     probability: stats::clopper_pearson(fails, n as u64, 0.95),

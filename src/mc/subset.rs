@@ -91,6 +91,15 @@ pub fn run_subset(
     let cfg = spec.subset.ok_or_else(|| {
         SimError::Invalid(format!("spec[{si}]: not a subset spec (estimate = \"mc\")"))
     })?;
+    // Validation refuses `min` and requires `max` on a subset spec (issue 10).
+    let max = match (spec.min, spec.max) {
+        (None, Some(m)) => m,
+        _ => {
+            return Err(SimError::Invalid(format!(
+                "spec[{si}]: subset simulation needs an upper bound `max` and no `min`"
+            )))
+        }
+    };
     let c = &study.controllers[ci];
     let varying = study.varying();
     let reference = Arc::new(
@@ -124,7 +133,7 @@ pub fn run_subset(
         Ok(y)
     };
     let est: SubsetEstimate =
-        subset_simulation(varying.len(), spec.max, &cfg, eval).map_err(|e| match e {
+        subset_simulation(varying.len(), max, &cfg, eval).map_err(|e| match e {
             SubsetError::Config(m) => SimError::Invalid(format!("spec[{si}]: {m}")),
             SubsetError::Eval(e) => e,
         })?;
@@ -185,7 +194,7 @@ pub fn run_subset(
     Ok(SubsetResult {
         spec: spec.label.clone(),
         metric: spec.metric.clone(),
-        max: spec.max,
+        max,
         controller: c.name.clone(),
         config: cfg,
         parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),

@@ -580,8 +580,27 @@ fn spec_lines(study: &Study, metric: &str) -> Vec<(f64, String)> {
         .specs
         .iter()
         .filter(|s| s.metric == metric)
-        .map(|s| (s.max * scale, s.label.clone()))
+        .flat_map(|s| {
+            [s.min, s.max]
+                .into_iter()
+                .flatten()
+                .map(|b| (b * scale, s.label.clone()))
+        })
         .collect()
+}
+
+/// A spec's pass condition in the report's units (issue 10: `min`, `max` or both).
+fn pass_when(metric: &str, min: Option<f64>, max: Option<f64>) -> String {
+    match (min, max) {
+        (Some(a), Some(b)) => format!(
+            "{} ≤ `{metric}` ≤ {}",
+            threshold(metric, a),
+            threshold(metric, b)
+        ),
+        (Some(a), None) => format!("`{metric}` ≥ {}", threshold(metric, a)),
+        (None, Some(b)) => format!("`{metric}` ≤ {}", threshold(metric, b)),
+        (None, None) => format!("`{metric}` (no bound)"),
+    }
 }
 
 fn bins(n: usize) -> usize {
@@ -1362,7 +1381,7 @@ fn controller_section(
                 };
                 vec![
                     sp.label.clone(),
-                    format!("`{}` ≤ {}", sp.metric, threshold(&sp.metric, sp.max)),
+                    pass_when(&sp.metric, sp.min, sp.max),
                     format!("{} / {n}", sp.failures),
                     p,
                     int,
@@ -1935,7 +1954,11 @@ fn non_finite(summary: &StudySummary) -> Vec<String> {
             }
         }
         for sp in &cs.specs {
-            chk(format!("{c}.specs.{}.max", sp.label), sp.max);
+            for (k, b) in [("min", sp.min), ("max", sp.max)] {
+                if let Some(b) = b {
+                    chk(format!("{c}.specs.{}.{k}", sp.label), b);
+                }
+            }
             if let Some(p) = &sp.probability {
                 for v in [p.p_hat, p.lo, p.hi] {
                     chk(format!("{c}.specs.{}.probability", sp.label), v);
@@ -1972,6 +1995,104 @@ fn non_finite(summary: &StudySummary) -> Vec<String> {
     }
     bad.dedup();
     bad
+}
+
+// issue 10: samples.csv's column dictionary (units stay out of the header, so pandas reads
+// the csv as is).
+
+/// The schema tag of `samples.columns.json`.
+pub const SAMPLES_COLUMNS_SCHEMA: &str = "afsmc.samples.columns/1";
+
+/// One column of `samples.csv` as `samples.columns.json` describes it.
+#[derive(Debug, Clone, Serialize)]
+pub struct CsvColumn {
+    pub name: String,
+    /// The SI unit of the csv's values ("" for a dimensionless or non-numeric column).
+    pub unit: String,
+    pub meaning: String,
+    /// Metrics only: the unit the report prints them in, and the factor from `unit` to it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub report_unit: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub report_scale: Option<f64>,
+}
+
+/// The SI unit a metric is stored in (samples.csv, summary.json); `metric_unit` gives the
+/// report's scaled unit.
+fn metric_si_unit(metric: &str) -> &'static str {
+    match metric_unit(metric).1 {
+        "mm" => "m",
+        "mm/s" => "m/s",
+        "mrad" => "rad",
+        "mrad/s" => "rad/s",
+        u => u,
+    }
+}
+
+/// Every column of `samples.csv`, in the header's order (the names are taken from
+/// `mc::samples_csv_header`, so the two cannot drift apart).
+pub fn samples_columns(study: &Study) -> Vec<CsvColumn> {
+    let metrics = crate::sim::metrics::METRIC_NAMES;
+    mc::samples_csv_header(study)
+        .trim_end()
+        .split(',')
+        .map(|name| {
+            let col = |unit: &str, meaning: String| CsvColumn {
+                name: name.to_string(),
+                unit: unit.to_string(),
+                meaning,
+                report_unit: None,
+                report_scale: None,
+            };
+            if let Some(p) = PARAMS.iter().find(|p| p.0 == name) {
+                col(p.2, format!("sampled plant parameter: {}", p.1))
+            } else if metrics.contains(&name) {
+                let (scale, unit) = metric_unit(name);
+                CsvColumn {
+                    report_unit: Some(unit.to_string()),
+                    report_scale: Some(scale),
+                    ..col(
+                        metric_si_unit(name),
+                        format!(
+                            "metric: {} (empty when the plant diverged)",
+                            metric_description(name)
+                        ),
+                    )
+                }
+            } else {
+                let meaning = match name {
+                    "controller" => {
+                        "controller name ([controller] or [[compare]] name; ',' written as ';')"
+                    }
+                    "sample" => "sample id, 0-based, in the whole study",
+                    "diverged" => {
+                        "1 when the plant diverged (its metric cells are then empty), else 0"
+                    }
+                    "diverged_at" => "time at which the plant diverged (empty when it did not)",
+                    "matrix" => "Saltelli design matrix of the row (A, B or AB_i)",
+                    "base" => "base row of the Saltelli design",
+                    _ => "",
+                };
+                col(if name == "diverged_at" { "s" } else { "" }, meaning.into())
+            }
+        })
+        .collect()
+}
+
+/// The text of `samples.columns.json`.
+pub fn samples_columns_json(study: &Study) -> anyhow::Result<String> {
+    #[derive(Serialize)]
+    struct Doc {
+        schema: &'static str,
+        file: &'static str,
+        columns: Vec<CsvColumn>,
+    }
+    let doc = Doc {
+        schema: SAMPLES_COLUMNS_SCHEMA,
+        file: "samples.csv",
+        columns: samples_columns(study),
+    };
+    Ok(serde_json::to_string_pretty(&doc)? + "\n")
 }
 
 /// The text of `summary.json`.
@@ -2023,6 +2144,7 @@ pub fn write_all(
             .with_context(|| format!("writing {}", p.display()))?;
         log(&format!("wrote {}", p.display()));
     }
+    put("samples.columns.json", &samples_columns_json(study)?)?;
 
     log("replaying the worst cases in f64 on the CPU");
     let replays = replay_worst(study, run, summary)?;

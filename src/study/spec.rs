@@ -149,7 +149,9 @@ struct RawMc {
 #[serde(deny_unknown_fields)]
 struct RawSpecLine {
     metric: String,
-    max: f64,
+    // issue 10: either bound or both (a spec with neither is an error).
+    min: Option<f64>,
+    max: Option<f64>,
     label: Option<String>,
     // issue 15: subset simulation of this spec's failure probability.
     estimate: Option<String>,
@@ -291,11 +293,28 @@ pub struct NamedController {
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SpecLine {
     pub metric: String,
-    pub max: f64,
+    /// Lower bound (issue 10): the spec passes when `metric ≥ min`; `None` = unbounded below.
+    pub min: Option<f64>,
+    /// Upper bound: the spec passes when `metric ≤ max`; `None` = unbounded above. At least
+    /// one of `min`/`max` is set, and `min ≤ max` when both are.
+    pub max: Option<f64>,
     pub label: String,
     /// `estimate = "subset"`: also estimate this spec's failure probability by subset
     /// simulation (`stats::subset`, driven by `mc::subset`) with these settings.
     pub subset: Option<crate::stats::subset::SubsetConfig>,
+}
+
+impl SpecLine {
+    /// Whether a plant with this metric value fails the spec (issue 10): `None` (a diverged
+    /// plant, or no value) and NaN fail every spec; otherwise below `min` or above `max`.
+    pub fn fails(&self, v: Option<f64>) -> bool {
+        match v {
+            Some(x) if !x.is_nan() => {
+                self.min.is_some_and(|m| x < m) || self.max.is_some_and(|m| x > m)
+            }
+            _ => true,
+        }
+    }
 }
 
 /// The validated study.
@@ -803,20 +822,57 @@ impl Study {
             let line = span_line(s.span());
             let s = s.into_inner();
             check_metric(&format!("spec[{i}].metric"), &s.metric).map_err(|e| e.at(line))?;
-            if !s.max.is_finite() || s.max < 0.0 {
-                return Err(StudyError::new(
-                    format!("spec[{i}].max"),
-                    format!("must be a finite number ≥ 0 (got {})", s.max),
-                )
-                .at(line));
+            let bound = |k: &str, v: Option<f64>| -> Result<(), StudyError> {
+                match v {
+                    Some(x) if !x.is_finite() => Err(StudyError::new(
+                        format!("spec[{i}].{k}"),
+                        format!("must be a finite number (got {x})"),
+                    )
+                    .at(line)),
+                    _ => Ok(()),
+                }
+            };
+            bound("min", s.min)?;
+            bound("max", s.max)?;
+            match (s.min, s.max) {
+                (None, None) => {
+                    return Err(StudyError::new(
+                        format!("spec[{i}].max"),
+                        "missing: a spec needs a bound, `max = …` (pass when ≤), `min = …` (pass when ≥) or both",
+                    )
+                    .at(line))
+                }
+                (_, Some(mx)) if mx < 0.0 => {
+                    return Err(StudyError::new(
+                        format!("spec[{i}].max"),
+                        format!("must be a finite number ≥ 0 (got {mx})"),
+                    )
+                    .at(line))
+                }
+                (Some(mn), Some(mx)) if mn > mx => {
+                    return Err(StudyError::new(
+                        format!("spec[{i}].min"),
+                        format!("must be ≤ spec[{i}].max (got min = {mn} > max = {mx})"),
+                    )
+                    .at(line))
+                }
+                _ => {}
             }
             let subset = subset_settings(i, &s, seed, dists.iter().any(|d| !d.is_fixed()))
                 .map_err(|e| e.at(line))?;
+            let label = s.label.unwrap_or_else(|| match (s.min, s.max) {
+                (Some(mn), Some(mx)) => format!("{mn} ≤ {} ≤ {mx}", s.metric),
+                (Some(mn), None) => format!("{} ≥ {mn}", s.metric),
+                (None, mx) => format!(
+                    "{} ≤ {}",
+                    s.metric,
+                    mx.map_or(String::new(), |m| m.to_string())
+                ),
+            });
             specs.push(SpecLine {
-                label: s
-                    .label
-                    .unwrap_or_else(|| format!("{} ≤ {}", s.metric, s.max)),
+                label,
                 metric: s.metric,
+                min: s.min,
                 max: s.max,
                 subset,
             });
@@ -1199,11 +1255,14 @@ impl Study {
             }
         }
         for sp in &self.specs {
-            let _ = writeln!(
-                s,
-                "[[spec]]\nmetric = {:?}\nmax = {:?}\nlabel = {:?}",
-                sp.metric, sp.max, sp.label
-            );
+            let _ = writeln!(s, "[[spec]]\nmetric = {:?}", sp.metric);
+            // issue 10: either bound or both.
+            for (k, b) in [("min", sp.min), ("max", sp.max)] {
+                if let Some(b) = b {
+                    let _ = writeln!(s, "{k} = {b:?}");
+                }
+            }
+            let _ = writeln!(s, "label = {:?}", sp.label);
             if let Some(c) = &sp.subset {
                 let _ = writeln!(
                     s,
@@ -1249,6 +1308,13 @@ fn subset_settings(
             Ok(None)
         }
         "subset" => {
+            // The limit state of `stats::subset` is `metric > max` (issue 10: no lower bound).
+            if s.min.is_some() {
+                return Err(StudyError::new(
+                    f("min"),
+                    "not supported with estimate = \"subset\" (subset simulation is defined on an upper bound, `max`)",
+                ));
+            }
             if !any_varying {
                 return Err(StudyError::new(
                     f("estimate"),

@@ -34,8 +34,7 @@ use crate::model::PlantSpec;
 use crate::sim::{Backend, Metrics};
 use crate::stats::{self, PairedDiff, Proportion};
 use search::{
-    column, design_seed, evaluate, lhs_box, make_candidates, mark_pareto, rank_order, refine_box,
-    run_grid,
+    design_seed, evaluate, lhs_box, make_candidates, mark_pareto, rank_order, refine_box, run_grid,
 };
 use serde::Serialize;
 use std::path::Path;
@@ -252,25 +251,31 @@ fn failures(study: &TuneStudy, recs: &[Metrics]) -> Vec<FailureStat> {
         failures: div,
         probability: stats::clopper_pearson(div, n, 0.95),
     });
-    let mut lines: Vec<(String, String, f64)> = study
-        .study
-        .specs
-        .iter()
-        .map(|s| (s.label.clone(), s.metric.clone(), s.max))
-        .collect();
+    // Every [[spec]] (either bound, issue 10) and the objective's own threshold (an upper
+    // bound), each counted by `SpecLine::fails` (a diverged plant fails every line).
+    let mut lines: Vec<crate::study::SpecLine> = study.study.specs.clone();
     let o = &study.tune.objective;
     if let (Statistic::Failure, Some(th)) = (o.statistic, o.threshold) {
-        if !lines.iter().any(|l| l.1 == o.metric && l.2 == th) {
-            lines.push((format!("{} ≤ {th}", o.metric), o.metric.clone(), th));
+        if !lines
+            .iter()
+            .any(|l| l.metric == o.metric && l.min.is_none() && l.max == Some(th))
+        {
+            lines.push(crate::study::SpecLine {
+                metric: o.metric.clone(),
+                min: None,
+                max: Some(th),
+                label: format!("{} ≤ {th}", o.metric),
+                subset: None,
+            });
         }
     }
-    for (label, metric, max) in lines {
-        let k = column(recs, &metric)
+    for l in lines {
+        let k = recs
             .iter()
-            .filter(|&&x| x.is_nan() || x > max)
+            .filter(|m| m.diverged || l.fails(m.get(&l.metric)))
             .count() as u64;
         v.push(FailureStat {
-            label,
+            label: l.label,
             failures: k,
             probability: stats::clopper_pearson(k, n, 0.95),
         });

@@ -503,13 +503,14 @@ fn parse_criterion(
             study
                 .specs
                 .iter()
-                .find(|s| s.metric == metric)
-                .map(|s| s.max)
+                // An upper-bound-only spec: the objective's threshold is an upper bound.
+                .find(|s| s.metric == metric && s.min.is_none())
+                .and_then(|s| s.max)
                 .ok_or_else(|| {
                     err(
                         format!("{prefix}.threshold"),
                         format!(
-                            "statistic \"failure\" needs a threshold (or a [[spec]] on {metric})"
+                            "statistic \"failure\" needs a threshold (or a [[spec]] on {metric} with `max` and no `min`)"
                         ),
                         line,
                     )
