@@ -63,10 +63,10 @@ fn min_max_and_both_count_failures_on_either_side() {
     div.records[0][k].diverged = true;
     assert_eq!(got(&div), vec![3, 2, 4, 1, 8]);
 
-    // summary.json carries both bounds, null where a spec has none.
+    // summary.json carries both bounds, absent where a spec has none.
     let j = serde_json::to_value(&afsmc::mc::summarize(&s, &run).controllers[0].specs).unwrap();
     assert_eq!(j[0]["min"].as_f64(), Some(lo));
-    assert!(j[0]["max"].is_null());
-    assert!(j[1]["min"].is_null());
+    assert!(j[0].get("max").is_none());
+    assert!(j[1].get("min").is_none());
     assert_eq!(j[1]["max"].as_f64(), Some(hi));
 }

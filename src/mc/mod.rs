@@ -114,9 +114,12 @@ pub struct MetricStats {
 pub struct SpecResult {
     pub label: String,
     pub metric: String,
-    /// Lower bound (issue 10), `null` in summary.json when the spec has none.
+    /// Lower bound (issue 10); absent from summary.json when the spec has none (a null
+    /// there would read as a non-finite statistic).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub min: Option<f64>,
-    /// Upper bound, `null` in summary.json when the spec has none.
+    /// Upper bound; absent from summary.json when the spec has none.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub max: Option<f64>,
     pub failures: u64,
     pub probability: Option<Proportion>,
