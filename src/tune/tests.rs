@@ -141,8 +141,10 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
         md.contains(&format!("p = {p_text}")) || md.contains(&format!("p {p_text}")),
         "{p_text}"
     );
+    // The provenance section is excluded: its git commit can read `…e-dirty`.
+    let body = md.split("Provenance").next().unwrap_or(&md);
     assert!(
-        !md.contains("p = 0.000e0") && !md.contains("e-"),
+        !body.contains("p = 0.000e0") && !body.contains("e-"),
         "SI exponent left in the report"
     );
     let tuned_obj = report::crit_val(&st.tune.objective, r.validation.tuned.objective);
