@@ -502,6 +502,45 @@ impl GpuContext {
         Ok(())
     }
 
+    /// Map `readback` (whose copy was submitted as `idx`), wait for it (bounded by
+    /// `timeout`), hand its bytes to `read` and unmap it again. Used by every read-back of
+    /// the context (the run's states, the noise probe).
+    fn read_mapped<R>(
+        &self,
+        readback: &wgpu::Buffer,
+        idx: wgpu::SubmissionIndex,
+        timeout: Duration,
+        read: impl FnOnce(&[u8]) -> R,
+    ) -> Result<R, GpuError> {
+        let (tx, rx) = mpsc::channel();
+        readback.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait(idx, timeout)?;
+        // The callback has run once the wait returns; a short grace for backends that
+        // deliver it on the next poll.
+        let mapped = match rx.recv_timeout(Duration::from_millis(1)) {
+            Ok(r) => r,
+            Err(_) => {
+                let _ = self.device.poll(wgpu::PollType::Wait {
+                    submission_index: None,
+                    timeout: Some(timeout),
+                });
+                rx.recv_timeout(timeout)
+                    .map_err(|_| GpuError::Map("the mapping callback never ran".into()))?
+            }
+        };
+        mapped.map_err(|e| GpuError::Map(e.to_string()))?;
+        let r = {
+            let view = readback
+                .get_mapped_range(..)
+                .map_err(|e| GpuError::Map(e.to_string()))?;
+            read(&view)
+        };
+        readback.unmap();
+        Ok(r)
+    }
+
     fn wait(&self, idx: wgpu::SubmissionIndex, timeout: Duration) -> Result<(), GpuError> {
         self.device
             .poll(wgpu::PollType::Wait {
@@ -715,32 +754,9 @@ impl GpuContext {
                 });
             enc.copy_buffer_to_buffer(&states_buf, 0, &readback, 0, bytes);
             let idx = self.queue.submit([enc.finish()]);
-            let (tx, rx) = mpsc::channel();
-            readback.map_async(wgpu::MapMode::Read, .., move |r| {
-                let _ = tx.send(r);
-            });
-            self.wait(idx, opts.timeout)?;
-            // The callback has run once the wait returns; a short grace for backends that
-            // deliver it on the next poll.
-            let mapped = match rx.recv_timeout(Duration::from_millis(1)) {
-                Ok(r) => r,
-                Err(_) => {
-                    let _ = self.device.poll(wgpu::PollType::Wait {
-                        submission_index: None,
-                        timeout: Some(opts.timeout),
-                    });
-                    rx.recv_timeout(opts.timeout)
-                        .map_err(|_| GpuError::Map("the mapping callback never ran".into()))?
-                }
-            };
-            mapped.map_err(|e| GpuError::Map(e.to_string()))?;
-            {
-                let view = readback
-                    .get_mapped_range(..)
-                    .map_err(|e| GpuError::Map(e.to_string()))?;
-                out.extend(bytemuck::pod_collect_to_vec::<u8, State<f32>>(&view));
-            }
-            readback.unmap();
+            self.read_mapped(&readback, idx, opts.timeout, |b| {
+                out.extend(bytemuck::pod_collect_to_vec::<u8, State<f32>>(b))
+            })?;
             timings.readback += t.elapsed();
             if steps == 0 {
                 progress(hi as u64 * batch.steps);

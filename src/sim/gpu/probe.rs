@@ -3,7 +3,6 @@
 //! with `sim::noise` bit for bit (the step's use of them is covered by the parity tests).
 
 use super::{GpuContext, GpuError, SHADER_SOURCE};
-use std::sync::mpsc;
 use std::time::Duration;
 
 const PROBE_ENTRY: &str = r#"
@@ -92,25 +91,11 @@ impl GpuContext {
         }
         enc.copy_buffer_to_buffer(&buf, 0, &readback, 0, bytes);
         let idx = self.queue.submit([enc.finish()]);
-        let (tx, rx) = mpsc::channel();
-        readback.map_async(wgpu::MapMode::Read, .., move |r| {
-            let _ = tx.send(r);
-        });
-        let timeout = Duration::from_secs(60);
-        self.wait(idx, timeout)?;
-        rx.recv_timeout(timeout)
-            .map_err(|_| GpuError::Map("the mapping callback never ran".into()))?
-            .map_err(|e| GpuError::Map(e.to_string()))?;
-        let out = {
-            let view = readback
-                .get_mapped_range(..)
-                .map_err(|e| GpuError::Map(e.to_string()))?;
-            bytemuck::cast_slice::<u8, u32>(&view)
+        self.read_mapped(&readback, idx, Duration::from_secs(60), |b| {
+            bytemuck::cast_slice::<u8, u32>(b)
                 .chunks(4)
                 .map(|c| f32::from_bits(c[3]))
                 .collect()
-        };
-        readback.unmap();
-        Ok(out)
+        })
     }
 }
