@@ -17,6 +17,8 @@ pub mod plot;
 pub mod progress;
 pub mod provenance;
 pub mod reproduce;
+// The elements of the self-contained (Sobol, subset) sections.
+pub mod section;
 // issue 14: the Sobol section of a study report.
 pub mod sobol;
 pub mod study;

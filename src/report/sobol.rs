@@ -6,24 +6,9 @@
 //! maps both onto its own document model.
 
 use super::plot::{Figure, Panel, Series, Style};
+pub use super::section::Piece;
 use crate::mc::sobol::{ControllerSobol, SobolSummary};
 use crate::stats::sobol::{Interval, SobolIndices};
-
-/// One element of the section.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Piece {
-    /// Heading level, text, anchor id.
-    Heading(u8, String, String),
-    Para(String),
-    /// A highlighted remark.
-    Note(String),
-    Table {
-        head: Vec<String>,
-        rows: Vec<Vec<String>>,
-    },
-    /// A figure by stem (`figures/{stem}.png|svg`).
-    Figure(String),
-}
 
 /// A figure of the section.
 pub struct SobolFigure {

@@ -966,6 +966,25 @@ fn plant_section(toml: &str) -> String {
     rest[..end].trim_end().to_string()
 }
 
+/// A self-contained section's pieces as document blocks; figures through `fig` (which
+/// keeps only the rendered ones).
+fn push_pieces(
+    d: &mut Vec<Block>,
+    pieces: Vec<super::section::Piece>,
+    fig: &dyn Fn(&mut Vec<Block>, String),
+) {
+    use super::section::Piece;
+    for p in pieces {
+        match p {
+            Piece::Heading(l, t, id) => d.push(Block::H(l, t, id)),
+            Piece::Para(t) => d.push(Block::P(t)),
+            Piece::Note(t) => d.push(Block::Note(t)),
+            Piece::Table { head, rows } => d.push(Block::Table { head, rows }),
+            Piece::Figure(stem) => fig(d, stem),
+        }
+    }
+}
+
 fn build_doc(
     study: &Study,
     summary: &StudySummary,
@@ -1195,15 +1214,11 @@ fn build_doc(
     }
 
     // issue 15: the subset-simulation section (self-contained, report/subset.rs).
-    for part in crate::report::subset::section(&summary.subset) {
-        use crate::report::subset::Part;
-        d.push(match part {
-            Part::H(l, t, a) => Block::H(l, t, a),
-            Part::P(t) => Block::P(t),
-            Part::Note(t) => Block::Note(t),
-            Part::Table { head, rows } => Block::Table { head, rows },
-        });
-    }
+    push_pieces(
+        &mut d,
+        crate::report::subset::section(&summary.subset),
+        &fig,
+    );
 
     // Figures that could not be rendered.
     let mut failed: Vec<String> = figs
@@ -1537,15 +1552,7 @@ fn controller_section(
 
     // issue 14: Sobol indices beside the Spearman table.
     if let Some(sb) = &summary.sobol {
-        for p in super::sobol::section(sb, ci, &sl) {
-            match p {
-                super::sobol::Piece::Heading(l, t, id) => d.push(Block::H(l, t, id)),
-                super::sobol::Piece::Para(t) => d.push(Block::P(t)),
-                super::sobol::Piece::Note(t) => d.push(Block::Note(t)),
-                super::sobol::Piece::Table { head, rows } => d.push(Block::Table { head, rows }),
-                super::sobol::Piece::Figure(stem) => fig(d, stem),
-            }
-        }
+        push_pieces(d, super::sobol::section(sb, ci, &sl), fig);
     }
 
     // Worst cases.

@@ -1,24 +1,12 @@
 //! The report section of a subset spec (issue 15): one self-contained section per
-//! [`SubsetResult`], as a list of [`Part`]s the study report renders (headings, text,
+//! [`SubsetResult`], as a list of [`Piece`]s the study report renders (headings, text,
 //! notes, tables), so that it moves unchanged into any document model.
 //!
 //! Every number comes from the [`SubsetResult`] (`summary.json` → `summary.subset`).
 
+pub use super::section::Piece;
 use crate::mc::subset::SubsetResult;
 use crate::stats::subset::TARGET_ACCEPTANCE;
-
-/// One piece of the section.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Part {
-    /// Heading level, text, anchor id.
-    H(u8, String, String),
-    P(String),
-    Note(String),
-    Table {
-        head: Vec<String>,
-        rows: Vec<Vec<String>>,
-    },
-}
 
 fn g(x: f64) -> String {
     if x == 0.0 {
@@ -53,27 +41,27 @@ pub fn headline(r: &SubsetResult) -> String {
 }
 
 /// The section of every subset estimate of a study, in order.
-pub fn section(results: &[SubsetResult]) -> Vec<Part> {
+pub fn section(results: &[SubsetResult]) -> Vec<Piece> {
     let mut d = Vec::new();
     if results.is_empty() {
         return d;
     }
-    d.push(Part::H(
+    d.push(Piece::Heading(
         2,
         "Rare failures: subset simulation".into(),
         "subset".into(),
     ));
-    d.push(Part::P(format!(
+    d.push(Piece::Para(format!(
         "Subset simulation (Au & Beck 2001) writes P(fail) as a product of conditional probabilities of nested events {{metric > b_k}}, each threshold b_k the (1 − p0)-quantile of its level. The varying plant parameters are mapped to independent standard normals through their CDFs; each level's Markov chains (modified Metropolis, component-wise Gaussian proposal of spread σ_j = min(1, λ·ŝ_j), ŝ_j the spread of the level's seeds, λ adapted after every chain step towards an acceptance rate of {TARGET_ACCEPTANCE}) advance together, one batched run per chain step. The CoV is Au & Beck's formula with the chains' correlation γ (levels treated as uncorrelated, which can understate it for curved or disconnected failure regions); the interval treats the estimate as log-normal with that CoV: P·exp(±1.96·√ln(1 + CoV²)). A diverged plant counts as failing."
     )));
     for (i, r) in results.iter().enumerate() {
         let anchor = format!("subset-{i}");
-        d.push(Part::H(
+        d.push(Piece::Heading(
             3,
             format!("{} under {}", r.spec, r.controller),
             anchor,
         ));
-        d.push(Part::P(format!(
+        d.push(Piece::Para(format!(
             "*{}*; {} levels, p0 = {}, {} samples per level, seed {}, on {} in {:.1} s.",
             headline(r),
             r.estimate.levels.len(),
@@ -84,14 +72,14 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
             r.seconds
         )));
         if let Some(n) = r.plain_mc_equivalent {
-            d.push(Part::P(format!(
+            d.push(Piece::Para(format!(
                 "Plain Monte Carlo would need about {} plants for the same CoV ((1 − P)/(P·CoV²)): {}× the runs used here.",
                 g(n.round()),
                 g((n / r.estimate.runs as f64 * 10.0).round() / 10.0)
             )));
         }
         if !r.estimate.reached {
-            d.push(Part::Note(format!(
+            d.push(Piece::Note(format!(
                 "The level cap ({}) was reached before the threshold {}: the estimate is the product up to the last level times its fraction above the threshold, and may be far too low (or 0). Raise max_levels.",
                 r.config.max_levels,
                 g(r.max)
@@ -115,7 +103,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
                 ]
             })
             .collect();
-        d.push(Part::Table {
+        d.push(Piece::Table {
             head: [
                 "level",
                 "conditioned on metric >",
@@ -131,7 +119,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
             .to_vec(),
             rows,
         });
-        d.push(Part::P(format!(
+        d.push(Piece::Para(format!(
             "What the failure region looks like: each varying parameter among the {} failing plants of the last level beside its prior (5 %, 50 %, 95 % quantiles; the last column is the failing plants' mean as a prior quantile, 0.5 = no shift).",
             r.failing_plants
         )));
@@ -149,7 +137,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
                 ]
             })
             .collect();
-        d.push(Part::Table {
+        d.push(Piece::Table {
             head: [
                 "parameter",
                 "prior 5/50/95 %",
@@ -161,11 +149,11 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
             rows,
         });
         match &r.design_point {
-            None => d.push(Part::Note(
+            None => d.push(Piece::Note(
                 "No failing plant at the last level: no design point.".into(),
             )),
             Some(dp) => {
-                d.push(Part::P(format!(
+                d.push(Piece::Para(format!(
                     "Most likely failing plant found (the failing sample nearest the origin in standard-normal space, |u| = {}): batch value {}, f64 CPU replay {}.",
                     g(dp.beta),
                     opt(dp.batch_value),
@@ -175,7 +163,7 @@ pub fn section(results: &[SubsetResult]) -> Vec<Part> {
                         opt(dp.replay_value)
                     }
                 )));
-                d.push(Part::Table {
+                d.push(Piece::Table {
                     head: vec!["parameter".into(), "value".into()],
                     rows: dp
                         .parameters
