@@ -169,6 +169,16 @@ struct Params {
     _pad1: u32,
 }
 
+// Twin: `sim::gpu::layout::Progress`: what the invocation of plant i has done, read back by
+// the host after every dispatch (`sim::gpu::guard::check_progress`), so a dispatch the
+// driver cut short is an error, never a silent wrong mean (issue 16).
+struct Progress {
+    // RK4 steps stepped in all dispatches so far (a live plant: the chunk's end `k0 + nsteps`).
+    steps: u32,
+    // 1 while the plant is alive after the dispatch, 0 once it diverged.
+    alive: u32,
+}
+
 // Twin: `model::Pose<f32>`.
 struct Pose {
     c1: f32,
@@ -204,6 +214,8 @@ struct Deriv {
 @group(0) @binding(2) var<storage, read> gains: array<Gains>;
 @group(0) @binding(3) var<storage, read> refs: array<RefSample>;
 @group(0) @binding(4) var<storage, read_write> states: array<State>;
+// issue 16: the step count the host checks (one per plant, like `states`).
+@group(0) @binding(5) var<storage, read_write> progress: array<Progress>;
 
 // ---------------------------------------------------------------------------------------
 // Scalar helpers (`real::Real`).
@@ -865,12 +877,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let plant = plants[i];
     let g = gains[select(0u, i, c.per_plant_gains != 0u)];
     var st = states[i];
+    // Steps this invocation runs, counted apart from the loop index: a driver that ends the
+    // loop early (Mesa's llvmpipe/lavapipe end every loop of an invocation once 65535
+    // iterations of all its loops have run; see `sim::gpu::guard`) leaves `done` short.
+    var done = 0u;
     for (var n = 0u; n < c.nsteps; n = n + 1u) {
         if (!(st.diverged < 0.5)) {
             break;
         }
         let j = 2u * n;
         step(c, plant, g, &st, c.k0 + n, refs[j], refs[j + 1u], refs[j + 2u]);
+        done = done + 1u;
     }
     states[i] = st;
+    progress[i] = Progress(progress[i].steps + done, select(0u, 1u, st.diverged < 0.5));
 }

@@ -178,3 +178,16 @@ fn shader_constants_match() {
     ));
     has(&format!("const KIND_AFSMC: u32 = {}u;", K::Afsmc.code()));
 }
+
+// ---- issue 16: the per-plant step counts the host checks after every dispatch.
+
+#[test]
+fn progress_layout() {
+    use afsmc::sim::gpu::layout::Progress;
+    check(
+        "Progress",
+        size_of::<Progress>(),
+        fields!(Progress; steps, alive),
+    );
+    assert_eq!(size_of::<Progress>(), 8);
+}

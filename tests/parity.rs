@@ -814,11 +814,10 @@ fn digital_noise_is_the_same_on_both_backends_and_any_split() {
         d.noise_q = [1e-4, 1e-4];
         d.noise_qd = [1e-2, 1e-2];
     });
-    // The reference runs in the default chunks (2048 steps), not in one dispatch of the
-    // whole 5000-step horizon: on llvmpipe (GL) a single dispatch of more than about 3500
-    // steps of the merged kernel (digital stage + loads) comes back with part of its steps
-    // missing — with or without noise; chunked runs equal CPU-f32 to 1.4e-8. Found at the
-    // merge of issues 10–15; see the closing note.
+    // The reference runs in the default chunks (2048 steps). A single dispatch of the whole
+    // 5000-step horizon stopped short on llvmpipe (the driver's loop limit, issue 16): the
+    // host now caps the chunk there and checks every dispatch's step counts
+    // (`long_dispatch_matches_cpu_f32`, `truncated_dispatch_is_an_error`).
     let reference = run_gpu(&ctx, &b, &GpuOptions::default());
     let split = GpuOptions {
         chunk_steps: 333,
@@ -863,4 +862,72 @@ fn sobol_indices_are_the_same_on_both_backends() {
         }
     }
     assert!(worst < 2e-3, "largest index difference {worst:e}");
+}
+
+// ---------------------------------------------------------------------------------------
+// issue 16: a long dispatch. On Mesa's llvmpipe (GL) one dispatch of this batch stopped
+// after 3948 of its 5000 steps (the driver's limit of 65535 loop iterations per invocation,
+// see `sim::gpu::guard`), and the means came out 10 % low.
+
+#[test]
+fn long_dispatch_matches_cpu_f32() {
+    // One 5000-step dispatch asked: on an adapter with a known loop limit the host splits it
+    // (so the dispatch count is checked too), elsewhere it runs as one.
+    let Some(ctx) = gpu() else { return };
+    let b = digital_batch(27, |_, _| {});
+    let one = GpuOptions {
+        chunk_steps: b.steps as u32,
+        ..Default::default()
+    };
+    let r = ctx.run(&b, &one, &|_| {}).expect("GPU run");
+    let per = ctx.max_steps_per_dispatch(&one).min(b.steps as u32) as u64;
+    assert_eq!(r.dispatches as u64, b.steps.div_ceil(per));
+    eprintln!("  {} dispatches of ≤ {per} steps", r.dispatches);
+    let c = run_cpu(&b, Precision::F32);
+    compare(
+        "gpu (5000 steps asked of one dispatch) vs cpu-f32",
+        &b,
+        &r.metrics,
+        &c,
+        1e-5,
+    );
+}
+
+#[test]
+fn truncated_dispatch_is_an_error() {
+    // The same dispatch with the cap off: where the driver's loop limit is known, the
+    // step-count guard must turn it into an error naming the dispatch; elsewhere it must run
+    // to the end and agree with CPU-f32.
+    let Some(ctx) = gpu() else { return };
+    let b = digital_batch(27, |_, _| {});
+    let uncapped = GpuOptions {
+        chunk_steps: b.steps as u32,
+        cap_for_loop_limit: false,
+        ..Default::default()
+    };
+    let r = ctx.run(&b, &uncapped, &|_| {});
+    match afsmc::sim::gpu::guard::loop_limited_chunk(ctx.adapter()) {
+        Some(_) => {
+            let e = r.expect_err("a 5000-step dispatch on a loop-limited driver");
+            assert!(matches!(e, GpuError::Incomplete(_)), "{e}");
+            let msg = e.to_string();
+            assert!(
+                msg.contains("dispatch 0 (steps 0..5000, plants 0..256): 256 of 256 plants"),
+                "{msg}"
+            );
+            println!("guard fired: {msg}");
+        }
+        None => {
+            let r = r.expect("GPU run");
+            assert_eq!(r.dispatches, 1);
+            let c = run_cpu(&b, Precision::F32);
+            compare(
+                "gpu (one 5000-step dispatch) vs cpu-f32",
+                &b,
+                &r.metrics,
+                &c,
+                1e-5,
+            );
+        }
+    }
 }

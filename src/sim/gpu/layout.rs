@@ -74,3 +74,18 @@ impl Params {
         }
     }
 }
+
+// ---- issue 16: the step count of every plant, checked by the host after each dispatch.
+
+/// What the kernel's invocation for one plant has done, written at the end of every dispatch
+/// and checked by [`super::guard::check_progress`]. Twin: `struct Progress` in
+/// `shaders/afsmc.wgsl`. 8 bytes, two `u32`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Progress {
+    /// RK4 steps stepped in all dispatches so far; for a live plant, the end of the last
+    /// chunk (`k0 + nsteps`).
+    pub steps: u32,
+    /// 1 while the plant is alive after the dispatch, 0 once it diverged.
+    pub alive: u32,
+}

@@ -7,11 +7,14 @@
 //! chunk needs is uploaded before it), and reads the states back once. Batches larger than
 //! the adapter's buffer or dispatch limits are split into sub-batches; results never depend
 //! on the chunking or the split (every plant is independent and the blocked sums flush by
-//! global step index).
+//! global step index). After every dispatch the host reads back each plant's step count and
+//! a live plant short of the chunk's end is a [`GpuError::Incomplete`]; on drivers known to
+//! end long dispatches early the chunk is capped ([`guard`], issue 16).
 //!
 //! Every failure (no adapter, a shader that does not validate, a lost device, a failed
 //! mapping, a wait that times out) is a typed [`GpuError`], never a panic or a hang.
 
+pub mod guard;
 pub mod layout;
 pub mod probe;
 
@@ -19,7 +22,7 @@ use super::{Backend, Batch, Metrics, SimError, State, StepConsts};
 use crate::control::Gains;
 use crate::model::kinematics::RefSample;
 use crate::model::Plant;
-use layout::Params;
+use layout::{Params, Progress};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -73,6 +76,10 @@ pub enum GpuError {
     Wait(String),
     #[error("invalid batch for the GPU: {0}")]
     Invalid(String),
+    /// issue 16: a dispatch came back with live plants short of the chunk's end
+    /// ([`guard::check_progress`]).
+    #[error("GPU dispatch incomplete: {0}")]
+    Incomplete(String),
 }
 
 impl From<GpuError> for SimError {
@@ -207,13 +214,20 @@ pub fn validate_shader(source: &str) -> Result<wgpu::naga::Module, GpuError> {
 /// Settings of a GPU run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GpuOptions {
-    /// Steps per dispatch (≥ 1). The state stays on the device between dispatches.
+    /// Steps per dispatch (≥ 1). The state stays on the device between dispatches. Capped by
+    /// [`GpuContext::max_steps_per_dispatch`].
     pub chunk_steps: u32,
     /// Cap on plants per dispatch (sub-batch), below the adapter's own limits; `None` uses
     /// the adapter's limits only.
     pub max_plants_per_dispatch: Option<usize>,
     /// Bound on one wait for the device (a dispatch or the read-back).
     pub timeout: Duration,
+    // ---- issue 16
+    /// Cap `chunk_steps` where the driver is known to end long dispatches early
+    /// ([`guard::loop_limited_chunk`]: Mesa's llvmpipe and lavapipe). `false` issues the
+    /// chunks as asked, so the step-count guard ([`guard::check_progress`]) turns such a
+    /// dispatch into a [`GpuError::Incomplete`] (the test of the guard does this).
+    pub cap_for_loop_limit: bool,
 }
 
 impl Default for GpuOptions {
@@ -222,6 +236,7 @@ impl Default for GpuOptions {
             chunk_steps: DEFAULT_CHUNK_STEPS,
             max_plants_per_dispatch: None,
             timeout: DEFAULT_TIMEOUT,
+            cap_for_loop_limit: true,
         }
     }
 }
@@ -408,6 +423,8 @@ impl GpuContext {
                 storage(2, true),
                 storage(3, true),
                 storage(4, false),
+                // issue 16: the per-plant step counts (`Progress`).
+                storage(5, false),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -474,6 +491,13 @@ impl GpuContext {
         let by_dispatch =
             self.limits.max_compute_workgroups_per_dimension as u64 * self.workgroup_size as u64;
         by_binding.min(by_buffer).min(by_dispatch).max(1) as usize
+    }
+
+    /// Most steps one dispatch may run under `opts`: the reference buffer's binding limit,
+    /// and the driver's loop limit where one is known and `opts.cap_for_loop_limit`.
+    pub fn max_steps_per_dispatch(&self, opts: &GpuOptions) -> u32 {
+        let cap = guard::loop_limited_chunk(&self.info).filter(|_| opts.cap_for_loop_limit);
+        self.max_chunk_steps().min(cap.unwrap_or(u32::MAX))
     }
 
     /// Most steps one dispatch can hold given the reference buffer's binding limit.
@@ -600,7 +624,7 @@ impl GpuContext {
         let steps = batch.steps as u32;
         let c = StepConsts::<f32>::of(batch);
         let per_plant = batch.controllers.len() != 1;
-        let chunk = opts.chunk_steps.clamp(1, self.max_chunk_steps());
+        let chunk = opts.chunk_steps.clamp(1, self.max_steps_per_dispatch(opts));
         let per_sub = opts
             .max_plants_per_dispatch
             .unwrap_or(usize::MAX)
@@ -683,6 +707,21 @@ impl GpuContext {
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
+            // issue 16: the step counts, zero to start, read back after every dispatch.
+            let progress_buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("progress"),
+                    contents: bytemuck::cast_slice(&vec![Progress::default(); m]),
+                    usage: usage | wgpu::BufferUsages::COPY_SRC,
+                });
+            let progress_bytes = (m * std::mem::size_of::<Progress>()) as u64;
+            let progress_readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("progress readback"),
+                size: progress_bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
             let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("afsmc"),
                 layout: &self.bind_layout,
@@ -707,6 +746,10 @@ impl GpuContext {
                         binding: 4,
                         resource: states_buf.as_entire_binding(),
                     },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: progress_buf.as_entire_binding(),
+                    },
                 ],
             });
             timings.upload += t.elapsed();
@@ -715,6 +758,7 @@ impl GpuContext {
             let t = Instant::now();
             let groups = (m as u32).div_ceil(self.workgroup_size);
             let mut k0 = 0u32;
+            let mut dispatches_here = 0;
             while k0 < steps {
                 let ns = chunk.min(steps - k0);
                 let p = Params::new(&c, k0, ns, m as u32, per_plant);
@@ -737,8 +781,19 @@ impl GpuContext {
                     pass.set_bind_group(0, &bind, &[]);
                     pass.dispatch_workgroups(groups, 1, 1);
                 }
+                // The step counts come back with the dispatch's own wait (issue 16).
+                enc.copy_buffer_to_buffer(&progress_buf, 0, &progress_readback, 0, progress_bytes);
                 let idx = self.queue.submit([enc.finish()]);
-                self.wait(idx, opts.timeout)?;
+                let chunk_at = guard::Chunk {
+                    index: dispatches_here,
+                    k0,
+                    nsteps: ns,
+                    first_plant: lo,
+                };
+                self.read_mapped(&progress_readback, idx, opts.timeout, |b| {
+                    guard::check_progress(&bytemuck::pod_collect_to_vec(b), &chunk_at)
+                })??;
+                dispatches_here += 1;
                 dispatches += 1;
                 k0 += ns;
                 progress(lo as u64 * batch.steps + m as u64 * k0 as u64);
