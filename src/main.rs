@@ -160,7 +160,7 @@ enum Cmd {
         #[arg(long, default_value = "afsmc")]
         controller: String,
         /// Backends to compare (cpu-simd, cpu-simd16, cpu-f32, cpu-f64, gpu, gpu@N: the kernel
-        /// with N invocations per workgroup).
+        /// with N invocations per workgroup; gpu:C or gpu@N:C: C steps per dispatch).
         #[arg(long, value_delimiter = ',', default_values_t = vec!["cpu-simd".to_string(), "cpu-f32".to_string(), "gpu".to_string()])]
         backends: Vec<String>,
         /// Emit a JSON array of records instead of a table.

@@ -39,6 +39,11 @@ pub struct BenchRecord {
     /// GPU only: invocations per workgroup.
     pub workgroup_size: Option<u32>,
     pub threads: usize,
+    // ---- issue 16
+    /// GPU only: steps asked per dispatch (`gpu:C`; the default otherwise) and dispatches
+    /// issued (after the host's caps, see `sim::gpu::guard`).
+    pub chunk_steps: Option<u32>,
+    pub dispatches: Option<usize>,
 }
 
 /// The bench batch: `n` plants of the embedded paper-mc study, `steps` steps at its dt.
@@ -75,9 +80,33 @@ pub fn study_batch(
     Ok(study.batch(&c, plants, reference))
 }
 
-/// `gpu`, or `gpu@N` (workgroup size N).
+/// `gpu`, `gpu@N` (workgroup size N), `gpu:C` (C steps per dispatch) or `gpu@N:C`.
 fn is_gpu(b: &str) -> bool {
-    b == "gpu" || b.starts_with("gpu@")
+    b == "gpu" || b.starts_with("gpu@") || b.starts_with("gpu:")
+}
+
+/// The workgroup size and steps per dispatch a `gpu[@N][:C]` entry names (issue 16: `:C`).
+fn gpu_entry(b: &str) -> anyhow::Result<(u32, u32)> {
+    let rest = b.strip_prefix("gpu").unwrap_or(b);
+    let (wg, chunk) = match rest.split_once(':') {
+        Some((w, c)) => (w, Some(c)),
+        None => (rest, None),
+    };
+    let wg = match wg.strip_prefix('@') {
+        None if wg.is_empty() => crate::sim::gpu::WORKGROUP_SIZE,
+        Some(n) => n
+            .parse::<u32>()
+            .map_err(|_| anyhow::anyhow!("--backends: '{b}': gpu@N takes a workgroup size N"))?,
+        None => anyhow::bail!("--backends: '{b}': expected gpu, gpu@N, gpu:C or gpu@N:C"),
+    };
+    let chunk = match chunk {
+        None => crate::sim::gpu::DEFAULT_CHUNK_STEPS,
+        Some(c) => match c.parse::<u32>() {
+            Ok(c) if c > 0 => c,
+            _ => anyhow::bail!("--backends: '{b}': gpu:C takes a step count C ≥ 1"),
+        },
+    };
+    Ok((wg, chunk))
 }
 
 /// Run every backend named (`cpu-simd`, `cpu-f32`, `cpu-f64`, `gpu`) on every plant count.
@@ -135,12 +164,7 @@ pub fn run_effects(
         if gpus.iter().any(|(n, _, _)| n == b) {
             continue;
         }
-        let wg = match b.strip_prefix("gpu@") {
-            None => crate::sim::gpu::WORKGROUP_SIZE,
-            Some(n) => n.parse::<u32>().map_err(|_| {
-                anyhow::anyhow!("--backends: '{b}': gpu@N takes a workgroup size N")
-            })?,
-        };
+        let (wg, chunk_steps) = gpu_entry(b)?;
         let t = Instant::now();
         match GpuContext::with_workgroup_size(adapter, wg) {
             Ok(ctx) => {
@@ -150,7 +174,11 @@ pub fn run_effects(
                     ctx.adapter().name,
                     ctx.adapter().backend,
                 ));
-                gpus.push((b.clone(), GpuBackend::new(Arc::new(ctx)), p));
+                let opts = crate::sim::gpu::GpuOptions {
+                    chunk_steps,
+                    ..Default::default()
+                };
+                gpus.push((b.clone(), GpuBackend::with_options(Arc::new(ctx), opts), p));
             }
             Err(e) => log(&format!("{b}: skipped ({e})")),
         }
@@ -194,6 +222,8 @@ pub fn run_effects(
                         stepping_plant_steps_per_s: None,
                         workgroup_size: None,
                         threads,
+                        chunk_steps: None,
+                        dispatches: None,
                     }
                 }
                 g if is_gpu(g) => {
@@ -218,9 +248,11 @@ pub fn run_effects(
                         stepping_plant_steps_per_s: Some(work / tm.stepping.as_secs_f64().max(1e-12)),
                         workgroup_size: Some(be.context().workgroup_size()),
                         threads,
+                        chunk_steps: Some(be.options.chunk_steps),
+                        dispatches: Some(info.dispatches),
                     }
                 }
-                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-simd16, cpu-f32, cpu-f64, gpu, gpu@N)"),
+                other => anyhow::bail!("--backends: unknown backend '{other}' (expected cpu-simd, cpu-simd16, cpu-f32, cpu-f64, gpu, gpu@N, gpu:C, gpu@N:C)"),
             };
                 if best.as_ref().is_none_or(|b| rec.seconds < b.seconds) {
                     best = Some(rec);
@@ -309,4 +341,25 @@ pub fn scaling_figure(recs: &[BenchRecord]) -> crate::report::plot::Figure {
         vec![p],
         1,
     )
+}
+
+#[cfg(test)]
+mod gpu_entry_tests {
+    use super::gpu_entry;
+    use crate::sim::gpu::{DEFAULT_CHUNK_STEPS, WORKGROUP_SIZE};
+
+    #[test]
+    fn workgroup_and_chunk_spellings() {
+        assert_eq!(
+            gpu_entry("gpu").unwrap(),
+            (WORKGROUP_SIZE, DEFAULT_CHUNK_STEPS)
+        );
+        assert_eq!(gpu_entry("gpu@128").unwrap(), (128, DEFAULT_CHUNK_STEPS));
+        assert_eq!(gpu_entry("gpu:5000").unwrap(), (WORKGROUP_SIZE, 5000));
+        assert_eq!(gpu_entry("gpu@32:10000").unwrap(), (32, 10000));
+        for bad in ["gpu:0", "gpu:x", "gpu@", "gpux", "gpu@64:"] {
+            let e = gpu_entry(bad).unwrap_err().to_string();
+            assert!(e.contains(&format!("'{bad}'")), "{bad}: {e}");
+        }
+    }
 }
