@@ -165,7 +165,8 @@ struct Params {
     n_plants: u32,
     // 1: `gains[i]` for plant i; 0: `gains[0]` for all.
     per_plant_gains: u32,
-    _pad0: u32,
+    // Iterations of the canary loop at the end of `main` (`sim::gpu::guard::CANARY_LOOPS`).
+    canary_loops: u32,
     _pad1: u32,
 }
 
@@ -177,6 +178,8 @@ struct Progress {
     steps: u32,
     // 1 while the plant is alive after the dispatch, 0 once it diverged.
     alive: u32,
+    // 1 when the canary loop after the chunk ran all its iterations.
+    intact: u32,
 }
 
 // Twin: `model::Pose<f32>`.
@@ -890,5 +893,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         done = done + 1u;
     }
     states[i] = st;
-    progress[i] = Progress(progress[i].steps + done, select(0u, 1u, st.diverged < 0.5));
+    // The canary: a loop of `canary_loops` (2) iterations whose count only the uniform knows,
+    // so it is not unrolled. Where the driver's loop budget ran out in this invocation it
+    // ends after one, also when the budget ran out inside the chunk's last step, which the
+    // step count alone cannot see.
+    var canary = 0u;
+    for (var q = 0u; q < c.canary_loops; q = q + 1u) {
+        canary = canary + 1u;
+    }
+    progress[i] = Progress(
+        progress[i].steps + done,
+        select(0u, 1u, st.diverged < 0.5),
+        select(0u, 1u, canary == c.canary_loops),
+    );
 }

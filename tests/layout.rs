@@ -114,7 +114,7 @@ fn params_layout() {
         "Params",
         size_of::<Params>(),
         fields!(Params; kind, every, dt, half_dt, sixth_dt, t_ctrl, l1, l2, e_max, ed_max, k0,
-            nsteps, n_plants, per_plant_gains, _pad0, _pad1),
+            nsteps, n_plants, per_plant_gains, canary_loops, _pad1),
     );
     // Uniform buffers want a multiple of 16 bytes.
     assert_eq!(size_of::<Params>() % 16, 0);
@@ -187,7 +187,7 @@ fn progress_layout() {
     check(
         "Progress",
         size_of::<Progress>(),
-        fields!(Progress; steps, alive),
+        fields!(Progress; steps, alive, intact),
     );
-    assert_eq!(size_of::<Progress>(), 8);
+    assert_eq!(size_of::<Progress>(), 12);
 }

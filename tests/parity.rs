@@ -916,6 +916,29 @@ fn truncated_dispatch_is_an_error() {
                 "{msg}"
             );
             println!("guard fired: {msg}");
+            // A chunk of exactly the steps the budget allowed: the count is complete, but the
+            // budget ran out inside its last step, which the canary loop must report.
+            let done: u32 = msg
+                .split("alive after ")
+                .nth(1)
+                .and_then(|r| r.split(' ').next())
+                .and_then(|n| n.parse().ok())
+                .unwrap_or_else(|| panic!("no step count in: {msg}"));
+            let edge = GpuOptions {
+                chunk_steps: done,
+                ..uncapped
+            };
+            let e = ctx
+                .run(&b, &edge, &|_| {})
+                .expect_err("a dispatch that spends the whole loop budget");
+            let msg = e.to_string();
+            assert!(
+                msg.contains(&format!(
+                    "after {done} steps in all, its loop canary cut short"
+                )),
+                "{msg}"
+            );
+            println!("canary fired: {msg}");
         }
         None => {
             let r = r.expect("GPU run");

@@ -19,13 +19,19 @@
 //!   steps than keep the count well under the limit;
 //! - [`check_progress`]: the kernel counts the steps each plant has done
 //!   ([`Progress`]) and, after every dispatch, a live plant that did not reach the chunk's
-//!   end is an error naming the chunk, never a silent wrong mean.
+//!   end is an error naming the chunk, never a silent wrong mean. A canary loop of
+//!   [`CANARY_LOOPS`] iterations after the chunk catches a budget that ran out inside the
+//!   chunk's last step (the count complete, that step's inner loops cut short): it then
+//!   ends after one iteration, and the plant's `intact` flag is 0.
 
 use super::layout::Progress;
 use super::{AdapterRecord, GpuError};
 
 /// Loop iterations an invocation may run on Mesa's gallivm drivers before every loop ends.
 pub const MESA_LOOP_LIMIT: u32 = 65535;
+/// Iterations of the kernel's canary loop (`Params::canary_loops`): two, so that a budget
+/// already spent shows as one.
+pub const CANARY_LOOPS: u32 = 2;
 /// Steps per dispatch on llvmpipe (GL): at most 19 counted iterations per step measured
 /// (sampled every step), so 1024 steps use under 20 000 of the [`MESA_LOOP_LIMIT`].
 pub const LLVMPIPE_GL_CHUNK_STEPS: u32 = 1024;
@@ -64,13 +70,13 @@ pub struct Chunk {
 }
 
 /// After a dispatch of `chunk`: every plant alive must have done exactly `chunk.k0 +
-/// chunk.nsteps` steps in all, a diverged one no more than that. The error names the chunk,
-/// how many plants fell short and the first of them.
+/// chunk.nsteps` steps in all, a diverged one no more than that, and every canary must be
+/// intact. The error names the chunk, how many plants fell short and the first of them.
 pub fn check_progress(progress: &[Progress], chunk: &Chunk) -> Result<(), GpuError> {
     let want = chunk.k0 as u64 + chunk.nsteps as u64;
     let bad = |p: &Progress| {
         let steps = p.steps as u64;
-        steps > want || (p.alive != 0 && steps != want)
+        steps > want || (p.alive != 0 && steps != want) || p.intact == 0
     };
     let n_bad = progress.iter().filter(|p| bad(p)).count();
     let Some(first) = progress.iter().position(bad) else {
@@ -79,7 +85,7 @@ pub fn check_progress(progress: &[Progress], chunk: &Chunk) -> Result<(), GpuErr
     let p = progress[first];
     Err(GpuError::Incomplete(format!(
         "dispatch {} (steps {}..{}, plants {}..{}): {n_bad} of {} plants did not step to {want} \
-         (plant {} {} after {} steps in all); the driver ended the dispatch early \
+         (plant {} {} after {} steps in all{}); the driver ended the dispatch early \
          (Mesa's llvmpipe/lavapipe end an invocation's loops after {MESA_LOOP_LIMIT} \
          iterations) — ask for fewer steps per dispatch (GpuOptions::chunk_steps)",
         chunk.index,
@@ -91,6 +97,11 @@ pub fn check_progress(progress: &[Progress], chunk: &Chunk) -> Result<(), GpuErr
         chunk.first_plant + first,
         if p.alive != 0 { "alive" } else { "diverged" },
         p.steps,
+        if p.intact == 0 {
+            ", its loop canary cut short"
+        } else {
+            ""
+        },
     )))
 }
 
@@ -114,14 +125,17 @@ mod tests {
             Progress {
                 steps: 3072,
                 alive: 1,
+                intact: 1,
             },
             Progress {
                 steps: 2500,
                 alive: 0,
+                intact: 1,
             },
             Progress {
                 steps: 3072,
                 alive: 0,
+                intact: 1,
             },
         ];
         check_progress(&p, &chunk()).expect("complete");
@@ -133,6 +147,7 @@ mod tests {
             Progress {
                 steps: 3072,
                 alive: 1,
+                intact: 1,
             };
             4
         ];
@@ -147,10 +162,30 @@ mod tests {
     }
 
     #[test]
+    fn a_cut_canary_is_an_error_even_with_the_count_complete() {
+        let mut p = vec![
+            Progress {
+                steps: 3072,
+                alive: 1,
+                intact: 1,
+            };
+            3
+        ];
+        p[2].intact = 0;
+        let e = check_progress(&p, &chunk()).unwrap_err().to_string();
+        assert!(e.contains("1 of 3 plants"), "{e}");
+        assert!(
+            e.contains("plant 102 alive after 3072 steps in all, its loop canary cut short"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn overshoot_is_an_error_even_when_diverged() {
         let p = [Progress {
             steps: 3073,
             alive: 0,
+            intact: 1,
         }];
         let e = check_progress(&p, &chunk()).unwrap_err().to_string();
         assert!(e.contains("plant 100 diverged after 3073 steps"), "{e}");

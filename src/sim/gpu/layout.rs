@@ -47,7 +47,8 @@ pub struct Params {
     pub n_plants: u32,
     /// 1: one `Gains` per plant; 0: `gains[0]` shared.
     pub per_plant_gains: u32,
-    pub _pad0: u32,
+    /// Iterations of the kernel's canary loop ([`super::guard::CANARY_LOOPS`], issue 16).
+    pub canary_loops: u32,
     pub _pad1: u32,
 }
 
@@ -69,7 +70,7 @@ impl Params {
             nsteps,
             n_plants,
             per_plant_gains: per_plant as u32,
-            _pad0: 0,
+            canary_loops: super::guard::CANARY_LOOPS,
             _pad1: 0,
         }
     }
@@ -79,7 +80,7 @@ impl Params {
 
 /// What the kernel's invocation for one plant has done, written at the end of every dispatch
 /// and checked by [`super::guard::check_progress`]. Twin: `struct Progress` in
-/// `shaders/afsmc.wgsl`. 8 bytes, two `u32`.
+/// `shaders/afsmc.wgsl`. 12 bytes, three `u32`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Progress {
@@ -88,4 +89,7 @@ pub struct Progress {
     pub steps: u32,
     /// 1 while the plant is alive after the dispatch, 0 once it diverged.
     pub alive: u32,
+    /// 1 when the canary loop after the chunk ran all its iterations, 0 when the driver's
+    /// loop budget had run out (the chunk's last step may have been cut short).
+    pub intact: u32,
 }
