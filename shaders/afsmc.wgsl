@@ -343,20 +343,14 @@ fn dynamics_at(p: Plant, t: f32) -> Dyn {
     return o;
 }
 
-// Twin: `Plant::at`: the plant with the dynamics of time `t`.
-fn plant_at(p: Plant, t: f32) -> Plant {
-    var o = p;
-    o.dynamics = dynamics_at(p, t);
-    return o;
-}
-
-// Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` the disturbance now.
-fn accel(p: Plant, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, d: array<f32, 2>) -> array<f32, 2> {
+// Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` the disturbance now, `dn`
+// the dynamics of the step (`dynamics_at` its start; no switched copy of the plant).
+fn accel(p: Plant, dn: Dyn, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, d: array<f32, 2>) -> array<f32, 2> {
     let z = 0.0;
-    let bias = torque(p.dynamics, pose, qdot, qdot, array<f32, 2>(z, z));
+    let bias = torque(dn, pose, qdot, qdot, array<f32, 2>(z, z));
     let f = friction(p, qdot);
     return solve_mass(
-        p.dynamics,
+        dn,
         pose.c2,
         array<f32, 2>(
             tau[0] + d[0] - bias[0] - f[0],
@@ -662,6 +656,7 @@ fn digital_actuate(
 fn deriv(
     c: Params,
     plant: Plant,
+    dn: Dyn,
     g: Gains,
     y: array<f32, 15>,
     d: array<f32, 2>,
@@ -687,7 +682,7 @@ fn deriv(
         dy[NY - 1u] = out.dmu;
         tau = saturate(plant, out.tau);
     }
-    let qdd = accel(plant, pose, qdot, tau, d);
+    let qdd = accel(plant, dn, pose, qdot, tau, d);
     dy[0] = ed[0];
     dy[1] = ed[1];
     dy[2] = qdd[0] - r.qdd[0];
@@ -764,11 +759,11 @@ fn step(
     }
     let disth = load(plant, th);
     let dist1 = load(plant, t1);
-    let pk = plant_at(plant, t0);
-    let d1 = deriv(c, pk, g, y0, dist0, r0, sampled, held);
-    let d2 = deriv(c, pk, g, axpy(y0, c.half_dt, d1.dy), disth, rh, sampled, held);
-    let d3 = deriv(c, pk, g, axpy(y0, c.half_dt, d2.dy), disth, rh, sampled, held);
-    let d4 = deriv(c, pk, g, axpy(y0, c.dt, d3.dy), dist1, r1, sampled, held);
+    let dn = dynamics_at(plant, t0);
+    let d1 = deriv(c, plant, dn, g, y0, dist0, r0, sampled, held);
+    let d2 = deriv(c, plant, dn, g, axpy(y0, c.half_dt, d1.dy), disth, rh, sampled, held);
+    let d3 = deriv(c, plant, dn, g, axpy(y0, c.half_dt, d2.dy), disth, rh, sampled, held);
+    let d4 = deriv(c, plant, dn, g, axpy(y0, c.dt, d3.dy), dist1, r1, sampled, held);
     let two = 2.0;
     let sixth = SIXTH;
     var y1 = y0;

@@ -397,6 +397,7 @@ fn energy_drift(spec: &PlantSpec, q0: V2, qd0: V2, dt: f64, horizon: f64) -> (f6
     let lag = Lagrange { a: spec.arm };
     let f = |y: [f64; 4], t: f64| -> [f64; 4] {
         let a = plant.accel(
+            &plant.dynamics,
             &Pose::new([y[0], y[1]]),
             [y[2], y[3]],
             [0.0; 2],

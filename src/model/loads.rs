@@ -221,13 +221,4 @@ impl<T: Real> Plant<T> {
             gb: T::select(on, a.gb, b.gb),
         }
     }
-
-    /// This plant as it is at `t` (the dynamics switched by the payload).
-    #[inline(always)]
-    pub fn at(&self, t: T) -> Plant<T> {
-        Plant {
-            dynamics: self.dynamics_at(t),
-            ..*self
-        }
-    }
 }

@@ -394,15 +394,24 @@ impl<T: Real> Plant<T> {
     }
 
     /// Joint acceleration `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` = [`Self::disturbance`] at
-    /// the time of the evaluation.
+    /// the time of the evaluation, `dn` the dynamics of the step ([`Self::dynamics_at`] its
+    /// start: the payload switch). Passed in rather than read from a switched copy of the
+    /// plant: that copy (the whole `Plant`, 7.7 kB for an f32x16 pack) was built every step.
     ///
     /// Twin: `fn accel` in `shaders/afsmc.wgsl`.
     #[inline(always)]
-    pub fn accel(&self, pose: &Pose<T>, qdot: [T; 2], tau: [T; 2], d: [T; 2]) -> [T; 2] {
+    pub fn accel(
+        &self,
+        dn: &Dyn<T>,
+        pose: &Pose<T>,
+        qdot: [T; 2],
+        tau: [T; 2],
+        d: [T; 2],
+    ) -> [T; 2] {
         let z = T::c(0.0);
-        let bias = self.dynamics.torque(pose, qdot, qdot, [z, z]);
+        let bias = dn.torque(pose, qdot, qdot, [z, z]);
         let f = self.friction(qdot);
-        self.dynamics.solve_mass(
+        dn.solve_mass(
             pose.c2,
             [
                 tau[0] + d[0] - bias[0] - f[0],

@@ -19,7 +19,7 @@ pub mod stability;
 use crate::control::{control_law, Adapt, ControllerKind, GainSpec, Gains, NSETS};
 use crate::model::digital::MAX_DELAY;
 use crate::model::kinematics::{task_error, Geometry, RefSample, Reference};
-use crate::model::{ArmParams, Plant, PlantSpec, Pose};
+use crate::model::{ArmParams, Dyn, Plant, PlantSpec, Pose};
 use crate::real::Real;
 pub use metrics::{Metrics, NQ};
 use serde::{Deserialize, Serialize};
@@ -333,14 +333,18 @@ fn stage_time<T: Real>(k: u32, half: bool, dt: T) -> T {
 }
 
 /// What a stage of the closed loop gives: `ẏ` and the torque applied. `d` is the
-/// disturbance at the stage's time. With `held = Some(τ)` (sampled mode) the law is not
+/// disturbance at the stage's time, `dn` the plant's dynamics over the step
+/// (`Plant::dynamics_at` its start). With `held = Some(τ)` (sampled mode) the law is not
 /// evaluated and the adaptive rates are 0.
 ///
 /// Twin: `fn deriv` in `shaders/afsmc.wgsl`.
+// The argument list mirrors the WGSL twin's signature.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn deriv<T: Real>(
     c: &StepConsts<T>,
     plant: &Plant<T>,
+    dn: &Dyn<T>,
     gains: &Gains<T>,
     y: &[T; NY],
     d: [T; 2],
@@ -367,7 +371,7 @@ fn deriv<T: Real>(
             digital::saturate(plant, out.tau)
         }
     };
-    let qdd = plant.accel(&pose, qdot, tau, d);
+    let qdd = plant.accel(dn, &pose, qdot, tau, d);
     dy[0] = ed[0];
     dy[1] = ed[1];
     dy[2] = qdd[0] - r.qdd[0];
@@ -445,10 +449,28 @@ pub fn step<T: Real>(
     let d0 = if k == 0 { plant.load(t0) } else { st.dist };
     let dh = plant.load(th);
     let d1 = plant.load(t1);
-    let pk = plant.at(t0);
-    let (k1, tau1) = deriv(c, &pk, gains, &y0, d0, r0, sampled);
-    let (k2, tau2) = deriv(c, &pk, gains, &axpy(&y0, c.half_dt, &k1), dh, rh, sampled);
-    let (k3, tau3) = deriv(c, &pk, gains, &axpy(&y0, c.half_dt, &k2), dh, rh, sampled);
+    let dn = plant.dynamics_at(t0);
+    let (k1, tau1) = deriv(c, plant, &dn, gains, &y0, d0, r0, sampled);
+    let (k2, tau2) = deriv(
+        c,
+        plant,
+        &dn,
+        gains,
+        &axpy(&y0, c.half_dt, &k1),
+        dh,
+        rh,
+        sampled,
+    );
+    let (k3, tau3) = deriv(
+        c,
+        plant,
+        &dn,
+        gains,
+        &axpy(&y0, c.half_dt, &k2),
+        dh,
+        rh,
+        sampled,
+    );
     // `k1 + 2 (k2 + k3)` before the last stage, so k1..k3 need not live through it (fewer
     // registers spilled in SIMD); the sum is the same expression as in the shader.
     let two = T::c(2.0);
@@ -461,7 +483,7 @@ pub fn step<T: Real>(
         tau1[0] + two * (tau2[0] + tau3[0]),
         tau1[1] + two * (tau2[1] + tau3[1]),
     ];
-    let (k4, tau4) = deriv(c, &pk, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
+    let (k4, tau4) = deriv(c, plant, &dn, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
     let mut y1 = y0;
     for i in 0..NY {
         y1[i] = y0[i] + c.sixth_dt * (acc[i] + k4[i]);
