@@ -28,6 +28,8 @@ const WORKGROUP_SIZE: u32 = 64u;
 // `T::c(std::f64::consts::TAU)` and `T::c(1.0 / 6.0)`: abstract floats rounded once to f32.
 const TAU: f32 = 6.283185307179586476925;
 const SIXTH: f32 = 0.1666666666666666666667;
+// 2⁻³¹: `control::FZ_FLUSH` (issue 16).
+const FZ_FLUSH: f32 = 4.656612873077393e-10;
 
 // Indices of the metric quantities: `sim::metrics::q`.
 const Q_E1: u32 = 0u;
@@ -114,6 +116,11 @@ struct Gains {
     gamma: f32,
     eps: f32,
     mu0: f32,
+    // Equally spaced sets (issue 16; twin: the last block of `control::Gains`).
+    fz_fast: f32,
+    fz_rate: f32,
+    fz_c1: f32,
+    fz_c2: f32,
 }
 
 // Twin: `sim::State<f32>`.
@@ -440,6 +447,38 @@ fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> array<f32, 5> 
     return w;
 }
 
+// Twin: `control::fuzzy_basis_equal`: equally spaced centres, one exp; weights `a^j C_j`
+// counted from the end set nearer to `s`, powers from `a` flushed below 2⁻³¹ (FZ_FLUSH).
+fn fuzzy_basis_equal(s: f32, mid: f32, rate: f32, c1: f32, c2: f32) -> array<f32, 5> {
+    let d = s - mid;
+    let a = exp(-(rate * abs(d)));
+    let ah = select(a, 0.0, a < FZ_FLUSH);
+    let a2 = ah * ah;
+    let a3 = a2 * ah;
+    var w = array<f32, 5>(1.0, a * c1, a2 * c2, a3 * c1, a2 * a2);
+    let inv = 1.0 / (w[0] + w[1] + w[2] + w[3] + w[4]);
+    for (var l = 0u; l < NSETS; l = l + 1u) {
+        w[l] = w[l] * inv;
+    }
+    let up = !(d < 0.0);
+    return array<f32, 5>(
+        select(w[0], w[4], up),
+        select(w[1], w[3], up),
+        w[2],
+        select(w[3], w[1], up),
+        select(w[4], w[0], up),
+    );
+}
+
+// Twin: `control::fuzzy_weights`: the factorized basis where the gains allow it (`fz_fast`,
+// set on the host), the general softmax otherwise.
+fn fuzzy_weights(s: f32, g: Gains) -> array<f32, 5> {
+    if (g.fz_fast > 0.5) {
+        return fuzzy_basis_equal(s, g.centres[2], g.fz_rate, g.fz_c1, g.fz_c2);
+    }
+    return fuzzy_basis(s, g.centres, g.inv_sigma);
+}
+
 // Twin: `control::control_law` (kind codes from `ControllerKind::code`).
 fn control_law(
     kind: u32,
@@ -465,7 +504,7 @@ fn control_law(
         k = array<f32, 2>(g.k[0] * sgn(s[0]), g.k[1] * sgn(s[1]));
     } else {
         for (var i = 0u; i < 2u; i = i + 1u) {
-            let xi = fuzzy_basis(s[i], g.centres, g.inv_sigma);
+            let xi = fuzzy_weights(s[i], g);
             k[i] = dot5(xi, ad.theta[i]);
             let rate = g.eta * s[i];
             for (var l = 0u; l < NSETS; l = l + 1u) {

@@ -87,6 +87,9 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
     // maxima at t = 0 (these plants have initial offsets, so their maxima changed on
     // purpose); with that seeding switched off the merged tree reproduced the f86a973
     // values exactly, i.e. the digital stage and the loads of issue 13 changed no bit.
+    // Re-minted for issue 16: the factorized fuzzy basis of equally spaced sets rounds
+    // differently (the 12 afsmc and smc-fuzzy values; smc-fixed's 6 unchanged); with that
+    // basis switched off (`fz_fast = 0`) the tree reproduced the previous 18 values exactly.
     let golden = GOLDEN;
     let mut i = 0;
     for kind in [
@@ -109,18 +112,18 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
 }
 
 const GOLDEN: [u64; 18] = [
-    0xd1424342413e81ee,
-    0x869293e48745dd4c,
-    0x415698dc07f0d269,
-    0xd7595a942ebdd877,
-    0x8af8eaeed0015608,
-    0x1ceee8da2f17c87d,
-    0x55d638c947bcb76b,
-    0xa45a63be56a30732,
-    0x03a7620976201ed5,
-    0x31a0fbab81c9fb32,
-    0xd9959a39b473c1a1,
-    0x9a5f783f1ab2ea98,
+    0xad0b9c90120e2d7f,
+    0xba186adde7b40768,
+    0xab7fe4ab9bf1ed89,
+    0x2acbfd971c11be2c,
+    0xeb904cc7a4732577,
+    0x0d78a763fe8e3702,
+    0x072085b892bbf180,
+    0x28d6aa48a3190f32,
+    0x39103b159a6768f2,
+    0x312ff4030f510142,
+    0xe81a01328da999ff,
+    0x3e9bea0325dcdd65,
     0x1b67203af7b2942b,
     0x2a6d3bb79643b88d,
     0x695aaa531e2ec98f,

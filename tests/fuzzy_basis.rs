@@ -200,3 +200,214 @@ fn lane_basis_matches_the_scalar_basis() {
     assert!(worst <= 4.0 * f32::EPSILON as f64, "worst |Δξ| = {worst:e}");
     println!("lanes vs scalar f32 basis: worst |Δξ| = {worst:.1e}");
 }
+
+// ---------------------------------------------------------------------------------------
+// Issue 16: the factorized basis of equally spaced sets (`fuzzy_basis_equal`, one exp).
+
+use afsmc::control::{fuzzy_basis_equal, fuzzy_weights, Gains, FZ_DELTA2_MAX};
+use afsmc::model::ArmParams;
+
+/// The paper's gains with width `sigma` and centres `scale ×` the defaults.
+fn spec(sigma: f64, scale: f64) -> GainSpec {
+    let mut g = GainSpec::paper_defaults();
+    g.sigma = sigma;
+    g.centres = g.centres.map(|c| c * scale);
+    g
+}
+
+fn gains<T: Real>(g: &GainSpec) -> Gains<T> {
+    g.to(ArmParams::paper().dyn_coeffs().to())
+}
+
+/// The definition, eq. 20, in f64 without any rearrangement: `μ_l / Σ μ` of the Gaussians
+/// (only where they do not underflow).
+fn exact(s: f64, centres: &[f64; NSETS], sigma: f64) -> [f64; NSETS] {
+    let mu = centres.map(|c| (-((s - c) / sigma).powi(2)).exp());
+    let sum: f64 = mu.iter().sum();
+    mu.map(|m| m / sum)
+}
+
+#[test]
+fn which_basis_a_controller_uses() {
+    // Equally spaced with (h/σ)² ≤ 4: the factorized path; otherwise the general softmax.
+    assert_eq!(GainSpec::paper_defaults().equal_spacing(), Some(0.02));
+    assert!(spec(0.01, 1.0).equal_spacing().is_some()); // δ = 2, the edge
+    assert_eq!(spec(0.0099, 1.0).equal_spacing(), None); // δ² = 4.08 > FZ_DELTA2_MAX
+    assert!(spec(0.08, 0.5).equal_spacing().is_some()); // δ = 1/8
+    let mut uneven = GainSpec::paper_defaults();
+    uneven.centres = [-0.05, -0.02, 0.0, 0.02, 0.04];
+    assert_eq!(uneven.equal_spacing(), None);
+    let liu = [-1.0, -0.5, 0.0, 0.5, 1.0].map(|x| x * std::f64::consts::PI / 6.0);
+    let mut g = GainSpec::paper_defaults();
+    g.centres = liu;
+    g.sigma = std::f64::consts::PI / 12.0;
+    assert!(g.equal_spacing().is_some(), "π/6 steps are equal to 1e-9 h");
+    assert_eq!(gains::<f64>(&GainSpec::paper_defaults()).fz_fast, 1.0);
+    assert_eq!(gains::<f64>(&uneven).fz_fast, 0.0);
+    // The constants: δ = 1 for the paper's sets.
+    let g = gains::<f64>(&GainSpec::paper_defaults());
+    assert!((g.fz_rate - 2.0 * 0.02 / (0.02 * 0.02)).abs() < 1e-9);
+    assert!((g.fz_c1 - 3f64.exp()).abs() < 1e-12 && (g.fz_c2 - 4f64.exp()).abs() < 1e-12);
+    let _ = FZ_DELTA2_MAX;
+}
+
+#[test]
+fn equal_basis_is_the_gaussian_ratio_in_f64() {
+    // Against the definition over the span ± 8σ, for δ from 1/8 to 2: the factorization is
+    // exact algebra, so only rounding (and the flushed weights, < 2e-12) remain.
+    let mut worst = 0.0f64;
+    for (sigma, scale) in [
+        (0.02, 1.0),
+        (0.01, 1.0),
+        (0.08, 0.5),
+        (0.03, 2.0),
+        (0.013, 1.0),
+    ] {
+        let g = spec(sigma, scale);
+        let g64 = gains::<f64>(&g);
+        assert_eq!(g64.fz_fast, 1.0);
+        let lo = g.centres[0] - 8.0 * sigma;
+        let hi = g.centres[NSETS - 1] + 8.0 * sigma;
+        for i in 0..=20_000 {
+            let s = lo + (hi - lo) * i as f64 / 20_000.0;
+            let want = exact(s, &g.centres, sigma);
+            let got = fuzzy_weights(s, &g64);
+            let general = fuzzy_basis(s, &g64.centres, g64.inv_sigma);
+            for l in 0..NSETS {
+                let d = (got[l] - want[l]).abs();
+                worst = worst.max(d);
+                assert!(d <= 1e-11, "σ={sigma} s={s}: {got:?} vs {want:?}");
+                assert!((general[l] - want[l]).abs() <= 1e-11);
+            }
+        }
+    }
+    println!("equal-spacing basis vs the Gaussian ratio (f64): worst |Δξ| = {worst:.1e}");
+}
+
+#[test]
+fn equal_basis_in_f32_and_lanes() {
+    use afsmc::real::{f32x16, f32x8};
+    let g = GainSpec::paper_defaults();
+    let g32 = gains::<f32>(&g);
+    let g8 = gains::<f32x8>(&g);
+    let g16 = gains::<f32x16>(&g);
+    let mut s: Vec<f32> = (0..=8000).map(|i| -0.25 + i as f32 * 6.25e-5).collect();
+    s.extend([1.0, -1.0, 1e6, -1e30, f32::MAX, -f32::MAX, 0.011, -0.0, 0.0]);
+    while s.len() % 16 != 0 {
+        s.push(0.0);
+    }
+    let (mut w32, mut wl) = (0.0f64, 0.0f64);
+    for chunk in s.chunks(16) {
+        let x16 = fuzzy_weights(pack16(chunk), &g16);
+        let lo: [f32; 8] = chunk[..8].try_into().unwrap();
+        let hi: [f32; 8] = chunk[8..].try_into().unwrap();
+        let x8 = [
+            fuzzy_weights(f32x8::from(lo), &g8),
+            fuzzy_weights(f32x8::from(hi), &g8),
+        ];
+        for (l, &x) in chunk.iter().enumerate() {
+            let sc = fuzzy_weights(x, &g32);
+            let want = exact(x as f64, &g.centres, g.sigma);
+            let sum: f32 = sc.iter().sum();
+            assert!((sum - 1.0).abs() <= 4.0 * f32::EPSILON, "Σξ({x}) = {sum}");
+            for j in 0..NSETS {
+                // f32x8 and f32x16: the same bits (same polynomial, same order).
+                assert_eq!(
+                    x16[j].to_array()[l].to_bits(),
+                    x8[l / 8][j].to_array()[l % 8].to_bits(),
+                    "widths differ at s = {x}"
+                );
+                wl = wl.max((x16[j].lane(l) - sc[j] as f64).abs());
+                if want[j].is_finite() && x.abs() < 1.0 {
+                    w32 = w32.max((sc[j] as f64 - want[j]).abs());
+                }
+            }
+        }
+    }
+    assert!(
+        w32 <= 4.0 * f32::EPSILON as f64,
+        "f32 vs definition {w32:e}"
+    );
+    assert!(wl <= 4.0 * f32::EPSILON as f64, "lanes vs scalar {wl:e}");
+    println!("equal-spacing basis: f32 vs definition {w32:.1e}, lanes vs scalar f32 {wl:.1e}");
+}
+
+#[test]
+fn equal_basis_far_from_the_centres_and_at_the_middle() {
+    let g = GainSpec::paper_defaults();
+    let g64 = gains::<f64>(&g);
+    let g32 = gains::<f32>(&g);
+    // Beyond the span the end set on the side of s takes all the weight (no 0/0: W_0 = 1).
+    for s in [1.0, 1e3, 1e6, 1e300, f64::MAX] {
+        let p = fuzzy_weights(s, &g64);
+        let n = fuzzy_weights(-s, &g64);
+        assert_eq!((p[NSETS - 1], n[0]), (1.0, 1.0), "s = ±{s}: {p:?} {n:?}");
+    }
+    for s in [1.0f32, 1e6, 1e30, f32::MAX] {
+        let p = fuzzy_weights(s, &g32);
+        let n = fuzzy_weights(-s, &g32);
+        assert_eq!((p[NSETS - 1], n[0]), (1.0, 1.0), "s = ±{s}: {p:?} {n:?}");
+    }
+    // Mirror images of s give mirrored weights to the bit; at α_ZO they are symmetric.
+    for s in [0.003f64, 0.011, 0.02, 0.037, 0.09] {
+        let p = fuzzy_weights(s, &g64);
+        let n = fuzzy_weights(-s, &g64);
+        for l in 0..NSETS {
+            assert_eq!(p[l].to_bits(), n[NSETS - 1 - l].to_bits(), "s = ±{s}");
+        }
+    }
+    let at = fuzzy_basis_equal(0.0, 0.0, g64.fz_rate, g64.fz_c1, g64.fz_c2);
+    let e = (-1f64).exp();
+    let e4 = (-4f64).exp();
+    let sum = 1.0 + 2.0 * e + 2.0 * e4;
+    let want = [e4 / sum, e / sum, 1.0 / sum, e / sum, e4 / sum];
+    for l in 0..NSETS {
+        assert!((at[l] - want[l]).abs() < 1e-15, "{at:?} vs {want:?}");
+    }
+    // NaN in, NaN out (a diverging plant is caught by the step, not hidden here).
+    assert!(fuzzy_weights(f64::NAN, &g64).iter().all(|x| x.is_nan()));
+}
+
+#[test]
+fn a_pack_mixing_both_bases_keeps_each_lanes_bits() {
+    use afsmc::real::{f32x16, f32x8};
+    // Lanes 0..8 use the factorized basis (the paper's sets), lanes 8..16 the general one
+    // (σ = 0.008: δ² = 6.25 > 4). Each lane of the mixed f32x16 pack has the bits of the
+    // f32x8 pack that holds only its kind, and the general lanes the bits of `fuzzy_basis`.
+    let fast = GainSpec::paper_defaults();
+    let slow = spec(0.008, 1.0);
+    assert_eq!(slow.equal_spacing(), None);
+    let (f8, s8) = (gains::<f32x8>(&fast), gains::<f32x8>(&slow));
+    let mut m16 = gains::<f32x16>(&fast);
+    let both = |a: f64, b: f64| {
+        let v: Vec<f64> = (0..16).map(|l| if l < 8 { a } else { b }).collect();
+        f32x16::from_lanes(&v)
+    };
+    let (gf, gs) = (gains::<f64>(&fast), gains::<f64>(&slow));
+    m16.inv_sigma = both(gf.inv_sigma, gs.inv_sigma);
+    m16.fz_fast = both(gf.fz_fast, gs.fz_fast);
+    m16.fz_rate = both(gf.fz_rate, gs.fz_rate);
+    m16.fz_c1 = both(gf.fz_c1, gs.fz_c1);
+    m16.fz_c2 = both(gf.fz_c2, gs.fz_c2);
+    for i in 0..500 {
+        let x: Vec<f32> = (0..16)
+            .map(|l| -0.1 + (i * 16 + l) as f32 * 2.5e-5)
+            .collect();
+        let mixed = fuzzy_weights(pack16(&x), &m16);
+        let lo = fuzzy_weights(f32x8::from(<[f32; 8]>::try_from(&x[..8]).unwrap()), &f8);
+        let hi = fuzzy_weights(f32x8::from(<[f32; 8]>::try_from(&x[8..]).unwrap()), &s8);
+        let general = fuzzy_basis(
+            f32x8::from(<[f32; 8]>::try_from(&x[8..]).unwrap()),
+            &s8.centres,
+            s8.inv_sigma,
+        );
+        for j in 0..NSETS {
+            let m = mixed[j].to_array();
+            for l in 0..8 {
+                assert_eq!(m[l].to_bits(), lo[j].to_array()[l].to_bits());
+                assert_eq!(m[8 + l].to_bits(), hi[j].to_array()[l].to_bits());
+                assert_eq!(m[8 + l].to_bits(), general[j].to_array()[l].to_bits());
+            }
+        }
+    }
+}

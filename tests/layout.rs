@@ -85,7 +85,9 @@ fn gains_layout() {
         "Gains",
         size_of::<Gains<f32>>(),
         fields!(Gains<f32>; model, lambda, a, k, centres, inv_sigma, theta0, eta, gamma, eps,
-            mu0),
+            mu0,
+            // issue 16: equally spaced sets
+            fz_fast, fz_rate, fz_c1, fz_c2),
     );
 }
 

@@ -735,7 +735,12 @@ fn digital_parity_noise_and_velocity() {
         d.noise_q = [1e-4, 1e-4];
         d.noise_qd = [1e-2, 1e-2];
     });
-    digital_parity("noise on q and q̇", &b, 1e-5);
+    // Noise makes the peaks (|ė|max, |τ|max) the most sensitive values of the suite. Seeds
+    // 23..=30, both fuzzy bases (issue 16; the general one forced by moving a centre 1e-7):
+    // worst 2.7e-6..1.32e-5 with the factorized basis, 3.5e-6..1.38e-5 with the general
+    // softmax (over 1e-5 in 4 of 8 seeds, the factorized in 2 of 8): the bound of 1e-5 held
+    // for seed 23 by chance (6.0e-6 before, 1.32e-5 after the basis changed), so 2e-5.
+    digital_parity("noise on q and q̇", &b, 2e-5);
     let b = digital_batch(24, |_, d| {
         d.velocity = afsmc::model::digital::VelocityEstimate::Difference;
         d.vel_cutoff = 400.0;
@@ -863,4 +868,47 @@ fn sobol_indices_are_the_same_on_both_backends() {
         }
     }
     assert!(worst < 2e-3, "largest index difference {worst:e}");
+}
+
+// ---------------------------------------------------------------------------------------
+// Issue 16: the two fuzzy bases side by side.
+
+/// Per-plant controllers of which every third has σ = 0.008 (δ² = 6.25: the general softmax
+/// basis) and the others the factorized basis of equally spaced sets: the WGSL `fuzzy_weights`
+/// branch against the CPU's per-lane select, and the SIMD widths against each other.
+#[test]
+fn parity_mixed_fuzzy_bases() {
+    let mut b = batch(ControllerKind::Afsmc, Mode::Continuous, 0.5, 21, true);
+    for (i, c) in b.controllers.iter_mut().enumerate() {
+        if i % 3 == 0 {
+            c.gains.sigma = 0.008;
+            assert_eq!(c.gains.equal_spacing(), None);
+        } else {
+            assert!(c.gains.equal_spacing().is_some());
+        }
+    }
+    let c = run_cpu(&b, Precision::F32);
+    identical(
+        "mixed bases: f32x8 vs f32x16",
+        &run_cpu(&b, Precision::F32x8),
+        &run_cpu(&b, Precision::F32x16),
+    );
+    compare(
+        "mixed bases: f32x16 vs cpu-f32",
+        &b,
+        &run_cpu(&b, Precision::F32x16),
+        &c,
+        1e-4,
+    );
+    compare(
+        "mixed bases: cpu-f32 vs f64",
+        &b,
+        &c,
+        &run_cpu(&b, Precision::F64),
+        1e-4,
+    );
+    if let Some(ctx) = gpu() {
+        let g = run_gpu(&ctx, &b, &GpuOptions::default());
+        compare("mixed bases: gpu vs cpu-f32", &b, &g, &c, 1e-5);
+    }
 }

@@ -218,22 +218,24 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// issues 10–15, where issue 11 added the saturation metrics to `Metrics`: the bit-identity
 /// of every pre-existing metric to f86a973 is then held by `tests/digital.rs`'s goldens
 /// (checked against f86a973's values at that merge, with issue 10's t = 0 seeding off).
+/// Re-minted for issue 16 (the factorized fuzzy basis rounds differently); with that basis
+/// switched off (`fz_fast = 0`) the tree reproduced the previous 12 values exactly.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0x8943c6ca7dc636ac,
-        0x9fdb86498182e7ca,
-        0x63e0b1d142b3e1c6,
-        0xfe5752c5f59d5d66,
-        0xabda2e81d481d306,
-        0x78e34f2938f55759,
-        0x5b64b3ad6aea5617,
-        0x1db95422eb4ecc66,
-        0xbf1b70af48b98e17,
-        0xa09d221c8a302ebe,
-        0x15a927f1b970a5f0,
-        0xda8a07536e7f0c7f,
+        0x46456bc93cf1c508,
+        0x39743a65b1b4f124,
+        0x2a34b4596bbc0c99,
+        0xcabf44c9de536673,
+        0x52898809cdd49270,
+        0x6826fea3f0e21242,
+        0xcdd309ef30cdb952,
+        0x4ab49bb405ded301,
+        0x523fb12bb70810f4,
+        0x68adef89281c0205,
+        0xab436eaa67d4718c,
+        0x7d9ce4afa817a6f7,
     ];
     let mut want = golden.iter();
     for (name, src) in [

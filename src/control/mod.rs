@@ -128,6 +128,16 @@ impl GainSpec {
     pub fn to<T: Real>(&self, model: Dyn<T>) -> Gains<T> {
         let c2 = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
         let c5 = |x: [f64; NSETS]| x.map(T::c);
+        // The factorized basis where the sets allow it (harmless placeholders otherwise:
+        // a mixed SIMD pack computes both bases and keeps the general one for those lanes).
+        let (fast, rate, d2) = match self.equal_spacing() {
+            Some(h) => (
+                1.0,
+                2.0 * h / (self.sigma * self.sigma),
+                (h / self.sigma).powi(2),
+            ),
+            None => (0.0, 0.0, 0.0),
+        };
         Gains {
             model,
             lambda: c2(self.lambda),
@@ -140,7 +150,22 @@ impl GainSpec {
             gamma: T::c(self.gamma),
             eps: T::c(self.eps),
             mu0: T::c(self.mu0),
+            fz_fast: T::c(fast),
+            fz_rate: T::c(rate),
+            fz_c1: T::c((3.0 * d2).exp()),
+            fz_c2: T::c((4.0 * d2).exp()),
         }
+    }
+
+    /// The spacing `h` of the centres when [`fuzzy_basis_equal`] applies to this controller:
+    /// the five centres equally spaced (to 10⁻⁹ h) and `(h/σ)² ≤` [`FZ_DELTA2_MAX`]. `None`
+    /// sends the law to the general softmax [`fuzzy_basis`].
+    pub fn equal_spacing(&self) -> Option<f64> {
+        let c = &self.centres;
+        let h = (c[NSETS - 1] - c[0]) / (NSETS - 1) as f64;
+        let even = c.windows(2).all(|w| ((w[1] - w[0]) - h).abs() <= 1e-9 * h);
+        let d2 = (h / self.sigma).powi(2);
+        (h > 0.0 && even && d2 <= FZ_DELTA2_MAX).then_some(h)
     }
 
     /// Check that every value is usable; the error names the field.
@@ -216,7 +241,7 @@ impl GainSpec {
         let h = (hi - lo) / n as f64;
         let mut slope = 0.0f64;
         for th in &g.theta0 {
-            let k = |s: f64| dot5(&fuzzy_basis(s, &g.centres, g.inv_sigma), th);
+            let k = |s: f64| dot5(&fuzzy_weights(s, &g), th);
             for i in 0..n {
                 let s = lo + i as f64 * h;
                 slope = slope.max(((k(s + h) - k(s)) / h).abs());
@@ -251,6 +276,15 @@ pub struct Gains<T> {
     pub gamma: T,
     pub eps: T,
     pub mu0: T,
+    // --- Equally spaced sets (issue 16): the constants of [`fuzzy_basis_equal`], set by
+    // [`GainSpec::to`]. Twin: the same block at the end of `struct Gains` in the shader.
+    /// 1: the law uses [`fuzzy_basis_equal`]; 0: the general [`fuzzy_basis`].
+    pub fz_fast: T,
+    /// `2h/σ²` (`h` the spacing of the centres): `a = exp(−fz_rate |s − α_ZO|)`.
+    pub fz_rate: T,
+    /// `e^{3δ²}` and `e^{4δ²}`, `δ = h/σ`.
+    pub fz_c1: T,
+    pub fz_c2: T,
 }
 
 /// The adaptive states: fuzzy consequents θ per joint and the robust estimate μ̂.
@@ -327,6 +361,71 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
     w.map(|x| x * inv)
 }
 
+/// Largest `δ² = (h/σ)²` for which [`fuzzy_basis_equal`] is used: its constants stay below
+/// `e^{4δ²} = e^{16}` and the weights it flushes below `2⁻⁶² e^{4δ²} < 2·10⁻¹²` of the largest.
+pub const FZ_DELTA2_MAX: f64 = 4.0;
+/// [`fuzzy_basis_equal`] takes the powers `a², a³, a⁴` from `a` flushed to 0 below this
+/// (2⁻³¹), so that no product is subnormal.
+pub const FZ_FLUSH: f64 = 4.656_612_873_077_393e-10;
+
+/// [`fuzzy_basis`] for equally spaced centres `α_l = α_ZO + (l − 2) h` and one σ, from one
+/// exponential instead of five. With `u_l = (s − α_l)/σ`, `δ = h/σ` and `j` counted from the
+/// end set nearer to `s` (PM when `s ≥ α_ZO`, NM otherwise), the exponents relative to that
+/// end set, `u_end² − u_l²`, expand to `j·x + δ² j (4 − j)` with `x = −2δ |s − α_ZO|/σ ≤ 0`:
+///
+/// ```text
+/// ξ ∝ W_j = a^j C_j,  a = e^x = exp(−fz_rate |s − α_ZO|) ≤ 1,  C_j = e^{δ² j (4 − j)}
+///   (C_0 = C_4 = 1, C_1 = C_3 = fz_c1 = e^{3δ²}, C_2 = fz_c2 = e^{4δ²})
+/// ```
+///
+/// `a ≤ 1`, so no power overflows where the Gaussians would not, and the weights are never
+/// all 0 (`W_0 = 1`): no 0/0 beyond the span, where the limit (the end set) comes out by
+/// itself. The powers are taken from `a` flushed to 0 below [`FZ_FLUSH`]: `a⁴ ≥ 2⁻¹²⁴` stays
+/// normal (a subnormal product costs a micro-code assist per lane on x86), and what is
+/// dropped, `W_2 < 2⁻⁶² e^{4δ²}`, is below 2·10⁻¹² of `W_0` for `δ² ≤` [`FZ_DELTA2_MAX`].
+/// The sum is taken from the near end (`j = 0..4`), so the two mirror images of `s` give
+/// the same bits. Twin: `fuzzy_basis_equal` in the shader.
+#[inline(always)]
+pub fn fuzzy_basis_equal<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> [T; NSETS] {
+    let d = s - mid;
+    let a = (-(rate * d.abs())).exp_nonpos();
+    let ah = T::select(a.lt(T::c(FZ_FLUSH)), T::c(0.0), a);
+    let a2 = ah * ah;
+    let a3 = a2 * ah;
+    let w = [T::c(1.0), a * c1, a2 * c2, a3 * c1, a2 * a2];
+    let inv = T::c(1.0) / (w[0] + w[1] + w[2] + w[3] + w[4]);
+    let x = w.map(|v| v * inv);
+    let up = T::not(d.lt(T::c(0.0)));
+    [
+        T::select(up, x[4], x[0]),
+        T::select(up, x[3], x[1]),
+        x[2],
+        T::select(up, x[1], x[3]),
+        T::select(up, x[0], x[4]),
+    ]
+}
+
+/// The firing strengths the law uses: [`fuzzy_basis_equal`] for a controller whose sets allow
+/// it (`fz_fast`, decided once when the gains are built from the study), the general
+/// [`fuzzy_basis`] otherwise. The choice is uniform over a batch with one controller; a SIMD
+/// pack of per-plant controllers that mixes both computes both and selects per lane, so each
+/// lane gets the same bits at any width.
+/// Twin: `fuzzy_weights` in the shader.
+#[inline(always)]
+pub fn fuzzy_weights<T: Real>(s: T, g: &Gains<T>) -> [T; NSETS] {
+    let fast = g.fz_fast.gt(T::c(0.5));
+    let equal = || fuzzy_basis_equal(s, g.centres[2], g.fz_rate, g.fz_c1, g.fz_c2);
+    if T::all(fast) {
+        return equal();
+    }
+    let general = fuzzy_basis(s, &g.centres, g.inv_sigma);
+    if !T::any(fast) {
+        return general;
+    }
+    let f = equal();
+    std::array::from_fn(|l| T::select(fast, f[l], general[l]))
+}
+
 /// The control law at one instant. `pose` is `Pose::new(q)` of the measured `q`.
 /// Twin: `control_law` in the shader.
 // The argument list mirrors the WGSL twin's signature (no structs of references there).
@@ -361,7 +460,7 @@ pub fn control_law<T: Real>(
         }
         ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
             for i in 0..2 {
-                let xi = fuzzy_basis(s[i], &g.centres, g.inv_sigma);
+                let xi = fuzzy_weights(s[i], g);
                 k[i] = dot5(&xi, &ad.theta[i]);
                 let rate = g.eta * s[i];
                 dtheta[i] = xi.map(|x| rate * x);

@@ -651,8 +651,8 @@ fn trace_point<T: Real>(batch: &Batch, g64: &Gains<f64>, st: &State<T>, k: u64) 
     let rs = RefSample::<f64>::from_point(&r);
     let out = control_law(batch.kind, g64, &ad, &Pose::new(q), qd, e, ed, &rs);
     let xi = [
-        crate::control::fuzzy_basis(out.s[0], &g64.centres, g64.inv_sigma),
-        crate::control::fuzzy_basis(out.s[1], &g64.centres, g64.inv_sigma),
+        crate::control::fuzzy_weights(out.s[0], g64),
+        crate::control::fuzzy_weights(out.s[1], g64),
     ];
     let geo = &batch.geometry;
     TracePoint {
