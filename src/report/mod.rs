@@ -4,6 +4,7 @@
 //!   point and bar series, reference lines, legends, log and equal-aspect axes) rendered
 //!   to SVG strings and PNG bytes with a bundled font, plus builders for the common
 //!   figures of a robustness study (histogram, ECDF, scatter, tornado).
+//! - [`doc`]: the one document model of every report and its markdown and html renderers.
 //! - [`atomic`]: write a file so that a reader, or a run killed half-way, sees either no
 //!   file or the complete one.
 //! - [`provenance`]: version, commit, date, backend and command line of every report.
@@ -28,3 +29,5 @@ pub mod outdir;
 pub mod shard;
 // issue 15: the subset-simulation section of the study report.
 pub mod subset;
+// issue 10: the one document model (blocks, md and html renderers) of every report.
+pub mod doc;

@@ -22,6 +22,8 @@
 
 use crate::mc::{self, ControllerSummary, StudyRun, StudySummary, KEY_METRICS};
 use crate::report::atomic::write_atomic_str;
+// The document model and its two renderers (shared with reproduce and tune).
+use crate::report::doc::{push_pieces, render_html, render_md, Block, FigOut};
 use crate::report::plot::{self, Figure, Panel, Series, Style};
 use crate::report::provenance::Provenance;
 use crate::sim::{run_single, Mode, TracePoint};
@@ -539,33 +541,6 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
     s
 }
 
-// ------------------------------------------------------------------------ document model
-
-#[derive(Debug, Clone)]
-enum Block {
-    /// Heading level (1..=3), text, anchor id.
-    H(u8, String, String),
-    P(String),
-    /// A highlighted remark (diverged plants, missing statistics).
-    Note(String),
-    List(Vec<String>),
-    Table {
-        head: Vec<String>,
-        rows: Vec<Vec<String>>,
-    },
-    Code(String),
-    /// A figure by stem (`figures/{stem}.png|svg`).
-    Fig(String),
-    /// Collapsible (HTML) verbatim text.
-    Details(String, String),
-}
-
-struct FigOut {
-    caption: String,
-    svg: Option<String>,
-    error: Option<String>,
-}
-
 // ------------------------------------------------------------------------ figures
 
 struct FigPlan {
@@ -964,25 +939,6 @@ fn plant_section(toml: &str) -> String {
     let rest = &toml[start..];
     let end = rest[1..].find("\n[").map(|i| i + 1).unwrap_or(rest.len());
     rest[..end].trim_end().to_string()
-}
-
-/// A self-contained section's pieces as document blocks; figures through `fig` (which
-/// keeps only the rendered ones).
-fn push_pieces(
-    d: &mut Vec<Block>,
-    pieces: Vec<super::section::Piece>,
-    fig: &dyn Fn(&mut Vec<Block>, String),
-) {
-    use super::section::Piece;
-    for p in pieces {
-        match p {
-            Piece::Heading(l, t, id) => d.push(Block::H(l, t, id)),
-            Piece::Para(t) => d.push(Block::P(t)),
-            Piece::Note(t) => d.push(Block::Note(t)),
-            Piece::Table { head, rows } => d.push(Block::Table { head, rows }),
-            Piece::Figure(stem) => fig(d, stem),
-        }
-    }
 }
 
 fn build_doc(
@@ -1653,277 +1609,6 @@ fn corr_cell(s: &mc::Sensitivity, c: &crate::stats::Correlation, digits: usize) 
     }
 }
 
-fn md_cell(s: &str) -> String {
-    s.replace('|', "\\|").replace('\n', " ")
-}
-
-fn render_md(doc: &[Block], figs: &HashMap<String, FigOut>) -> String {
-    let mut s = String::new();
-    for b in doc {
-        match b {
-            Block::H(l, t, _) => {
-                let _ = writeln!(s, "{} {t}\n", "#".repeat(*l as usize));
-            }
-            Block::P(t) => {
-                let _ = writeln!(s, "{t}\n");
-            }
-            Block::Note(t) => {
-                let _ = writeln!(s, "> **Note.** {t}\n");
-            }
-            Block::List(items) => {
-                for i in items {
-                    let _ = writeln!(s, "- {i}");
-                }
-                s.push('\n');
-            }
-            Block::Table { head, rows } => {
-                let _ = writeln!(
-                    s,
-                    "| {} |",
-                    head.iter()
-                        .map(|h| md_cell(h))
-                        .collect::<Vec<_>>()
-                        .join(" | ")
-                );
-                let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
-                for r in rows {
-                    let _ = writeln!(
-                        s,
-                        "| {} |",
-                        r.iter().map(|c| md_cell(c)).collect::<Vec<_>>().join(" | ")
-                    );
-                }
-                s.push('\n');
-            }
-            Block::Code(t) => {
-                let _ = writeln!(s, "```toml\n{t}\n```\n");
-            }
-            Block::Details(title, t) => {
-                let _ = writeln!(s, "{title}:\n\n```toml\n{}\n```\n", t.trim_end());
-            }
-            Block::Fig(stem) => {
-                if let Some(f) = figs.get(stem) {
-                    if f.error.is_none() {
-                        let _ = writeln!(
-                            s,
-                            "![{}](figures/{stem}.png)\n\n*{}*\n",
-                            md_cell(&f.caption),
-                            f.caption
-                        );
-                    }
-                }
-            }
-        }
-    }
-    s
-}
-
-fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            _ => o.push(c),
-        }
-    }
-    o
-}
-
-/// Escaped text with `code` spans and *emphasis*. As in markdown, a `*` opens emphasis only
-/// when a non-space follows it and a later `*` preceded by a non-space closes it; any other
-/// `*` (a significance star such as `+0.27 *`) is kept as text.
-fn inline(s: &str) -> String {
-    let mut o = String::new();
-    for (i, part) in s.split('`').enumerate() {
-        if i % 2 == 1 {
-            let _ = write!(o, "<code>{}</code>", esc(part));
-        } else {
-            o.push_str(&emphasis(part));
-        }
-    }
-    o
-}
-
-/// `*x*` → `<em>x</em>` by the rule of [`inline`]; everything else escaped as text.
-fn emphasis(s: &str) -> String {
-    let c: Vec<char> = s.chars().collect();
-    let mut o = String::new();
-    let mut i = 0;
-    while i < c.len() {
-        if c[i] == '*'
-            && c.get(i + 1)
-                .is_some_and(|n| !n.is_whitespace() && *n != '*')
-        {
-            let close = (i + 2..c.len()).find(|&j| c[j] == '*' && !c[j - 1].is_whitespace());
-            if let Some(j) = close {
-                let inner: String = c[i + 1..j].iter().collect();
-                let _ = write!(o, "<em>{}</em>", esc(&inner));
-                i = j + 1;
-                continue;
-            }
-        }
-        o.push_str(&esc(&c[i].to_string()));
-        i += 1;
-    }
-    o
-}
-
-/// Make a plotters SVG document embeddable inline: drop the XML prolog and the namespace
-/// declarations (implicit for inline SVG in HTML), and let it scale with the page.
-fn inline_svg(svg: &str) -> String {
-    let mut s = svg.trim();
-    if s.starts_with("<?xml") {
-        if let Some(i) = s.find("?>") {
-            s = s[i + 2..].trim_start();
-        }
-    }
-    let mut out = s.to_string();
-    for attr in [
-        "xmlns=\"http://www.w3.org/2000/svg\"",
-        "xmlns:xlink=\"http://www.w3.org/1999/xlink\"",
-    ] {
-        out = out.replacen(attr, "", 1);
-    }
-    out
-}
-
-const CSS: &str = r#"
-:root { --fg:#1d2430; --muted:#5b6575; --line:#d8dde6; --bg:#ffffff; --alt:#f5f7fa; --accent:#1f77b4; --warn:#fff4e5; --warnline:#f0a030; }
-* { box-sizing: border-box; }
-body { margin:0; font-family: -apple-system, "Segoe UI", Roboto, "DejaVu Sans", Arial, sans-serif; color:var(--fg); background:var(--bg); line-height:1.5; }
-main { max-width: 1180px; margin: 0 auto; padding: 24px 28px 64px; }
-h1 { font-size: 1.9em; margin: 0.2em 0 0.4em; }
-h2 { font-size: 1.45em; margin-top: 2.2em; padding-bottom: 0.2em; border-bottom: 2px solid var(--line); }
-h3 { font-size: 1.15em; margin-top: 1.6em; color: var(--accent); }
-nav { background: var(--alt); border: 1px solid var(--line); border-radius: 6px; padding: 10px 18px; margin: 1em 0; }
-nav ul { margin: 0.3em 0; padding-left: 1.2em; columns: 2; }
-nav a, a { color: var(--accent); text-decoration: none; }
-.table-wrap { max-width: 100%; overflow-x: auto; margin: 0.8em 0 1.2em; }
-table { border-collapse: collapse; font-size: 0.92em; }
-th, td { border: 1px solid var(--line); padding: 4px 9px; text-align: right; white-space: nowrap; }
-th { background: #e9eef5; text-align: center; }
-td:first-child, th:first-child { text-align: left; }
-tr:nth-child(even) td { background: var(--alt); }
-table.kv td { text-align: left; white-space: normal; }
-table.kv td:first-child { font-weight: 600; white-space: nowrap; }
-code { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 0.92em; background: #eef1f5; padding: 0 3px; border-radius: 3px; }
-pre { background: var(--alt); border: 1px solid var(--line); border-radius: 6px; padding: 10px 14px; overflow-x: auto; font-size: 0.85em; }
-pre code { background: none; padding: 0; }
-.note { background: var(--warn); border-left: 4px solid var(--warnline); padding: 8px 14px; margin: 1em 0; border-radius: 4px; }
-figure { margin: 1.2em 0 1.8em; }
-figure svg { width: 100%; height: auto; border: 1px solid var(--line); border-radius: 4px; }
-figcaption { color: var(--muted); font-size: 0.9em; margin-top: 0.3em; }
-details summary { cursor: pointer; color: var(--accent); }
-"#;
-
-fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -> String {
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n",
-        esc(title)
-    );
-    // Table of contents after the first heading (and description).
-    let toc: Vec<(String, String)> = doc
-        .iter()
-        .filter_map(|b| match b {
-            Block::H(2, t, id) => Some((t.clone(), id.clone())),
-            _ => None,
-        })
-        .collect();
-    let mut toc_done = false;
-    for b in doc {
-        if let Block::H(2, _, _) = b {
-            if !toc_done {
-                s.push_str("<nav><strong>Contents</strong><ul>\n");
-                for (t, id) in &toc {
-                    let _ = writeln!(s, "<li><a href=\"#{}\">{}</a></li>", esc(id), inline(t));
-                }
-                s.push_str("</ul></nav>\n");
-                toc_done = true;
-            }
-        }
-        match b {
-            Block::H(l, t, id) => {
-                let _ = writeln!(s, "<h{l} id=\"{}\">{}</h{l}>", esc(id), inline(t));
-            }
-            Block::P(t) => {
-                let _ = writeln!(s, "<p>{}</p>", inline(t));
-            }
-            Block::Note(t) => {
-                let _ = writeln!(
-                    s,
-                    "<div class=\"note\"><strong>Note.</strong> {}</div>",
-                    inline(t)
-                );
-            }
-            Block::List(items) => {
-                s.push_str("<ul>\n");
-                for i in items {
-                    let _ = writeln!(s, "<li>{}</li>", inline(i));
-                }
-                s.push_str("</ul>\n");
-            }
-            Block::Table { head, rows } => {
-                let kv = head.iter().all(|h| h.is_empty());
-                // Wrapped so that a table wider than the page scrolls within itself.
-                s.push_str(if kv {
-                    "<div class=\"table-wrap\"><table class=\"kv\">\n"
-                } else {
-                    "<div class=\"table-wrap\"><table>\n<thead><tr>"
-                });
-                if !kv {
-                    for h in head {
-                        let _ = write!(s, "<th>{}</th>", inline(h));
-                    }
-                    s.push_str("</tr></thead>\n");
-                }
-                s.push_str("<tbody>\n");
-                for r in rows {
-                    s.push_str("<tr>");
-                    for c in r {
-                        let _ = write!(s, "<td>{}</td>", inline(c));
-                    }
-                    s.push_str("</tr>\n");
-                }
-                s.push_str("</tbody></table></div>\n");
-            }
-            Block::Code(t) => {
-                let _ = writeln!(s, "<pre><code>{}</code></pre>", esc(t));
-            }
-            Block::Details(title, t) => {
-                let _ = writeln!(
-                    s,
-                    "<details><summary>{}</summary><pre><code>{}</code></pre></details>",
-                    esc(title),
-                    esc(t.trim_end())
-                );
-            }
-            Block::Fig(stem) => {
-                if let Some(FigOut {
-                    caption,
-                    svg: Some(svg),
-                    ..
-                }) = figs.get(stem)
-                {
-                    let _ = writeln!(
-                        s,
-                        "<figure id=\"fig-{}\">\n{}\n<figcaption>{}</figcaption>\n</figure>",
-                        esc(stem),
-                        inline_svg(svg),
-                        inline(caption)
-                    );
-                }
-            }
-        }
-    }
-    s.push_str("</main>\n</body>\n</html>\n");
-    s
-}
-
 // ------------------------------------------------------------------------ summary.json
 
 #[derive(Serialize)]
@@ -2198,6 +1883,7 @@ pub fn write_all(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::report::doc::inline_svg;
     use crate::sim::cpu::{CpuBackend, Precision};
 
     const TWO: &str = r#"
@@ -2644,32 +2330,6 @@ max = 1000.0
         std::fs::remove_dir_all(&out).ok();
     }
 
-    /// The text a reader sees in an html document: no style, no svg, no tags, entities
-    /// decoded.
-    fn visible_text(html: &str) -> String {
-        let mut h = html.to_string();
-        for (open, close) in [("<style", "</style>"), ("<svg", "</svg>")] {
-            while let Some(a) = h.find(open) {
-                let b = h[a..].find(close).map_or(h.len(), |b| a + b + close.len());
-                h.replace_range(a..b, " ");
-            }
-        }
-        let mut out = String::new();
-        let mut in_tag = false;
-        for c in h.chars() {
-            match c {
-                '<' => in_tag = true,
-                '>' if in_tag => in_tag = false,
-                _ if !in_tag => out.push(c),
-                _ => {}
-            }
-        }
-        out.replace("&lt;", "<")
-            .replace("&gt;", ">")
-            .replace("&quot;", "\"")
-            .replace("&amp;", "&")
-    }
-
     #[test]
     fn html_keeps_every_character_of_the_markdown_tables() {
         let (study, run, summary) = run(TWO);
@@ -2677,39 +2337,17 @@ max = 1000.0
         write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         let html = std::fs::read_to_string(out.join("report.html")).unwrap();
-        let text = visible_text(&html);
-        let mut checked = 0;
-        let mut starred = 0;
-        for line in md
-            .lines()
-            .filter(|l| l.starts_with("| ") && !l.contains("---|"))
-        {
-            let inner = line.trim_start_matches("| ").trim_end_matches(" |");
-            for cell in inner.split(" | ") {
-                // Code spans render as their text; a `*x*` pair is emphasis (markup, not text).
-                let cell = cell.replace('`', "").replace("\\|", "|");
-                if cell.matches('*').count() >= 2 {
-                    continue;
-                }
-                starred += cell.contains('*') as usize;
-                checked += 1;
-                assert!(
-                    text.contains(&cell),
-                    "html lost characters of the cell {cell:?}"
-                );
-            }
-        }
-        assert!(checked > 100, "only {checked} cells checked");
+        // The check every command's report gets (report::doc::check): every table cell
+        // in the html, tables in scrolling wrappers, self-contained, every figure inline.
+        let c = crate::report::doc::check::report_problems(&md, &html);
+        assert!(c.problems.is_empty(), "{:#?}", c.problems);
+        assert!(c.cells > 100, "only {} cells checked", c.cells);
         // The significance stars of the sensitivity table are among them.
         assert!(
-            starred > 0,
+            c.starred > 0,
             "no starred cell in the report: the test proves nothing"
         );
-        // Every table sits in a scrolling wrapper.
-        assert_eq!(
-            html.matches("<table").count(),
-            html.matches("<div class=\"table-wrap\"><table").count()
-        );
+        assert!(c.figures >= 8, "{} figures", c.figures);
         std::fs::remove_dir_all(&out).ok();
     }
 
