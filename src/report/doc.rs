@@ -74,6 +74,14 @@ pub fn push_pieces(d: &mut Vec<Block>, pieces: Vec<Piece>, fig: &dyn Fn(&mut Vec
     }
 }
 
+/// A two-column key–value table (no header row; the html gives it the `kv` style).
+pub fn kv_table(rows: Vec<(String, String)>) -> Block {
+    Block::Table {
+        head: vec![String::new(), String::new()],
+        rows: rows.into_iter().map(|(k, v)| vec![k, v]).collect(),
+    }
+}
+
 pub fn md_cell(s: &str) -> String {
     s.replace('|', "\\|").replace('\n', " ")
 }

@@ -5,14 +5,17 @@
 //! differ only in kind and fixed gain K: `afsmc`, `smc-fuzzy`, `smc-fixed` with K = 2, 15,
 //! 100. Each runs on the nominal plant in f64, in continuous mode (the paper's ODE reading,
 //! traced for the figures) and as a digital controller sampled at a given rate (metrics
-//! only, for the chattering table). [`reproduce`] writes `report.md`, `summary.json`,
-//! `study.resolved.toml` and `figures/`; [`check_step`] is the step-size self-check (the
+//! only, for the chattering table). [`reproduce`] writes `report.md` and a self-contained
+//! `report.html` (one document, report/doc.rs), `summary.json`, `study.resolved.toml` and
+//! `figures/`, as one set swapped in at the end (report/outdir.rs); [`check_step`] is the step-size self-check (the
 //! same samples at `dt` and `dt/2`).
 //!
 //! Nothing here is tuned toward the paper: every number in the report comes from the runs,
 //! and the paper's Table 3 is only printed beside ours.
 
 use super::atomic::write_atomic_str;
+use super::doc::{kv_table, render_html, render_md, Block, FigOut};
+use super::outdir::Staged;
 use super::plot::{self, Figure, Panel, Series, Style};
 use crate::control::{fuzzy_basis, ControllerKind, GainSpec, NSETS};
 use crate::model::Gravity;
@@ -22,6 +25,7 @@ use crate::study::{NamedController, Study};
 use anyhow::{anyhow, bail, Context};
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
@@ -794,8 +798,37 @@ fn chattering_verdict(runs: &[Run], mode: RunMode) -> Verdict {
     }
 }
 
+/// A table block from a header and rows of cells.
+fn table(head: &[&str], rows: Vec<Vec<String>>) -> Block {
+    Block::Table {
+        head: head.iter().map(|h| h.to_string()).collect(),
+        rows,
+    }
+}
+
+/// A level-2 heading with its anchor.
+fn h2(d: &mut Vec<Block>, text: &str, id: &str) {
+    d.push(Block::H(2, text.into(), id.into()));
+}
+
+/// The captions of [`FIGURE_STEMS`], in the same order.
+const FIGURE_CAPTIONS: [&str; 10] = [
+    "Fig. 3 — fuzzy memberships μ_l(s), normalized ξ_l(s), and the range of s visited",
+    "Fig. 4 — switching term k_i(t), robust estimate μ̂(t), consequents θ_ZO, θ_PS (afsmc)",
+    "Figs. 5–6 — control input of links 1 and 2, smc-fixed K = 2, 15, 100",
+    "Figs. 7–8 — control input of links 1 and 2, afsmc and smc-fuzzy",
+    "Fig. 9 — joint position tracking (afsmc)",
+    "Fig. 10 — joint position error, mrad (afsmc)",
+    "Fig. 11 — joint velocity tracking (afsmc)",
+    "Fig. 12 — joint velocity error, mrad/s (afsmc)",
+    "Fig. 13 — end-effector path vs reference, and ‖x − x_d‖ in mm (afsmc)",
+    "Fig. 14 — arm poses over one period of the path (afsmc)",
+];
+
+/// The report's document (sections 1–4: what was run, Table 3, tracking, chattering, the
+/// fuzzy sets, the differences and the figures), rendered to report.md and report.html.
 #[allow(clippy::too_many_arguments)]
-fn report_md(
+fn report_doc(
     study: &Study,
     cont_study: &Study,
     samp_study: &Study,
@@ -804,8 +837,8 @@ fn report_md(
     runs: &[Run],
     fire: &Firing,
     verdicts: &[(RunMode, Verdict)],
-) -> String {
-    let mut s = String::new();
+) -> Vec<Block> {
+    let mut d: Vec<Block> = Vec::new();
     let cont: Vec<&Run> = runs
         .iter()
         .filter(|r| r.mode == RunMode::Continuous)
@@ -826,160 +859,178 @@ fn report_md(
         )
     };
 
-    let _ = writeln!(s, "# Reproduction of the paper's simulation (section 4)\n");
-    let _ = writeln!(
-        s,
+    d.push(Block::H(
+        1,
+        "Reproduction of the paper's simulation (section 4)".into(),
+        "top".into(),
+    ));
+    d.push(Block::P(format!(
         "Study **{}** — {}. Paper: *Adaptive Fuzzy Sliding Mode and Robust Tracking Control for \
          Manipulators with Uncertain Dynamics*, section 4, Figures 3–14 and Table 3. Every number \
          below comes from the runs of this report; the paper's values are printed beside ours, \
-         never used to tune anything.\n",
+         never used to tune anything.",
         study.name, study.description
-    );
+    )));
 
     // ---- what was run
-    let _ = writeln!(s, "## What was run\n");
-    let _ = writeln!(s, "| setting | value |\n|---|---|");
-    let _ = writeln!(
-        s,
-        "| horizon | {} s ({} steps) |",
-        num(study.sim.horizon),
-        study.sim.steps
-    );
-    let _ = writeln!(s, "| step dt | {} s (fixed step) |", num(dt));
-    let _ = writeln!(
-        s,
-        "| solver | classical RK4, f64, on the deviation state (e, ė) from the reference |"
-    );
-    let _ = writeln!(
-        s,
-        "| continuous mode | the law evaluated in every RK4 stage (the paper's ODE); applied torque = RK4-weighted (τ₁+2τ₂+2τ₃+τ₄)/6 per step; traced every {} steps ({} s) for the figures |",
-        study.trace_every,
-        sig(study.trace_every as f64 * dt, 3)
-    );
-    let _ = writeln!(
-        s,
-        "| sampled mode | digital controller at {} Hz (every {} plant steps), zero-order hold, adaptive states updated at that rate (forward Euler); metrics only |",
-        num(rate),
-        every
-    );
-    let _ = writeln!(
-        s,
-        "| plant | nominal: m = ({}, {}) kg, l = ({}, {}) m, s = ({}, {}) m, I = ({}, {}) kg·m², g = {} m/s², payload {} kg, viscous ({}, {}), Coulomb ({}, {}), gravity = {} |",
-        num(plant.arm.m1), num(plant.arm.m2), num(plant.arm.l1), num(plant.arm.l2),
-        num(plant.arm.s1), num(plant.arm.s2), num(plant.arm.i1), num(plant.arm.i2),
-        num(plant.arm.g), num(plant.arm.payload), num(plant.viscous[0]), num(plant.viscous[1]),
-        num(plant.coulomb[0]), num(plant.coulomb[1]),
-        match plant.arm.gravity { Gravity::Physical => "physical", Gravity::PaperEq31 => "paper-eq31 (printed)" }
-    );
-    let _ = writeln!(
-        s,
-        "| disturbance | d_i = {}·sin(2π({}·t + {})), {}·sin(2π({}·t + {})) N·m (paper: sin πt, sin 2πt) |",
-        num(plant.dist_amp[0]), num(plant.dist_freq[0]), num(plant.dist_phase[0]),
-        num(plant.dist_amp[1]), num(plant.dist_freq[1]), num(plant.dist_phase[1])
-    );
-    let _ = writeln!(
-        s,
-        "| initial error | e(0) = ({}, {}) rad, ė(0) = 0 |",
-        num(plant.e0[0]),
-        num(plant.e0[1])
-    );
+    h2(&mut d, "What was run", "run");
     let p = &study.path;
-    let _ = writeln!(
-        s,
-        "| reference | x_d = {} + {}·cos({}·t + {}), y_d = {} + {}·cos({}·t + {}) (metres) |",
-        num(p.cx),
-        num(p.ax),
-        num(p.wx),
-        num(p.phx),
-        num(p.cy),
-        num(p.ay),
-        num(p.wy),
-        num(p.phy)
-    );
-    let _ = writeln!(
-        s,
-        "| gains (paper) | Λ = {}, A = {}, γ = {}, ε = {} |",
-        f2(g.lambda),
-        f2(g.a),
-        num(g.gamma),
-        num(g.eps)
-    );
-    let _ = writeln!(
-        s,
-        "| gains (project defaults) | centres α = {}, σ = {}, θ(0) = {} / {}, η = {}, μ̂(0) = {} |",
-        f5(g.centres),
-        num(g.sigma),
-        f5(g.theta0[0]),
-        f5(g.theta0[1]),
-        num(g.eta),
-        num(g.mu0)
-    );
-    let _ = writeln!(
-        s,
-        "| controllers | afsmc (eq. 30), smc-fuzzy (eq. 25), smc-fixed (eq. 12) with K = {} N·m; all share the gains above |\n",
-        PAPER_K.map(num).join(", ")
-    );
-    let _ = writeln!(s, "Defaults the paper leaves open, and why ours:\n");
-    let _ = writeln!(
-        s,
-        "- **Simulation length, step and solver** are not stated. The horizon is {} s; \
-         dt = {} s fixed-step RK4 keeps dt·λ_fast below the stability bound with these gains \
-         (the step-size self-check `check_step` measures the effect of halving it).",
-        sig(study.sim.horizon, 3),
-        sig(dt, 3)
-    );
-    let _ = writeln!(
-        s,
-        "- **Membership functions (Fig. 3)** did not survive extraction: centres, σ, θ(0), η and \
+    let kv = |k: &str, v: String| vec![k.to_string(), v];
+    d.push(table(
+        &["setting", "value"],
+        vec![
+            kv(
+                "horizon",
+                format!("{} s ({} steps)", num(study.sim.horizon), study.sim.steps),
+            ),
+            kv("step dt", format!("{} s (fixed step)", num(dt))),
+            kv(
+                "solver",
+                "classical RK4, f64, on the deviation state (e, ė) from the reference".into(),
+            ),
+            kv(
+                "continuous mode",
+                format!(
+                    "the law evaluated in every RK4 stage (the paper's ODE); applied torque = RK4-weighted (τ₁+2τ₂+2τ₃+τ₄)/6 per step; traced every {} steps ({} s) for the figures",
+                    study.trace_every,
+                    sig(study.trace_every as f64 * dt, 3)
+                ),
+            ),
+            kv(
+                "sampled mode",
+                format!(
+                    "digital controller at {} Hz (every {} plant steps), zero-order hold, adaptive states updated at that rate (forward Euler); metrics only",
+                    num(rate),
+                    every
+                ),
+            ),
+            kv(
+                "plant",
+                format!(
+                    "nominal: m = ({}, {}) kg, l = ({}, {}) m, s = ({}, {}) m, I = ({}, {}) kg·m², g = {} m/s², payload {} kg, viscous ({}, {}), Coulomb ({}, {}), gravity = {}",
+                    num(plant.arm.m1), num(plant.arm.m2), num(plant.arm.l1), num(plant.arm.l2),
+                    num(plant.arm.s1), num(plant.arm.s2), num(plant.arm.i1), num(plant.arm.i2),
+                    num(plant.arm.g), num(plant.arm.payload), num(plant.viscous[0]), num(plant.viscous[1]),
+                    num(plant.coulomb[0]), num(plant.coulomb[1]),
+                    match plant.arm.gravity { Gravity::Physical => "physical", Gravity::PaperEq31 => "paper-eq31 (printed)" }
+                ),
+            ),
+            kv(
+                "disturbance",
+                format!(
+                    "d_i = {}·sin(2π({}·t + {})), {}·sin(2π({}·t + {})) N·m (paper: sin πt, sin 2πt)",
+                    num(plant.dist_amp[0]), num(plant.dist_freq[0]), num(plant.dist_phase[0]),
+                    num(plant.dist_amp[1]), num(plant.dist_freq[1]), num(plant.dist_phase[1])
+                ),
+            ),
+            kv(
+                "initial error",
+                format!(
+                    "e(0) = ({}, {}) rad, ė(0) = 0",
+                    num(plant.e0[0]),
+                    num(plant.e0[1])
+                ),
+            ),
+            kv(
+                "reference",
+                format!(
+                    "x_d = {} + {}·cos({}·t + {}), y_d = {} + {}·cos({}·t + {}) (metres)",
+                    num(p.cx),
+                    num(p.ax),
+                    num(p.wx),
+                    num(p.phx),
+                    num(p.cy),
+                    num(p.ay),
+                    num(p.wy),
+                    num(p.phy)
+                ),
+            ),
+            kv(
+                "gains (paper)",
+                format!(
+                    "Λ = {}, A = {}, γ = {}, ε = {}",
+                    f2(g.lambda),
+                    f2(g.a),
+                    num(g.gamma),
+                    num(g.eps)
+                ),
+            ),
+            kv(
+                "gains (project defaults)",
+                format!(
+                    "centres α = {}, σ = {}, θ(0) = {} / {}, η = {}, μ̂(0) = {}",
+                    f5(g.centres),
+                    num(g.sigma),
+                    f5(g.theta0[0]),
+                    f5(g.theta0[1]),
+                    num(g.eta),
+                    num(g.mu0)
+                ),
+            ),
+            kv(
+                "controllers",
+                format!(
+                    "afsmc (eq. 30), smc-fuzzy (eq. 25), smc-fixed (eq. 12) with K = {} N·m; all share the gains above",
+                    PAPER_K.map(num).join(", ")
+                ),
+            ),
+        ],
+    ));
+    d.push(Block::P(
+        "Defaults the paper leaves open, and why ours:".into(),
+    ));
+    d.push(Block::List(vec![
+        format!(
+            "**Simulation length, step and solver** are not stated. The horizon is {} s; \
+             dt = {} s fixed-step RK4 keeps dt·λ_fast below the stability bound with these gains \
+             (the step-size self-check `check_step` measures the effect of halving it).",
+            sig(study.sim.horizon, 3),
+            sig(dt, 3)
+        ),
+        "**Membership functions (Fig. 3)** did not survive extraction: centres, σ, θ(0), η and \
          μ̂(0) are the project's documented defaults (study file), not the paper's."
-    );
-    let _ = writeln!(
-        s,
-        "- **Units of the path**: the paper labels x_d, y_d in mm; with 0.25 m links the path can \
+            .into(),
+        "**Units of the path**: the paper labels x_d, y_d in mm; with 0.25 m links the path can \
          only be in metres."
-    );
-    let _ = writeln!(
-        s,
-        "- **Printed typos fixed** (MODEL.md): e = q − q_d, the C matrix with its velocity factors \
-         (Christoffel form), physical gravity unless `gravity = \"paper-eq31\"`, μ̂̇ = +γρ‖s‖.\n"
-    );
+            .into(),
+        "**Printed typos fixed** (MODEL.md): e = q − q_d, the C matrix with its velocity factors \
+         (Christoffel form), physical gravity unless `gravity = \"paper-eq31\"`, μ̂̇ = +γρ‖s‖."
+            .into(),
+    ]));
     let mut notes = Vec::new();
     for c in &cont {
         if let Some(n) = step_check_note(cont_study, &c.ctrl) {
-            notes.push(format!("- continuous, {}: {n}", c.ctrl.name));
+            notes.push(format!("continuous, {}: {n}", c.ctrl.name));
         }
     }
     for c in &samp {
         if let Some(n) = step_check_note(samp_study, &c.ctrl) {
-            notes.push(format!("- sampled, {}: {n}", c.ctrl.name));
+            notes.push(format!("sampled, {}: {n}", c.ctrl.name));
         }
     }
     if !notes.is_empty() {
-        let _ = writeln!(
-            s,
-            "Step-size warnings for these runs:\n\n{}\n",
-            notes.join("\n")
-        );
+        d.push(Block::P("Step-size warnings for these runs:".into()));
+        d.push(Block::List(notes));
     }
 
     // ---- Table 3
-    let _ = writeln!(s, "## Table 3: task-space errors of afsmc, paper vs ours\n");
+    h2(
+        &mut d,
+        "Table 3: task-space errors of afsmc, paper vs ours",
+        "table3",
+    );
     if let Some(af) = af {
         let ours = table3_ours(&af.metrics);
-        let _ = writeln!(
-            s,
+        d.push(Block::P(format!(
             "Position errors in mm, velocity errors in mm/s (the paper prints \"mm\" for both). \
-             Max, mean of |·| and RMS over the run at every step; ours is the continuous-mode run{}.\n",
+             Max, mean of |·| and RMS over the run at every step; ours is the continuous-mode run{}.",
             if af.metrics.diverged {
                 format!(" (**{}**)", diverged_note(&af.metrics))
             } else {
                 String::new()
             }
-        );
-        let _ = writeln!(
-            s,
-            "| axis | error | stat | paper | ours | ours / paper |\n|---|---|---|---:|---:|---:|"
-        );
+        )));
+        let mut rows = Vec::new();
         for (a, an) in ["x", "y"].iter().enumerate() {
             for (k, (kn, unit)) in [("position", "mm"), ("velocity", "mm/s")]
                 .iter()
@@ -988,130 +1039,164 @@ fn report_md(
                 for (j, st) in ["max", "mean", "RMS"].iter().enumerate() {
                     let pv = PAPER_TABLE3[a][k][j];
                     let ov = ours[a][k][j];
-                    let _ = writeln!(
-                        s,
-                        "| {an} | {kn} [{unit}] | {st} | {} | {} | {} |",
+                    rows.push(vec![
+                        an.to_string(),
+                        format!("{kn} [{unit}]"),
+                        st.to_string(),
                         num(pv),
                         sig(ov, 3),
-                        sig(ratio(ov, pv), 3)
-                    );
+                        sig(ratio(ov, pv), 3),
+                    ]);
                 }
             }
         }
-        let _ = writeln!(
-            s,
-            "\nThe paper's x and y **position** rows are identical to four digits (max 0.0889, \
+        d.push(table(
+            &["axis", "error", "stat", "paper", "ours", "ours / paper"],
+            rows,
+        ));
+        d.push(Block::P(format!(
+            "The paper's x and y **position** rows are identical to four digits (max 0.0889, \
              mean 0.0036, RMS 0.0116 on both axes), although the two axes follow different \
              paths (cos πt vs cos πt/2) under different disturbances: that is suspicious, most \
              likely one row copied into the other. Ours differ between axes: position max {} vs {} \
-             mm, RMS {} vs {} mm (x vs y).\n",
+             mm, RMS {} vs {} mm (x vs y).",
             sig(ours[0][0][0], 3),
             sig(ours[1][0][0], 3),
             sig(ours[0][0][2], 3),
             sig(ours[1][0][2], 3)
-        );
+        )));
     } else {
-        let _ = writeln!(s, "(no afsmc run)\n");
+        d.push(Block::P("(no afsmc run)".into()));
     }
 
     // ---- tracking table
-    let _ = writeln!(s, "## Tracking, all five controllers (continuous mode)\n");
-    let _ = writeln!(
-        s,
-        "| controller | task pos max [mm] | task pos RMS [mm] | task vel RMS [mm/s] | e₁ max [mrad] | e₂ max [mrad] | e₁ RMS [mrad] | e₂ RMS [mrad] | τ RMS [N·m] | max \\|τ\\| [N·m] | diverged |"
+    h2(
+        &mut d,
+        "Tracking, all five controllers (continuous mode)",
+        "tracking",
     );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|");
-    for r in &cont {
-        let m = &r.metrics;
-        let v = |n: &str| m.get(n).unwrap_or(f64::NAN);
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            r.ctrl.name,
-            sig(v("task.pos.max") * 1e3, 3),
-            sig(v("task.pos.rms") * 1e3, 3),
-            sig(v("task.vel.rms") * 1e3, 3),
-            sig(v("joint1.pos.max") * 1e3, 3),
-            sig(v("joint2.pos.max") * 1e3, 3),
-            sig(v("joint1.pos.rms") * 1e3, 3),
-            sig(v("joint2.pos.rms") * 1e3, 3),
-            sig(v("tau.rms"), 3),
-            sig(v("tau.max"), 3),
-            diverged_note(m)
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nτ RMS is over both joints (√((τ₁,RMS² + τ₂,RMS²)/2)); max |τ| over both joints and the run.\n"
-    );
+    let rows = cont
+        .iter()
+        .map(|r| {
+            let m = &r.metrics;
+            let v = |n: &str| m.get(n).unwrap_or(f64::NAN);
+            vec![
+                r.ctrl.name.clone(),
+                sig(v("task.pos.max") * 1e3, 3),
+                sig(v("task.pos.rms") * 1e3, 3),
+                sig(v("task.vel.rms") * 1e3, 3),
+                sig(v("joint1.pos.max") * 1e3, 3),
+                sig(v("joint2.pos.max") * 1e3, 3),
+                sig(v("joint1.pos.rms") * 1e3, 3),
+                sig(v("joint2.pos.rms") * 1e3, 3),
+                sig(v("tau.rms"), 3),
+                sig(v("tau.max"), 3),
+                diverged_note(m),
+            ]
+        })
+        .collect();
+    d.push(table(
+        &[
+            "controller",
+            "task pos max [mm]",
+            "task pos RMS [mm]",
+            "task vel RMS [mm/s]",
+            "e₁ max [mrad]",
+            "e₂ max [mrad]",
+            "e₁ RMS [mrad]",
+            "e₂ RMS [mrad]",
+            "τ RMS [N·m]",
+            "max |τ| [N·m]",
+            "diverged",
+        ],
+        rows,
+    ));
+    d.push(Block::P(
+        "τ RMS is over both joints (√((τ₁,RMS² + τ₂,RMS²)/2)); max |τ| over both joints and the run."
+            .into(),
+    ));
 
     // ---- chattering
-    let _ = writeln!(s, "## Chattering: total variation of the applied torque\n");
-    let _ = writeln!(
-        s,
+    h2(
+        &mut d,
+        "Chattering: total variation of the applied torque",
+        "chattering",
+    );
+    d.push(Block::P(format!(
         "TV = Σ_k |τ(k) − τ(k−1)| / T, in N·m/s, of the torque actually applied: the RK4-weighted \
          torque of each step in continuous mode (the boundary value alone would hide sign \
          alternations inside the RK4 stages), the held torque of the digital controller in \
          sampled mode ({} Hz). A smooth torque that only follows the reference has a TV of the \
-         order of its mean |dτ/dt|; chattering adds to it.\n",
+         order of its mean |dτ/dt|; chattering adds to it.",
         sig(rate, 4)
+    )));
+    let rows = cont
+        .iter()
+        .map(|r| {
+            let sm = samp.iter().find(|x| x.ctrl.name == r.ctrl.name);
+            let (a, b, note) = match sm {
+                Some(x) => (
+                    sig(x.metrics.joint[0].tv, 3),
+                    sig(x.metrics.joint[1].tv, 3),
+                    diverged_note(&x.metrics),
+                ),
+                None => ("–".into(), "–".into(), "–".into()),
+            };
+            vec![
+                r.ctrl.name.clone(),
+                sig(r.metrics.joint[0].tv, 3),
+                sig(r.metrics.joint[1].tv, 3),
+                a,
+                b,
+                if note == "no" {
+                    "bounded".to_string()
+                } else {
+                    note
+                },
+            ]
+        })
+        .collect();
+    let (tv1, tv2) = (
+        format!("TV τ₁ sampled {} Hz", sig(rate, 4)),
+        format!("TV τ₂ sampled {} Hz", sig(rate, 4)),
     );
-    let _ = writeln!(
-        s,
-        "| controller | TV τ₁ continuous | TV τ₂ continuous | TV τ₁ sampled {} Hz | TV τ₂ sampled {} Hz | sampled run |",
-        sig(rate, 4),
-        sig(rate, 4)
-    );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---|");
-    for r in &cont {
-        let sm = samp.iter().find(|x| x.ctrl.name == r.ctrl.name);
-        let (a, b, note) = match sm {
-            Some(x) => (
-                sig(x.metrics.joint[0].tv, 3),
-                sig(x.metrics.joint[1].tv, 3),
-                diverged_note(&x.metrics),
-            ),
-            None => ("–".into(), "–".into(), "–".into()),
-        };
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {a} | {b} | {} |",
-            r.ctrl.name,
-            sig(r.metrics.joint[0].tv, 3),
-            sig(r.metrics.joint[1].tv, 3),
-            if note == "no" {
-                "bounded".to_string()
-            } else {
-                note
-            }
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nThe paper's claim (Figs. 5–8): with a fixed gain the input chatters, more so the larger \
-         K; the fuzzy adaptive gain keeps it smooth.\n"
-    );
-    for (mode, v) in verdicts {
-        let label = match mode {
-            RunMode::Continuous => "Continuous mode".to_string(),
-            RunMode::Sampled => format!("Sampled mode at {} Hz", sig(rate, 4)),
-        };
-        let _ = writeln!(s, "- {label}: {}", v.text);
-    }
-    let _ = writeln!(s);
+    d.push(table(
+        &[
+            "controller",
+            "TV τ₁ continuous",
+            "TV τ₂ continuous",
+            &tv1,
+            &tv2,
+            "sampled run",
+        ],
+        rows,
+    ));
+    d.push(Block::P(
+        "The paper's claim (Figs. 5–8): with a fixed gain the input chatters, more so the larger \
+         K; the fuzzy adaptive gain keeps it smooth."
+            .into(),
+    ));
+    d.push(Block::List(
+        verdicts
+            .iter()
+            .map(|(mode, v)| {
+                let label = match mode {
+                    RunMode::Continuous => "Continuous mode".to_string(),
+                    RunMode::Sampled => format!("Sampled mode at {} Hz", sig(rate, 4)),
+                };
+                format!("{label}: {}", v.text)
+            })
+            .collect(),
+    ));
     // What the step boundaries see: the sign of s and the switching term there.
-    let _ = writeln!(
-        s,
+    d.push(Block::P(format!(
         "What the step boundaries see in continuous mode (from the trace, one sample per {} steps): \
          the share of samples in which s_i has its majority sign, and the mean switching term k_i \
-         at the boundary, against the mean of |τ_i| actually applied.\n",
+         at the boundary, against the mean of |τ_i| actually applied.",
         study.trace_every
-    );
-    let _ = writeln!(
-        s,
-        "| controller | majority-sign share s₁ | majority-sign share s₂ | mean boundary k₁ [N·m] | mean boundary k₂ [N·m] | mean \\|τ₁\\| applied [N·m] | mean \\|τ₂\\| applied [N·m] |\n|---|---:|---:|---:|---:|---:|---:|"
-    );
+    )));
     let mut hidden = Vec::new();
+    let mut rows = Vec::new();
     for r in &cont {
         let n = r.trace.len().max(1) as f64;
         let share = |i: usize| {
@@ -1119,17 +1204,15 @@ fn report_md(
             pos.max(1.0 - pos)
         };
         let kbar = |i: usize| r.trace.iter().map(|p| p.k[i]).sum::<f64>() / n;
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} |",
-            r.ctrl.name,
+        rows.push(vec![
+            r.ctrl.name.clone(),
             sig(share(0), 3),
             sig(share(1), 3),
             sig(kbar(0), 3),
             sig(kbar(1), 3),
             sig(r.metrics.joint[0].tau.mean, 3),
-            sig(r.metrics.joint[1].tau.mean, 3)
-        );
+            sig(r.metrics.joint[1].tau.mean, 3),
+        ]);
         if r.ctrl.kind == ControllerKind::SmcFixed {
             for i in 0..2 {
                 if share(i) > 0.9 && kbar(i).abs() > 0.9 * r.ctrl.gains.k[i] {
@@ -1145,73 +1228,95 @@ fn report_md(
             }
         }
     }
-    if hidden.is_empty() {
-        let _ = writeln!(
-            s,
-            "\nNo fixed-gain run keeps one sign of s at the step boundaries: the continuous-mode TV \
-             is not masked by sign alternation inside the RK4 stages.\n"
-        );
+    d.push(table(
+        &[
+            "controller",
+            "majority-sign share s₁",
+            "majority-sign share s₂",
+            "mean boundary k₁ [N·m]",
+            "mean boundary k₂ [N·m]",
+            "mean |τ₁| applied [N·m]",
+            "mean |τ₂| applied [N·m]",
+        ],
+        rows,
+    ));
+    d.push(Block::P(if hidden.is_empty() {
+        "No fixed-gain run keeps one sign of s at the step boundaries: the continuous-mode TV \
+         is not masked by sign alternation inside the RK4 stages."
+            .into()
     } else {
-        let _ = writeln!(
-            s,
-            "\n**Chattering hidden inside the RK4 stages**: {}. There the switching term at the \
+        format!(
+            "**Chattering hidden inside the RK4 stages**: {}. There the switching term at the \
              step boundaries is ≈ ±K throughout, yet the torque RK4 applies stays near the smooth \
              torque: sgn(s) alternates between the stages of each step (the stage-level limit \
              cycle of MODEL.md), and the weighted average cancels most of −K·sgn(s). The \
              continuous-mode TV of these runs therefore understates their chattering, and their \
              tracking is that of a controller without the switching term; the sampled mode \
-             (torque held over a control period) is the honest measure.\n",
+             (torque held over a control period) is the honest measure.",
             hidden.join("; ")
-        );
-    }
+        )
+    }));
     let worst = cont
         .iter()
         .map(|r| crate::sim::stability::fast_mode(r.ctrl.kind, &r.ctrl.gains, &study.model).rate)
         .fold(0.0f64, f64::max);
-    let _ = writeln!(
-        s,
+    d.push(Block::P(format!(
         "A digital controller needs T_c·λ_fast ≤ 2 to be stable: with the largest λ_fast of these \
          five controllers ({} 1/s, nominal model) that is a control rate of at least {} Hz; this \
-         report's sampled runs use {} Hz (T_c·λ_fast = {}).\n",
+         report's sampled runs use {} Hz (T_c·λ_fast = {}).",
         sig(worst, 3),
         sig(worst / 2.0, 3),
         num(rate),
         sig(worst / rate, 3)
-    );
+    )));
 
     // ---- firing
-    let _ = writeln!(s, "## Which fuzzy sets fire (afsmc, continuous run)\n");
+    h2(
+        &mut d,
+        "Which fuzzy sets fire (afsmc, continuous run)",
+        "firing",
+    );
     if let Some(af) = af {
         let sr = s_range(&af.trace);
-        let _ = writeln!(
-            s,
+        d.push(Block::P(format!(
             "Mean and maximum of the normalized firing strength ξ_l(s_i) over the {} trace points; \
-             s₁ ∈ [{}, {}] rad/s and s₂ ∈ [{}, {}] rad/s were visited (σ = {}).\n",
+             s₁ ∈ [{}, {}] rad/s and s₂ ∈ [{}, {}] rad/s were visited (σ = {}).",
             af.trace.len(),
             sig(sr[0].0, 3),
             sig(sr[0].1, 3),
             sig(sr[1].0, 3),
             sig(sr[1].1, 3),
             sig(g.sigma, 3)
-        );
-        let _ = writeln!(
-            s,
-            "| set | centre α | mean ξ joint 1 | mean ξ joint 2 | max ξ joint 1 | max ξ joint 2 | final θ joint 1 [N·m] | final θ joint 2 [N·m] |\n|---|---:|---:|---:|---:|---:|---:|---:|"
-        );
-        for (l, set) in SET_NAMES.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
-                set,
-                sig(g.centres[l], 3),
-                sig(fire.mean[0][l], 3),
-                sig(fire.mean[1][l], 3),
-                sig(fire.max[0][l], 3),
-                sig(fire.max[1][l], 3),
-                sig(af.metrics.theta[0][l], 4),
-                sig(af.metrics.theta[1][l], 4)
-            );
-        }
+        )));
+        let rows = SET_NAMES
+            .iter()
+            .enumerate()
+            .map(|(l, set)| {
+                vec![
+                    set.to_string(),
+                    sig(g.centres[l], 3),
+                    sig(fire.mean[0][l], 3),
+                    sig(fire.mean[1][l], 3),
+                    sig(fire.max[0][l], 3),
+                    sig(fire.max[1][l], 3),
+                    sig(af.metrics.theta[0][l], 4),
+                    sig(af.metrics.theta[1][l], 4),
+                ]
+            })
+            .collect();
+        d.push(table(
+            &[
+                "set",
+                "centre α",
+                "mean ξ joint 1",
+                "mean ξ joint 2",
+                "max ξ joint 1",
+                "max ξ joint 2",
+                "final θ joint 1 [N·m]",
+                "final θ joint 2 [N·m]",
+            ],
+            rows,
+        ));
         let active: Vec<String> = (0..2)
             .map(|i| {
                 let sets: Vec<&str> = (0..NSETS)
@@ -1222,9 +1327,8 @@ fn report_md(
             })
             .collect();
         let zo_share = fire.mean[0][2].min(fire.mean[1][2]);
-        let _ = writeln!(
-            s,
-            "\nSets with a mean firing strength of at least 1 %: {}. {}Final robust estimate μ̂ = {}.\n",
+        d.push(Block::P(format!(
+            "Sets with a mean firing strength of at least 1 %: {}. {}Final robust estimate μ̂ = {}.",
             active.join("; "),
             if zo_share > 0.9 {
                 format!(
@@ -1236,11 +1340,11 @@ fn report_md(
                 String::new()
             },
             sig(af.metrics.mu, 4)
-        );
+        )));
     }
 
     // ---- differences
-    let _ = writeln!(s, "## Differences from the paper\n");
+    h2(&mut d, "Differences from the paper", "differences");
     if let Some(af) = af {
         let ours = table3_ours(&af.metrics);
         let mut cells = Vec::new();
@@ -1274,12 +1378,11 @@ fn report_md(
                 (f.iter().map(|x| x.ln()).sum::<f64>() / f.len() as f64).exp()
             }
         };
-        let _ = writeln!(
-            s,
+        d.push(Block::P(format!(
             "Across the twelve cells of Table 3, ours / paper ranges from {} to {} (geometric mean \
              {} for the position cells, {} for the velocity cells). In particular: position max \
              {}× (x) and {}× (y), position RMS {}× and {}×, velocity max {}× and {}×, velocity RMS \
-             {}× and {}×.\n",
+             {}× and {}×.",
             sig(lo, 3),
             sig(hi, 3),
             sig(gm(&pos), 3),
@@ -1292,7 +1395,7 @@ fn report_md(
             sig(vel[3], 3),
             sig(vel[2], 3),
             sig(vel[5], 3)
-        );
+        )));
         // (t, ‖x − x_d‖, |sin q2_ref|) at the largest error; (t, min |sin q2_ref|).
         let mut peak = (f64::NAN, 0.0f64, f64::NAN);
         let mut fold = (f64::NAN, f64::INFINITY);
@@ -1306,100 +1409,76 @@ fn report_md(
                 fold = (p.t, s2);
             }
         }
-        let _ = writeln!(s, "Likely reasons, none of them tuned away:\n");
-        let _ = writeln!(
-            s,
-            "- **Simulation length, step and solver are unknown.** Means and RMS values depend on \
-             the horizon (ours {} s) and maxima on what the solver resolves (ours fixed-step RK4 \
-             at {} s; the textbook programs this setup resembles use variable-step ode45).",
-            sig(study.sim.horizon, 3),
-            sig(dt, 3)
-        );
-        let _ = writeln!(
-            s,
-            "- **The membership functions of Fig. 3 are lost**, so the fuzzy gain's slope near \
-             s = 0 — which acts like extra feedback — is ours (θ₀ spread / σ ≈ {} N·m·s/rad at \
-             start), not the paper's.",
-            sig(g.fuzzy_slope(), 3)
-        );
-        let _ = writeln!(
-            s,
-            "- **Units.** The paper labels its path in mm; if its Table 3 carried the same mislabel \
-             (values really in metres), ours / paper would be a further 1000× smaller \
-             (position max {}× instead of {}×). The velocity columns are printed as mm; we read mm/s.",
-            sig(pos[0] / 1000.0, 3),
-            sig(pos[0], 3)
-        );
-        let _ = writeln!(
-            s,
-            "- **Gravity**: we use the physical gravity vector (`gravity = \"{}\"` in this study); \
-             the printed G₁, G₂ are dimensionally inconsistent. The controller's model and the \
-             plant use the same expression, so the model-based term cancels it either way; the \
-             choice moves the torque more than the errors (not measured in this report).",
-            match study.plant_gravity {
-                Gravity::Physical => "physical",
-                Gravity::PaperEq31 => "paper-eq31",
-            }
-        );
-        let _ = writeln!(
-            s,
-            "- **The C-matrix typo is fixed** (velocity factors restored, Christoffel form); the \
-             printed C would give a different Ĉq̇_r and a different plant.",
-        );
-        let _ = writeln!(
-            s,
-            "- **Initial condition**: the paper mentions \"a minor tracking error\" in the initial \
-             stage; our plant starts on the reference (e(0) = ({}, {}) rad). Our largest \
-             task-space error ({} mm) occurs at t = {} s, where the reference has |sin q₂| = {} \
-             (the arm is most folded, |sin q₂| = {}, at t = {} s).",
-            num(plant.e0[0]),
-            num(plant.e0[1]),
-            sig(peak.1 * 1e3, 3),
-            sig(peak.0, 3),
-            sig(peak.2, 3),
-            sig(fold.1, 3),
-            sig(fold.0, 3)
-        );
-        let _ = writeln!(
-            s,
-            "- **The paper's identical x and y position rows** cannot both be right, so at most \
-             one of our position rows can be compared with its counterpart.\n"
-        );
+        d.push(Block::P("Likely reasons, none of them tuned away:".into()));
+        d.push(Block::List(vec![
+            format!(
+                "**Simulation length, step and solver are unknown.** Means and RMS values depend on \
+                 the horizon (ours {} s) and maxima on what the solver resolves (ours fixed-step RK4 \
+                 at {} s; the textbook programs this setup resembles use variable-step ode45).",
+                sig(study.sim.horizon, 3),
+                sig(dt, 3)
+            ),
+            format!(
+                "**The membership functions of Fig. 3 are lost**, so the fuzzy gain's slope near \
+                 s = 0 — which acts like extra feedback — is ours (θ₀ spread / σ ≈ {} N·m·s/rad at \
+                 start), not the paper's.",
+                sig(g.fuzzy_slope(), 3)
+            ),
+            format!(
+                "**Units.** The paper labels its path in mm; if its Table 3 carried the same mislabel \
+                 (values really in metres), ours / paper would be a further 1000× smaller \
+                 (position max {}× instead of {}×). The velocity columns are printed as mm; we read mm/s.",
+                sig(pos[0] / 1000.0, 3),
+                sig(pos[0], 3)
+            ),
+            format!(
+                "**Gravity**: we use the physical gravity vector (`gravity = \"{}\"` in this study); \
+                 the printed G₁, G₂ are dimensionally inconsistent. The controller's model and the \
+                 plant use the same expression, so the model-based term cancels it either way; the \
+                 choice moves the torque more than the errors (not measured in this report).",
+                match study.plant_gravity {
+                    Gravity::Physical => "physical",
+                    Gravity::PaperEq31 => "paper-eq31",
+                }
+            ),
+            "**The C-matrix typo is fixed** (velocity factors restored, Christoffel form); the \
+             printed C would give a different Ĉq̇_r and a different plant."
+                .into(),
+            format!(
+                "**Initial condition**: the paper mentions \"a minor tracking error\" in the initial \
+                 stage; our plant starts on the reference (e(0) = ({}, {}) rad). Our largest \
+                 task-space error ({} mm) occurs at t = {} s, where the reference has |sin q₂| = {} \
+                 (the arm is most folded, |sin q₂| = {}, at t = {} s).",
+                num(plant.e0[0]),
+                num(plant.e0[1]),
+                sig(peak.1 * 1e3, 3),
+                sig(peak.0, 3),
+                sig(peak.2, 3),
+                sig(fold.1, 3),
+                sig(fold.0, 3)
+            ),
+            "**The paper's identical x and y position rows** cannot both be right, so at most \
+             one of our position rows can be compared with its counterpart."
+                .into(),
+        ]));
     }
 
     // ---- figures
-    let _ = writeln!(s, "## Figures\n");
-    let captions = [
-        "Fig. 3 — fuzzy memberships μ_l(s), normalized ξ_l(s), and the range of s visited",
-        "Fig. 4 — switching term k_i(t), robust estimate μ̂(t), consequents θ_ZO, θ_PS (afsmc)",
-        "Figs. 5–6 — control input of links 1 and 2, smc-fixed K = 2, 15, 100",
-        "Figs. 7–8 — control input of links 1 and 2, afsmc and smc-fuzzy",
-        "Fig. 9 — joint position tracking (afsmc)",
-        "Fig. 10 — joint position error, mrad (afsmc)",
-        "Fig. 11 — joint velocity tracking (afsmc)",
-        "Fig. 12 — joint velocity error, mrad/s (afsmc)",
-        "Fig. 13 — end-effector path vs reference, and ‖x − x_d‖ in mm (afsmc)",
-        "Fig. 14 — arm poses over one period of the path (afsmc)",
-    ];
-    for (stem, cap) in FIGURE_STEMS.iter().zip(captions) {
-        let _ = writeln!(
-            s,
-            "- [{cap}](figures/{stem}.png) ([svg](figures/{stem}.svg))"
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nThe torque figures show the continuous mode's applied (RK4-weighted) torque at one sample \
+    h2(&mut d, "Figures", "figures");
+    d.push(Block::P(format!(
+        "The torque figures show the continuous mode's applied (RK4-weighted) torque at one sample \
          per {} steps and the digital controller's held torque at every control update, so \
-         chattering appears as a band; the TV table above is computed at every step.\n",
+         chattering appears as a band; the TV table above is computed at every step.",
         study.trace_every
-    );
-    let _ = writeln!(
-        s,
-        "Files: [summary.json](summary.json) (every metric, schema `{SCHEMA}`), \
-         [study.resolved.toml](study.resolved.toml) (the study with every default filled in)."
-    );
-    s
+    )));
+    for stem in FIGURE_STEMS {
+        d.push(Block::Fig(stem.into()));
+    }
+    d.push(Block::P(format!(
+        "Files: `summary.json` (every metric, schema `{SCHEMA}`), `study.resolved.toml` (the \
+         study with every default filled in), `figures/` (each figure as png and svg)."
+    )));
+    d
 }
 
 /// Reproduce the paper's simulation section for `study` into `out`; returns a short
@@ -1409,6 +1488,9 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
     let ctrls = five_controllers(study)?;
     let cont_study = continuous_study(study);
     let (samp_study, every) = sampled_study(study, control_rate_hz)?;
+    // Before any work: `out` can take the report; the folder is built beside it and swapped
+    // in as one set at the end (report/outdir.rs), as `run` does.
+    let staged = Staged::begin(out)?;
     let reference = Arc::new(study.reference().map_err(|e| anyhow!("reference: {e}"))?);
     let plant = study.nominal_plant();
     let trace_every = study.trace_every;
@@ -1443,7 +1525,7 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
         })
         .collect::<anyhow::Result<_>>()?;
 
-    let fig_dir = out.join("figures");
+    let fig_dir = staged.dir().join("figures");
     std::fs::create_dir_all(&fig_dir).with_context(|| format!("creating {}", fig_dir.display()))?;
     figures(study, &fig_dir, &runs, control_rate_hz)?;
 
@@ -1459,7 +1541,7 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
             chattering_verdict(&runs, RunMode::Sampled),
         ),
     ];
-    let md = report_md(
+    let mut doc = report_doc(
         study,
         &cont_study,
         &samp_study,
@@ -1472,11 +1554,33 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
 
     let digital = digital_section(study, &ctrls, &fig_dir)?;
     let provenance = crate::report::provenance::Provenance::collect("CPU, f64 (single-plant runs)");
-    let mut md = md;
-    md.push_str(&digital.md);
-    let _ = writeln!(md, "\n## Provenance\n\n| | |\n|---|---|");
-    for (k, v) in provenance.rows() {
-        let _ = writeln!(md, "| {k} | {} |", v.replace('|', "\\|"));
+    doc.extend(digital.blocks);
+    h2(&mut doc, "Provenance", "provenance");
+    doc.push(kv_table(provenance.rows()));
+    // The figures as written (each saved as png and svg above), for both renderers.
+    let digital_caption = format!(
+        "Applied torque at {} Hz, ideal sampled vs as built",
+        num(DIGITAL_RATES[0])
+    );
+    let mut figs = HashMap::new();
+    for (stem, caption) in FIGURE_STEMS
+        .iter()
+        .zip(FIGURE_CAPTIONS)
+        .chain([(&DIGITAL_FIGURE_STEM, digital_caption.as_str())])
+    {
+        let p = fig_dir.join(format!("{stem}.svg"));
+        if p.is_file() {
+            let svg =
+                std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+            figs.insert(
+                stem.to_string(),
+                FigOut {
+                    caption: caption.to_string(),
+                    svg: Some(svg),
+                    error: None,
+                },
+            );
+        }
     }
     let summary = json!({
         "provenance": provenance,
@@ -1509,12 +1613,21 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
     });
     let json_text = serde_json::to_string_pretty(&summary)?;
     let w = |name: &str, text: &str| -> anyhow::Result<()> {
-        let p = out.join(name);
+        let p = staged.dir().join(name);
         write_atomic_str(&p, text).with_context(|| format!("writing {}", p.display()))
     };
     w("summary.json", &json_text)?;
     w("study.resolved.toml", &study.resolved_toml())?;
-    w("report.md", &md)?;
+    w("report.md", &render_md(&doc, &figs))?;
+    w(
+        "report.html",
+        &render_html(
+            &doc,
+            &figs,
+            &format!("Reproduction of the paper's section 4: {}", study.name),
+        ),
+    )?;
+    staged.commit()?;
 
     // Console summary.
     let mut c = String::new();
@@ -1525,7 +1638,7 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
         ctrls.len(),
         sig(study.sim.horizon, 3),
         sig(study.sim.dt, 3),
-        out.join("report.md").display()
+        out.join("report.html").display()
     );
     let _ = writeln!(
         c,
@@ -1592,10 +1705,10 @@ struct DigitalRun {
     trace: Vec<TracePoint>,
 }
 
-/// What the "As built" section adds to the report: its markdown, its `summary.json` entry and
+/// What the "As built" section adds to the report: its blocks, its `summary.json` entry and
 /// its console lines.
 struct DigitalSection {
-    md: String,
+    blocks: Vec<Block>,
     json: Value,
     console: String,
 }
@@ -1716,23 +1829,23 @@ fn digital_section(
     }
 
     // The table and the verdict.
-    let mut md = String::new();
-    let _ = writeln!(md, "## As built: a digital controller on real sensors\n");
-    let _ = writeln!(
-        md,
+    let mut md: Vec<Block> = Vec::new();
+    h2(
+        &mut md,
+        "As built: a digital controller on real sensors",
+        "as-built",
+    );
+    md.push(Block::P(format!(
         "The paper's afsmc and smc-fixed K = 15 on the nominal plant as a digital controller, \
          ideal (exact state, unlimited actuator) and **as built** with the actuators and sensors \
          of `studies/digital.toml`: {}. The noise is keyed by this study's seed (sample 0). \
-         Every control update is traced; metrics are computed at every plant step.\n",
+         Every control update is traced; metrics are computed at every plant step.",
         setting.digital_summary()
-    );
-    for s in &skipped {
-        let _ = writeln!(md, "- {s}");
+    )));
+    if !skipped.is_empty() {
+        md.push(Block::List(skipped.clone()));
     }
-    let _ = writeln!(
-        md,
-        "| rate | controller | sensing | peak task error [mm] | RMS torque [N·m] | TV τ1 + τ2 [N·m/s] | time at the torque limit | diverged |\n|---|---|---|---|---|---|---|---|"
-    );
+    let mut rows = Vec::new();
     for r in &runs {
         let m = &r.metrics;
         let g = |n: &str| m.get(n).unwrap_or(f64::NAN);
@@ -1747,20 +1860,31 @@ fn digital_section(
                 format!("{} %", sig(g("sat") * 100.0, 3)),
             ]
         };
-        let _ = writeln!(
-            md,
-            "| {} Hz | {} | {} | {} | {} | {} | {} | {} |",
-            num(r.rate),
-            r.ctrl.name,
-            sensing(r.built),
-            cells[0],
-            cells[1],
-            cells[2],
-            cells[3],
-            diverged_note(m)
-        );
+        let [c0, c1, c2, c3] = cells;
+        rows.push(vec![
+            format!("{} Hz", num(r.rate)),
+            r.ctrl.name.clone(),
+            sensing(r.built).into(),
+            c0,
+            c1,
+            c2,
+            c3,
+            diverged_note(m),
+        ]);
     }
-    let _ = writeln!(md);
+    md.push(table(
+        &[
+            "rate",
+            "controller",
+            "sensing",
+            "peak task error [mm]",
+            "RMS torque [N·m]",
+            "TV τ1 + τ2 [N·m/s]",
+            "time at the torque limit",
+            "diverged",
+        ],
+        rows,
+    ));
     let claim = |rate: f64, built: bool| -> Option<(f64, f64)> {
         let a = find(rate, built, DIGITAL_CONTROLLERS[0])?;
         let b = find(rate, built, DIGITAL_CONTROLLERS[1])?;
@@ -1797,7 +1921,7 @@ fn digital_section(
             num(hi)
         ),
     };
-    let _ = writeln!(md, "{verdict}\n");
+    md.push(Block::P(verdict));
     let lo = DIGITAL_RATES[1];
     let slow: Vec<&DigitalRun> = runs.iter().filter(|r| r.rate == lo).collect();
     if !slow.is_empty() {
@@ -1835,9 +1959,8 @@ fn digital_section(
                 )
             })
             .collect();
-        let _ = writeln!(
-            md,
-            "At {} Hz {} of the {} runs diverged{}{}{}\n",
+        md.push(Block::P(format!(
+            "At {} Hz {} of the {} runs diverged{}{}{}",
             num(lo),
             div.len(),
             slow.len(),
@@ -1853,14 +1976,10 @@ fn digital_section(
             },
             note.map(|n| format!(" The study's step check: {n}"))
                 .unwrap_or_default()
-        );
+        )));
         holds_json.insert(format!("diverged_at_{}hz", num(lo)), json!(div.len()));
     }
-    let _ = writeln!(
-        md,
-        "- [Applied torque at {} Hz, ideal vs as built](figures/{DIGITAL_FIGURE_STEM}.png) ([svg](figures/{DIGITAL_FIGURE_STEM}.svg))\n",
-        num(hi)
-    );
+    md.push(Block::Fig(DIGITAL_FIGURE_STEM.into()));
 
     let json = json!({
         "setting": setting.digital_summary(),
@@ -1902,7 +2021,11 @@ fn digital_section(
             }
         );
     }
-    Ok(DigitalSection { md, json, console })
+    Ok(DigitalSection {
+        blocks: md,
+        json,
+        console,
+    })
 }
 
 // ------------------------------------------------------------------------- step check
@@ -1933,6 +2056,11 @@ mod tests {
     fn reproduce_writes_report_summary_and_figures() {
         let study = short_study();
         let dir = scratch("short");
+        // A folder of an older run, with a figure this run does not write: the new report
+        // replaces the folder as a whole (report/outdir.rs).
+        std::fs::create_dir_all(dir.join("figures")).unwrap();
+        std::fs::write(dir.join("report.md"), "old").unwrap();
+        std::fs::write(dir.join("figures").join("stale.svg"), "old").unwrap();
         // Every figure it writes, every axis: at least three labelled ticks, no empty panel.
         let (summary, ticks) = plot::tick_record(|| reproduce(&study, &dir, 5000.0));
         let summary = summary.expect("reproduce runs");
@@ -1942,6 +2070,23 @@ mod tests {
         assert!(summary.contains("afsmc"), "{summary}");
         let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
         assert!(md.contains("## Provenance") && md.contains("afsmc version"));
+        assert!(
+            !dir.join("figures").join("stale.svg").exists(),
+            "stale figure kept"
+        );
+        let staging = crate::report::outdir::sibling(&dir, ".", ".staging").unwrap();
+        assert!(!staging.exists(), "staging folder left behind");
+        // report.html from the same document: every table cell, every figure inline, no
+        // external reference (the check every command's report gets).
+        let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+        let c = crate::report::doc::check::report_problems(&md, &html);
+        assert!(c.problems.is_empty(), "{:#?}", c.problems);
+        assert!(c.cells > 150, "only {} cells checked", c.cells);
+        assert_eq!(c.figures, FIGURE_STEMS.len() + 1);
+        assert!(
+            html.contains("<strong>Under realistic sensing"),
+            "bold verdict"
+        );
         let js: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
@@ -2038,6 +2183,27 @@ mod tests {
         } else {
             eprintln!("report kept in {}", dir.display());
         }
+    }
+
+    #[test]
+    fn reproduce_checks_out_before_any_work() {
+        let study = short_study();
+        let dir = scratch("outfile");
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("a-file");
+        std::fs::write(&file, "x").unwrap();
+        let err = format!("{:#}", reproduce(&study, &file, 5000.0).unwrap_err());
+        assert!(
+            err.starts_with("--out:") && err.contains("is a file"),
+            "{err}"
+        );
+        let foreign = dir.join("thesis");
+        std::fs::create_dir_all(&foreign).unwrap();
+        std::fs::write(foreign.join("thesis.tex"), "x").unwrap();
+        let err = format!("{:#}", reproduce(&study, &foreign, 5000.0).unwrap_err());
+        assert!(err.contains("not an afsmc output"), "{err}");
+        assert!(foreign.join("thesis.tex").is_file());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
