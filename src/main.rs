@@ -511,6 +511,8 @@ mod interrupt {
 fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> Result<()> {
     let ts = afsmc::tune::TuneStudy::from_file(path).map_err(anyhow::Error::msg)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("tune-{}", ts.study.name)));
+    // Before the backend starts (tune checks again and stages the folder).
+    afsmc::report::outdir::check_out(&out)?;
     let be = select_backend(b)?;
     let bar = afsmc::report::progress::Bar::new(
         quiet,

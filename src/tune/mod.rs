@@ -13,7 +13,7 @@
 //! smaller) exceeds [`STEP_LIMIT`](crate::tune::search::STEP_LIMIT) (the accuracy bound) are excluded before running
 //! and counted. The winner (best objective among the feasible) is then validated against
 //! the base `[controller]` gains on fresh plants (`validation_seed`), and everything is
-//! written to `out/`: `report.md`, `report.html` (self-contained), `pareto.svg/.png`,
+//! written to `out/` as one set: `report.md`, `report.html` (self-contained), `figures/pareto.svg/.png`,
 //! `candidates.csv`, `tuned.toml` (a ready-to-run study with the winner's gains) and
 //! `summary.json`.
 
@@ -385,8 +385,8 @@ pub fn validate(
     })
 }
 
-/// Tune the gains of `study` on `backend` and write the report into `out/` (atomically,
-/// file by file). `progress(done, total)` counts plant-steps (search and validation);
+/// Tune the gains of `study` on `backend` and write the report into `out/` (checked before
+/// any work; written into a staging folder swapped in as one set at the end). `progress(done, total)` counts plant-steps (search and validation);
 /// `log` gets one line per stage.
 pub fn tune(
     study: &TuneStudy,
@@ -396,6 +396,9 @@ pub fn tune(
     log: &dyn Fn(&str),
 ) -> anyhow::Result<TuneResult> {
     let t0 = std::time::Instant::now();
+    // Before any work: `out` can take the report; the folder is built beside it and swapped
+    // in as one set at the end (report/outdir.rs), as `run` does.
+    let staged = crate::report::outdir::Staged::begin(out)?;
     let s = &study.study;
     let t = &study.tune;
     let plants = plants_of(s, s.samples, s.seed)?;
@@ -486,7 +489,8 @@ pub fn tune(
         search_plants: plants,
         validation_plants: vplants,
     };
-    report::write_all(study, &result, out)?;
+    report::write_all(study, &result, staged.dir())?;
+    staged.commit()?;
     log(&format!("wrote {}", out.display()));
     Ok(result)
 }

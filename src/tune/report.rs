@@ -1,13 +1,16 @@
-//! The files of a tune run: `report.md`, `report.html` (self-contained, figures inline as
-//! SVG), `pareto.svg/.png`, `candidates.csv`, `tuned.toml` and `summary.json`, each
-//! written atomically.
+//! The files of a tune run: `report.md` and `report.html` (one document, report/doc.rs; the
+//! html self-contained, figures inline as SVG), `figures/pareto.svg/.png`, `candidates.csv`,
+//! `tuned.toml` and `summary.json`, each written atomically into the staging folder that
+//! [`super::tune`] swaps in as one set.
 
 use super::spec::TuneStudy;
 use super::{Candidate, TuneResult, ValidationSide};
 use crate::report::atomic::write_atomic_str;
+use crate::report::doc::{kv_table, render_html, render_md, Block, FigOut};
 use crate::report::plot::{self, Figure, Panel, Series, Style};
 use crate::study::Study;
 use anyhow::Context;
+use std::collections::HashMap;
 use std::fmt::Write;
 use std::path::Path;
 
@@ -181,47 +184,19 @@ fn candidates_csv(study: &TuneStudy, r: &TuneResult) -> String {
     s
 }
 
-/// A markdown-ish table as (header, rows); rendered to markdown or HTML.
+/// A table of the report: a header and rows of cells (a document block, report/doc.rs).
 struct Table {
     head: Vec<String>,
     rows: Vec<Vec<String>>,
 }
 
-impl Table {
-    fn md(&self) -> String {
-        let mut s = format!(
-            "| {} |\n|{}\n",
-            self.head.join(" | "),
-            "---|".repeat(self.head.len())
-        );
-        for r in &self.rows {
-            let _ = writeln!(s, "| {} |", r.join(" | "));
+impl From<Table> for Block {
+    fn from(t: Table) -> Block {
+        Block::Table {
+            head: t.head,
+            rows: t.rows,
         }
-        s.push('\n');
-        s
     }
-    fn html(&self) -> String {
-        let mut s = String::from("<table><thead><tr>");
-        for h in &self.head {
-            let _ = write!(s, "<th>{}</th>", esc(h));
-        }
-        s.push_str("</tr></thead><tbody>\n");
-        for r in &self.rows {
-            s.push_str("<tr>");
-            for c in r {
-                let _ = write!(s, "<td>{}</td>", esc(c));
-            }
-            s.push_str("</tr>\n");
-        }
-        s.push_str("</tbody></table>\n");
-        s
-    }
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }
 
 fn ranked_table(study: &TuneStudy, r: &TuneResult) -> Table {
@@ -395,40 +370,28 @@ fn space_lines(study: &TuneStudy) -> Vec<String> {
         .collect()
 }
 
-/// The report body as (title, markdown-or-html blocks). `html` picks the flavour.
-fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> String {
+/// The report's document, rendered to report.md and report.html (report/doc.rs); the Pareto
+/// figure is [`PARETO_STEM`].
+fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Block> {
     let t = &study.tune;
     let s = &study.study;
-    let mut o = String::new();
-    let h = |o: &mut String, lvl: usize, text: &str| {
-        if html {
-            let _ = writeln!(o, "<h{lvl}>{}</h{lvl}>", esc(text));
-        } else {
-            let _ = writeln!(o, "\n{} {text}\n", "#".repeat(lvl));
-        }
+    let mut o: Vec<Block> = Vec::new();
+    let h = |o: &mut Vec<Block>, lvl: u8, text: &str| {
+        let id: String = text
+            .chars()
+            .map(|c| {
+                if c.is_alphanumeric() {
+                    c.to_ascii_lowercase()
+                } else {
+                    '-'
+                }
+            })
+            .collect();
+        o.push(Block::H(lvl, text.to_string(), id));
     };
-    let p = |o: &mut String, text: &str| {
-        if html {
-            let _ = writeln!(o, "<p>{}</p>", esc(text));
-        } else {
-            let _ = writeln!(o, "{text}\n");
-        }
-    };
-    let list = |o: &mut String, items: &[String]| {
-        if html {
-            o.push_str("<ul>");
-            for i in items {
-                let _ = write!(o, "<li>{}</li>", esc(i));
-            }
-            o.push_str("</ul>\n");
-        } else {
-            for i in items {
-                let _ = writeln!(o, "- {i}");
-            }
-            o.push('\n');
-        }
-    };
-    let tab = |o: &mut String, tb: &Table| o.push_str(&if html { tb.html() } else { tb.md() });
+    let p = |o: &mut Vec<Block>, text: &str| o.push(Block::P(text.to_string()));
+    let list = |o: &mut Vec<Block>, items: &[String]| o.push(Block::List(items.to_vec()));
+    let tab = |o: &mut Vec<Block>, tb: Table| o.push(tb.into());
 
     h(&mut o, 1, &format!("Tuning '{}'", r.study));
     p(
@@ -514,9 +477,9 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
             })
             .collect(),
     };
-    tab(&mut o, &rt);
+    tab(&mut o, rt);
     h(&mut o, 2, &format!("Ranked candidates (top {TOP})"));
-    tab(&mut o, &ranked_table(study, r));
+    tab(&mut o, ranked_table(study, r));
     if !r.winner_feasible {
         p(&mut o, "WARNING: no candidate met every constraint; the winner below is the least-violating candidate.");
     }
@@ -528,16 +491,14 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
             r.candidates.iter().filter(|c| c.pareto).count()
         ),
     );
-    match (html, svg) {
-        (true, Some(svg)) => {
-            let body = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(svg);
-            let _ = writeln!(o, "<div class=\"fig\">{body}</div>");
-        }
-        (false, Some(_)) => o.push_str("![Pareto front](pareto.svg)\n\n"),
-        (_, None) => p(&mut o, "(figure could not be rendered)"),
+    o.push(Block::Fig(PARETO_STEM.into()));
+    if let Some(e) = fig_error {
+        o.push(Block::Note(format!(
+            "The figure could not be rendered: {e}."
+        )));
     }
     h(&mut o, 2, "Chosen gains");
-    tab(&mut o, &gains_table(study, r));
+    tab(&mut o, gains_table(study, r));
     p(
         &mut o,
         "Written as a ready-to-run study: tuned.toml (run it with `afsmc run tuned.toml`).",
@@ -551,7 +512,7 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
         ),
     );
     p(&mut o, &r.validation.verdict);
-    tab(&mut o, &validation_table(study, r));
+    tab(&mut o, validation_table(study, r));
     if let Some(d) = &r.validation.difference {
         let mu = |x: f64| crate::report::study::mval_u(&t.objective.metric, x);
         let p_is = |x: f64| {
@@ -581,22 +542,14 @@ fn report(study: &TuneStudy, r: &TuneResult, svg: Option<&str>, html: bool) -> S
         p(&mut o, &format!("Warning: {w}"));
     }
     h(&mut o, 2, "Provenance");
-    tab(
-        &mut o,
-        &Table {
-            head: vec!["".into(), "".into()],
-            rows: r
-                .provenance
-                .rows()
-                .into_iter()
-                .map(|(k, v)| vec![k, v])
-                .collect(),
-        },
-    );
+    o.push(kv_table(r.provenance.rows()));
     o
 }
 
-/// Write every file of the run into `out/`.
+/// The stem of the Pareto figure (`figures/pareto.png|svg`).
+pub const PARETO_STEM: &str = "pareto";
+
+/// Write every file of the run into `out/` (the staging folder of [`super::tune`]).
 pub fn write_all(study: &TuneStudy, r: &TuneResult, out: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let w = |name: &str, text: &str| {
@@ -609,21 +562,36 @@ pub fn write_all(study: &TuneStudy, r: &TuneResult, out: &Path) -> anyhow::Resul
         .map_err(|e| anyhow::anyhow!("internal error: tuned.toml does not parse: {e}"))?;
     w("tuned.toml", &tuned)?;
     w("candidates.csv", &candidates_csv(study, r))?;
+    let fig_dir = out.join("figures");
+    std::fs::create_dir_all(&fig_dir)
+        .with_context(|| format!("cannot create {}", fig_dir.display()))?;
     let fig = pareto_figure(r);
-    let svg = match plot::save(&fig, &out.join("pareto")) {
-        Ok(()) => plot::render_svg(&fig).ok(),
-        Err(_) => None,
+    let stem = fig_dir.join(PARETO_STEM);
+    let (svg, error) = match plot::save(&fig, &stem)
+        .map_err(|e| e.to_string())
+        .and_then(|()| {
+            std::fs::read_to_string(stem.with_extension("svg")).map_err(|e| e.to_string())
+        }) {
+        Ok(svg) => (Some(svg), None),
+        Err(e) => (None, Some(e)),
     };
-    w("report.md", &report(study, r, svg.as_deref(), false))?;
-    let body = report(study, r, svg.as_deref(), true);
-    let html = format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>Tuning {}</title>\n<style>\
-         body{{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em;color:#222}}\
-         table{{border-collapse:collapse;margin:1em 0;font-size:90%}}td,th{{border:1px solid #ccc;padding:3px 7px;text-align:right}}\
-         th{{background:#f3f3f3}}.fig svg{{max-width:100%;height:auto}}</style></head><body>\n{body}</body></html>\n",
-        esc(&r.study)
+    let mut figs = HashMap::new();
+    figs.insert(
+        PARETO_STEM.to_string(),
+        FigOut {
+            caption: "The evaluated candidates on the search plants: tracking against chattering \
+                      (tv) and effort (tau.rms); the Pareto front and the winner marked"
+                .into(),
+            svg,
+            error: error.clone(),
+        },
     );
-    w("report.html", &html)?;
+    let doc = report(study, r, error.as_deref());
+    w("report.md", &render_md(&doc, &figs))?;
+    w(
+        "report.html",
+        &render_html(&doc, &figs, &format!("Tuning {}", r.study)),
+    )?;
     w("summary.json", &serde_json::to_string_pretty(r)?)?;
     Ok(())
 }

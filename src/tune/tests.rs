@@ -158,18 +158,69 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("</html>"));
     assert!(!html.contains("<img"), "self-contained");
+    // The check every command's report gets (report::doc::check): both files from one
+    // document, every table cell in the html, the figure inline, no external reference.
+    let c = crate::report::doc::check::report_problems(&md, &html);
+    assert!(c.problems.is_empty(), "{:#?}", c.problems);
+    assert!(c.cells > 50, "only {} cells checked", c.cells);
+    assert_eq!(c.figures, 1);
     let js: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(js["schema"], TUNE_SCHEMA);
     assert_eq!(js["provenance"]["afsmc_version"], env!("CARGO_PKG_VERSION"));
     assert!(md.contains("Provenance") && md.contains("command line"));
     assert_eq!(js["winner"], r.winner as u64);
-    assert!(out.join("pareto.svg").exists() && out.join("candidates.csv").exists());
+    assert!(out.join("figures/pareto.svg").exists() && out.join("candidates.csv").exists());
     // Validation: the paired difference and the failure intervals are there.
     assert!(r.validation.difference.is_some());
     assert_eq!(r.validation.tuned.failures.len(), 2); // diverged + the [[spec]]
     assert!(r.validation.tuned.failures[1].probability.is_some());
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn out_is_checked_before_any_work_and_replaced_as_one_set() {
+    let st = study(A_ONLY);
+    let backend = Recorder::new();
+    let d = temp_out("outdir");
+    std::fs::create_dir_all(&d).unwrap();
+    // A file, and a folder of someone else's files: refused before a single batch runs.
+    let file = d.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let foreign = d.join("thesis");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("thesis.tex"), "x").unwrap();
+    for (out, want) in [(&file, "is a file"), (&foreign, "not an afsmc output")] {
+        let e = format!(
+            "{:#}",
+            tune(&st, &backend, out, &|_, _| {}, &quiet).unwrap_err()
+        );
+        assert!(e.starts_with("--out:") && e.contains(want), "{e}");
+    }
+    assert!(
+        backend.batches.lock().unwrap().is_empty(),
+        "work before the check"
+    );
+    assert!(foreign.join("thesis.tex").is_file());
+    // An older tune folder with a file this run does not write: replaced as a whole.
+    let out = d.join("tune");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("report.md"), "old").unwrap();
+    std::fs::write(out.join("pareto.svg"), "old").unwrap();
+    tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    assert!(!out.join("pareto.svg").exists(), "stale file kept");
+    assert!(out.join("figures/pareto.svg").is_file() && out.join("tuned.toml").is_file());
+    let mut left: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(
+        left,
+        ["a-file", "thesis", "tune"],
+        "a staging folder left behind"
+    );
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
