@@ -507,6 +507,22 @@ fn draw_figure<DB: DrawingBackend>(
             e => e,
         })?;
     }
+    if !fig.title.is_empty() {
+        let width = root
+            .estimate_text_size(&fig.title, &font(sz.fig_title))
+            .map(|(w, _)| w as i32)
+            .unwrap_or(0);
+        TICKS.with(|t| {
+            if let Some(last) = t.borrow_mut().as_mut().and_then(|v| v.last_mut()) {
+                last.texts.push(TextFit {
+                    what: "figure title",
+                    text: fig.title.clone(),
+                    width,
+                    room: root.dim_in_pixel().0 as i32,
+                });
+            }
+        });
+    }
     Ok(())
 }
 
@@ -780,6 +796,7 @@ fn draw_panel<DB: DrawingBackend>(
     let log_y = panel.log_y;
     let ty = |y: f64| if log_y { y.log10() } else { y };
     let area = cell.margin(sz.px(6.0), sz.px(8.0), sz.px(8.0), sz.px(22.0));
+    let title_room = area.dim_in_pixel().0 as i32;
     let area = if panel.title.is_empty() {
         area
     } else {
@@ -1033,13 +1050,35 @@ fn draw_panel<DB: DrawingBackend>(
             three_ticks(y, y_labels, log_y)
         },
     };
-    record_ticks(&layout, has_data, hbars);
+    // What each text needs against the room it has (a title wider than its panel, or an
+    // axis label longer than its axis, is clipped).
+    let mut texts = Vec::new();
+    let mut fit = |what: &'static str, text: &str, size: f64, room: i32| {
+        if !text.is_empty() {
+            texts.push(TextFit {
+                what,
+                text: text.to_string(),
+                width: text_w(text, size),
+                room,
+            });
+        }
+    };
+    fit("title", &panel.title, sz.title, title_room);
+    fit("x label", &panel.x_label, sz.desc, pw);
+    fit("y label", &panel.y_label, sz.desc, ph);
+    record_ticks(&layout, has_data, hbars, texts);
 
     let mut builder = ChartBuilder::on(&area);
     builder.x_label_area_size(x_area).y_label_area_size(y_area);
     if log_y {
+        // The labelled ticks are ours (decades, or 1-2-5 within a short range), so that the
+        // axis shows, and the record holds, at least three of them.
+        let ticks = log_ticks(y_data.0, y_data.1, layout.y_labels);
         let mut chart = builder
-            .build_cartesian_2d(x.0..x.1, (y_data.0..y_data.1).log_scale())
+            .build_cartesian_2d(
+                x.0..x.1,
+                (y_data.0..y_data.1).log_scale().with_key_points(ticks),
+            )
             .map_err(draw_err)?;
         draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)
     } else {
@@ -1168,6 +1207,42 @@ fn three_ticks(r: (f64, f64), n: usize, log: bool) -> usize {
     m
 }
 
+/// The labelled ticks of a log axis over `[lo, hi]` (data units, `0 < lo < hi`): the decades
+/// inside it (every k-th when there are more than `n`); when fewer than three decades fall
+/// inside, the 1-2-5 multiples of each decade, then every 1..9 multiple; on a range
+/// narrower than that, linear ticks. Exact decimals (`2e-3`, not `2·0.001`).
+fn log_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+        return Vec::new();
+    }
+    let (k0, k1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let inside = |v: f64| v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9);
+    let sets: [&[u32]; 3] = [&[1], &[1, 2, 5], &[1, 2, 3, 4, 5, 6, 7, 8, 9]];
+    for mult in sets {
+        let mut v: Vec<f64> = Vec::new();
+        for k in k0..=k1.min(k0 + 400) {
+            for m in mult {
+                let x: f64 = format!("{m}e{k}").parse().unwrap_or(f64::NAN);
+                if inside(x) {
+                    v.push(x);
+                }
+            }
+        }
+        if v.len() >= 3 {
+            let n = n.max(3);
+            if mult.len() == 1 && v.len() > n {
+                // ⌊len/n⌋ keeps at least n of them.
+                let every = v.len() / n;
+                v = v.into_iter().step_by(every).collect();
+            }
+            return v;
+        }
+    }
+    let step = nice_step((lo, hi), 4);
+    let (a, b) = ((lo / step).ceil() as i64, (hi / step).floor() as i64);
+    (a..=b.min(a + 50)).map(|k| k as f64 * step).collect()
+}
+
 /// The labelled ticks of one drawn panel, as recorded while rendering (see [`tick_record`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PanelTicks {
@@ -1181,13 +1256,34 @@ pub struct PanelTicks {
     pub categorical: bool,
     /// Whether the panel had any data to draw.
     pub has_data: bool,
+    /// The panel's title and axis labels against their room (the figure title goes with the
+    /// last panel of its figure).
+    pub texts: Vec<TextFit>,
 }
 
-/// What is unreadable in recorded panels: an empty panel, or a linear numeric axis with
-/// fewer than three labelled ticks. One line per problem (empty when all is well).
+/// A text of a figure and the room it has, in pixels (measured with the bundled font at the
+/// size it is drawn).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextFit {
+    /// "figure title", "title", "x label" or "y label".
+    pub what: &'static str,
+    pub text: String,
+    pub width: i32,
+    pub room: i32,
+}
+
+/// What is unreadable in recorded panels: an empty panel, a numeric axis (linear or log) with
+/// fewer than three labelled ticks, or a title or axis label wider than its room (clipped).
+/// One line per problem (empty when all is well).
 pub fn tick_problems(ticks: &[PanelTicks]) -> Vec<String> {
     let mut out = Vec::new();
     for t in ticks {
+        for f in t.texts.iter().filter(|f| f.width > f.room) {
+            out.push(format!(
+                "panel '{}': {} '{}' is {} px wide, {} px fit (clipped)",
+                t.title, f.what, f.text, f.width, f.room
+            ));
+        }
         if !t.has_data {
             out.push(format!("panel '{}': no data", t.title));
             continue;
@@ -1195,7 +1291,7 @@ pub fn tick_problems(ticks: &[PanelTicks]) -> Vec<String> {
         if t.x.len() < 3 {
             out.push(format!("panel '{}': x ticks {:?}", t.title, t.x));
         }
-        if !t.categorical && !t.log_y && t.y.len() < 3 {
+        if !t.categorical && t.y.len() < 3 {
             out.push(format!("panel '{}': y ticks {:?}", t.title, t.y));
         }
     }
@@ -1215,7 +1311,7 @@ pub fn tick_record<R>(f: impl FnOnce() -> R) -> (R, Vec<PanelTicks>) {
     (r, got.unwrap_or_default())
 }
 
-fn record_ticks(lay: &Layout, has_data: bool, hbars: bool) {
+fn record_ticks(lay: &Layout, has_data: bool, hbars: bool, texts: Vec<TextFit>) {
     TICKS.with(|t| {
         if let Some(v) = t.borrow_mut().as_mut() {
             let panel = lay.panel;
@@ -1241,6 +1337,7 @@ fn record_ticks(lay: &Layout, has_data: bool, hbars: bool) {
                 log_y: panel.log_y,
                 categorical: hbars,
                 has_data,
+                texts,
             });
         }
     });
@@ -1250,14 +1347,10 @@ fn record_ticks(lay: &Layout, has_data: bool, hbars: bool) {
 /// measuring their width.
 fn y_tick_texts(r: (f64, f64), n: usize, log: bool) -> Vec<String> {
     if log {
-        let (k0, k1) = (r.0.floor() as i64, r.1.ceil() as i64);
-        let mut out: Vec<String> = (k0..=k1.min(k0 + 40))
-            .map(|k| fmt_log(10f64.powi(k as i32)))
+        return log_ticks(10f64.powf(r.0), 10f64.powf(r.1), n)
+            .into_iter()
+            .map(fmt_log)
             .collect();
-        for v in [r.0, r.1] {
-            out.push(fmt_log(round_sig(10f64.powf(v), 2)));
-        }
-        return out;
     }
     let step = nice_step(r, n);
     let k0 = (r.0 / step).ceil() as i64;
@@ -1265,14 +1358,6 @@ fn y_tick_texts(r: (f64, f64), n: usize, log: bool) -> Vec<String> {
     (k0..=k1.min(k0 + 50))
         .map(|k| fmt_linear(k as f64 * step, r, n))
         .collect()
-}
-
-fn round_sig(v: f64, digits: i32) -> f64 {
-    if v == 0.0 || !v.is_finite() {
-        return v;
-    }
-    let p = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
-    (v * p).round() / p
 }
 
 /// Keeps, per pixel column, the first, lowest, highest and last point of a long line whose x
@@ -1904,6 +1989,70 @@ mod tests {
         assert_eq!(fmt_log(0.001), "0.001");
         assert_eq!(fmt_log(1e-6), "1e-6");
         assert_eq!(fmt_log(100.0), "100");
+    }
+
+    #[test]
+    fn log_axes_get_three_exact_ticks() {
+        // Decades when there are three or more; every k-th when there are many; 1-2-5 on a
+        // range of a decade or two; 1..9 on a shorter one; linear inside a factor of 1.2.
+        assert_eq!(log_ticks(1e-4, 0.2, 8), [1e-4, 1e-3, 1e-2, 1e-1]);
+        assert_eq!(
+            log_ticks(1e-12, 1e3, 5),
+            [1e-12, 1e-9, 1e-6, 1e-3, 1.0, 1e3]
+        );
+        assert_eq!(log_ticks(0.03, 0.9, 6), [0.05, 0.1, 0.2, 0.5]);
+        assert_eq!(log_ticks(2.5, 4.5, 6), [3.0, 4.0]);
+        assert_eq!(log_ticks(2.05, 4.5, 6), [3.0, 4.0]);
+        assert_eq!(log_ticks(1.5, 4.5, 6), [2.0, 3.0, 4.0]);
+        assert_eq!(log_ticks(1.0, 1.1, 6), [1.0, 1.05, 1.1]);
+        assert!(log_ticks(0.0, 1.0, 6).is_empty());
+        // As drawn and recorded: the log panel of the sample figure has three or more
+        // labelled ticks, all checked by tick_problems (which no longer skips log axes).
+        let (r, ticks) = tick_record(|| render_svg(&two_panel_figure()));
+        let svg = r.unwrap();
+        let log = ticks
+            .iter()
+            .find(|t| t.log_y)
+            .expect("a log panel recorded");
+        assert!(log.y.len() >= 3, "{:?}", log.y);
+        for t in &log.y {
+            assert!(
+                svg.contains(&format!(">\n{t}\n</text>")),
+                "tick {t} not drawn"
+            );
+        }
+        assert!(
+            tick_problems(&ticks).is_empty(),
+            "{:#?}",
+            tick_problems(&ticks)
+        );
+        let mut one = ticks.clone();
+        one.iter_mut().find(|t| t.log_y).unwrap().y.truncate(1);
+        assert_eq!(tick_problems(&one).len(), 1);
+    }
+
+    #[test]
+    fn a_clipped_title_or_label_is_a_problem() {
+        let fig = two_panel_figure();
+        let (r, ticks) = tick_record(|| render_svg(&fig));
+        r.unwrap();
+        let texts: Vec<&TextFit> = ticks.iter().flat_map(|t| &t.texts).collect();
+        // Two panels × (title, x label, y label) and the figure title, each measured.
+        assert_eq!(texts.len(), 7, "{texts:#?}");
+        assert!(texts.iter().all(|f| f.width > 0 && f.width <= f.room));
+        let mut long = fig.clone();
+        long.title = "A figure title far too long for a figure a thousand pixels wide, \
+                      which plotters would clip at both ends of the title line"
+            .into();
+        long.panels[1].y_label = "a y label longer than the plot is tall: ".repeat(4);
+        let (r, ticks) = tick_record(|| render_svg(&long));
+        r.unwrap();
+        let p = tick_problems(&ticks);
+        assert_eq!(p.len(), 2, "{p:#?}");
+        assert!(
+            p[0].contains("y label") && p[1].contains("figure title"),
+            "{p:#?}"
+        );
     }
 
     #[test]

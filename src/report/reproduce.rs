@@ -500,7 +500,7 @@ fn figures(study: &Study, dir: &Path, runs: &[Run], rate: f64) -> anyhow::Result
                     // Points, not a line: a zigzag of thousands of reversals drawn as a
                     // thick line gets miter spikes in the PNG backend.
                     p.series.push(Series::new(
-                        format!("sampled {} Hz, held{note}", num(rate)),
+                        format!("sampled {} Hz, held, every update{note}", num(rate)),
                         times(&r.trace),
                         col(&r.trace, |x| x.tau[i]),
                         Style::Points,
@@ -508,7 +508,7 @@ fn figures(study: &Study, dir: &Path, runs: &[Run], rate: f64) -> anyhow::Result
                 }
                 if let Some(r) = by_name(name) {
                     p.series.push(Series::line(
-                        "continuous, RK4-weighted",
+                        format!("continuous, RK4-weighted, every {every}th step"),
                         times(&r.trace),
                         col(&r.trace, |x| x.tau[i]),
                     ));
@@ -525,7 +525,8 @@ fn figures(study: &Study, dir: &Path, runs: &[Run], rate: f64) -> anyhow::Result
     let fixed: Vec<String> = PAPER_K.iter().map(|k| format!("smc-fixed K={k}")).collect();
     save_fig(
         &torque_grid(
-            &format!("Figs. 5–6 — control input, fixed gain (continuous: every {every}th step; sampled: every update)"),
+            // The sampling of each series is in its legend: the title fits its figure.
+            "Figs. 5–6 — control input, fixed gain",
             &fixed,
         ),
         dir,
@@ -533,7 +534,7 @@ fn figures(study: &Study, dir: &Path, runs: &[Run], rate: f64) -> anyhow::Result
     )?;
     save_fig(
         &torque_grid(
-            &format!("Figs. 7–8 — control input, adaptive gain (continuous: every {every}th step; sampled: every update)"),
+            "Figs. 7–8 — control input, adaptive gain",
             &["smc-fuzzy".to_string(), "afsmc".to_string()],
         ),
         dir,

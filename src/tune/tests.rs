@@ -96,7 +96,12 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     let st = study(A_ONLY);
     let backend = Recorder::new();
     let out = temp_out("a-only");
-    let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    // Every figure it writes, every axis: three labelled ticks, titles and labels that fit.
+    let (r, ticks) =
+        crate::report::plot::tick_record(|| tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap());
+    assert_eq!(ticks.len(), 2 * 2, "two panels, rendered to svg and png");
+    let problems = crate::report::plot::tick_problems(&ticks);
+    assert!(problems.is_empty(), "{problems:#?}");
     // Tracking error falls with A on this horizon: the winner is in the top 20 % of [20, 200]
     // (the whole range is within the step limit on these plants).
     let w = r.winner();
