@@ -355,6 +355,26 @@ impl Dist {
     }
 }
 
+/// How far (in ulps of the product) a `pct` bound may move to the shortest decimal: the float
+/// product `nominal·(1 ± p)` is within about 1.5 ulps of the exact decimal product.
+const PCT_ULPS: f64 = 2.0;
+
+/// The shortest decimal (fewest significant digits) within `ulps` ulps of `x`; `x` itself
+/// when none is (or when `x` is zero or not finite).
+fn shortest_near(x: f64, ulps: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let ulp = f64::from_bits(x.abs().to_bits() + 1) - x.abs();
+    for digits in 1..17 {
+        let r: f64 = format!("{:.*e}", digits - 1, x).parse().unwrap_or(x);
+        if (r - x).abs() <= ulps * ulp {
+            return r;
+        }
+    }
+    x
+}
+
 /// Writes the distribution back in study-file TOML form: `0.8`,
 /// `{ uniform = [0.64, 0.96] }`, `{ normal = [0.125, 0.01], min = 0.1 }`, ….
 impl fmt::Display for Dist {
@@ -483,7 +503,13 @@ fn parse_table(table: &toml::Table, nominal: Option<f64>, field: &str) -> Result
                 return Ok(Dist::Fixed(nom));
             }
             let p = pct / 100.0;
-            let (a, b) = (nom * (1.0 - p), nom * (1.0 + p));
+            // The bounds the user means are decimals (0.8 ± 20 % is [0.64, 0.96]); the float
+            // product is off by an ulp or so (0.8·0.8 = 0.6400000000000001), so each bound
+            // is the shortest decimal within PCT_ULPS ulps of it.
+            let (a, b) = (
+                shortest_near(nom * (1.0 - p), PCT_ULPS),
+                shortest_near(nom * (1.0 + p), PCT_ULPS),
+            );
             let (lo, hi) = (a.min(b), a.max(b));
             if lo >= hi {
                 return Err(DistError::new(
@@ -863,6 +889,55 @@ mod tests {
         ];
         for (src, want) in cases {
             assert_eq!(parse(src, None).unwrap(), want, "{src}");
+        }
+    }
+
+    #[test]
+    fn pct_bounds_are_the_short_decimals_of_the_exact_product() {
+        // (nominal, pct, lo, hi): the exact decimal products, worked by hand.
+        let cases = [
+            (0.8, 20.0, "0.64", "0.96"),
+            (0.5, 20.0, "0.4", "0.6"),
+            (1.25, 10.0, "1.125", "1.375"),
+            (0.3, 15.0, "0.255", "0.345"),
+            (2.0, 12.5, "1.75", "2.25"),
+            (-2.0, 10.0, "-2.2", "-1.8"),
+            (0.07, 30.0, "0.049", "0.091"),
+            (9.81, 5.0, "9.3195", "10.3005"),
+            (0.0123, 33.0, "0.008241", "0.016359"),
+            (0.1, 30.0, "0.07", "0.13"),
+        ];
+        let ulp = |x: f64| f64::from_bits(x.abs().to_bits() + 1) - x.abs();
+        let mut fixed = 0;
+        for (nom, pct, lo, hi) in cases {
+            let d = parse(&format!("{{ pct = {pct} }}"), Some(nom)).unwrap();
+            let Dist::Uniform { lo: a, hi: b } = d else {
+                panic!("{d:?}")
+            };
+            assert_eq!(d.to_string(), format!("{{ uniform = [{lo}, {hi}] }}"));
+            for (v, exact) in [(a, lo), (b, hi)] {
+                let e: f64 = exact.parse().unwrap();
+                assert!((v - e).abs() <= ulp(e), "{v} vs {exact}");
+            }
+            // The plain float product misses some of them (so the test can fail).
+            let p = pct / 100.0;
+            fixed += (format!("{}", nom * (1.0 - p)) != lo) as usize
+                + (format!("{}", nom * (1.0 + p)) != hi) as usize;
+        }
+        assert!(fixed > 0, "no case needs the rounding");
+        // A bound that is no short decimal moves by at most PCT_ULPS ulps.
+        for nom in [0.123456789012345, std::f64::consts::PI, 1.0 / 3.0, 7.77e-5] {
+            for pct in [1.0, 17.3, 50.0] {
+                let p = pct / 100.0;
+                let Dist::Uniform { lo, hi } =
+                    parse(&format!("{{ pct = {pct} }}"), Some(nom)).unwrap()
+                else {
+                    panic!()
+                };
+                for (v, x) in [(lo, nom * (1.0 - p)), (hi, nom * (1.0 + p))] {
+                    assert!((v - x).abs() <= PCT_ULPS * ulp(x), "{v} vs {x}");
+                }
+            }
         }
     }
 
