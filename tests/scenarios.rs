@@ -218,14 +218,18 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// issues 10–15, where issue 11 added the saturation metrics to `Metrics`: the bit-identity
 /// of every pre-existing metric to f86a973 is then held by `tests/digital.rs`'s goldens
 /// (checked against f86a973's values at that merge, with issue 10's t = 0 seeding off).
+/// Re-minted (paper-mc, F64, both modes) by issue 10-doc, where a `pct` bound became the
+/// shortest decimal within 2 ulps of nominal·(1 ± p) (0.64, not 0.6400000000000001): the
+/// sampled plants move by at most 2 ulps. With that rounding off (`PCT_ULPS = 0`) all twelve
+/// values were checked to be the ones above it, unchanged; the f32 runs do not see it.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0x8943c6ca7dc636ac,
+        0x95130de180dab54c,
         0x9fdb86498182e7ca,
         0x63e0b1d142b3e1c6,
-        0xfe5752c5f59d5d66,
+        0xb97b84a49e1bb0cb,
         0xabda2e81d481d306,
         0x78e34f2938f55759,
         0x5b64b3ad6aea5617,
