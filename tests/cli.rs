@@ -142,6 +142,29 @@ fn bad_input_is_one_line_and_exit_code_1() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--control-rate"));
+    // `--out` that is a file: refused by reproduce and tune before any work, in one line.
+    let file = d.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let tune_study = concat!(env!("CARGO_MANIFEST_DIR"), "/studies/tune-afsmc.toml");
+    for args in [
+        vec!["reproduce", "--out", file.to_str().unwrap()],
+        vec![
+            "tune",
+            tune_study,
+            "--out",
+            file.to_str().unwrap(),
+            "--backend",
+            "cpu",
+        ],
+    ] {
+        let o = afsmc().args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.lines().count() == 1 && err.contains("--out:") && err.contains("is a file"),
+            "{args:?}: {err}"
+        );
+    }
 }
 
 #[test]
