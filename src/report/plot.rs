@@ -16,6 +16,11 @@
 //! support under the family name `"sans-serif"`), so no system font is needed. In SVG output
 //! text stays text (`<text font-family="sans-serif">`), so it is searchable in HTML reports.
 //!
+//! Every axis gets at least three labelled ticks (a log axis: decades, or 1-2-5 within a
+//! short range). [`tick_record`] records, for the tests, the ticks of every panel drawn and
+//! each title and axis label against the room it has; [`tick_problems`] lists a single-tick
+//! axis, an empty panel or a clipped text.
+//!
 //! Long lines are thinned before drawing (per pixel column: first, min, max and last point
 //! are kept), so a 10^5-step time series gives a small SVG that looks the same.
 
@@ -1190,7 +1195,8 @@ fn nice_step(r: (f64, f64), n: usize) -> f64 {
 
 /// The label count to ask for so that a linear axis over `r` shows at least three labelled
 /// ticks (a single "0" tells nothing of the magnitude): `n`, raised until [`nice_step`]'s
-/// step leaves three multiples inside `r`. Log axes keep `n` (their ticks are decades).
+/// step leaves three multiples inside `r`. Log axes keep `n` (their ticks come from
+/// [`log_ticks`], which gives three or more by itself).
 fn three_ticks(r: (f64, f64), n: usize, log: bool) -> usize {
     let span = r.1 - r.0;
     if log || span.is_nan() || span <= 0.0 || !span.is_finite() {
