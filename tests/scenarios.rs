@@ -220,6 +220,10 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// (checked against f86a973's values at that merge, with issue 10's t = 0 seeding off).
 /// Re-minted for issue 16 (the factorized fuzzy basis rounds differently); with that basis
 /// switched off (`fz_fast = 0`) the tree reproduced the previous 12 values exactly.
+/// Re-minted (paper-mc, F64, both modes) by issue 10-doc, where a `pct` bound became the
+/// shortest decimal within 2 ulps of nominal·(1 ± p) (0.64, not 0.6400000000000001): the
+/// sampled plants move by at most 2 ulps. With that rounding off (`PCT_ULPS = 0`) all twelve
+/// values were checked to be the ones above it, unchanged; the f32 runs do not see it.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
