@@ -167,6 +167,93 @@ pub struct ControllerSummary {
     pub specs: Vec<SpecResult>,
     pub sensitivities: Vec<Sensitivity>,
     pub worst: Vec<WorstCase>,
+    // issue 10: the worst plant of every spec, and the plants replayed with traces.
+    /// The worst plant of each `[[spec]]` (in spec order) among the non-diverged plants with
+    /// a finite value: the largest [`crate::study::SpecLine::excess`] (largest value for a
+    /// `max`, smallest for a `min`, the larger relative violation for both). A spec with no
+    /// such plant has no entry.
+    pub spec_worst: Vec<SpecWorst>,
+    /// Every plant to replay in f64 with its trace, once each, with all the reasons it is
+    /// picked: the headline's worst cases (rank order), then each spec's worst plant, then
+    /// the first `report.worst` diverged plants (by sample id).
+    pub replay: Vec<ReplayPick>,
+}
+
+/// The worst plant of one spec (issue 10).
+#[derive(Debug, Clone, Serialize)]
+pub struct SpecWorst {
+    /// The spec's label.
+    pub label: String,
+    pub metric: String,
+    pub sample: usize,
+    /// The plant's value of `metric`, SI units.
+    pub value: f64,
+    /// [`crate::study::SpecLine::excess`]: how far past the nearer bound, relative to it
+    /// (> 0: the plant fails the spec; ≤ 0: its margin).
+    pub excess: f64,
+    pub fails: bool,
+    pub parameters: Vec<(String, f64)>,
+}
+
+/// One plant picked for the f64 replay with traces, and why (issue 10).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ReplayPick {
+    pub sample: usize,
+    /// [`HEADLINE_LABEL`], [`spec_label`]`(spec)` for each spec it is worst of, and/or
+    /// [`DIVERGED_LABEL`].
+    pub labels: Vec<String>,
+    /// The batch run's time of divergence, s (`None` when the plant did not diverge).
+    pub diverged_at: Option<f64>,
+    /// The varying parameters of the plant.
+    pub parameters: Vec<(String, f64)>,
+}
+
+/// [`ReplayPick::labels`] of a worst case of the headline metric.
+pub const HEADLINE_LABEL: &str = "headline";
+/// [`ReplayPick::labels`] of one of the first diverged plants.
+pub const DIVERGED_LABEL: &str = "diverged";
+
+/// [`ReplayPick::labels`] of the worst plant of the spec labelled `label`.
+pub fn spec_label(label: &str) -> String {
+    format!("spec: {label}")
+}
+
+/// The plants to replay, in order, each once with all its labels (see
+/// [`ControllerSummary::replay`]).
+fn replay_picks(
+    headline: &[WorstCase],
+    specs: &[SpecWorst],
+    diverged: &[usize],
+    k: usize,
+    describe: &dyn Fn(usize) -> (Option<f64>, Vec<(String, f64)>),
+) -> Vec<ReplayPick> {
+    let mut out: Vec<ReplayPick> = Vec::new();
+    let mut add = |sample: usize, label: String| match out.iter_mut().find(|p| p.sample == sample) {
+        Some(p) => {
+            if !p.labels.contains(&label) {
+                p.labels.push(label)
+            }
+        }
+        None => {
+            let (diverged_at, parameters) = describe(sample);
+            out.push(ReplayPick {
+                sample,
+                labels: vec![label],
+                diverged_at,
+                parameters,
+            })
+        }
+    };
+    for w in headline {
+        add(w.sample, HEADLINE_LABEL.to_string());
+    }
+    for w in specs {
+        add(w.sample, spec_label(&w.label));
+    }
+    for &i in diverged.iter().take(k) {
+        add(i, DIVERGED_LABEL.to_string());
+    }
+    out
 }
 
 /// A paired comparison of two controllers on the same plants, on one metric.
@@ -291,18 +378,51 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         let mut order: Vec<usize> = alive.clone();
         let hv = |i: usize| recs[i].get(&study.headline).unwrap_or(f64::NAN);
         order.sort_by(|&a, &b| hv(b).total_cmp(&hv(a)).then(a.cmp(&b)));
-        let worst = order
+        let parameters = |i: usize| -> Vec<(String, f64)> {
+            varying
+                .iter()
+                .map(|&j| (PARAMS[j].0.to_string(), run.rows[i][j]))
+                .collect()
+        };
+        let worst: Vec<WorstCase> = order
             .iter()
             .take(study.worst)
             .map(|&i| WorstCase {
                 sample: i,
                 value: hv(i),
-                parameters: varying
-                    .iter()
-                    .map(|&j| (PARAMS[j].0.to_string(), run.rows[i][j]))
-                    .collect(),
+                parameters: parameters(i),
             })
             .collect();
+        // issue 10: each spec's worst plant (ties: the smallest sample id).
+        let spec_worst: Vec<SpecWorst> = study
+            .specs
+            .iter()
+            .filter_map(|s| {
+                let v = |i: usize| recs[i].get(&s.metric).filter(|x| x.is_finite());
+                let i = alive
+                    .iter()
+                    .copied()
+                    .filter_map(|i| v(i).map(|x| (i, s.excess(x))))
+                    .filter(|(_, e)| !e.is_nan())
+                    .fold(None, |best: Option<(usize, f64)>, (i, e)| match best {
+                        Some((_, b)) if b >= e => best,
+                        _ => Some((i, e)),
+                    })?
+                    .0;
+                let value = v(i)?;
+                Some(SpecWorst {
+                    label: s.label.clone(),
+                    metric: s.metric.clone(),
+                    sample: i,
+                    value,
+                    excess: s.excess(value),
+                    fails: s.fails(Some(value)),
+                    parameters: parameters(i),
+                })
+            })
+            .collect();
+        let describe = |i: usize| (recs[i].diverged_at, parameters(i));
+        let replay = replay_picks(&worst, &spec_worst, &diverged_ids, study.worst, &describe);
         controllers.push(ControllerSummary {
             name: c.name.clone(),
             kind: c.kind.name().to_string(),
@@ -313,6 +433,8 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
             specs,
             sensitivities,
             worst,
+            spec_worst,
+            replay,
         });
     }
     let mut comparisons = Vec::new();

@@ -28,3 +28,5 @@ pub mod outdir;
 pub mod shard;
 // issue 15: the subset-simulation section of the study report.
 pub mod subset;
+// issue 10: the section on each spec's worst plant and the diverged plants.
+pub mod worst;

@@ -138,6 +138,11 @@ pub struct Figure {
     /// Size in pixels (SVG user units); each side must be in 64..=16384.
     pub width: u32,
     pub height: u32,
+    // issue 10: one legend for panels that draw the same series (the worst-case traces).
+    /// One legend for the whole figure, in a band under the title, from the first panel's
+    /// labelled series (for panels that draw the same series in the same order, so the same
+    /// colours); the panels then draw none, and so need no legend room above their data.
+    pub shared_legend: bool,
 }
 
 impl Figure {
@@ -149,6 +154,7 @@ impl Figure {
             cols,
             width: 1000,
             height: 700,
+            shared_legend: false,
         }
     }
 }
@@ -481,6 +487,23 @@ fn draw_figure<DB: DrawingBackend>(
     if n == 0 {
         return Ok(());
     }
+    // issue 10: a shared legend band; the panels then draw their series unlabelled.
+    let unlabelled: Vec<Panel>;
+    let (area, panels) = if fig.shared_legend {
+        let rest = draw_legend_band(&area, fig, &sz)?;
+        unlabelled = fig
+            .panels
+            .iter()
+            .map(|p| {
+                let mut p = p.clone();
+                p.series.iter_mut().for_each(|s| s.label.clear());
+                p
+            })
+            .collect();
+        (rest, &unlabelled[..])
+    } else {
+        (area, &fig.panels[..])
+    };
     let cols = fig.cols.clamp(1, n);
     let rows = n.div_ceil(cols);
     let cells = area.split_evenly((rows, cols));
@@ -496,7 +519,7 @@ fn draw_figure<DB: DrawingBackend>(
             return Err(too_small);
         }
     }
-    for (panel, cell) in fig.panels.iter().zip(cells.iter()) {
+    for (panel, cell) in panels.iter().zip(cells.iter()) {
         draw_panel(cell, panel, &sz).map_err(|e| match e {
             PlotError::TooSmall { .. } => PlotError::TooSmall {
                 width: fig.width,
@@ -508,6 +531,82 @@ fn draw_figure<DB: DrawingBackend>(
         })?;
     }
     Ok(())
+}
+
+/// Draws [`Figure::shared_legend`]'s band at the top of `area` (entries in centred rows,
+/// wrapped to the width) and returns the area below it.
+fn draw_legend_band<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fig: &Figure,
+    sz: &Sizes,
+) -> Result<DrawingArea<DB, Shift>, PlotError> {
+    let entries: Vec<(&Series, RGBColor)> = fig.panels[0]
+        .series
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| !s.label.is_empty())
+        .map(|(i, s)| (s, PALETTE[i % PALETTE.len()]))
+        .collect();
+    if entries.is_empty() {
+        return Ok(area.clone());
+    }
+    let f = font(sz.legend);
+    let (w, _) = area.dim_in_pixel();
+    let (swatch, gap, pad) = (sz.px(30.0), sz.px(6.0), sz.px(12.0));
+    let row_h = (sz.legend * 1.6).round() as i32;
+    let width_of = |s: &Series| {
+        let tw = area
+            .estimate_text_size(&s.label, &f)
+            .map(|(w, _)| w as i32)
+            .unwrap_or((s.label.chars().count() as f64 * sz.legend * 0.6) as i32);
+        swatch + gap + tw + pad
+    };
+    // Rows of (entry, width), each as wide as fits.
+    let mut rows: Vec<Vec<(usize, i32)>> = vec![Vec::new()];
+    let mut used = 0;
+    for (k, (s, _)) in entries.iter().enumerate() {
+        let ew = width_of(s);
+        let row = rows.last_mut().expect("one row");
+        if !row.is_empty() && used + ew > w as i32 - 2 * pad {
+            rows.push(Vec::new());
+            used = 0;
+        }
+        rows.last_mut().expect("one row").push((k, ew));
+        used += ew;
+    }
+    let band_h = rows.len() as i32 * row_h + sz.px(8.0);
+    let (band, rest) = area.split_vertically(band_h);
+    let (dash, dgap) = (sz.px(8.0).max(2), sz.px(5.0).max(2));
+    for (r, row) in rows.iter().enumerate() {
+        let total: i32 = row.iter().map(|(_, ew)| ew).sum();
+        let mut x = ((w as i32 - total) / 2).max(0);
+        let y = r as i32 * row_h + row_h / 2;
+        for &(k, ew) in row {
+            let (s, color) = entries[k];
+            let style = ShapeStyle {
+                color: color.to_rgba(),
+                filled: false,
+                stroke_width: sz.stroke,
+            };
+            let pts = vec![(x, y), (x + swatch, y)];
+            match s.style {
+                Style::Dashed => band.draw(&DashedPathElement::new(pts, dash, dgap, style)),
+                Style::Points => {
+                    band.draw(&Circle::new((x + swatch / 2, y), sz.radius, color.filled()))
+                }
+                _ => band.draw(&PathElement::new(pts, style)),
+            }
+            .map_err(draw_err)?;
+            band.draw(&Text::new(
+                s.label.clone(),
+                (x + swatch + gap, y),
+                f.pos(Pos::new(HPos::Left, VPos::Center)),
+            ))
+            .map_err(draw_err)?;
+            x += ew;
+        }
+    }
+    Ok(rest)
 }
 
 /// A series reduced to what gets drawn: valid points only (finite, positive on a log axis).
@@ -1732,6 +1831,37 @@ mod tests {
         let _ = fs::remove_dir_all(&dir);
         fs::create_dir_all(&dir).unwrap();
         dir
+    }
+
+    // issue 10: the shared legend band.
+    #[test]
+    fn shared_legend_names_each_series_once_above_the_panels() {
+        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.01).collect();
+        let panel = |k: f64| {
+            let mut p = Panel::new(format!("panel {k}"), "t (s)", "y");
+            for (j, name) in ["alpha-series", "beta-series", "gamma-series"]
+                .iter()
+                .enumerate()
+            {
+                let ys = t.iter().map(|t| k * (t + j as f64)).collect();
+                let style = if j == 0 { Style::Dashed } else { Style::Line };
+                p.series.push(Series::new(*name, t.clone(), ys, style));
+            }
+            p
+        };
+        let mut fig = Figure::new("shared", vec![panel(1.0), panel(2.0), panel(3.0)], 3);
+        fig.width = 1200;
+        fig.height = 500;
+        let count = |fig: &Figure| render_svg(fig).unwrap().matches("beta-series").count();
+        assert_eq!(count(&fig), 3, "one legend per panel");
+        fig.shared_legend = true;
+        assert_eq!(count(&fig), 1, "one legend for the figure");
+        // Without per-panel legends the data fill the y range (no headroom): the top tick
+        // of the first panel (data 0..3.99) stays below 4.4.
+        let (r, ticks) = tick_record(|| render_svg(&fig));
+        r.unwrap();
+        let top: f64 = ticks[0].y.last().unwrap().parse().unwrap();
+        assert!(top <= 4.4, "{:?}", ticks[0].y);
     }
 
     fn two_panel_figure() -> Figure {

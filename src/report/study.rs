@@ -24,6 +24,7 @@ use crate::mc::{self, ControllerSummary, StudyRun, StudySummary, KEY_METRICS};
 use crate::report::atomic::write_atomic_str;
 use crate::report::plot::{self, Figure, Panel, Series, Style};
 use crate::report::provenance::Provenance;
+use crate::sim::diverge::Divergence;
 use crate::sim::{run_single, Mode, TracePoint};
 use crate::study::{Study, PARAMS};
 use anyhow::Context;
@@ -39,7 +40,7 @@ pub const MAX_TRACE_POINTS: u64 = 50_000;
 
 /// What `null` means in `summary.json` (written into the file as `"nulls"`).
 pub const NULLS_NOTE: &str = "null marks a statistic that does not exist (no non-diverged plant, \
-fewer than 3 pairs for a correlation or 2 for a paired difference, the step-size self-check when skipped, a single value for a \
+fewer than 3 pairs for a correlation or 2 for a paired difference, the step-size self-check when skipped, the divergence of a replay that did not diverge, a single value for a \
 mean's interval (its note says so), a constant input); \
 no number in this file is NaN or infinite";
 
@@ -58,8 +59,18 @@ pub struct CaseReplay {
     pub rel_diff: Option<f64>,
     pub diverged: bool,
     pub diverged_at: Option<f64>,
+    /// The trace, up to the divergence for a diverged replay (cut before its first
+    /// non-finite point, so every value in it is finite).
     #[serde(skip)]
     pub trace: Vec<TracePoint>,
+    // issue 10: why the plant is replayed, and where its replay diverged.
+    /// Why this plant is replayed: `"headline"`, `"spec: <label>"` for each spec it is the
+    /// worst plant of, `"diverged"` (one of the first diverged plants); empty for the median
+    /// plant.
+    pub labels: Vec<String>,
+    /// Where and why the f64 replay diverged (step, time, joint, check); `None` when it
+    /// did not.
+    pub divergence: Option<Divergence>,
 }
 
 /// The replays of one controller: the median plant (every distribution at its median, which
@@ -76,8 +87,11 @@ fn finite_opt(x: Option<f64>) -> Option<f64> {
     x.filter(|v| v.is_finite())
 }
 
-/// Replay the median plant and the summary's worst cases of every controller in f64 on the
-/// CPU, with traces (in parallel over the cases).
+/// Replay the median plant and the summary's picks of every controller
+/// ([`ControllerSummary::replay`]: the headline's worst cases, each spec's worst plant, the
+/// first diverged plants) in f64 on the CPU, with traces (in parallel over the cases). A
+/// replay that diverges is located ([`crate::sim::diverge::divergence`], one more run up to
+/// the divergence) and its trace ends before its first non-finite point.
 pub fn replay_worst(
     study: &Study,
     run: &StudyRun,
@@ -92,25 +106,34 @@ pub fn replay_worst(
         .trace_every
         .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS))
         .max(1);
-    // (controller, sample or None for the median plant, batch value)
-    let mut jobs: Vec<(usize, Option<usize>, Option<f64>)> = Vec::new();
+    let headline = study.headline.as_str();
+    // (controller, sample or None for the median plant, batch value, labels)
+    type Job<'a> = (usize, Option<usize>, Option<f64>, &'a [String]);
+    let mut jobs: Vec<Job> = Vec::new();
     for (ci, cs) in summary.controllers.iter().enumerate() {
-        jobs.push((ci, None, None));
-        for w in &cs.worst {
-            jobs.push((ci, Some(w.sample), Some(w.value)));
+        jobs.push((ci, None, None, &[]));
+        for p in &cs.replay {
+            let r = &run.records[ci][p.sample];
+            let batch_value = if r.diverged { None } else { r.get(headline) };
+            jobs.push((ci, Some(p.sample), batch_value, &p.labels));
         }
     }
     let nominal = study.nominal_plant();
-    let headline = study.headline.as_str();
     let results: Vec<CaseReplay> = jobs
         .par_iter()
-        .map(|&(ci, sample, batch_value)| {
+        .map(|&(ci, sample, batch_value, labels)| {
             let plant = match sample {
                 Some(i) => run.plants[i],
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
-            let (m, trace) = run_single::<f64>(&batch, 0, Some(every));
+            let (m, mut trace) = run_single::<f64>(&batch, 0, Some(every));
+            trace.truncate(finite_prefix(&trace));
+            let divergence = if m.diverged {
+                crate::sim::diverge::divergence::<f64>(&batch, 0)
+            } else {
+                None
+            };
             let replay_value = if m.diverged {
                 None
             } else {
@@ -135,11 +158,13 @@ pub fn replay_worst(
                 diverged: m.diverged,
                 diverged_at: finite_opt(m.diverged_at),
                 trace,
+                labels: labels.to_vec(),
+                divergence,
             }
         })
         .collect();
     let mut out: Vec<ControllerReplay> = Vec::new();
-    for ((ci, sample, _), r) in jobs.iter().zip(results) {
+    for ((ci, sample, _, _), r) in jobs.iter().zip(results) {
         if sample.is_none() {
             out.push(ControllerReplay {
                 controller: study.controllers[*ci].name.clone(),
@@ -151,6 +176,22 @@ pub fn replay_worst(
         }
     }
     Ok(out)
+}
+
+/// The length of the leading part of `trace` in which every value is finite.
+fn finite_prefix(trace: &[TracePoint]) -> usize {
+    let finite = |p: &TracePoint| {
+        let pairs = [
+            p.q, p.q_ref, p.qd, p.qd_ref, p.e, p.ed, p.tau, p.s, p.k, p.tau_r,
+        ];
+        let sets = p.xi.iter().chain(&p.theta).flatten();
+        [p.t, p.mu, p.x[0], p.x[1], p.x_ref[0], p.x_ref[1]]
+            .iter()
+            .chain(pairs.iter().flatten())
+            .chain(sets)
+            .all(|v| v.is_finite())
+    };
+    trace.iter().position(|p| !finite(p)).unwrap_or(trace.len())
 }
 
 // ------------------------------------------------------------------------ units and numbers
@@ -226,7 +267,7 @@ fn with_unit(metric: &str) -> String {
 }
 
 /// About four significant digits; "n/a" when not finite.
-fn num(x: f64) -> String {
+pub(crate) fn num(x: f64) -> String {
     if !x.is_finite() {
         return "n/a".into();
     }
@@ -347,7 +388,7 @@ fn param_info(name: &str) -> (&'static str, &'static str) {
         .unwrap_or(("", ""))
 }
 
-fn param_unit(name: &str) -> &'static str {
+pub(crate) fn param_unit(name: &str) -> &'static str {
     param_info(name).1
 }
 
@@ -590,7 +631,7 @@ fn spec_lines(study: &Study, metric: &str) -> Vec<(f64, String)> {
 }
 
 /// A spec's pass condition in the report's units (issue 10: `min`, `max` or both).
-fn pass_when(metric: &str, min: Option<f64>, max: Option<f64>) -> String {
+pub(crate) fn pass_when(metric: &str, min: Option<f64>, max: Option<f64>) -> String {
     match (min, max) {
         (Some(a), Some(b)) => format!(
             "{} ≤ `{metric}` ≤ {}",
@@ -747,17 +788,39 @@ fn plan_figures(
                 figure: f,
             });
         }
-        // Worst-case traces against the median plant.
+        // Worst-case traces against the median plant; the replays that diverged apart, up
+        // to their divergence (issue 10).
         if let Some(rp) = replays.get(ci) {
-            if !rp.worst.is_empty() {
+            let (div, ok): (Vec<&CaseReplay>, Vec<&CaseReplay>) =
+                rp.worst.iter().partition(|w| w.diverged);
+            if !ok.is_empty() {
                 plans.push(FigPlan {
                     stem: format!("{sl}-worst"),
                     caption: format!(
-                        "{}: f64 replays of the {} worst plants by {h} (solid) and the median plant (every distribution at its median; dashed).",
+                        "{}: f64 replays of the {} worst plants by {h} and by each spec (solid) and the median plant (every distribution at its median; dashed).",
                         cs.name,
-                        rp.worst.len()
+                        ok.len()
                     ),
-                    figure: worst_figure(&cs.name, rp),
+                    figure: worst_figure(
+                        &format!("{}: worst cases vs the median plant", cs.name),
+                        &rp.median_plant,
+                        &ok,
+                    ),
+                });
+            }
+            if !div.is_empty() {
+                plans.push(FigPlan {
+                    stem: format!("{sl}-diverged"),
+                    caption: format!(
+                        "{}: f64 replays of {} diverged plants up to their divergence (solid; each trace ends at its last finite sample before the step that left the bounds) and the median plant (dashed).",
+                        cs.name,
+                        div.len()
+                    ),
+                    figure: worst_figure(
+                        &format!("{}: diverged plants vs the median plant", cs.name),
+                        &rp.median_plant,
+                        &div,
+                    ),
                 });
             }
         }
@@ -873,17 +936,42 @@ fn scatter_panel_titled(title: &str, x: &str, y: &str, xs: &[f64], ys: &[f64]) -
     plot::scatter_panel(title, x, y, xs, ys)
 }
 
-fn worst_figure(name: &str, rp: &ControllerReplay) -> Figure {
+/// The legend label of a replayed plant: its sample id and why it is shown.
+fn case_label(w: &CaseReplay) -> String {
+    let specs = w.labels.iter().filter(|l| l.starts_with("spec: ")).count();
+    let mut tags: Vec<String> = Vec::new();
+    if w.labels.iter().any(|l| l == mc::HEADLINE_LABEL) {
+        tags.push("headline".into());
+    }
+    match specs {
+        0 => {}
+        1 => tags.push("spec".into()),
+        n => tags.push(format!("{n} specs")),
+    }
+    if w.labels.iter().any(|l| l == mc::DIVERGED_LABEL) {
+        tags.push("diverged".into());
+    }
+    match (w.sample, tags.is_empty()) {
+        (Some(i), true) => format!("sample {i}"),
+        (Some(i), false) => format!("sample {i} ({})", tags.join(", ")),
+        (None, _) => "median plant".into(),
+    }
+}
+
+/// Traces of replayed plants (solid) against the median plant (dashed): the task-space
+/// error, both joint errors and torques, and the norm of the sliding variables.
+fn worst_figure(title: &str, median: &CaseReplay, cases: &[&CaseReplay]) -> Figure {
     let mut panels = vec![
         Panel::new("task-space position error |Δx|", "t (s)", "mm"),
         Panel::new("joint 1 error e₁", "t (s)", "mrad"),
         Panel::new("joint 2 error e₂", "t (s)", "mrad"),
         Panel::new("joint 1 torque τ₁", "t (s)", "N·m"),
         Panel::new("joint 2 torque τ₂", "t (s)", "N·m"),
+        Panel::new("sliding variables |s| = ‖(s₁, s₂)‖", "t (s)", "mrad/s"),
     ];
     let mut add = |label: String, tr: &[TracePoint], style: Style| {
         let t: Vec<f64> = tr.iter().map(|p| p.t).collect();
-        let cols: [Vec<f64>; 5] = [
+        let cols: [Vec<f64>; 6] = [
             tr.iter()
                 .map(|p| 1e3 * (p.x[0] - p.x_ref[0]).hypot(p.x[1] - p.x_ref[1]))
                 .collect(),
@@ -891,6 +979,7 @@ fn worst_figure(name: &str, rp: &ControllerReplay) -> Figure {
             tr.iter().map(|p| 1e3 * p.e[1]).collect(),
             tr.iter().map(|p| p.tau[0]).collect(),
             tr.iter().map(|p| p.tau[1]).collect(),
+            tr.iter().map(|p| 1e3 * p.s[0].hypot(p.s[1])).collect(),
         ];
         for (panel, ys) in panels.iter_mut().zip(cols) {
             panel
@@ -898,21 +987,16 @@ fn worst_figure(name: &str, rp: &ControllerReplay) -> Figure {
                 .push(Series::new(label.clone(), t.clone(), ys, style.clone()));
         }
     };
-    add("median plant".into(), &rp.median_plant.trace, Style::Dashed);
-    for w in &rp.worst {
-        add(
-            format!("sample {}", w.sample.unwrap_or(0)),
-            &w.trace,
-            Style::Line,
-        );
+    add(case_label(median), &median.trace, Style::Dashed);
+    for w in cases {
+        add(case_label(w), &w.trace, Style::Line);
     }
-    let mut f = Figure::new(
-        format!("{name}: worst cases vs the median plant"),
-        panels,
-        3,
-    );
+    let mut f = Figure::new(title, panels, 3);
     f.width = 1500;
     f.height = 900;
+    // One legend above the grid: a legend inside each panel needs room above the data
+    // (every corner of a trace panel holds data), which doubled the y ranges.
+    f.shared_legend = true;
     f
 }
 
@@ -1561,6 +1645,8 @@ fn controller_section(
         d.push(Block::P(
             "No worst case to show (no non-diverged plant, or the study asks for none).".into(),
         ));
+        // issue 10: the diverged plants are still shown.
+        push_pieces(d, super::worst::section(study, cs, replay, &sl), fig);
         return;
     }
     let vary: Vec<String> = cs.worst[0]
@@ -1639,6 +1725,8 @@ fn controller_section(
         }));
     }
     fig(d, format!("{sl}-worst"));
+    // issue 10: each spec's worst plant and the first diverged plants.
+    push_pieces(d, super::worst::section(study, cs, replay, &sl), fig);
 }
 
 // ------------------------------------------------------------------------ rendering
@@ -1985,6 +2073,12 @@ fn non_finite(summary: &StudySummary) -> Vec<String> {
                 chk(format!("{c}.worst.{}.{p}", w.sample), *v);
             }
         }
+        // issue 10: each spec's worst plant.
+        for w in &cs.spec_worst {
+            for (k, v) in [("value", w.value), ("excess", w.excess)] {
+                chk(format!("{c}.spec_worst.{}.{k}", w.label), v);
+            }
+        }
     }
     for cmp in &summary.comparisons {
         if let Some(x) = &cmp.difference {
@@ -2262,6 +2356,7 @@ max = 5e-4
         "replay_value",
         "rel_diff",
         "diverged_at",
+        "divergence",
     ];
 
     fn nulls_of(v: &serde_json::Value, key: &str, out: &mut Vec<String>) {
@@ -2711,6 +2806,61 @@ max = 1000.0
             html.matches("<div class=\"table-wrap\"><table").count()
         );
         std::fs::remove_dir_all(&out).ok();
+    }
+
+    /// The y range of a panel's data (finite values).
+    fn data_range(p: &Panel) -> (f64, f64) {
+        p.series
+            .iter()
+            .flat_map(|s| s.ys.iter().copied())
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            })
+    }
+
+    #[test]
+    fn worst_figure_fits_its_data_and_fills_every_panel() {
+        let (study, run, summary) = run(&TWO.replace(
+            "[report]",
+            "[[spec]]\nmetric = \"tau.max\"\nmin = 0.0\nlabel = \"torque floor\"\n[report]",
+        ));
+        let replays = replay_worst(&study, &run, &summary).unwrap();
+        let rp = &replays[0];
+        let cases: Vec<&CaseReplay> = rp.worst.iter().collect();
+        assert!(
+            cases.len() >= 3,
+            "headline worst cases and a spec's: {}",
+            cases.len()
+        );
+        let f = worst_figure("w", &rp.median_plant, &cases);
+        assert_eq!(f.panels.len(), 6);
+        let (r, ticks) = plot::tick_record(|| plot::render_svg(&f));
+        r.unwrap();
+        assert_eq!(ticks.len(), 6);
+        assert!(plot::tick_problems(&ticks).is_empty(), "{ticks:#?}");
+        for (p, t) in f.panels.iter().zip(&ticks) {
+            let (lo, hi) = data_range(p);
+            assert!(hi > lo, "{}: flat", p.title);
+            let span = hi - lo;
+            let ys: Vec<f64> =
+                t.y.iter()
+                    .map(|s| {
+                        s.replace('−', "-")
+                            .parse::<f64>()
+                            .unwrap_or_else(|_| panic!("tick {s}"))
+                    })
+                    .collect();
+            // Every labelled tick lies within the data and a small margin: an axis about
+            // twice the data puts ticks far outside it.
+            for y in &ys {
+                assert!(
+                    *y >= lo - 0.12 * span && *y <= hi + 0.12 * span,
+                    "{}: tick {y} outside the data [{lo}, {hi}] + 12 %: {ys:?}",
+                    p.title
+                );
+            }
+        }
     }
 
     #[test]

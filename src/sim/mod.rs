@@ -15,6 +15,8 @@ pub mod gpu;
 pub mod metrics;
 pub mod noise;
 pub mod stability;
+// issue 10: where and why a replayed plant diverges.
+pub mod diverge;
 
 use crate::control::{control_law, Adapt, ControllerKind, GainSpec, Gains, NSETS};
 use crate::model::digital::MAX_DELAY;

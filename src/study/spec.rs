@@ -315,6 +315,22 @@ impl SpecLine {
             _ => true,
         }
     }
+
+    /// How far `x` lies past the spec's bounds, relative to each bound (issue 10): the larger
+    /// of `(x − max)/|max|` and `(min − x)/|min|` over the bounds that exist (a bound of 0
+    /// counts in absolute terms). Positive exactly when [`SpecLine::fails`] for a finite
+    /// `x`; negative inside the bounds (its margin). The worst plant of a spec is the one
+    /// with the largest excess: the largest value for `max`, the smallest for `min`.
+    pub fn excess(&self, x: f64) -> f64 {
+        let rel = |d: f64, b: f64| if b == 0.0 { d } else { d / b.abs() };
+        let over = self.max.map(|b| rel(x - b, b));
+        let under = self.min.map(|b| rel(b - x, b));
+        match (over, under) {
+            (Some(a), Some(b)) => a.max(b),
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => f64::NAN,
+        }
+    }
 }
 
 /// The validated study.

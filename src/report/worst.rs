@@ -1,0 +1,223 @@
+//! The report section on each spec's worst plant and the diverged plants (issue 10), as a
+//! list of [`Piece`]s the study report renders (like the Sobol and subset sections).
+//!
+//! Every number comes from the summary (`summary.controllers[].spec_worst`, `diverged_ids`)
+//! or from the f64 replay (`worst_replay[].worst[]`: its `labels` and `divergence`), and
+//! the median plant's parameters from the study's distributions.
+
+pub use super::section::Piece;
+use super::study::{mval_u, num, param_unit, pass_when, CaseReplay, ControllerReplay};
+use crate::mc::{ControllerSummary, ReplayPick, DIVERGED_LABEL};
+use crate::sim::diverge::{Divergence, ERROR, RATE};
+use crate::study::{Study, PARAMS};
+
+/// What failed at a divergence, in the report's units: "joint 2 error |e₂| = 2.003 mrad
+/// above its bound 2 mrad".
+pub fn divergence_text(d: &Divergence) -> String {
+    let sub = |j: usize| if j == 1 { "₁" } else { "₂" };
+    match (d.joint, d.check, d.value, d.bound) {
+        (Some(j), ERROR, Some(v), Some(b)) => {
+            let m = format!("joint{j}.pos.max");
+            format!(
+                "joint {j} error |e{}| = {} above its bound {}",
+                sub(j),
+                mval_u(&m, v.abs()),
+                mval_u(&m, b)
+            )
+        }
+        (Some(j), RATE, Some(v), Some(b)) => {
+            let m = format!("joint{j}.vel.max");
+            format!(
+                "joint {j} error rate |ė{}| = {} above its bound {}",
+                sub(j),
+                mval_u(&m, v.abs()),
+                mval_u(&m, b)
+            )
+        }
+        _ => "the state or the torque became non-finite (the step does not say which component)"
+            .into(),
+    }
+}
+
+fn param_head(p: &str) -> String {
+    match param_unit(p) {
+        "" => format!("`{p}`"),
+        u => format!("`{p}` ({u})"),
+    }
+}
+
+/// The section: each spec's worst plant (value against the bound, parameters against the
+/// median plant's) and the first diverged plants (when, and which joint left which bound).
+pub fn section(
+    study: &Study,
+    cs: &ControllerSummary,
+    replay: Option<&ControllerReplay>,
+    sl: &str,
+) -> Vec<Piece> {
+    let mut out = Vec::new();
+    let find = |i: usize| -> Option<&CaseReplay> {
+        replay.and_then(|rp| rp.worst.iter().find(|w| w.sample == Some(i)))
+    };
+    // The plants whose parameters are shown: each spec's worst, then the diverged ones.
+    let mut shown: Vec<(usize, String)> = Vec::new();
+
+    if !study.specs.is_empty() {
+        out.push(Piece::Heading(
+            4,
+            "Worst plant of each spec".into(),
+            format!("{sl}-spec-worst"),
+        ));
+        if cs.spec_worst.is_empty() {
+            out.push(Piece::Para(
+                "No spec has a worst plant to show: no non-diverged plant has a finite value of its metric."
+                    .into(),
+            ));
+        } else {
+            let rows = cs
+                .spec_worst
+                .iter()
+                .map(|w| {
+                    let spec = study.specs.iter().find(|s| s.label == w.label);
+                    let bound = spec.map_or("n/a".into(), |s| pass_when(&s.metric, s.min, s.max));
+                    let replayed = match find(w.sample) {
+                        Some(r) if r.diverged => "diverged in the f64 replay".into(),
+                        Some(_) => "yes".into(),
+                        None => "no".into(),
+                    };
+                    if !shown.iter().any(|(i, _)| *i == w.sample) {
+                        shown.push((w.sample, format!("sample {}", w.sample)));
+                    }
+                    vec![
+                        w.label.clone(),
+                        bound,
+                        w.sample.to_string(),
+                        mval_u(&w.metric, w.value),
+                        format!("{:+.3}", w.excess),
+                        if w.fails { "fails" } else { "passes" }.into(),
+                        replayed,
+                    ]
+                })
+                .collect();
+            out.push(Piece::Para(
+                "Over the non-diverged plants, the plant that comes closest to failing each spec, or fails it by the most: the largest value for an upper bound, the smallest for a lower bound, the larger violation relative to its bound for both. *Excess* is how far past the nearer bound the value lies, relative to that bound (negative: the margin left). Diverged plants fail every spec and are listed below.".into(),
+            ));
+            out.push(Piece::Table {
+                head: vec![
+                    "spec".into(),
+                    "passes when".into(),
+                    "sample".into(),
+                    "value (batch)".into(),
+                    "excess".into(),
+                    "verdict".into(),
+                    "f64 replay".into(),
+                ],
+                rows,
+            });
+        }
+    }
+
+    out.push(Piece::Heading(
+        4,
+        "Diverged plants".into(),
+        format!("{sl}-diverged"),
+    ));
+    let div: Vec<(&ReplayPick, Option<&CaseReplay>)> = cs
+        .replay
+        .iter()
+        .filter(|p| p.labels.iter().any(|l| l == DIVERGED_LABEL))
+        .map(|p| (p, find(p.sample)))
+        .collect();
+    if cs.diverged == 0 {
+        out.push(Piece::Para(format!(
+            "No plant diverged under {} (bounds: |e| ≤ {} rad, |ė| ≤ {} rad/s).",
+            cs.name,
+            num(study.sim.bounds.e_max),
+            num(study.sim.bounds.ed_max)
+        )));
+    } else {
+        out.push(Piece::Para(format!(
+            "{} of {} plants diverged under {} (all their ids: `diverged_ids` in summary.json). {}",
+            cs.diverged,
+            cs.samples,
+            cs.name,
+            if div.is_empty() {
+                "None is replayed (the study's `report.worst` is 0).".to_string()
+            } else {
+                format!(
+                    "The first {} by sample id, replayed in f64 up to their divergence (the traces end at the last finite sample before it):",
+                    div.len()
+                )
+            }
+        )));
+        if !div.is_empty() {
+            let rows = div
+                .iter()
+                .map(|&(p, r)| {
+                    shown.push((p.sample, format!("sample {}", p.sample)));
+                    let batch_t = p
+                        .diverged_at
+                        .map_or("n/a".into(), |t| format!("{} s", num(t)));
+                    let (step, t, what) = match r.and_then(|r| r.divergence.as_ref()) {
+                        Some(d) => (
+                            d.step.to_string(),
+                            format!("{} s", num(d.t)),
+                            divergence_text(d),
+                        ),
+                        None => (
+                            "n/a".into(),
+                            "n/a".into(),
+                            match r {
+                                Some(_) => {
+                                    "the f64 replay did not diverge (the batch run did)".into()
+                                }
+                                None => "not replayed".into(),
+                            },
+                        ),
+                    };
+                    vec![p.sample.to_string(), batch_t, step, t, what]
+                })
+                .collect();
+            out.push(Piece::Table {
+                head: vec![
+                    "sample".into(),
+                    "diverged at (batch)".into(),
+                    "step (f64 replay)".into(),
+                    "t (f64 replay)".into(),
+                    "what left its bound (f64 replay)".into(),
+                ],
+                rows,
+            });
+            out.push(Piece::Figure(format!("{sl}-diverged")));
+        }
+    }
+
+    if !shown.is_empty() {
+        let median: Vec<f64> = study.dists.iter().map(|d| d.inverse_cdf(0.5)).collect();
+        let mut head = vec!["parameter".to_string(), "median plant".into()];
+        head.extend(shown.iter().map(|(_, h)| h.clone()));
+        let rows: Vec<Vec<String>> = study
+            .varying()
+            .iter()
+            .map(|&j| {
+                let name = PARAMS[j].0;
+                let mut row = vec![param_head(name), num(median[j])];
+                row.extend(shown.iter().map(|&(i, _)| {
+                    cs.replay
+                        .iter()
+                        .find(|p| p.sample == i)
+                        .and_then(|p| p.parameters.iter().find(|(q, _)| q == name))
+                        .map_or("n/a".into(), |(_, v)| num(*v))
+                }));
+                row
+            })
+            .collect();
+        if !rows.is_empty() {
+            out.push(Piece::Para(
+                "Their parameters against the median plant's (every distribution at its median):"
+                    .into(),
+            ));
+            out.push(Piece::Table { head, rows });
+        }
+    }
+    out
+}
