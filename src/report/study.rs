@@ -346,7 +346,7 @@ fn tidy_numbers(s: &str) -> String {
 }
 
 /// A spec threshold in the display unit.
-fn threshold(metric: &str, x: f64) -> String {
+pub(crate) fn threshold(metric: &str, x: f64) -> String {
     let v = plain(x * metric_unit(metric).0);
     match metric_unit(metric).1 {
         "" => v,
@@ -793,11 +793,13 @@ fn plan_figures(
         if let Some(rp) = replays.get(ci) {
             let (div, ok): (Vec<&CaseReplay>, Vec<&CaseReplay>) =
                 rp.worst.iter().partition(|w| w.diverged);
+            // A plant that diverged in its first step has no trace to draw.
+            let div: Vec<&CaseReplay> = div.into_iter().filter(|w| w.trace.len() > 1).collect();
             if !ok.is_empty() {
                 plans.push(FigPlan {
                     stem: format!("{sl}-worst"),
                     caption: format!(
-                        "{}: f64 replays of the {} worst plants by {h} and by each spec (solid) and the median plant (every distribution at its median; dashed).",
+                        "{}: f64 replays of {} plants, the worst by {h} and each spec's worst (solid), and the median plant (every distribution at its median; dashed).",
                         cs.name,
                         ok.len()
                     ),
@@ -1038,7 +1040,7 @@ fn how_to_read() -> Vec<String> {
         "Metric tables: the mean with its 95 % confidence interval (Student t), the standard deviation and percentiles over the non-diverged plants, in mm, mm/s, mrad, N·m and N·m/s. With a single non-diverged plant no interval exists (one value has no variance estimate): the table says \"no interval: n = 1\" and summary.json has null with a note.".into(),
         "Specs: a plant fails a spec when its metric exceeds the threshold (or it diverged). The failure probability is failures / samples with its exact 95 % Clopper–Pearson interval, which stays valid with zero failures (the upper bound is then what the sample size can vouch for).".into(),
         "Sensitivity: Spearman's rank correlation ρ of each varying parameter with a metric, in [−1, 1]; ρ > 0 means plants with a larger parameter tend to have a larger metric. A disturbance phase is cyclic (phase 0.99 lies next to 0.01), so it gets Mardia's circular–linear correlation R in [0, 1] instead (written R = …; no sign, p-value from n·R² ~ χ²₂). \"Significant\" is p < 0.05, not corrected for the number of parameters tested.".into(),
-        "Worst cases: the plants with the largest headline metric, replayed in f64 on the CPU with full traces; the relative difference to the batch value checks the batch backend (f32 batches agree to about 1e-5).".into(),
+        "Worst cases: the plants with the largest headline metric, replayed in f64 on the CPU with full traces; the relative difference to the batch value checks the batch backend (f32 batches agree to about 1e-5). Each spec's worst plant (closest to failing it, or failing it by the most) and the first diverged plants are replayed too; a diverged plant's trace ends at its last finite sample, and the report says at which step, and which joint left its bound.".into(),
         "Paired comparison: the difference first − other on each plant where neither diverged; a negative mean difference and a fraction above 50 % favour the first controller.".into(),
     ]
 }
@@ -1140,7 +1142,10 @@ fn build_doc(
         ],
         vec![
             "worst cases replayed".into(),
-            format!("{} per controller", study.worst),
+            format!(
+                "{} per controller by the headline metric, each spec's worst plant and the first {} diverged plants",
+                study.worst, study.worst
+            ),
         ],
         // issue 11: the actuator and sensor stage.
         vec!["digital implementation".into(), study.digital_summary()],
@@ -2860,6 +2865,89 @@ max = 1000.0
                     p.title
                 );
             }
+        }
+    }
+
+    /// smc-fixed at K = 1 against large joint-2 disturbances: most plants leave a 2 mrad
+    /// error bound after 0.07–0.2 s (tests/worst_cases.rs checks the picks and replays).
+    const DIVERGING: &str = r#"
+name = "some-diverge"
+[sim]
+horizon = 0.3
+dt = 1e-4
+divergence_error = 0.002
+[plant]
+dist_amp2 = { uniform = [0.5, 30.0] }
+m2 = { pct = 20 }
+[controller]
+kind = "smc-fixed"
+K = [1.0, 1.0]
+[monte_carlo]
+samples = 10
+seed = 5
+[[spec]]
+metric = "tau.max"
+min = 1.0
+label = "torque floor"
+[report]
+worst = 2
+trace_every = 10
+"#;
+
+    #[test]
+    fn report_names_each_specs_worst_plant_and_the_diverged_plants() {
+        let (study, run, summary) = run(DIVERGING);
+        let cs = &summary.controllers[0];
+        assert!(cs.diverged >= 2 && cs.diverged < cs.samples);
+        let out = tmpdir("diverging");
+        write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        let sec = &md[md
+            .find("#### Worst plant of each spec")
+            .expect("spec section")..];
+        let w = &cs.spec_worst[0];
+        assert_eq!(w.label, "torque floor");
+        // The spec's row: label, bound, sample, value in N·m, verdict.
+        let row = sec
+            .lines()
+            .find(|l| l.starts_with("| torque floor |"))
+            .expect("spec row");
+        assert!(row.contains(&format!("| {} |", w.sample)), "{row}");
+        assert!(row.contains(&mval_u("tau.max", w.value)), "{row}");
+        assert!(row.contains("`tau.max` ≥ 1 N·m"), "{row}");
+        // The diverged plants: the first two by id, with step, time and joint.
+        let replays = replay_worst(&study, &run, &summary).unwrap();
+        for &i in &cs.diverged_ids[..2] {
+            let r = replays[0]
+                .worst
+                .iter()
+                .find(|w| w.sample == Some(i))
+                .unwrap();
+            let d = r.divergence.as_ref().unwrap();
+            let row = sec
+                .lines()
+                .find(|l| l.starts_with(&format!("| {i} |")) && l.contains("above its bound"))
+                .unwrap_or_else(|| panic!("no row for diverged sample {i}:\n{sec}"));
+            assert!(row.contains(&format!("| {} |", d.step)), "{row}");
+            assert!(row.contains("joint 2 error \\|e₂\\| = 2.00"), "{row}");
+            assert!(row.contains("above its bound 2 mrad"), "{row}");
+        }
+        assert!(sec.contains(&format!("{} of 10 plants diverged", cs.diverged)));
+        // Their parameters against the median plant's.
+        assert!(sec.contains("| parameter | median plant | sample"), "{sec}");
+        assert!(md.contains("figures/c0-smc-fixed-k-1-diverged.png"));
+        // Both figures are readable.
+        let plans = plan_figures(&study, &run, &summary, &replays);
+        let stems: Vec<&str> = plans.iter().map(|p| p.stem.as_str()).collect();
+        assert!(stems.contains(&"c0-smc-fixed-k-1-diverged"), "{stems:?}");
+        for p in &plans {
+            let (r, ticks) = plot::tick_record(|| plot::render_svg(&p.figure));
+            r.unwrap();
+            let bad = plot::tick_problems(&ticks);
+            assert!(bad.is_empty(), "{}: {bad:?}", p.stem);
+        }
+        if std::env::var_os("AFSMC_KEEP_TEST_REPORT").is_none() {
+            std::fs::remove_dir_all(&out).ok();
         }
     }
 

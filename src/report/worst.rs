@@ -6,7 +6,7 @@
 //! the median plant's parameters from the study's distributions.
 
 pub use super::section::Piece;
-use super::study::{mval_u, num, param_unit, pass_when, CaseReplay, ControllerReplay};
+use super::study::{mval_u, num, param_unit, pass_when, threshold, CaseReplay, ControllerReplay};
 use crate::mc::{ControllerSummary, ReplayPick, DIVERGED_LABEL};
 use crate::sim::diverge::{Divergence, ERROR, RATE};
 use crate::study::{Study, PARAMS};
@@ -22,7 +22,7 @@ pub fn divergence_text(d: &Divergence) -> String {
                 "joint {j} error |e{}| = {} above its bound {}",
                 sub(j),
                 mval_u(&m, v.abs()),
-                mval_u(&m, b)
+                threshold(&m, b)
             )
         }
         (Some(j), RATE, Some(v), Some(b)) => {
@@ -31,7 +31,7 @@ pub fn divergence_text(d: &Divergence) -> String {
                 "joint {j} error rate |ė{}| = {} above its bound {}",
                 sub(j),
                 mval_u(&m, v.abs()),
-                mval_u(&m, b)
+                threshold(&m, b)
             )
         }
         _ => "the state or the torque became non-finite (the step does not say which component)"
