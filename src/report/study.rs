@@ -2895,6 +2895,21 @@ trace_every = 10
 "#;
 
     #[test]
+    fn a_trace_is_cut_before_its_first_non_finite_point() {
+        let (study, run, summary) = run(TWO);
+        let replays = replay_worst(&study, &run, &summary).unwrap();
+        let tr = &replays[0].median_plant.trace;
+        assert!(tr.len() > 10);
+        assert_eq!(finite_prefix(tr), tr.len());
+        let mut bad = tr.clone();
+        bad[7].tau[1] = f64::INFINITY;
+        bad[9].e[0] = f64::NAN;
+        assert_eq!(finite_prefix(&bad), 7);
+        bad[3].theta[1][4] = f64::NAN;
+        assert_eq!(finite_prefix(&bad), 3);
+    }
+
+    #[test]
     fn report_names_each_specs_worst_plant_and_the_diverged_plants() {
         let (study, run, summary) = run(DIVERGING);
         let cs = &summary.controllers[0];
