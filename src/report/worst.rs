@@ -46,6 +46,41 @@ fn param_head(p: &str) -> String {
     }
 }
 
+/// The varying parameters of the picked plants `shown` (sample, column head) against the
+/// median plant's (every distribution at its median).
+fn parameters(study: &Study, cs: &ControllerSummary, shown: &[(usize, String)]) -> Vec<Piece> {
+    let mut out = Vec::new();
+    if !shown.is_empty() {
+        let median: Vec<f64> = study.dists.iter().map(|d| d.inverse_cdf(0.5)).collect();
+        let mut head = vec!["parameter".to_string(), "median plant".into()];
+        head.extend(shown.iter().map(|(_, h)| h.clone()));
+        let rows: Vec<Vec<String>> = study
+            .varying()
+            .iter()
+            .map(|&j| {
+                let name = PARAMS[j].0;
+                let mut row = vec![param_head(name), num(median[j])];
+                row.extend(shown.iter().map(|&(i, _)| {
+                    cs.replay
+                        .iter()
+                        .find(|p| p.sample == i)
+                        .and_then(|p| p.parameters.iter().find(|(q, _)| q == name))
+                        .map_or("n/a".into(), |(_, v)| num(*v))
+                }));
+                row
+            })
+            .collect();
+        if !rows.is_empty() {
+            out.push(Piece::Para(
+                "Their parameters against the median plant's (every distribution at its median):"
+                    .into(),
+            ));
+            out.push(Piece::Table { head, rows });
+        }
+    }
+    out
+}
+
 /// The section: each spec's worst plant (value against the bound, parameters against the
 /// median plant's) and the first diverged plants (when, and which joint left which bound).
 pub fn section(
@@ -113,6 +148,7 @@ pub fn section(
                 ],
                 rows,
             });
+            out.extend(parameters(study, cs, &std::mem::take(&mut shown)));
         }
     }
 
@@ -129,10 +165,10 @@ pub fn section(
         .collect();
     if cs.diverged == 0 {
         out.push(Piece::Para(format!(
-            "No plant diverged under {} (bounds: |e| ≤ {} rad, |ė| ≤ {} rad/s).",
+            "No plant diverged under {} (bounds: |e| ≤ {}, |ė| ≤ {}).",
             cs.name,
-            num(study.sim.bounds.e_max),
-            num(study.sim.bounds.ed_max)
+            threshold("joint1.pos.max", study.sim.bounds.e_max),
+            threshold("joint1.vel.max", study.sim.bounds.ed_max)
         )));
     } else {
         out.push(Piece::Para(format!(
@@ -187,37 +223,10 @@ pub fn section(
                 ],
                 rows,
             });
+            out.extend(parameters(study, cs, &shown));
             out.push(Piece::Figure(format!("{sl}-diverged")));
         }
     }
 
-    if !shown.is_empty() {
-        let median: Vec<f64> = study.dists.iter().map(|d| d.inverse_cdf(0.5)).collect();
-        let mut head = vec!["parameter".to_string(), "median plant".into()];
-        head.extend(shown.iter().map(|(_, h)| h.clone()));
-        let rows: Vec<Vec<String>> = study
-            .varying()
-            .iter()
-            .map(|&j| {
-                let name = PARAMS[j].0;
-                let mut row = vec![param_head(name), num(median[j])];
-                row.extend(shown.iter().map(|&(i, _)| {
-                    cs.replay
-                        .iter()
-                        .find(|p| p.sample == i)
-                        .and_then(|p| p.parameters.iter().find(|(q, _)| q == name))
-                        .map_or("n/a".into(), |(_, v)| num(*v))
-                }));
-                row
-            })
-            .collect();
-        if !rows.is_empty() {
-            out.push(Piece::Para(
-                "Their parameters against the median plant's (every distribution at its median):"
-                    .into(),
-            ));
-            out.push(Piece::Table { head, rows });
-        }
-    }
     out
 }
