@@ -31,3 +31,5 @@ pub mod shard;
 pub mod subset;
 // issue 10: the one document model (blocks, md and html renderers) of every report.
 pub mod doc;
+// issue 10: the section on each spec's worst plant and the diverged plants.
+pub mod worst;
