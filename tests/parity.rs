@@ -958,6 +958,9 @@ fn truncated_dispatch_is_an_error() {
             );
         }
     }
+}
+
+// ---------------------------------------------------------------------------------------
 // Issue 16: the two fuzzy bases side by side.
 
 /// Per-plant controllers of which every third has σ = 0.008 (δ² = 6.25: the general softmax
