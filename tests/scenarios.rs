@@ -224,14 +224,16 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// shortest decimal within 2 ulps of nominal·(1 ± p) (0.64, not 0.6400000000000001): the
 /// sampled plants move by at most 2 ulps. With that rounding off (`PCT_ULPS = 0`) all twelve
 /// values were checked to be the ones above it, unchanged; the f32 runs do not see it.
+/// At the merge of the two, exactly the entries each re-mint predicts moved: the 10 that only
+/// the fuzzy basis touches equal issue 16's values, and the two paper-mc F64 entries carry both.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0x46456bc93cf1c508,
+        0x537ecb84fbb7e9fc,
         0x39743a65b1b4f124,
         0x2a34b4596bbc0c99,
-        0xcabf44c9de536673,
+        0x42678edc417ecee9,
         0x52898809cdd49270,
         0x6826fea3f0e21242,
         0xcdd309ef30cdb952,
