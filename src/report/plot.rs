@@ -32,7 +32,7 @@ use std::sync::OnceLock;
 
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
-use plotters::coord::Shift;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -1170,7 +1170,6 @@ fn draw_panel<DB: DrawingBackend>(
     fit("title", &panel.title, sz.title, title_room);
     fit("x label", &panel.x_label, sz.desc, pw);
     fit("y label", &panel.y_label, sz.desc, ph);
-    record_ticks(&layout, has_data, hbars, texts);
 
     let mut builder = ChartBuilder::on(&area);
     builder.x_label_area_size(x_area).y_label_area_size(y_area);
@@ -1184,11 +1183,13 @@ fn draw_panel<DB: DrawingBackend>(
                 (y_data.0..y_data.1).log_scale().with_key_points(ticks),
             )
             .map_err(draw_err)?;
+        record_ticks(&layout, has_data, hbars, texts, chart.plotting_area());
         draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)
     } else {
         let mut chart = builder
             .build_cartesian_2d(x.0..x.1, y_data.0..y_data.1)
             .map_err(draw_err)?;
+        record_ticks(&layout, has_data, hbars, texts, chart.plotting_area());
         draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)
     }
 }
@@ -1364,6 +1365,9 @@ pub struct PanelTicks {
     /// The panel's title and axis labels against their room (the figure title goes with the
     /// last panel of its figure).
     pub texts: Vec<TextFit>,
+    /// The plotting rectangle (inside the axes) in figure pixels: left, top, right, bottom
+    /// (right and bottom exclusive). Data is drawn only inside it.
+    pub plot_px: (i32, i32, i32, i32),
 }
 
 /// A text of a figure and the room it has, in pixels (measured with the bundled font at the
@@ -1416,9 +1420,16 @@ pub fn tick_record<R>(f: impl FnOnce() -> R) -> (R, Vec<PanelTicks>) {
     (r, got.unwrap_or_default())
 }
 
-fn record_ticks(lay: &Layout, has_data: bool, hbars: bool, texts: Vec<TextFit>) {
+fn record_ticks<DB: DrawingBackend, C: CoordTranslate>(
+    lay: &Layout,
+    has_data: bool,
+    hbars: bool,
+    texts: Vec<TextFit>,
+    plot: &DrawingArea<DB, C>,
+) {
     TICKS.with(|t| {
         if let Some(v) = t.borrow_mut().as_mut() {
+            let (xs, ys) = plot.get_pixel_range();
             let panel = lay.panel;
             let y = if hbars {
                 lay.prepared
@@ -1443,6 +1454,7 @@ fn record_ticks(lay: &Layout, has_data: bool, hbars: bool, texts: Vec<TextFit>) 
                 categorical: hbars,
                 has_data,
                 texts,
+                plot_px: (xs.start, ys.start, xs.end, ys.end),
             });
         }
     });
@@ -1521,6 +1533,45 @@ fn thin_path(
         }
     }
     *seg = out;
+}
+
+/// Splits a polyline, given by the backend pixels its points are drawn at, into pieces
+/// (index ranges; neighbours share their end point) none of which turns by more than 90° at
+/// a vertex. A single point or a line without sharp turns is one piece.
+///
+/// Why: plotters' bitmap backend fills a stroke wider than one pixel as one polygon offset by
+/// half the width d on each side of the line. At a vertex with interior angle θ the two
+/// offset edges on the inner side meet d / sin(θ/2) away from it (plotters bevels only the
+/// outer side), so a near reversal — which the per-column thinning of `thin_path` makes of
+/// every noisy line: first, min, max, last point of a column — shot a thin spike hundreds of
+/// pixels out of the panel in the PNG (the SVG, stroked by the browser, was fine). With turns
+/// of at most 90° every join stays within √2·d of its vertex; the SVG is split the same way,
+/// so both formats draw the same picture.
+fn split_sharp_turns(px: &[(i32, i32)]) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    // Index of the last point at a new pixel, and the direction that reached it.
+    let mut last = 0;
+    let mut dir: Option<(i64, i64)> = None;
+    for i in 1..px.len() {
+        if px[i] == px[last] {
+            continue;
+        }
+        let d = (
+            i64::from(px[i].0 - px[last].0),
+            i64::from(px[i].1 - px[last].1),
+        );
+        if let Some(p) = dir {
+            if p.0 * d.0 + p.1 * d.1 < 0 {
+                out.push(start..last + 1);
+                start = last;
+            }
+        }
+        dir = Some(d);
+        last = i;
+    }
+    out.push(start..px.len());
+    out
 }
 
 /// Drops points that land on an already used pixel.
@@ -1680,7 +1731,17 @@ where
             Geom::Path { segs, dashed } => {
                 let (dash, gap) = (sz.px(8.0).max(2), sz.px(5.0).max(2));
                 let mut first = true;
-                for seg in segs {
+                // Each piece is drawn on its own so that no stroke turns sharply (see
+                // `split_sharp_turns`).
+                let pieces: Vec<&[(f64, f64)]> = segs
+                    .iter()
+                    .flat_map(|seg| {
+                        let px: Vec<(i32, i32)> =
+                            seg.iter().map(|p| chart.backend_coord(p)).collect();
+                        split_sharp_turns(&px).into_iter().map(move |r| &seg[r])
+                    })
+                    .collect();
+                for seg in pieces {
                     let anno = if seg.len() == 1 {
                         chart
                             .draw_series(std::iter::once(Circle::new(
@@ -2205,6 +2266,84 @@ mod tests {
             ..Figure::new("t", vec![Panel::default(); 12], 4)
         };
         assert!(matches!(render_png(&fig), Err(PlotError::TooSmall { .. })));
+    }
+
+    // issue 10: a wide stroke that turns sharply drew spikes far outside its panel in the PNG.
+    #[test]
+    fn png_lines_stay_inside_the_plotting_rectangle() {
+        // A reversal at every point (1.5 px across, hundreds of pixels up or down), and a long
+        // noisy line that `thin_path` turns into a zig-zag in every pixel column.
+        let zig_x: Vec<f64> = (0..600).map(f64::from).collect();
+        let zig_y: Vec<f64> = (0..600)
+            .map(|i| f64::from(i % 2) + 1e-3 * f64::from(i))
+            .collect();
+        let mut state = 12345u64;
+        let noisy_x: Vec<f64> = (0..50_000).map(|i| f64::from(i) * 2e-4).collect();
+        let noisy_y: Vec<f64> = noisy_x
+            .iter()
+            .map(|t| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (3.0 * t).sin() + ((state >> 33) as f64 / (1u64 << 31) as f64 - 0.5)
+            })
+            .collect();
+        for (name, xs, ys) in [("zig-zag", zig_x, zig_y), ("noisy", noisy_x, noisy_y)] {
+            let mut p = Panel::new(name, "t", "y");
+            p.series.push(Series::line("", xs, ys));
+            let fig = Figure::new("", vec![p], 1);
+            let (png, ticks) = tick_record(|| render_png(&fig));
+            let img = image::load_from_memory(&png.unwrap()).unwrap().to_rgb8();
+            assert_eq!(ticks.len(), 1);
+            // A stroke on the edge of the rectangle may reach half its width beyond it.
+            let slack = Sizes::for_figure(fig.width, fig.height).stroke as i32;
+            let (l, t, r, b) = ticks[0].plot_px;
+            assert!(
+                l > 0 && t >= 0 && r > l + 100 && b > t + 100,
+                "{:?}",
+                ticks[0].plot_px
+            );
+            let (mut inside, mut outside) = (0, Vec::new());
+            for (x, y, px) in img.enumerate_pixels() {
+                let c = PALETTE[0];
+                let dist: i32 = (0..3)
+                    .map(|k| (i32::from(px[k]) - i32::from([c.0, c.1, c.2][k])).abs())
+                    .sum();
+                if dist > 60 {
+                    continue;
+                }
+                let (x, y) = (x as i32, y as i32);
+                if x >= l - slack && x < r + slack && y >= t - slack && y < b + slack {
+                    inside += 1;
+                } else {
+                    outside.push((x, y));
+                }
+            }
+            assert!(
+                inside > 1000,
+                "{name}: only {inside} pixels of the line drawn"
+            );
+            assert!(
+                outside.is_empty(),
+                "{name}: {} pixels of the line outside the plotting rectangle {:?}, e.g. {:?}",
+                outside.len(),
+                ticks[0].plot_px,
+                &outside[..outside.len().min(5)]
+            );
+        }
+    }
+
+    #[test]
+    fn split_sharp_turns_cuts_only_at_reversals() {
+        // A smooth arc, a right angle and repeated pixels stay one piece.
+        assert_eq!(split_sharp_turns(&[(0, 0)]), vec![0..1]);
+        assert_eq!(
+            split_sharp_turns(&[(0, 0), (5, 0), (5, 0), (5, 5), (9, 9)]),
+            vec![0..5]
+        );
+        // A reversal at (5, 0) (after a repeated pixel) and a 135° turn at (0, 1).
+        let px = [(0, 0), (5, 0), (5, 0), (1, 0), (0, 1), (3, -2)];
+        assert_eq!(split_sharp_turns(&px), vec![0..2, 1..5, 4..6]);
     }
 
     #[test]
