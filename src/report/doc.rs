@@ -234,6 +234,24 @@ pub fn inline_svg(svg: &str) -> String {
     out
 }
 
+/// A table cell of words (a description such as "peak task-space position error"), not a
+/// number with a unit or a verdict: two words or more of letters, outside code spans, and not
+/// starting like a number, interval or bound. Such a cell is left-aligned and may wrap in
+/// the html, so a table with a long description column fits the page instead of hiding its
+/// last columns behind a scroll bar.
+fn is_prose(cell: &str) -> bool {
+    if cell.starts_with(|c: char| c.is_ascii_digit() || "+-−<>≤≥[{(".contains(c)) {
+        return false;
+    }
+    let outside_code: String = cell.split('`').step_by(2).collect::<Vec<_>>().join(" ");
+    outside_code
+        .split(|c: char| c.is_whitespace() || ",;:()".contains(c))
+        .filter(|w| w.chars().filter(|c| c.is_alphabetic()).count() >= 2)
+        .filter(|w| w.chars().all(|c| c.is_alphabetic() || c == '-'))
+        .count()
+        >= 2
+}
+
 const CSS: &str = r#"
 :root { --fg:#1d2430; --muted:#5b6575; --line:#d8dde6; --bg:#ffffff; --alt:#f5f7fa; --accent:#1f77b4; --warn:#fff4e5; --warnline:#f0a030; }
 * { box-sizing: border-box; }
@@ -251,6 +269,7 @@ th, td { border: 1px solid var(--line); padding: 4px 9px; text-align: right; whi
 th { background: #e9eef5; text-align: center; }
 td:first-child, th:first-child { text-align: left; }
 tr:nth-child(even) td { background: var(--alt); }
+td.t { text-align: left; white-space: normal; min-width: 12em; }
 table.kv td { text-align: left; white-space: normal; }
 table.kv td:first-child { font-weight: 600; white-space: nowrap; }
 code { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 0.92em; background: #eef1f5; padding: 0 3px; border-radius: 3px; }
@@ -329,7 +348,8 @@ pub fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -
                 for r in rows {
                     s.push_str("<tr>");
                     for c in r {
-                        let _ = write!(s, "<td>{}</td>", inline(c));
+                        let class = if is_prose(c) { " class=\"t\"" } else { "" };
+                        let _ = write!(s, "<td{class}>{}</td>", inline(c));
                     }
                     s.push_str("</tr>\n");
                 }
@@ -483,6 +503,47 @@ mod tests {
         assert_eq!(inline("+0.5 **"), "+0.5 **");
         assert_eq!(inline("`a*b` & <c>"), "<code>a*b</code> &amp; &lt;c&gt;");
         assert_eq!(inline("**a *b* c**"), "<strong>a <em>b</em> c</strong>");
+    }
+
+    #[test]
+    fn description_cells_wrap_and_numbers_stay_right_aligned() {
+        for prose in [
+            "peak task-space position error",
+            "link 1 mass",
+            "max task-space position error ≤ 0.5 mm",
+            "torque variation per second, both joints (chattering)",
+        ] {
+            assert!(is_prose(prose), "{prose}");
+        }
+        for num in [
+            "0.3334 [0.3276, 0.3393]",
+            "0.01928 (no interval: n = 1)",
+            "52 / 1000",
+            "< 0.0001",
+            "R = 0.064",
+            "0.5019 mm",
+            "{ uniform = [0.64, 0.96] }",
+            "yes",
+            "kg·m²",
+            "`task.pos.max` ≤ 0.5 mm",
+            "`dist_amp1` (N·m)",
+        ] {
+            assert!(!is_prose(num), "{num}");
+        }
+        let doc = vec![Block::Table {
+            head: vec!["metric".into(), "what".into(), "p95".into()],
+            rows: vec![vec![
+                "`tv`".into(),
+                "peak torque (either joint)".into(),
+                "23.8".into(),
+            ]],
+        }];
+        let html = render_html(&doc, &HashMap::new(), "t");
+        assert!(
+            html.contains("<td><code>tv</code></td><td class=\"t\">peak torque (either joint)</td><td>23.8</td>"),
+            "{html}"
+        );
+        assert!(html.contains("td.t { text-align: left; white-space: normal;"));
     }
 
     #[test]

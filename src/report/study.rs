@@ -925,13 +925,18 @@ fn case_label(w: &CaseReplay) -> String {
         1 => tags.push("spec".into()),
         n => tags.push(format!("{n} specs")),
     }
-    if w.labels.iter().any(|l| l == mc::DIVERGED_LABEL) {
+    // A replay that diverged says so (its line ends early), the median plant's too.
+    if w.diverged || w.labels.iter().any(|l| l == mc::DIVERGED_LABEL) {
         tags.push("diverged".into());
     }
-    match (w.sample, tags.is_empty()) {
-        (Some(i), true) => format!("sample {i}"),
-        (Some(i), false) => format!("sample {i} ({})", tags.join(", ")),
-        (None, _) => "median plant".into(),
+    let name = match w.sample {
+        Some(i) => format!("sample {i}"),
+        None => "median plant".into(),
+    };
+    if tags.is_empty() {
+        name
+    } else {
+        format!("{name} ({})", tags.join(", "))
     }
 }
 
@@ -2479,7 +2484,9 @@ max = 1000.0
         let f = worst_figure("w", &rp.median_plant, &cases);
         assert_eq!(f.panels.len(), 6);
         let (r, ticks) = plot::tick_record(|| plot::render_svg(&f));
-        r.unwrap();
+        let svg = r.unwrap();
+        // Nothing diverged here, and no legend entry says it did.
+        assert!(!rp.median_plant.diverged && !svg.contains("(diverged)"));
         assert_eq!(ticks.len(), 6);
         assert!(plot::tick_problems(&ticks).is_empty(), "{ticks:#?}");
         for (p, t) in f.panels.iter().zip(&ticks) {
@@ -2593,11 +2600,16 @@ trace_every = 10
         let plans = plan_figures(&study, &run, &summary, &replays);
         let stems: Vec<&str> = plans.iter().map(|p| p.stem.as_str()).collect();
         assert!(stems.contains(&"c0-smc-fixed-k-1-diverged"), "{stems:?}");
+        // The median plant diverges here too: the legends say so, since its line ends early.
+        assert!(replays[0].median_plant.diverged);
         for p in &plans {
             let (r, ticks) = plot::tick_record(|| plot::render_svg(&p.figure));
-            r.unwrap();
+            let svg = r.unwrap();
             let bad = plot::tick_problems(&ticks);
             assert!(bad.is_empty(), "{}: {bad:?}", p.stem);
+            if p.stem.ends_with("-worst") || p.stem.ends_with("-diverged") {
+                assert!(svg.contains("median plant (diverged)"), "{}", p.stem);
+            }
         }
         if std::env::var_os("AFSMC_KEEP_TEST_REPORT").is_none() {
             std::fs::remove_dir_all(&out).ok();
