@@ -101,7 +101,14 @@ fn pareto_figure(r: &TuneResult) -> Figure {
         super::Statistic::Failure => "p50".to_string(),
         s => s.name().to_string(),
     };
-    let tr = format!("tracking: {stat}({})", r.settings.objective.metric);
+    // The tracking metric in its display unit (mm for task.pos.max), as in the tables.
+    let metric = &r.settings.objective.metric;
+    let (scale, unit) = crate::report::study::metric_unit(metric);
+    let tr = if unit.is_empty() {
+        format!("tracking: {stat}({metric})")
+    } else {
+        format!("tracking: {stat}({metric}), {unit}")
+    };
     let mut panels = vec![];
     for (title, ylab, ysel) in [
         (
@@ -116,7 +123,7 @@ fn pareto_figure(r: &TuneResult) -> Figure {
         ),
     ] {
         let mut p = Panel::new(title, tr.clone(), ylab);
-        let tx = |e: &super::Eval| e.tracking;
+        let tx = |e: &super::Eval| scale * e.tracking;
         let (x, y) = pick(&|c| c.eval.as_ref().is_some_and(|e| !e.feasible), &tx, ysel);
         p.series
             .push(Series::new("infeasible", x, y, Style::Points));

@@ -102,6 +102,26 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     assert_eq!(ticks.len(), 2 * 2, "two panels, rendered to svg and png");
     let problems = crate::report::plot::tick_problems(&ticks);
     assert!(problems.is_empty(), "{problems:#?}");
+    // The tracking axis is in mm, like the tables: its label says so and its ticks are of the
+    // size of the evaluated tracking values × 10³.
+    let top = r
+        .candidates
+        .iter()
+        .filter_map(|c| c.eval.as_ref().map(|e| e.tracking))
+        .fold(0.0, f64::max);
+    for t in &ticks {
+        let label = t.texts.iter().find(|f| f.what == "x label").unwrap();
+        assert_eq!(label.text, "tracking: max(task.pos.max), mm");
+        let hi =
+            t.x.iter()
+                .map(|v| v.parse::<f64>().unwrap())
+                .fold(0.0, f64::max);
+        assert!(
+            hi > 0.3e3 * top && hi < 3e3 * top,
+            "x ticks {:?} for {top} m",
+            t.x
+        );
+    }
     // Tracking error falls with A on this horizon: the winner is in the top 20 % of [20, 200]
     // (the whole range is within the step limit on these plants).
     let w = r.winner();
