@@ -236,9 +236,9 @@ pub fn inline_svg(svg: &str) -> String {
 
 /// A table cell of words (a description such as "peak task-space position error"), not a
 /// number with a unit or a verdict: two words or more of letters, outside code spans, and not
-/// starting like a number, interval or bound. Such a cell is left-aligned and may wrap in
-/// the html, so a table with a long description column fits the page instead of hiding its
-/// last columns behind a scroll bar.
+/// starting like a number, interval or bound. A column with such a cell is left-aligned and
+/// may wrap in the html, so a table with a long description column fits the page instead of
+/// hiding its last columns behind a scroll bar.
 fn is_prose(cell: &str) -> bool {
     if cell.starts_with(|c: char| c.is_ascii_digit() || "+-−<>≤≥[{(".contains(c)) {
         return false;
@@ -345,10 +345,15 @@ pub fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -
                     s.push_str("</tr></thead>\n");
                 }
                 s.push_str("<tbody>\n");
+                // A column holding a description is left-aligned and wraps as a whole.
+                let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
+                let prose: Vec<bool> = (0..cols)
+                    .map(|j| rows.iter().any(|r| r.get(j).is_some_and(|c| is_prose(c))))
+                    .collect();
                 for r in rows {
                     s.push_str("<tr>");
-                    for c in r {
-                        let class = if is_prose(c) { " class=\"t\"" } else { "" };
+                    for (c, &t) in r.iter().zip(&prose) {
+                        let class = if t { " class=\"t\"" } else { "" };
                         let _ = write!(s, "<td{class}>{}</td>", inline(c));
                     }
                     s.push_str("</tr>\n");
@@ -532,15 +537,23 @@ mod tests {
         }
         let doc = vec![Block::Table {
             head: vec!["metric".into(), "what".into(), "p95".into()],
-            rows: vec![vec![
-                "`tv`".into(),
-                "peak torque (either joint)".into(),
-                "23.8".into(),
-            ]],
+            rows: vec![
+                vec![
+                    "`tv`".into(),
+                    "peak torque (either joint)".into(),
+                    "23.8".into(),
+                ],
+                vec!["`n`".into(), "10 s (1000 steps)".into(), "1".into()],
+            ],
         }];
         let html = render_html(&doc, &HashMap::new(), "t");
         assert!(
             html.contains("<td><code>tv</code></td><td class=\"t\">peak torque (either joint)</td><td>23.8</td>"),
+            "{html}"
+        );
+        // The whole column, not only its word cells.
+        assert!(
+            html.contains("<td class=\"t\">10 s (1000 steps)</td><td>1</td>"),
             "{html}"
         );
         assert!(html.contains("td.t { text-align: left; white-space: normal;"));
