@@ -266,7 +266,7 @@ nav a, a { color: var(--accent); text-decoration: none; }
 .table-wrap { max-width: 100%; overflow-x: auto; margin: 0.8em 0 1.2em; }
 table { border-collapse: collapse; font-size: 0.92em; }
 th, td { border: 1px solid var(--line); padding: 4px 9px; text-align: right; white-space: nowrap; }
-th { background: #e9eef5; text-align: center; }
+th { background: #e9eef5; text-align: center; white-space: normal; }
 td:first-child, th:first-child { text-align: left; }
 tr:nth-child(even) td { background: var(--alt); }
 td.t { text-align: left; white-space: normal; min-width: 12em; }
@@ -557,6 +557,10 @@ mod tests {
             "{html}"
         );
         assert!(html.contains("td.t { text-align: left; white-space: normal;"));
+        // Long headers wrap too rather than widen a numeric column past the page.
+        assert!(
+            html.contains("th { background: #e9eef5; text-align: center; white-space: normal; }")
+        );
     }
 
     #[test]
