@@ -1402,7 +1402,13 @@ fn controller_section(
                         ),
                         None => format!("{} (no interval: n = 1)", mval(&m, s.mean)),
                     });
-                    for v in [s.sd, s.p5, s.p50, s.p95, s.p99, s.max] {
+                    // One value has no spread estimate: no sd either (summary.json keeps 0).
+                    row.push(if s.n < 2 {
+                        "n/a".into()
+                    } else {
+                        mval(&m, s.sd)
+                    });
+                    for v in [s.p5, s.p50, s.p95, s.p99, s.max] {
                         row.push(mval(&m, v));
                     }
                 }
@@ -2302,6 +2308,18 @@ max = 5e-4
         assert_eq!(m["mean_ci95_note"], crate::stats::NO_INTERVAL_N1);
         let md = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(md.contains("no interval: n = 1"));
+        // Nor a standard deviation: the sd column says n/a, the percentiles are the value.
+        let row = md
+            .lines()
+            .find(|l| l.starts_with("| `task.pos.max` |"))
+            .expect("task.pos.max row");
+        let cells: Vec<&str> = row.split(" | ").collect();
+        assert_eq!(cells[5], "n/a", "{row}");
+        assert_eq!(
+            cells[7],
+            mval("task.pos.max", m["mean"].as_f64().unwrap()),
+            "{row}"
+        );
         std::fs::remove_dir_all(&out).ok();
     }
 
