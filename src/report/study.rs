@@ -656,10 +656,16 @@ fn plan_figures(
         );
         f.width = 1400;
         f.height = 560;
+        // The caption explains dashed lines only where the figure has some.
+        let dashed = if spec_lines(study, h).is_empty() {
+            ""
+        } else {
+            " (dashed: spec thresholds on this metric)"
+        };
         plans.push(FigPlan {
             stem: format!("{sl}-headline"),
             caption: format!(
-                "{}: distribution of {h} over the {} non-diverged plants (dashed: spec thresholds on this metric).",
+                "{}: distribution of {h} over the {} non-diverged plants{dashed}.",
                 cs.name,
                 hv.len()
             ),
@@ -2618,6 +2624,24 @@ trace_every = 10
         let plans = plan_figures(&study, &run, &summary, &replays);
         let stems: Vec<&str> = plans.iter().map(|p| p.stem.as_str()).collect();
         assert!(stems.contains(&"c0-smc-fixed-k-1-diverged"), "{stems:?}");
+        // Its only spec is on tau.max: the headline figure has no threshold line to explain,
+        // while a run with a spec on the headline metric (paper-mc) does.
+        let headline = plans
+            .iter()
+            .find(|p| p.stem.ends_with("-headline"))
+            .unwrap();
+        assert!(!headline.caption.contains("dashed"), "{}", headline.caption);
+        let (s2, r2, m2) =
+            self::run(&DIVERGING.replace("metric = \"tau.max\"", "metric = \"task.pos.max\""));
+        let rp2 = replay_worst(&s2, &r2, &m2).unwrap();
+        let plans2 = plan_figures(&s2, &r2, &m2, &rp2);
+        let headline = plans2
+            .iter()
+            .find(|p| p.stem.ends_with("-headline"))
+            .unwrap();
+        assert!(headline
+            .caption
+            .contains("(dashed: spec thresholds on this metric)"));
         // The median plant diverges here too: the legends say so, since its line ends early.
         assert!(replays[0].median_plant.diverged);
         for p in &plans {
