@@ -9,7 +9,7 @@ use afsmc::model::kinematics::{
 use afsmc::model::paths::min_jerk;
 use afsmc::model::{Loads, PlantSpec, ToneSpec, MAX_TONES};
 use afsmc::sim::cpu::{CpuBackend, Precision};
-use afsmc::sim::{step, Backend, Batch, Mode, State, StepConsts};
+use afsmc::sim::{step_on, Backend, Batch, Mode, State, StepConsts};
 use afsmc::study::Study;
 use std::sync::Arc;
 
@@ -271,17 +271,7 @@ fn advance(batch: &Batch, plant: &PlantSpec, st: &mut State<f64>, k0: u64, k1: u
     let g = batch.controllers[0].to::<f64>();
     let r = &batch.reference;
     for k in k0..k1 {
-        let j = 2 * k as usize;
-        step(
-            &c,
-            &p,
-            &g,
-            st,
-            k as u32,
-            &r.sample(j),
-            &r.sample(j + 1),
-            &r.sample(j + 2),
-        );
+        step_on(&c, &p, &g, st, r, k);
     }
 }
 

@@ -9,7 +9,7 @@
 //! bound and by how much; a non-finite one says the state (or the torque) overflowed.
 //! Cost: one more run of the plant up to its divergence.
 
-use super::{step, Batch, Bounds, State, StepConsts};
+use super::{step_on, Batch, State, StepConsts};
 use crate::real::Real;
 use serde::Serialize;
 
@@ -47,31 +47,16 @@ pub const NON_FINITE: &str = "non-finite";
 /// it), or `None` when it stays within bounds over the horizon.
 pub fn divergence<T: Real>(batch: &Batch, i: usize) -> Option<Divergence> {
     let c = StepConsts::<T>::of(batch);
-    let lifted = {
-        let mut b = batch.clone();
-        b.bounds = Bounds {
-            e_max: f64::INFINITY,
-            ed_max: f64::INFINITY,
-        };
-        StepConsts::<T>::of(&b)
+    let lifted = StepConsts {
+        e_max: T::c(f64::INFINITY),
+        ed_max: T::c(f64::INFINITY),
+        ..c
     };
     let plant = batch.plant::<T>(i);
     let gains = batch.controller_for(i).to::<T>();
     let refs = &batch.reference;
     let mut st = State::initial_at(&plant, &gains, &c, &refs.sample(0));
-    let go = |c: &StepConsts<T>, st: &mut State<T>, k: u64| {
-        let j = 2 * k as usize;
-        step(
-            c,
-            &plant,
-            &gains,
-            st,
-            k as u32,
-            &refs.sample(j),
-            &refs.sample(j + 1),
-            &refs.sample(j + 2),
-        );
-    };
+    let go = |c: &StepConsts<T>, st: &mut State<T>, k: u64| step_on(c, &plant, &gains, st, refs, k);
     for k in 0..batch.steps {
         let before = st;
         go(&c, &mut st, k);

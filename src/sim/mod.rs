@@ -593,6 +593,29 @@ pub struct TracePoint {
     pub x_ref: [f64; 2],
 }
 
+/// Step `k → k + 1` of one plant against `reference`: its samples `2k`, `2k + 1` and
+/// `2k + 2` (the step's start, half step and end). The single-plant runs' form of [`step`].
+pub fn step_on<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    gains: &Gains<T>,
+    st: &mut State<T>,
+    reference: &Reference,
+    k: u64,
+) {
+    let j = 2 * k as usize;
+    step(
+        c,
+        plant,
+        gains,
+        st,
+        k as u32,
+        &reference.sample(j),
+        &reference.sample(j + 1),
+        &reference.sample(j + 2),
+    );
+}
+
 /// A single plant stepped in `T` from `k = 0` to `batch.steps` (no chunking), with an
 /// optional trace every `trace_every` steps. Returns the metrics and the trace.
 pub fn run_single<T: Real>(
@@ -614,17 +637,7 @@ pub fn run_single<T: Real>(
         push(&mut trace, &st, 0);
     }
     for k in 0..batch.steps {
-        let j = 2 * k as usize;
-        step(
-            &c,
-            &plant,
-            &gains,
-            &mut st,
-            k as u32,
-            &refs.sample(j),
-            &refs.sample(j + 1),
-            &refs.sample(j + 2),
-        );
+        step_on(&c, &plant, &gains, &mut st, refs, k);
         if let Some(n) = trace_every {
             if (k + 1) % n.max(1) == 0 && st.diverged.lane(0) < 0.5 {
                 push(&mut trace, &st, k + 1);
