@@ -202,6 +202,10 @@ impl_real_float!(f64);
 pub use wide::{f32x16, f32x8};
 use wide::{u32x16, u32x8};
 
+/// `1.5·2²³`: adding it to a float of magnitude below 2²² rounds that float to an integer
+/// (to nearest, ties to even), which the sum's low mantissa bits then hold.
+const SINCOS_MAGIC: f32 = 12_582_912.0;
+
 macro_rules! impl_real_lanes {
     ($t:ident, $u:ident, $n:expr) => {
         impl Real for $t {
@@ -213,15 +217,58 @@ macro_rules! impl_real_lanes {
             }
             #[inline(always)]
             fn sin(self) -> Self {
-                $t::sin(self)
+                <Self as Real>::sin_cos(self).0
             }
             #[inline(always)]
             fn cos(self) -> Self {
-                $t::cos(self)
+                <Self as Real>::sin_cos(self).1
             }
+            /// `wide`'s `sin_cos` (Agner Fog's VCL: quadrant `y = round(|x|·2/π)`, a three-part
+            /// Cody–Waite reduction, degree-7/8 polynomials on [−π/4, π/4]) in the same
+            /// operations and order, so it gives the same bits wherever `|x|·2/π < 2²²`
+            /// (`|x| < 6.5·10⁶` rad; tested). Two things are leaner (issue 16, 8 of the 14
+            /// special functions of a step are these): the quadrant comes from the bits of
+            /// the magic-number sum `|x|·2/π + 1.5·2²³` instead of a rounding instruction plus
+            /// a guarded float-to-int conversion, and `wide`'s branches for `|x| ≥ 2²⁵` and
+            /// for ±∞ are gone (±∞ and NaN give NaN through the arithmetic itself; beyond
+            /// 2²² rad, where only a diverged plant can be, the result is some finite
+            /// number instead of `wide`'s equally meaningless one).
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
-                $t::sin_cos(self)
+                let c = |x: f32| $t::splat(x);
+                let xa = self.abs();
+                // The magic sum rounds to the nearest integer, ties to even, as
+                // `round_ties_even` does (the product is rounded first in both).
+                let ym = xa * c(std::f32::consts::FRAC_2_PI) + c(SINCOS_MAGIC);
+                let y = ym - c(SINCOS_MAGIC);
+                // The low bits of the sum are the quadrant's (1.5·2²³ has zero low bits).
+                let q: $u = bytemuck::cast(ym);
+                let x = y.mul_neg_add(
+                    c(3.774_894_977_445_941e-8 * 2.0),
+                    y.mul_neg_add(
+                        c(2.418_756_484_985_351_6e-4 * 2.0),
+                        y.mul_neg_add(c(0.785_156_25 * 2.0), xa),
+                    ),
+                );
+                let x2 = x * x;
+                let x4 = x2 * x2;
+                let ps = x4.mul_add(
+                    c(-1.951_529_589_1e-4),
+                    x2.mul_add(c(8.332_160_873_6e-3), c(-1.666_665_461_1e-1)),
+                );
+                let pc = x4.mul_add(
+                    c(2.443_315_711_809_948e-5),
+                    x2.mul_add(c(-1.388_731_625_493_765e-3), c(4.166_664_568_298_827e-2)),
+                );
+                let s = ps * (x * x2) + x;
+                let cc = pc * (x2 * x2) + c(0.5).mul_neg_add(x2, c(1.0));
+                let one = $u::splat(1);
+                let swap: $t = bytemuck::cast(!(q & one).simd_eq($u::splat(0)));
+                let sign = $u::splat(0x8000_0000);
+                let bits: $u = bytemuck::cast(self);
+                let sin_sign: $t = bytemuck::cast(((q << 30u32) ^ bits) & sign);
+                let cos_sign: $t = bytemuck::cast(((q + one) & $u::splat(2)) << 30u32);
+                (swap.select(cc, s) ^ sin_sign, swap.select(s, cc) ^ cos_sign)
             }
             #[inline(always)]
             fn exp(self) -> Self {
@@ -233,7 +280,10 @@ macro_rules! impl_real_lanes {
                 // exp(x) = 2^r · e^f, r = round(x / ln 2), f = x − r ln 2 (ln 2 split in two).
                 let under = self.simd_lt(c(-87.0));
                 let x = under.select(c(0.0), self);
-                let r = (x * $t::LOG2_E).round_ties_even();
+                // round(x/ln 2), ties to even, from the magic-number sum (as in `sin_cos`): the
+                // same integer as `round_ties_even`, and its bits give 2^r below.
+                let rm = x * $t::LOG2_E + c(SINCOS_MAGIC);
+                let r = rm - c(SINCOS_MAGIC);
                 let f = r.mul_neg_add(c(355.0 / 512.0), x);
                 let f = r.mul_neg_add(c(-2.121_944_4e-4), f);
                 // e^f − 1 − f = f² · P(f), P the degree-5 Taylor polynomial (wide's `exp`,
@@ -247,9 +297,10 @@ macro_rules! impl_real_lanes {
                         .mul_add(f4, c(1.0 / 6.0).mul_add(f, c(0.5))),
                 );
                 let em1 = p.mul_add(f2, f);
-                // 2^r for −126 ≤ r ≤ 0 from the bits: r + 127 in the exponent field.
-                let bits: $u = bytemuck::cast(r + c(127.0 + 8388608.0));
-                let pow2: $t = bytemuck::cast(bits << 23u32);
+                // 2^r for −126 ≤ r ≤ 0 from the bits: the sum's low bits are 2²² + r, shifted
+                // into the exponent field (the rest shifts out), plus the bias 127.
+                let bits: $u = bytemuck::cast(rm);
+                let pow2: $t = bytemuck::cast((bits << 23u32) + $u::splat(127 << 23));
                 under.select(c(0.0), (em1 + c(1.0)) * pow2)
             }
             #[inline(always)]

@@ -411,3 +411,64 @@ fn a_pack_mixing_both_bases_keeps_each_lanes_bits() {
         }
     }
 }
+
+#[test]
+fn lane_sin_cos_matches_wide_and_f64() {
+    use afsmc::real::{f32x16, f32x8, Real};
+    // The lanes' sin_cos (issue 16: the quadrant from a magic-number sum, no overflow branch)
+    // against wide's: bit-identical wherever |x|·2/π < 2²², within 2 ulp of 1 of the f64
+    // functions on the angles a plant sees, NaN for NaN and ±∞, and f32x8 = f32x16.
+    let mut xs: Vec<f32> = (-64 * 1024..=64 * 1024)
+        .map(|i| i as f32 / 1024.0)
+        .collect();
+    let mut big = 64.0f32;
+    while big < 6.5e6 {
+        xs.extend([big, -big, big * 1.000_37, -big * 0.999_91]);
+        big *= 1.013;
+    }
+    for k in -64..=64 {
+        let x = k as f32 * std::f32::consts::FRAC_PI_4;
+        xs.extend([
+            x,
+            f32::from_bits(x.to_bits() + 1),
+            f32::from_bits(x.to_bits().max(1) - 1),
+        ]);
+    }
+    xs.extend([0.0, -0.0, 1e-30, -1e-30, 1e-45, 6.5e6, -6.5e6]);
+    while xs.len() % 16 != 0 {
+        xs.push(0.5);
+    }
+    let mut worst = 0.0f64;
+    for chunk in xs.chunks(16) {
+        let v = pack16(chunk);
+        let (s, c) = <f32x16 as Real>::sin_cos(v);
+        let (ws, wc) = f32x16::sin_cos(v);
+        let half: [f32; 8] = chunk[..8].try_into().unwrap();
+        let (ns, nc) = <f32x8 as Real>::sin_cos(f32x8::from(half));
+        let (s, c, ws, wc) = (s.to_array(), c.to_array(), ws.to_array(), wc.to_array());
+        let (ns, nc) = (ns.to_array(), nc.to_array());
+        for (l, &x) in chunk.iter().enumerate() {
+            assert_eq!(s[l].to_bits(), ws[l].to_bits(), "sin({x:e}) vs wide");
+            assert_eq!(c[l].to_bits(), wc[l].to_bits(), "cos({x:e}) vs wide");
+            if l < 8 {
+                assert_eq!(ns[l].to_bits(), s[l].to_bits(), "f32x8 sin({x:e})");
+                assert_eq!(nc[l].to_bits(), c[l].to_bits(), "f32x8 cos({x:e})");
+            }
+            if x.abs() <= 64.0 {
+                let (es, ec) = (x as f64).sin_cos();
+                let ulp = f32::EPSILON as f64;
+                worst = worst.max((s[l] as f64 - es).abs() / ulp);
+                worst = worst.max((c[l] as f64 - ec).abs() / ulp);
+            }
+        }
+    }
+    assert!(worst <= 2.0, "worst {worst} ulp of 1");
+    for x in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let (s, c) = <f32x16 as Real>::sin_cos(f32x16::splat(x));
+        assert!(
+            s.to_array()[0].is_nan() && c.to_array()[0].is_nan(),
+            "sin_cos({x})"
+        );
+    }
+    println!("lane sin_cos on [−64, 64]: worst {worst:.2} ulp of 1 against f64");
+}
