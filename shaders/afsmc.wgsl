@@ -265,20 +265,20 @@ fn pose_new(q: array<f32, 2>) -> Pose {
     let c1 = cos(q[0]);
     let s2 = sin(q[1]);
     let c2 = cos(q[1]);
-    return Pose(c1, c1 * c2 - s1 * s2, c2, s2);
+    return Pose(c1, fma(c1, c2, -(s1 * s2)), c2, s2);
 }
 
 // Twin: `Dyn::mass`: `(M11, M12, M22)` at `cos q2`.
 fn mass(d: Dyn, c2: f32) -> vec3<f32> {
-    let m12 = d.p2 + d.p3 * c2;
-    return vec3<f32>(d.p1 + 2.0 * d.p3 * c2, m12, d.p2);
+    let m12 = fma(d.p3, c2, d.p2);
+    return vec3<f32>(fma(2.0 * d.p3, c2, d.p1), m12, d.p2);
 }
 
 // Twin: `Dyn::coriolis_times`: `C(q, q̇) v`.
 fn coriolis_times(d: Dyn, s2: f32, qdot: array<f32, 2>, v: array<f32, 2>) -> array<f32, 2> {
     let h = d.p3 * s2;
     return array<f32, 2>(
-        -h * qdot[1] * v[0] - h * (qdot[0] + qdot[1]) * v[1],
+        fma(-h * qdot[1], v[0], -(h * (qdot[0] + qdot[1]) * v[1])),
         h * qdot[0] * v[0],
     );
 }
@@ -286,7 +286,7 @@ fn coriolis_times(d: Dyn, s2: f32, qdot: array<f32, 2>, v: array<f32, 2>) -> arr
 // Twin: `Dyn::gravity`.
 fn gravity(d: Dyn, c1: f32, c12: f32) -> array<f32, 2> {
     let g2 = d.gb * c12;
-    return array<f32, 2>(d.ga * c1 + g2, g2);
+    return array<f32, 2>(fma(d.ga, c1, g2), g2);
 }
 
 // Twin: `Dyn::torque`: `M(q) a + C(q, q̇) v + G(q)`.
@@ -298,9 +298,16 @@ fn torque(d: Dyn, pose: Pose, qdot: array<f32, 2>, v: array<f32, 2>, a: array<f3
     let cv = coriolis_times(d, pose.s2, qdot, v);
     let g = gravity(d, pose.c1, pose.c12);
     return array<f32, 2>(
-        m11 * a[0] + m12 * a[1] + cv[0] + g[0],
-        m12 * a[0] + m22 * a[1] + cv[1] + g[1],
+        fma(m12, a[1], m11 * a[0]) + cv[0] + g[0],
+        fma(m22, a[1], m12 * a[0]) + cv[1] + g[1],
     );
+}
+
+// Twin: `Dyn::bias`: `C(q, q̇) q̇ + G(q)` (`torque` at zero acceleration).
+fn bias_torque(d: Dyn, pose: Pose, qdot: array<f32, 2>) -> array<f32, 2> {
+    let cv = coriolis_times(d, pose.s2, qdot, qdot);
+    let g = gravity(d, pose.c1, pose.c12);
+    return array<f32, 2>(cv[0] + g[0], cv[1] + g[1]);
 }
 
 // Twin: `Dyn::solve_mass` (Cramer's rule).
@@ -309,10 +316,10 @@ fn solve_mass(d: Dyn, c2: f32, b: array<f32, 2>) -> array<f32, 2> {
     let m11 = m.x;
     let m12 = m.y;
     let m22 = m.z;
-    let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+    let inv_det = 1.0 / fma(m11, m22, -(m12 * m12));
     return array<f32, 2>(
-        (m22 * b[0] - m12 * b[1]) * inv_det,
-        (m11 * b[1] - m12 * b[0]) * inv_det,
+        fma(m22, b[0], -(m12 * b[1])) * inv_det,
+        fma(m11, b[1], -(m12 * b[0])) * inv_det,
     );
 }
 
@@ -321,7 +328,8 @@ fn friction(p: Plant, qdot: array<f32, 2>) -> array<f32, 2> {
     let vs2 = p.coulomb_vs * p.coulomb_vs;
     var f: array<f32, 2>;
     for (var i = 0u; i < 2u; i = i + 1u) {
-        f[i] = p.viscous[i] * qdot[i] + p.coulomb[i] * qdot[i] / sqrt(qdot[i] * qdot[i] + vs2);
+        let cf = p.coulomb[i] * qdot[i] / sqrt(fma(qdot[i], qdot[i], vs2));
+        f[i] = fma(p.viscous[i], qdot[i], cf);
     }
     return f;
 }
@@ -330,7 +338,7 @@ fn friction(p: Plant, qdot: array<f32, 2>) -> array<f32, 2> {
 fn disturbance(p: Plant, t: f32) -> array<f32, 2> {
     var d: array<f32, 2>;
     for (var i = 0u; i < 2u; i = i + 1u) {
-        d[i] = p.dist_amp[i] * sin(TAU * fract_r(p.dist_freq[i] * t + p.dist_phase[i]));
+        d[i] = p.dist_amp[i] * sin(TAU * fract_r(fma(p.dist_freq[i], t, p.dist_phase[i])));
     }
     return d;
 }
@@ -347,9 +355,10 @@ fn load(p: Plant, t: f32) -> array<f32, 2> {
         if (n > 0u) {
             var acc = zero;
             for (var k = 0u; k < n; k = k + 1u) {
-                acc = acc + p.tone_shape[k] * sin(TAU * fract_r(p.tone_freq[k] * t + p.tone_phase[i][k]));
+                let x = TAU * fract_r(fma(p.tone_freq[k], t, p.tone_phase[i][k]));
+                acc = fma(p.tone_shape[k], sin(x), acc);
             }
-            d[i] = d[i] + p.tone_rms[i] * acc;
+            d[i] = fma(p.tone_rms[i], acc, d[i]);
         }
     }
     return d;
@@ -368,8 +377,7 @@ fn dynamics_at(p: Plant, t: f32) -> Dyn {
 // Twin: `Plant::accel`: `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` the disturbance now, `dn`
 // the dynamics of the step (`dynamics_at` its start; no switched copy of the plant).
 fn accel(p: Plant, dn: Dyn, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>, d: array<f32, 2>) -> array<f32, 2> {
-    let z = 0.0;
-    let bias = torque(dn, pose, qdot, qdot, array<f32, 2>(z, z));
+    let bias = bias_torque(dn, pose, qdot);
     let f = friction(p, qdot);
     return solve_mass(
         dn,
@@ -398,16 +406,16 @@ fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2
     let ch1 = cos(half * e1);
     let h12 = sin(half * e12);
     let ch12 = cos(half * e12);
-    let sm1 = sr1 * ch1 + cr1 * h1;
-    let cm1 = cr1 * ch1 - sr1 * h1;
-    let sm12 = sr12 * ch12 + cr12 * h12;
-    let cm12 = cr12 * ch12 - sr12 * h12;
+    let sm1 = fma(sr1, ch1, cr1 * h1);
+    let cm1 = fma(cr1, ch1, -(sr1 * h1));
+    let sm12 = fma(sr12, ch12, cr12 * h12);
+    let cm12 = fma(cr12, ch12, -(sr12 * h12));
     let dc1 = -two * sm1 * h1;
     let ds1 = two * cm1 * h1;
     let dc12 = -two * sm12 * h12;
     let ds12 = two * cm12 * h12;
-    let dx = l1 * dc1 + l2 * dc12;
-    let dy = l1 * ds1 + l2 * ds12;
+    let dx = fma(l1, dc1, l2 * dc12);
+    let dy = fma(l1, ds1, l2 * ds12);
     let wd1 = r.qd[0];
     let wd12 = r.qd[0] + r.qd[1];
     let we1 = ed[0];
@@ -416,8 +424,8 @@ fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2
     let ca1 = cr1 + dc1;
     let sa12 = sr12 + ds12;
     let ca12 = cr12 + dc12;
-    let dvx = -(l1 * (sa1 * we1 + ds1 * wd1) + l2 * (sa12 * we12 + ds12 * wd12));
-    let dvy = l1 * (ca1 * we1 + dc1 * wd1) + l2 * (ca12 * we12 + dc12 * wd12);
+    let dvx = -fma(l1, fma(sa1, we1, ds1 * wd1), l2 * fma(sa12, we12, ds12 * wd12));
+    let dvy = fma(l1, fma(ca1, we1, dc1 * wd1), l2 * fma(ca12, we12, dc12 * wd12));
     return vec4<f32>(dx, dy, dvx, dvy);
 }
 
@@ -426,7 +434,7 @@ fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2
 
 // Twin: `control::dot5`.
 fn dot5(a: array<f32, 5>, b: array<f32, 5>) -> f32 {
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4];
+    return fma(a[4], b[4], fma(a[3], b[3], fma(a[2], b[2], fma(a[1], b[1], a[0] * b[0]))));
 }
 
 // Twin: `control::fuzzy_basis` (softmax form, largest exponent subtracted first).
@@ -506,11 +514,11 @@ fn control_law(
     r: RefSample,
 ) -> LawOut {
     let z = 0.0;
-    let s = array<f32, 2>(ed[0] + g.lambda[0] * e[0], ed[1] + g.lambda[1] * e[1]);
-    let qr_d = array<f32, 2>(r.qd[0] - g.lambda[0] * e[0], r.qd[1] - g.lambda[1] * e[1]);
-    let qr_dd = array<f32, 2>(r.qdd[0] - g.lambda[0] * ed[0], r.qdd[1] - g.lambda[1] * ed[1]);
+    let s = array<f32, 2>(fma(g.lambda[0], e[0], ed[0]), fma(g.lambda[1], e[1], ed[1]));
+    let qr_d = array<f32, 2>(fma(-g.lambda[0], e[0], r.qd[0]), fma(-g.lambda[1], e[1], r.qd[1]));
+    let qr_dd = array<f32, 2>(fma(-g.lambda[0], ed[0], r.qdd[0]), fma(-g.lambda[1], ed[1], r.qdd[1]));
     let m = torque(g.model, pose, qdot, qr_d, qr_dd);
-    var tau = array<f32, 2>(m[0] - g.a[0] * s[0], m[1] - g.a[1] * s[1]);
+    var tau = array<f32, 2>(fma(-g.a[0], s[0], m[0]), fma(-g.a[1], s[1], m[1]));
     var dtheta: array<array<f32, 5>, 2>;
     var dmu = z;
     var k = array<f32, 2>(z, z);
@@ -527,11 +535,11 @@ fn control_law(
             }
         }
         if (kind == KIND_AFSMC) {
-            let en = sqrt(e[0] * e[0] + e[1] * e[1]);
+            let en = sqrt(fma(e[0], e[0], e[1] * e[1]));
             let rho = rmax(rmax(1.0, en), en * en);
-            let sn = sqrt(s[0] * s[0] + s[1] * s[1]);
+            let sn = sqrt(fma(s[0], s[0], s[1] * s[1]));
             let beta = rho * ad.mu;
-            let f = -(beta * beta) / (beta * sn + g.eps);
+            let f = -(beta * beta) / fma(beta, sn, g.eps);
             tau_r = array<f32, 2>(f * s[0], f * s[1]);
             dmu = g.gamma * rho * sn;
         }
@@ -748,7 +756,7 @@ fn deriv(
 fn axpy(y: array<f32, 15>, h: f32, k: array<f32, 15>) -> array<f32, 15> {
     var o = y;
     for (var i = 0u; i < NY; i = i + 1u) {
-        o[i] = y[i] + h * k[i];
+        o[i] = fma(h, k[i], y[i]);
     }
     return o;
 }
@@ -798,10 +806,10 @@ fn step(
             for (var i = 0u; i < 2u; i = i + 1u) {
                 for (var l = 0u; l < NSETS; l = l + 1u) {
                     let j = 4u + i * NSETS + l;
-                    y0[j] += c.t_ctrl * out.dtheta[i][l];
+                    y0[j] = fma(c.t_ctrl, out.dtheta[i][l], y0[j]);
                 }
             }
-            y0[NY - 1u] += c.t_ctrl * out.dmu;
+            y0[NY - 1u] = fma(c.t_ctrl, out.dmu, y0[NY - 1u]);
         }
     }
     // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
@@ -822,11 +830,11 @@ fn step(
     let sixth = SIXTH;
     var y1 = y0;
     for (var i = 0u; i < NY; i = i + 1u) {
-        y1[i] = y0[i] + c.sixth_dt * (d1.dy[i] + two * (d2.dy[i] + d3.dy[i]) + d4.dy[i]);
+        y1[i] = fma(c.sixth_dt, fma(two, d2.dy[i] + d3.dy[i], d1.dy[i]) + d4.dy[i], y0[i]);
     }
     let tau = array<f32, 2>(
-        (d1.tau[0] + two * (d2.tau[0] + d3.tau[0]) + d4.tau[0]) * sixth,
-        (d1.tau[1] + two * (d2.tau[1] + d3.tau[1]) + d4.tau[1]) * sixth,
+        (fma(two, d2.tau[0] + d3.tau[0], d1.tau[0]) + d4.tau[0]) * sixth,
+        (fma(two, d2.tau[1] + d3.tau[1], d1.tau[1]) + d4.tau[1]) * sixth,
     );
 
     // Divergence: any non-finite component, or an error past the bounds.
@@ -863,10 +871,10 @@ fn step(
     qv[Q_TAU2] = abs(tau[1]);
     qv[Q_PX] = abs(dp.x);
     qv[Q_PY] = abs(dp.y);
-    qv[Q_PN] = sqrt(dp.x * dp.x + dp.y * dp.y);
+    qv[Q_PN] = sqrt(fma(dp.x, dp.x, dp.y * dp.y));
     qv[Q_VX] = abs(dv.x);
     qv[Q_VY] = abs(dv.y);
-    qv[Q_VN] = sqrt(dv.x * dv.x + dv.y * dv.y);
+    qv[Q_VN] = sqrt(fma(dv.x, dv.x, dv.y * dv.y));
     qv[Q_DTAU1] = dtau[0];
     qv[Q_DTAU2] = dtau[1];
     qv[Q_SAT1] = saturated(plant, tau[0], 0u);
@@ -876,7 +884,7 @@ fn step(
         let x = qv[j];
         (*st).max[j] = select((*st).max[j], rmax((*st).max[j], x), keep);
         let lo = (*st).sum_lo[j] + x;
-        let sq = (*st).sq_lo[j] + x * x;
+        let sq = fma(x, x, (*st).sq_lo[j]);
         if (flush) {
             (*st).sum_hi[j] = select((*st).sum_hi[j], (*st).sum_hi[j] + lo, keep);
             (*st).sq_hi[j] = select((*st).sq_hi[j], (*st).sq_hi[j] + sq, keep);

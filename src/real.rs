@@ -39,6 +39,10 @@ pub trait Real:
     /// below 2⁻¹²⁶, `x < −87`, are 0; NaN stays NaN). Twin: WGSL's `exp`.
     fn exp_nonpos(self) -> Self;
     fn sqrt(self) -> Self;
+    /// `self · a + b` rounded once (a fused multiply-add: `vfmadd` on x86 with FMA, WGSL's
+    /// `fma` in the kernel). The step writes its multiply-adds with it (issue 16): one
+    /// operation instead of two on the vector ports, and one rounding in every backend alike.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     fn abs(self) -> Self;
     fn floor(self) -> Self;
     fn max(self, o: Self) -> Self;
@@ -114,6 +118,10 @@ macro_rules! impl_real_float {
             #[inline(always)]
             fn sqrt(self) -> Self {
                 <$t>::sqrt(self)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
             }
             #[inline(always)]
             fn abs(self) -> Self {
@@ -306,6 +314,10 @@ macro_rules! impl_real_lanes {
             #[inline(always)]
             fn sqrt(self) -> Self {
                 $t::sqrt(self)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                $t::mul_add(self, a, b)
             }
             #[inline(always)]
             fn abs(self) -> Self {

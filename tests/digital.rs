@@ -90,6 +90,9 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
     // Re-minted for issue 16: the factorized fuzzy basis of equally spaced sets rounds
     // differently (the 12 afsmc and smc-fuzzy values; smc-fixed's 6 unchanged); with that
     // basis switched off (`fz_fast = 0`) the tree reproduced the previous 18 values exactly.
+    // Re-minted for issue 16's second step: the step's multiply-adds became fused
+    // (`Real::mul_add`), which moves every value; with `mul_add` as `a * b + c` the tree
+    // reproduced the previous 18 values exactly (the rewrite changed nothing but the fusion).
     let golden = GOLDEN;
     let mut i = 0;
     for kind in [
@@ -112,24 +115,24 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
 }
 
 const GOLDEN: [u64; 18] = [
-    0xad0b9c90120e2d7f,
-    0xba186adde7b40768,
-    0xab7fe4ab9bf1ed89,
-    0x2acbfd971c11be2c,
-    0xeb904cc7a4732577,
-    0x0d78a763fe8e3702,
-    0x072085b892bbf180,
-    0x28d6aa48a3190f32,
-    0x39103b159a6768f2,
-    0x312ff4030f510142,
-    0xe81a01328da999ff,
-    0x3e9bea0325dcdd65,
-    0x1b67203af7b2942b,
-    0x2a6d3bb79643b88d,
-    0x695aaa531e2ec98f,
-    0x9c34027422ed1788,
-    0x0f84daf7d4eaf72b,
-    0xba9cc926bf4d012c,
+    0x52c6c8219a37b248,
+    0x2788273e58291045,
+    0x8359d3ace175beef,
+    0x2404387ee7c962da,
+    0x26dad7d45be90c6d,
+    0xb417b50aca98d2d9,
+    0x26b04ab813709e32,
+    0xcb24748c317edb08,
+    0x7239f0149668aa9d,
+    0x92366136c7920311,
+    0x3b8a6157b8769eef,
+    0xb77b2dc2dcf25e7e,
+    0x22a06b9d586f6bc7,
+    0x1780807a620660a6,
+    0x1094a2d9afcb1803,
+    0xa8650bd3ccd19623,
+    0xb5404544c35c2b85,
+    0xaf7269d418b4c6d7,
 ];
 
 #[test]

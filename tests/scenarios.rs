@@ -226,22 +226,24 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// values were checked to be the ones above it, unchanged; the f32 runs do not see it.
 /// At the merge of the two, exactly the entries each re-mint predicts moved: the 10 that only
 /// the fuzzy basis touches equal issue 16's values, and the two paper-mc F64 entries carry both.
+/// Re-minted for issue 16's second step (fused multiply-adds, `Real::mul_add`, move all 12);
+/// with `mul_add` as `a * b + c` the tree reproduced the previous 12 values exactly.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0x537ecb84fbb7e9fc,
-        0x39743a65b1b4f124,
-        0x2a34b4596bbc0c99,
-        0x42678edc417ecee9,
-        0x52898809cdd49270,
-        0x6826fea3f0e21242,
-        0xcdd309ef30cdb952,
-        0x4ab49bb405ded301,
-        0x523fb12bb70810f4,
-        0x68adef89281c0205,
-        0xab436eaa67d4718c,
-        0x7d9ce4afa817a6f7,
+        0xe861cadb326fc484,
+        0x14211fab4caad0b5,
+        0x34ebc51a7eca6436,
+        0x7d306cac608c62c2,
+        0x3a2d8b669ab673ce,
+        0xb9313ee931557a96,
+        0xbcd3aa30b4366652,
+        0xb35523ea49f3e8bf,
+        0x5180f239fe611f65,
+        0x99ed9ccd69cd6081,
+        0x84316ec087a72734,
+        0xfd11848eceffaccd,
     ];
     let mut want = golden.iter();
     for (name, src) in [

@@ -121,6 +121,14 @@ impl Real for Counted {
         bump(|c| c.sqrt += 1);
         Counted(self.0.sqrt())
     }
+    /// Counted as one mul and one add (two flops), as the flop-equivalents count an FMA.
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        bump(|c| {
+            c.mul += 1;
+            c.add += 1;
+        });
+        Counted(self.0.mul_add(a.0, b.0))
+    }
     fn abs(self) -> Self {
         bump(|c| c.other += 1);
         Counted(self.0.abs())

@@ -324,7 +324,10 @@ pub struct LawOut<T> {
 /// Twin: `fn dot5` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn dot5<T: Real>(a: &[T; NSETS], b: &[T; NSETS]) -> T {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4]
+    a[4].mul_add(
+        b[4],
+        a[3].mul_add(b[3], a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))),
+    )
 }
 
 /// The normalized firing strengths `ξ_l(s) = μ_l(s) / Σ_j μ_j(s)` (eq. 20), computed as a
@@ -442,14 +445,20 @@ pub fn control_law<T: Real>(
     r: &RefSample<T>,
 ) -> LawOut<T> {
     let z = T::c(0.0);
-    let s = [ed[0] + g.lambda[0] * e[0], ed[1] + g.lambda[1] * e[1]];
-    let qr_d = [r.qd[0] - g.lambda[0] * e[0], r.qd[1] - g.lambda[1] * e[1]];
+    let s = [
+        g.lambda[0].mul_add(e[0], ed[0]),
+        g.lambda[1].mul_add(e[1], ed[1]),
+    ];
+    let qr_d = [
+        (-g.lambda[0]).mul_add(e[0], r.qd[0]),
+        (-g.lambda[1]).mul_add(e[1], r.qd[1]),
+    ];
     let qr_dd = [
-        r.qdd[0] - g.lambda[0] * ed[0],
-        r.qdd[1] - g.lambda[1] * ed[1],
+        (-g.lambda[0]).mul_add(ed[0], r.qdd[0]),
+        (-g.lambda[1]).mul_add(ed[1], r.qdd[1]),
     ];
     let m = g.model.torque(pose, qdot, qr_d, qr_dd);
-    let mut tau = [m[0] - g.a[0] * s[0], m[1] - g.a[1] * s[1]];
+    let mut tau = [(-g.a[0]).mul_add(s[0], m[0]), (-g.a[1]).mul_add(s[1], m[1])];
     let mut dtheta = [[z; NSETS]; 2];
     let mut dmu = z;
     let mut k = [z, z];
@@ -466,11 +475,11 @@ pub fn control_law<T: Real>(
                 dtheta[i] = xi.map(|x| rate * x);
             }
             if kind == ControllerKind::Afsmc {
-                let en = (e[0] * e[0] + e[1] * e[1]).sqrt();
+                let en = e[0].mul_add(e[0], e[1] * e[1]).sqrt();
                 let rho = T::c(1.0).max(en).max(en * en);
-                let sn = (s[0] * s[0] + s[1] * s[1]).sqrt();
+                let sn = s[0].mul_add(s[0], s[1] * s[1]).sqrt();
                 let beta = rho * ad.mu;
-                let f = -(beta * beta) / (beta * sn + g.eps);
+                let f = -(beta * beta) / beta.mul_add(sn, g.eps);
                 tau_r = [f * s[0], f * s[1]];
                 dmu = g.gamma * rho * sn;
             }

@@ -344,17 +344,17 @@ pub fn task_error<T: Real>(
     // Half-angle pieces, and the mid angles m = a + e/2.
     let (h1, ch1) = (half * e1).sin_cos();
     let (h12, ch12) = (half * e12).sin_cos();
-    let sm1 = sr1 * ch1 + cr1 * h1;
-    let cm1 = cr1 * ch1 - sr1 * h1;
-    let sm12 = sr12 * ch12 + cr12 * h12;
-    let cm12 = cr12 * ch12 - sr12 * h12;
+    let sm1 = sr1.mul_add(ch1, cr1 * h1);
+    let cm1 = cr1.mul_add(ch1, -(sr1 * h1));
+    let sm12 = sr12.mul_add(ch12, cr12 * h12);
+    let cm12 = cr12.mul_add(ch12, -(sr12 * h12));
     // cos(a+e) − cos a and sin(a+e) − sin a.
     let dc1 = -two * sm1 * h1;
     let ds1 = two * cm1 * h1;
     let dc12 = -two * sm12 * h12;
     let ds12 = two * cm12 * h12;
-    let dx = l1 * dc1 + l2 * dc12;
-    let dy = l1 * ds1 + l2 * ds12;
+    let dx = l1.mul_add(dc1, l2 * dc12);
+    let dy = l1.mul_add(ds1, l2 * ds12);
     // Velocities: w = q̇ of each angle, wd = q̇_d.
     let wd1 = r.qd[0];
     let wd12 = r.qd[0] + r.qd[1];
@@ -365,7 +365,13 @@ pub fn task_error<T: Real>(
     let sa12 = sr12 + ds12;
     let ca12 = cr12 + dc12;
     // sin(q) q̇ − sin(q_d) q̇_d = sin(q) ė + (sin q − sin q_d) q̇_d, and the cosine twin.
-    let dvx = -(l1 * (sa1 * we1 + ds1 * wd1) + l2 * (sa12 * we12 + ds12 * wd12));
-    let dvy = l1 * (ca1 * we1 + dc1 * wd1) + l2 * (ca12 * we12 + dc12 * wd12);
+    let dvx = -l1.mul_add(
+        sa1.mul_add(we1, ds1 * wd1),
+        l2 * sa12.mul_add(we12, ds12 * wd12),
+    );
+    let dvy = l1.mul_add(
+        ca1.mul_add(we1, dc1 * wd1),
+        l2 * ca12.mul_add(we12, dc12 * wd12),
+    );
     ([dx, dy], [dvx, dvy])
 }

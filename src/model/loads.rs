@@ -195,10 +195,10 @@ impl<T: Real> Plant<T> {
             if n > 0 {
                 let mut acc = zero;
                 for k in 0..n {
-                    acc += self.tone_shape[k]
-                        * (tau * (self.tone_freq[k] * t + self.tone_phase[i][k]).fract()).sin();
+                    let x = tau * self.tone_freq[k].mul_add(t, self.tone_phase[i][k]).fract();
+                    acc = self.tone_shape[k].mul_add(x.sin(), acc);
                 }
-                d[i] += self.tone_rms[i] * acc;
+                d[i] = self.tone_rms[i].mul_add(acc, d[i]);
             }
         }
         d

@@ -234,7 +234,7 @@ impl<T: Real> Pose<T> {
         let (s2, c2) = q[1].sin_cos();
         Pose {
             c1,
-            c12: c1 * c2 - s1 * s2,
+            c12: c1.mul_add(c2, -(s1 * s2)),
             c2,
             s2,
         }
@@ -247,8 +247,8 @@ impl<T: Real> Dyn<T> {
     /// Twin: `fn mass` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn mass(&self, c2: T) -> (T, T, T) {
-        let m12 = self.p2 + self.p3 * c2;
-        (self.p1 + T::c(2.0) * self.p3 * c2, m12, self.p2)
+        let m12 = self.p3.mul_add(c2, self.p2);
+        ((T::c(2.0) * self.p3).mul_add(c2, self.p1), m12, self.p2)
     }
 
     /// `C(q, q̇) v` for the Christoffel factorization (MODEL.md).
@@ -258,7 +258,7 @@ impl<T: Real> Dyn<T> {
     pub fn coriolis_times(&self, s2: T, qdot: [T; 2], v: [T; 2]) -> [T; 2] {
         let h = self.p3 * s2;
         [
-            -h * qdot[1] * v[0] - h * (qdot[0] + qdot[1]) * v[1],
+            (-h * qdot[1]).mul_add(v[0], -(h * (qdot[0] + qdot[1]) * v[1])),
             h * qdot[0] * v[0],
         ]
     }
@@ -269,7 +269,7 @@ impl<T: Real> Dyn<T> {
     #[inline(always)]
     pub fn gravity(&self, c1: T, c12: T) -> [T; 2] {
         let g2 = self.gb * c12;
-        [self.ga * c1 + g2, g2]
+        [self.ga.mul_add(c1, g2), g2]
     }
 
     /// `M(q) a + C(q, q̇) v + G(q)`: the model-based torque (`v = q̇` gives the inverse dynamics).
@@ -281,9 +281,20 @@ impl<T: Real> Dyn<T> {
         let cv = self.coriolis_times(pose.s2, qdot, v);
         let g = self.gravity(pose.c1, pose.c12);
         [
-            m11 * a[0] + m12 * a[1] + cv[0] + g[0],
-            m12 * a[0] + m22 * a[1] + cv[1] + g[1],
+            m12.mul_add(a[1], m11 * a[0]) + cv[0] + g[0],
+            m22.mul_add(a[1], m12 * a[0]) + cv[1] + g[1],
         ]
+    }
+
+    /// `C(q, q̇) q̇ + G(q)`: [`Self::torque`] at zero acceleration (whose `M · 0` terms add
+    /// exact zeros), without the four products by zero.
+    ///
+    /// Twin: `fn bias_torque` in `shaders/afsmc.wgsl`.
+    #[inline(always)]
+    pub fn bias(&self, pose: &Pose<T>, qdot: [T; 2]) -> [T; 2] {
+        let cv = self.coriolis_times(pose.s2, qdot, qdot);
+        let g = self.gravity(pose.c1, pose.c12);
+        [cv[0] + g[0], cv[1] + g[1]]
     }
 
     /// Solve `M(q) x = b` (2×2, Cramer's rule; `M` is positive definite).
@@ -292,10 +303,10 @@ impl<T: Real> Dyn<T> {
     #[inline(always)]
     pub fn solve_mass(&self, c2: T, b: [T; 2]) -> [T; 2] {
         let (m11, m12, m22) = self.mass(c2);
-        let inv_det = T::c(1.0) / (m11 * m22 - m12 * m12);
+        let inv_det = T::c(1.0) / m11.mul_add(m22, -(m12 * m12));
         [
-            (m22 * b[0] - m12 * b[1]) * inv_det,
-            (m11 * b[1] - m12 * b[0]) * inv_det,
+            m22.mul_add(b[0], -(m12 * b[1])) * inv_det,
+            m11.mul_add(b[1], -(m12 * b[0])) * inv_det,
         ]
     }
 }
@@ -375,7 +386,8 @@ impl<T: Real> Plant<T> {
     pub fn friction(&self, qdot: [T; 2]) -> [T; 2] {
         let vs2 = self.coulomb_vs * self.coulomb_vs;
         let f = |i: usize| {
-            self.viscous[i] * qdot[i] + self.coulomb[i] * qdot[i] / (qdot[i] * qdot[i] + vs2).sqrt()
+            let c = self.coulomb[i] * qdot[i] / qdot[i].mul_add(qdot[i], vs2).sqrt();
+            self.viscous[i].mul_add(qdot[i], c)
         };
         [f(0), f(1)]
     }
@@ -388,7 +400,8 @@ impl<T: Real> Plant<T> {
     pub fn disturbance(&self, t: T) -> [T; 2] {
         let tau = T::c(std::f64::consts::TAU);
         let d = |i: usize| {
-            self.dist_amp[i] * (tau * (self.dist_freq[i] * t + self.dist_phase[i]).fract()).sin()
+            self.dist_amp[i]
+                * (tau * self.dist_freq[i].mul_add(t, self.dist_phase[i]).fract()).sin()
         };
         [d(0), d(1)]
     }
@@ -408,8 +421,7 @@ impl<T: Real> Plant<T> {
         tau: [T; 2],
         d: [T; 2],
     ) -> [T; 2] {
-        let z = T::c(0.0);
-        let bias = dn.torque(pose, qdot, qdot, [z, z]);
+        let bias = dn.bias(pose, qdot);
         let f = self.friction(qdot);
         dn.solve_mass(
             pose.c2,

@@ -253,10 +253,10 @@ impl<T: Real> State<T> {
             (metrics::q::ED2, ed[1].abs()),
             (metrics::q::PX, dp[0].abs()),
             (metrics::q::PY, dp[1].abs()),
-            (metrics::q::PN, (dp[0] * dp[0] + dp[1] * dp[1]).sqrt()),
+            (metrics::q::PN, dp[0].mul_add(dp[0], dp[1] * dp[1]).sqrt()),
             (metrics::q::VX, dv[0].abs()),
             (metrics::q::VY, dv[1].abs()),
-            (metrics::q::VN, (dv[0] * dv[0] + dv[1] * dv[1]).sqrt()),
+            (metrics::q::VN, dv[0].mul_add(dv[0], dv[1] * dv[1]).sqrt()),
         ];
         for (j, x) in seed {
             st.max[j] = x;
@@ -386,7 +386,7 @@ fn deriv<T: Real>(
 fn axpy<T: Real>(y: &[T; NY], h: T, k: &[T; NY]) -> [T; NY] {
     let mut o = *y;
     for i in 0..NY {
-        o[i] = y[i] + h * k[i];
+        o[i] = h.mul_add(k[i], y[i]);
     }
     o
 }
@@ -438,10 +438,10 @@ pub fn step<T: Real>(
             for i in 0..2 {
                 for l in 0..NSETS {
                     let j = 4 + i * NSETS + l;
-                    y0[j] += c.t_ctrl * out.dtheta[i][l];
+                    y0[j] = c.t_ctrl.mul_add(out.dtheta[i][l], y0[j]);
                 }
             }
-            y0[NY - 1] += c.t_ctrl * out.dmu;
+            y0[NY - 1] = c.t_ctrl.mul_add(out.dmu, y0[NY - 1]);
         }
         sampled = Some(held);
     }
@@ -479,16 +479,16 @@ pub fn step<T: Real>(
     let sixth = T::c(1.0 / 6.0);
     let mut acc = y0;
     for i in 0..NY {
-        acc[i] = k1[i] + two * (k2[i] + k3[i]);
+        acc[i] = two.mul_add(k2[i] + k3[i], k1[i]);
     }
     let tau_acc = [
-        tau1[0] + two * (tau2[0] + tau3[0]),
-        tau1[1] + two * (tau2[1] + tau3[1]),
+        two.mul_add(tau2[0] + tau3[0], tau1[0]),
+        two.mul_add(tau2[1] + tau3[1], tau1[1]),
     ];
     let (k4, tau4) = deriv(c, plant, &dn, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
     let mut y1 = y0;
     for i in 0..NY {
-        y1[i] = y0[i] + c.sixth_dt * (acc[i] + k4[i]);
+        y1[i] = c.sixth_dt.mul_add(acc[i] + k4[i], y0[i]);
     }
     let tau = [
         (tau_acc[0] + tau4[0]) * sixth,
@@ -530,10 +530,10 @@ pub fn step<T: Real>(
         tau[1].abs(),
         dp[0].abs(),
         dp[1].abs(),
-        (dp[0] * dp[0] + dp[1] * dp[1]).sqrt(),
+        dp[0].mul_add(dp[0], dp[1] * dp[1]).sqrt(),
         dv[0].abs(),
         dv[1].abs(),
-        (dv[0] * dv[0] + dv[1] * dv[1]).sqrt(),
+        dv[0].mul_add(dv[0], dv[1] * dv[1]).sqrt(),
         dtau(0),
         dtau(1),
         digital::saturated(plant, tau[0], 0),
@@ -544,7 +544,7 @@ pub fn step<T: Real>(
         let x = qv[j];
         st.max[j] = T::select(keep, st.max[j].max(x), st.max[j]);
         let lo = st.sum_lo[j] + x;
-        let sq = st.sq_lo[j] + x * x;
+        let sq = x.mul_add(x, st.sq_lo[j]);
         if flush {
             st.sum_hi[j] = T::select(keep, st.sum_hi[j] + lo, st.sum_hi[j]);
             st.sq_hi[j] = T::select(keep, st.sq_hi[j] + sq, st.sq_hi[j]);
