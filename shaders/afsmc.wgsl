@@ -213,6 +213,14 @@ struct LawOut {
     tau_r: array<f32, 2>,
 }
 
+// Twin: `control::FuzzyTerms<f32>`: unnormalized weights in the order `j`, `1/Σw`, and
+// whether `j` counts the sets from PM down.
+struct FuzzyTerms {
+    w: array<f32, 5>,
+    inv: f32,
+    up: bool,
+}
+
 // What `sim::deriv` returns: `(ẏ, τ)`.
 struct Deriv {
     dy: array<f32, 15>,
@@ -317,9 +325,12 @@ fn solve_mass(d: Dyn, c2: f32, b: array<f32, 2>) -> array<f32, 2> {
     let m12 = m.y;
     let m22 = m.z;
     let inv_det = 1.0 / fma(m11, m22, -(m12 * m12));
+    let i11 = m22 * inv_det;
+    let i12 = m12 * inv_det;
+    let i22 = m11 * inv_det;
     return array<f32, 2>(
-        fma(m22, b[0], -(m12 * b[1])) * inv_det,
-        fma(m11, b[1], -(m12 * b[0])) * inv_det,
+        fma(i11, b[0], -(i12 * b[1])),
+        fma(i22, b[1], -(i12 * b[0])),
     );
 }
 
@@ -383,8 +394,8 @@ fn accel(p: Plant, dn: Dyn, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>,
         dn,
         pose.c2,
         array<f32, 2>(
-            tau[0] + d[0] - bias[0] - f[0],
-            tau[1] + d[1] - bias[1] - f[1],
+            tau[0] + ((d[0] - bias[0]) - f[0]),
+            tau[1] + ((d[1] - bias[1]) - f[1]),
         ),
     );
 }
@@ -432,13 +443,25 @@ fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2
 // ---------------------------------------------------------------------------------------
 // The control laws (`src/control/mod.rs`).
 
-// Twin: `control::dot5`.
-fn dot5(a: array<f32, 5>, b: array<f32, 5>) -> f32 {
-    return fma(a[4], b[4], fma(a[3], b[3], fma(a[2], b[2], fma(a[1], b[1], a[0] * b[0]))));
+// Twin: `FuzzyTerms::order`: `v` (set order) in the order of the weights, and back.
+fn fz_order(f: FuzzyTerms, v: array<f32, 5>) -> array<f32, 5> {
+    return array<f32, 5>(
+        select(v[0], v[4], f.up),
+        select(v[1], v[3], f.up),
+        v[2],
+        select(v[3], v[1], f.up),
+        select(v[4], v[0], f.up),
+    );
 }
 
-// Twin: `control::fuzzy_basis` (softmax form, largest exponent subtracted first).
-fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> array<f32, 5> {
+// Twin: `FuzzyTerms::dot`: `Σ w_j v_j`, the early weights first.
+fn fz_dot(f: FuzzyTerms, v: array<f32, 5>) -> f32 {
+    let w = f.w;
+    return fma(w[3], v[3], fma(w[4], v[4], fma(w[2], v[2], fma(w[1], v[1], w[0] * v[0]))));
+}
+
+// Twin: `control::fuzzy_basis_terms` (softmax form, largest exponent subtracted first).
+fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> FuzzyTerms {
     var z: array<f32, 5>;
     for (var l = 0u; l < NSETS; l = l + 1u) {
         let u = (s - centres[l]) * inv_sigma;
@@ -464,38 +487,25 @@ fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> array<f32, 5> 
         }
     }
     let inv = 1.0 / (w[0] + w[1] + w[2] + w[3] + w[4]);
-    for (var l = 0u; l < NSETS; l = l + 1u) {
-        w[l] = w[l] * inv;
-    }
-    return w;
+    return FuzzyTerms(w, inv, false);
 }
 
 // Twin: `control::fuzzy_basis_equal`: equally spaced centres, one exp; weights `a^j C_j`
 // counted from the end set nearer to `s`, powers from `a` flushed below 2⁻³¹ (FZ_FLUSH).
-fn fuzzy_basis_equal(s: f32, mid: f32, rate: f32, c1: f32, c2: f32) -> array<f32, 5> {
+fn fuzzy_basis_equal(s: f32, mid: f32, rate: f32, c1: f32, c2: f32) -> FuzzyTerms {
     let d = s - mid;
     let a = exp(-(rate * abs(d)));
     let ah = select(a, 0.0, a < FZ_FLUSH);
     let a2 = ah * ah;
     let a3 = a2 * ah;
-    var w = array<f32, 5>(1.0, a * c1, a2 * c2, a3 * c1, a2 * a2);
-    let inv = 1.0 / (w[0] + w[1] + w[2] + w[3] + w[4]);
-    for (var l = 0u; l < NSETS; l = l + 1u) {
-        w[l] = w[l] * inv;
-    }
-    let up = !(d < 0.0);
-    return array<f32, 5>(
-        select(w[0], w[4], up),
-        select(w[1], w[3], up),
-        w[2],
-        select(w[3], w[1], up),
-        select(w[4], w[0], up),
-    );
+    let w = array<f32, 5>(1.0, a * c1, a2 * c2, a3 * c1, a2 * a2);
+    let inv = 1.0 / ((w[0] + w[1]) + (w[2] + w[4]) + w[3]);
+    return FuzzyTerms(w, inv, !(d < 0.0));
 }
 
-// Twin: `control::fuzzy_weights`: the factorized basis where the gains allow it (`fz_fast`,
+// Twin: `control::fuzzy_terms`: the factorized basis where the gains allow it (`fz_fast`,
 // set on the host), the general softmax otherwise.
-fn fuzzy_weights(s: f32, g: Gains) -> array<f32, 5> {
+fn fuzzy_terms(s: f32, g: Gains) -> FuzzyTerms {
     if (g.fz_fast > 0.5) {
         return fuzzy_basis_equal(s, g.centres[2], g.fz_rate, g.fz_c1, g.fz_c2);
     }
@@ -527,11 +537,12 @@ fn control_law(
         k = array<f32, 2>(g.k[0] * sgn(s[0]), g.k[1] * sgn(s[1]));
     } else {
         for (var i = 0u; i < 2u; i = i + 1u) {
-            let xi = fuzzy_weights(s[i], g);
-            k[i] = dot5(xi, ad.theta[i]);
-            let rate = g.eta * s[i];
+            let f = fuzzy_terms(s[i], g);
+            k[i] = fz_dot(f, fz_order(f, ad.theta[i])) * f.inv;
+            let rate = g.eta * s[i] * f.inv;
+            let w = fz_order(f, f.w);
             for (var l = 0u; l < NSETS; l = l + 1u) {
-                dtheta[i][l] = rate * xi[l];
+                dtheta[i][l] = rate * w[l];
             }
         }
         if (kind == KIND_AFSMC) {
@@ -544,8 +555,8 @@ fn control_law(
             dmu = g.gamma * rho * sn;
         }
     }
-    tau[0] = tau[0] - k[0] + tau_r[0];
-    tau[1] = tau[1] - k[1] + tau_r[1];
+    tau[0] = (tau[0] + tau_r[0]) - k[0];
+    tau[1] = (tau[1] + tau_r[1]) - k[1];
     return LawOut(tau, dtheta, dmu, s, k, tau_r);
 }
 

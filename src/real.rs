@@ -241,6 +241,8 @@ macro_rules! impl_real_lanes {
             /// for ±∞ are gone (±∞ and NaN give NaN through the arithmetic itself; beyond
             /// 2²² rad, where only a diverged plant can be, the result is some finite
             /// number instead of `wide`'s equally meaningless one).
+            // wide's constants as it writes them (the same f32 values, to the bit).
+            #[allow(clippy::excessive_precision)]
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
                 let c = |x: f32| $t::splat(x);
@@ -305,11 +307,14 @@ macro_rules! impl_real_lanes {
                         .mul_add(f4, c(1.0 / 6.0).mul_add(f, c(0.5))),
                 );
                 let em1 = p.mul_add(f2, f);
-                // 2^r for −126 ≤ r ≤ 0 from the bits: the sum's low bits are 2²² + r, shifted
-                // into the exponent field (the rest shifts out), plus the bias 127.
+                // · 2^r for −126 ≤ r ≤ 0 by adding r to the exponent field (the sum's low bits
+                // are 2²² + r; shifted up, the rest shifts out): the same bits as multiplying
+                // by 2^r, since e^f·2^r stays normal for x ≥ −87, and one integer add instead
+                // of a multiply on the path.
                 let bits: $u = bytemuck::cast(rm);
-                let pow2: $t = bytemuck::cast((bits << 23u32) + $u::splat(127 << 23));
-                under.select(c(0.0), (em1 + c(1.0)) * pow2)
+                let m: $u = bytemuck::cast(em1 + c(1.0));
+                let y: $t = bytemuck::cast(m + (bits << 23u32));
+                under.select(c(0.0), y)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {

@@ -93,6 +93,9 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
     // Re-minted for issue 16's second step: the step's multiply-adds became fused
     // (`Real::mul_add`), which moves every value; with `mul_add` as `a * b + c` the tree
     // reproduced the previous 18 values exactly (the rewrite changed nothing but the fusion).
+    // Re-minted again in that step: the law's order of operations was rearranged for a
+    // shorter critical path (the fuzzy gain as `(Σ w θ)/Σw`, the switching term and the
+    // torque added last, the mass inverse's entries before `b`): all 18 move.
     let golden = GOLDEN;
     let mut i = 0;
     for kind in [
@@ -115,24 +118,24 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
 }
 
 const GOLDEN: [u64; 18] = [
-    0x52c6c8219a37b248,
-    0x2788273e58291045,
-    0x8359d3ace175beef,
-    0x2404387ee7c962da,
-    0x26dad7d45be90c6d,
-    0xb417b50aca98d2d9,
-    0x26b04ab813709e32,
-    0xcb24748c317edb08,
-    0x7239f0149668aa9d,
-    0x92366136c7920311,
-    0x3b8a6157b8769eef,
-    0xb77b2dc2dcf25e7e,
-    0x22a06b9d586f6bc7,
-    0x1780807a620660a6,
-    0x1094a2d9afcb1803,
-    0xa8650bd3ccd19623,
-    0xb5404544c35c2b85,
-    0xaf7269d418b4c6d7,
+    0x62a00de3bbfc36a3,
+    0xf1caaaecb984b0cf,
+    0x8a35691ac8e6f837,
+    0x35cbb15f44edd76f,
+    0x3d364282f5ea0ccb,
+    0x21ab5b340acf6713,
+    0xe14d3d8eec65d607,
+    0x002a5bb19390a810,
+    0x15a675fdd14af7f0,
+    0x52a469ab59310201,
+    0x555d8dda6f16793f,
+    0x8484883e07d9fcaa,
+    0xcfd1625c8e131ca8,
+    0x7736678a47eabedf,
+    0x1aad3da183557609,
+    0x2a1a891f771bc635,
+    0xb6e336d90b151573,
+    0xa09468d1671ec6e2,
 ];
 
 #[test]

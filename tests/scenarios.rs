@@ -228,22 +228,23 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// the fuzzy basis touches equal issue 16's values, and the two paper-mc F64 entries carry both.
 /// Re-minted for issue 16's second step (fused multiply-adds, `Real::mul_add`, move all 12);
 /// with `mul_add` as `a * b + c` the tree reproduced the previous 12 values exactly.
+/// Re-minted again there for the law's rearranged order of operations (shorter critical path).
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0xe861cadb326fc484,
-        0x14211fab4caad0b5,
-        0x34ebc51a7eca6436,
-        0x7d306cac608c62c2,
-        0x3a2d8b669ab673ce,
-        0xb9313ee931557a96,
-        0xbcd3aa30b4366652,
-        0xb35523ea49f3e8bf,
-        0x5180f239fe611f65,
-        0x99ed9ccd69cd6081,
-        0x84316ec087a72734,
-        0xfd11848eceffaccd,
+        0x041cd094383ba823,
+        0x3b8ab736a60968bd,
+        0xab1e152fd97b0aa0,
+        0x6a5da016cbe6627d,
+        0x7f150e8baa1a49a6,
+        0xcce4794202abf86b,
+        0x1f7ad6acb1dc36ef,
+        0xe0489bdb39552fac,
+        0x5caafbddd3a40330,
+        0x506fd5cb45201377,
+        0x009ffaaf0393f552,
+        0x2775530b19526e28,
     ];
     let mut want = golden.iter();
     for (name, src) in [

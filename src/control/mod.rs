@@ -321,7 +321,7 @@ pub struct LawOut<T> {
     pub tau_r: [T; 2],
 }
 
-/// Twin: `fn dot5` in `shaders/afsmc.wgsl`.
+/// (Host side only: the law takes [`FuzzyTerms::dot`].)
 #[inline(always)]
 fn dot5<T: Real>(a: &[T; NSETS], b: &[T; NSETS]) -> T {
     a[4].mul_add(
@@ -336,6 +336,64 @@ fn dot5<T: Real>(a: &[T; NSETS], b: &[T; NSETS]) -> T {
 /// Twin: `fuzzy_basis` in the shader.
 #[inline(always)]
 pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSETS] {
+    fuzzy_basis_terms(s, centres, inv_sigma).xi()
+}
+
+/// The weights of a firing strength as the law uses them (issue 16): unnormalized weights
+/// `w` in an order `j` of the sets, their normalizer `inv = 1/Σ w`, and per lane `up`: `w_j`
+/// is set `4 − j` (counted from PM down) where set, set `j` (from NM up) elsewhere. The law
+/// takes `K̂ = (Σ_j w_j θ_(j)) · inv` with θ put in that order, so the dot product runs while
+/// the division does instead of after it (the chain through the law is the loop's critical
+/// path), and `θ̇ = (η s · inv) w` in set order.
+///
+/// Twin: `struct FuzzyTerms` in `shaders/afsmc.wgsl`.
+#[derive(Debug, Clone, Copy)]
+pub struct FuzzyTerms<T: Real> {
+    pub w: [T; NSETS],
+    pub inv: T,
+    pub up: T::Mask,
+}
+
+impl<T: Real> FuzzyTerms<T> {
+    /// `v` (in set order) in the order of `w`, and back: the order is its own inverse.
+    ///
+    /// Twin: `fn fz_order` in `shaders/afsmc.wgsl`.
+    #[inline(always)]
+    pub fn order(&self, v: &[T; NSETS]) -> [T; NSETS] {
+        let up = self.up;
+        [
+            T::select(up, v[4], v[0]),
+            T::select(up, v[3], v[1]),
+            v[2],
+            T::select(up, v[1], v[3]),
+            T::select(up, v[0], v[4]),
+        ]
+    }
+
+    /// The normalized firing strengths `ξ` in set order.
+    #[inline(always)]
+    pub fn xi(&self) -> [T; NSETS] {
+        self.order(&self.w.map(|x| x * self.inv))
+    }
+
+    /// `Σ_j w_j v_j` (`v` in the order of `w`), the early weights first: with the
+    /// factorized basis `w_0 = 1` is known at once and `w_3 = a³ C_1` comes last.
+    ///
+    /// Twin: `fn fz_dot` in `shaders/afsmc.wgsl`.
+    #[inline(always)]
+    pub fn dot(&self, v: &[T; NSETS]) -> T {
+        let w = &self.w;
+        w[3].mul_add(
+            v[3],
+            w[4].mul_add(v[4], w[2].mul_add(v[2], w[1].mul_add(v[1], w[0] * v[0]))),
+        )
+    }
+}
+
+/// [`fuzzy_basis`] as [`FuzzyTerms`] (set order, `up` false).
+/// Twin: `fuzzy_basis` in the shader.
+#[inline(always)]
+pub fn fuzzy_basis_terms<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> FuzzyTerms<T> {
     let mut z = [T::c(0.0); NSETS];
     for l in 0..NSETS {
         let u = (s - centres[l]) * inv_sigma;
@@ -361,7 +419,11 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
         }
     }
     let inv = T::c(1.0) / (w[0] + w[1] + w[2] + w[3] + w[4]);
-    w.map(|x| x * inv)
+    FuzzyTerms {
+        w,
+        inv,
+        up: T::c(0.0).lt(T::c(0.0)),
+    }
 }
 
 /// Largest `δ² = (h/σ)²` for which [`fuzzy_basis_equal`] is used: its constants stay below
@@ -390,22 +452,26 @@ pub const FZ_FLUSH: f64 = 4.656_612_873_077_393e-10;
 /// the same bits. Twin: `fuzzy_basis_equal` in the shader.
 #[inline(always)]
 pub fn fuzzy_basis_equal<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> [T; NSETS] {
+    fuzzy_basis_equal_terms(s, mid, rate, c1, c2).xi()
+}
+
+/// [`fuzzy_basis_equal`] as [`FuzzyTerms`]: `w_j = a^j C_j` counted from the near end set.
+/// The sum `(w_0 + w_1) + (w_2 + w_4) + w_3` adds the latest weight last.
+/// Twin: `fuzzy_basis_equal` in the shader.
+#[inline(always)]
+pub fn fuzzy_basis_equal_terms<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> FuzzyTerms<T> {
     let d = s - mid;
     let a = (-(rate * d.abs())).exp_nonpos();
     let ah = T::select(a.lt(T::c(FZ_FLUSH)), T::c(0.0), a);
     let a2 = ah * ah;
     let a3 = a2 * ah;
     let w = [T::c(1.0), a * c1, a2 * c2, a3 * c1, a2 * a2];
-    let inv = T::c(1.0) / (w[0] + w[1] + w[2] + w[3] + w[4]);
-    let x = w.map(|v| v * inv);
-    let up = T::not(d.lt(T::c(0.0)));
-    [
-        T::select(up, x[4], x[0]),
-        T::select(up, x[3], x[1]),
-        x[2],
-        T::select(up, x[1], x[3]),
-        T::select(up, x[0], x[4]),
-    ]
+    let inv = T::c(1.0) / ((w[0] + w[1]) + (w[2] + w[4]) + w[3]);
+    FuzzyTerms {
+        w,
+        inv,
+        up: T::not(d.lt(T::c(0.0))),
+    }
 }
 
 /// The firing strengths the law uses: [`fuzzy_basis_equal`] for a controller whose sets allow
@@ -416,17 +482,28 @@ pub fn fuzzy_basis_equal<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> [T; NS
 /// Twin: `fuzzy_weights` in the shader.
 #[inline(always)]
 pub fn fuzzy_weights<T: Real>(s: T, g: &Gains<T>) -> [T; NSETS] {
+    fuzzy_terms(s, g).xi()
+}
+
+/// [`fuzzy_weights`] as [`FuzzyTerms`], the form the law uses.
+/// Twin: `fuzzy_terms` in the shader.
+#[inline(always)]
+pub fn fuzzy_terms<T: Real>(s: T, g: &Gains<T>) -> FuzzyTerms<T> {
     let fast = g.fz_fast.gt(T::c(0.5));
-    let equal = || fuzzy_basis_equal(s, g.centres[2], g.fz_rate, g.fz_c1, g.fz_c2);
+    let equal = || fuzzy_basis_equal_terms(s, g.centres[2], g.fz_rate, g.fz_c1, g.fz_c2);
     if T::all(fast) {
         return equal();
     }
-    let general = fuzzy_basis(s, &g.centres, g.inv_sigma);
+    let general = fuzzy_basis_terms(s, &g.centres, g.inv_sigma);
     if !T::any(fast) {
         return general;
     }
     let f = equal();
-    std::array::from_fn(|l| T::select(fast, f[l], general[l]))
+    FuzzyTerms {
+        w: std::array::from_fn(|l| T::select(fast, f.w[l], general.w[l])),
+        inv: T::select(fast, f.inv, general.inv),
+        up: T::and(fast, f.up),
+    }
 }
 
 /// The control law at one instant. `pose` is `Pose::new(q)` of the measured `q`.
@@ -469,10 +546,10 @@ pub fn control_law<T: Real>(
         }
         ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
             for i in 0..2 {
-                let xi = fuzzy_weights(s[i], g);
-                k[i] = dot5(&xi, &ad.theta[i]);
-                let rate = g.eta * s[i];
-                dtheta[i] = xi.map(|x| rate * x);
+                let f = fuzzy_terms(s[i], g);
+                k[i] = f.dot(&f.order(&ad.theta[i])) * f.inv;
+                let rate = g.eta * s[i] * f.inv;
+                dtheta[i] = f.order(&f.w).map(|x| rate * x);
             }
             if kind == ControllerKind::Afsmc {
                 let en = e[0].mul_add(e[0], e[1] * e[1]).sqrt();
@@ -485,8 +562,9 @@ pub fn control_law<T: Real>(
             }
         }
     }
-    tau[0] = tau[0] - k[0] + tau_r[0];
-    tau[1] = tau[1] - k[1] + tau_r[1];
+    // The switching term, the last to be ready, is taken last.
+    tau[0] = (tau[0] + tau_r[0]) - k[0];
+    tau[1] = (tau[1] + tau_r[1]) - k[1];
     LawOut {
         tau,
         dtheta,

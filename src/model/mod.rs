@@ -303,10 +303,13 @@ impl<T: Real> Dyn<T> {
     #[inline(always)]
     pub fn solve_mass(&self, c2: T, b: [T; 2]) -> [T; 2] {
         let (m11, m12, m22) = self.mass(c2);
+        // The inverse's entries first (they depend on q2 only), then two multiply-adds
+        // with `b`, the last input to be ready.
         let inv_det = T::c(1.0) / m11.mul_add(m22, -(m12 * m12));
+        let (i11, i12, i22) = (m22 * inv_det, m12 * inv_det, m11 * inv_det);
         [
-            m22.mul_add(b[0], -(m12 * b[1])) * inv_det,
-            m11.mul_add(b[1], -(m12 * b[0])) * inv_det,
+            i11.mul_add(b[0], -(i12 * b[1])),
+            i22.mul_add(b[1], -(i12 * b[0])),
         ]
     }
 }
@@ -425,9 +428,10 @@ impl<T: Real> Plant<T> {
         let f = self.friction(qdot);
         dn.solve_mass(
             pose.c2,
+            // The torque is the last to be ready: added last.
             [
-                tau[0] + d[0] - bias[0] - f[0],
-                tau[1] + d[1] - bias[1] - f[1],
+                tau[0] + ((d[0] - bias[0]) - f[0]),
+                tau[1] + ((d[1] - bias[1]) - f[1]),
             ],
         )
     }
