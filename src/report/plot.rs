@@ -25,9 +25,7 @@
 //! are kept), so a 10^5-step time series gives a small SVG that looks the same.
 
 use std::collections::HashSet;
-use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
@@ -211,26 +209,25 @@ pub fn render_svg(fig: &Figure) -> Result<String, PlotError> {
 
 /// Renders the figure as PNG bytes (RGB, `fig.width` × `fig.height`).
 ///
-/// The PNG encoder of plotters writes to a file, so the image goes through a uniquely named
-/// temporary file in the system temporary directory, which is removed afterwards.
+/// Drawn into an RGB buffer in memory and encoded there: no temporary file (plotters' own
+/// encoder writes to a path, and a run killed while plotting left empty files behind in the
+/// system temporary directory).
 pub fn render_png(fig: &Figure) -> Result<Vec<u8>, PlotError> {
     check_size(fig)?;
     ensure_font()?;
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let tmp = TempFile(std::env::temp_dir().join(format!(
-        "afsmc-plot-{}-{}.png",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )));
+    let (w, h) = (fig.width, fig.height);
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
     guarded(|| {
-        let root = BitMapBackend::new(&tmp.0, (fig.width, fig.height)).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
         draw_figure(&root, fig)?;
         root.present().map_err(draw_err)
     })?;
-    fs::read(&tmp.0).map_err(|source| PlotError::Io {
-        path: tmp.0.clone(),
-        source,
-    })
+    let img = image::RgbImage::from_raw(w, h, rgb)
+        .ok_or_else(|| PlotError::Draw(format!("a {w}×{h} RGB buffer of the wrong size")))?;
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageOutputFormat::Png)
+        .map_err(|e| PlotError::Draw(format!("PNG encoding: {e}")))?;
+    Ok(png.into_inner())
 }
 
 /// Writes `stem.png` and `stem.svg` (the extension is appended to the stem's file name),
@@ -371,14 +368,6 @@ pub fn tornado_panel(title: &str, bars: &[(String, f64)]) -> Panel {
 // Rendering internals.
 
 /// Removes the file when dropped.
-struct TempFile(PathBuf);
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        let _ = fs::remove_file(&self.0);
-    }
-}
-
 fn ensure_font() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
@@ -1972,6 +1961,8 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fs;
+    use std::sync::atomic::{AtomicU64, Ordering};
 
     fn scratch_dir(tag: &str) -> PathBuf {
         static N: AtomicU64 = AtomicU64::new(0);
