@@ -212,7 +212,7 @@ use wide::{u32x16, u32x8};
 
 /// `1.5·2²³`: adding it to a float of magnitude below 2²² rounds that float to an integer
 /// (to nearest, ties to even), which the sum's low mantissa bits then hold.
-const SINCOS_MAGIC: f32 = 12_582_912.0;
+const ROUND_MAGIC: f32 = 12_582_912.0;
 
 macro_rules! impl_real_lanes {
     ($t:ident, $u:ident, $n:expr) => {
@@ -234,8 +234,8 @@ macro_rules! impl_real_lanes {
             /// `wide`'s `sin_cos` (Agner Fog's VCL: quadrant `y = round(|x|·2/π)`, a three-part
             /// Cody–Waite reduction, degree-7/8 polynomials on [−π/4, π/4]) in the same
             /// operations and order, so it gives the same bits wherever `|x|·2/π < 2²²`
-            /// (`|x| < 6.5·10⁶` rad; tested). Two things are leaner (issue 16, 8 of the 14
-            /// special functions of a step are these): the quadrant comes from the bits of
+            /// (`|x| < 6.5·10⁶` rad; tested). Two things are leaner (issue 16: 14 of the 22
+            /// special functions of an afsmc step are these): the quadrant comes from the bits of
             /// the magic-number sum `|x|·2/π + 1.5·2²³` instead of a rounding instruction plus
             /// a guarded float-to-int conversion, and `wide`'s branches for `|x| ≥ 2²⁵` and
             /// for ±∞ are gone (±∞ and NaN give NaN through the arithmetic itself; beyond
@@ -249,8 +249,8 @@ macro_rules! impl_real_lanes {
                 let xa = self.abs();
                 // The magic sum rounds to the nearest integer, ties to even, as
                 // `round_ties_even` does (the product is rounded first in both).
-                let ym = xa * c(std::f32::consts::FRAC_2_PI) + c(SINCOS_MAGIC);
-                let y = ym - c(SINCOS_MAGIC);
+                let ym = xa * c(std::f32::consts::FRAC_2_PI) + c(ROUND_MAGIC);
+                let y = ym - c(ROUND_MAGIC);
                 // The low bits of the sum are the quadrant's (1.5·2²³ has zero low bits).
                 let q: $u = bytemuck::cast(ym);
                 let x = y.mul_neg_add(
@@ -292,8 +292,8 @@ macro_rules! impl_real_lanes {
                 let x = under.select(c(0.0), self);
                 // round(x/ln 2), ties to even, from the magic-number sum (as in `sin_cos`): the
                 // same integer as `round_ties_even`, and its bits give 2^r below.
-                let rm = x * $t::LOG2_E + c(SINCOS_MAGIC);
-                let r = rm - c(SINCOS_MAGIC);
+                let rm = x * $t::LOG2_E + c(ROUND_MAGIC);
+                let r = rm - c(ROUND_MAGIC);
                 let f = r.mul_neg_add(c(355.0 / 512.0), x);
                 let f = r.mul_neg_add(c(-2.121_944_4e-4), f);
                 // e^f − 1 − f = f² · P(f), P the degree-5 Taylor polynomial (wide's `exp`,

@@ -241,7 +241,7 @@ impl GainSpec {
         let h = (hi - lo) / n as f64;
         let mut slope = 0.0f64;
         for th in &g.theta0 {
-            let k = |s: f64| dot5(&fuzzy_weights(s, &g), th);
+            let k = |s: f64| fuzzy_terms(s, &g).gain(th);
             for i in 0..n {
                 let s = lo + i as f64 * h;
                 slope = slope.max(((k(s + h) - k(s)) / h).abs());
@@ -321,15 +321,6 @@ pub struct LawOut<T> {
     pub tau_r: [T; 2],
 }
 
-/// (Host side only: the law takes [`FuzzyTerms::dot`].)
-#[inline(always)]
-fn dot5<T: Real>(a: &[T; NSETS], b: &[T; NSETS]) -> T {
-    a[4].mul_add(
-        b[4],
-        a[3].mul_add(b[3], a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))),
-    )
-}
-
 /// The normalized firing strengths `ξ_l(s) = μ_l(s) / Σ_j μ_j(s)` (eq. 20), computed as a
 /// softmax of `−((s − α_l)/σ)²` with the largest exponent subtracted first: the same function,
 /// finite for every finite `s` (the plain ratio is 0/0 once all Gaussians underflow).
@@ -387,6 +378,13 @@ impl<T: Real> FuzzyTerms<T> {
             v[3],
             w[4].mul_add(v[4], w[2].mul_add(v[2], w[1].mul_add(v[1], w[0] * v[0]))),
         )
+    }
+
+    /// The fuzzy switching gain `K̂ = ξᵀθ` for consequents `theta` in set order, as
+    /// `(Σ_j w_j θ_(j)) · inv`.
+    #[inline(always)]
+    pub fn gain(&self, theta: &[T; NSETS]) -> T {
+        self.dot(&self.order(theta)) * self.inv
     }
 }
 
@@ -547,7 +545,7 @@ pub fn control_law<T: Real>(
         ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
             for i in 0..2 {
                 let f = fuzzy_terms(s[i], g);
-                k[i] = f.dot(&f.order(&ad.theta[i])) * f.inv;
+                k[i] = f.gain(&ad.theta[i]);
                 let rate = g.eta * s[i] * f.inv;
                 dtheta[i] = f.order(&f.w).map(|x| rate * x);
             }

@@ -37,6 +37,11 @@ fn clamp_sym<T: Real>(x: T, lim: T) -> T {
 #[inline(always)]
 pub fn saturate<T: Real>(p: &Plant<T>, tau: [T; 2]) -> [T; 2] {
     let z = T::c(0.0);
+    // Without a limit in any lane this is the identity: skipped (the same bits), which takes
+    // the clamps off the chain from the law to the acceleration (issue 16).
+    if !T::any(T::or(p.tau_max[0].gt(z), p.tau_max[1].gt(z))) {
+        return tau;
+    }
     let s = |i: usize| T::select(p.tau_max[i].gt(z), clamp_sym(tau[i], p.tau_max[i]), tau[i]);
     [s(0), s(1)]
 }

@@ -370,14 +370,7 @@ fn deriv<T: Real>(
                 }
             }
             dy[NY - 1] = out.dmu;
-            // Without a limit in the pack saturating is the identity: skipped (same bits),
-            // which takes its clamps off the chain from the law to the acceleration.
-            let limited = T::or(plant.tau_max[0].gt(z), plant.tau_max[1].gt(z));
-            if T::any(limited) {
-                digital::saturate(plant, out.tau)
-            } else {
-                out.tau
-            }
+            digital::saturate(plant, out.tau)
         }
     };
     let qdd = plant.accel(dn, &pose, qdot, tau, d);
