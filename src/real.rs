@@ -332,13 +332,17 @@ macro_rules! impl_real_lanes {
             fn floor(self) -> Self {
                 $t::floor(self)
             }
+            /// `select(self > o, self, o)` in one instruction: x86's `maxps` is defined as
+            /// exactly that (`o` when either is NaN or both are zeros), and `wide`'s
+            /// `fast_max` is `maxps` (issue 16: one vector op instead of a compare and a blend).
             #[inline(always)]
             fn max(self, o: Self) -> Self {
-                Self::select(self.gt(o), self, o)
+                self.fast_max(o)
             }
+            /// `select(self < o, self, o)` as `minps` (see `max`).
             #[inline(always)]
             fn min(self, o: Self) -> Self {
-                Self::select(self.lt(o), self, o)
+                self.fast_min(o)
             }
             #[inline(always)]
             fn lt(self, o: Self) -> $t {

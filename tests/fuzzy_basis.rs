@@ -472,3 +472,51 @@ fn lane_sin_cos_matches_wide_and_f64() {
     }
     println!("lane sin_cos on [−64, 64]: worst {worst:.2} ulp of 1 against f64");
 }
+
+#[test]
+fn lane_max_min_are_the_scalar_selects() {
+    use afsmc::real::{f32x8, Real};
+    // The lanes' max/min are one maxps/minps (issue 16); they must be the scalar path's
+    // `select(a > b, a, b)` / `select(a < b, a, b)` for every pair, NaN and signed zeros
+    // included, at both widths.
+    let vals = [
+        0.0f32,
+        -0.0,
+        1.0,
+        -1.0,
+        1e-45,
+        -3.5,
+        7.25e30,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NAN,
+        -f32::NAN,
+        f32::MAX,
+    ];
+    let pairs: Vec<(f32, f32)> = vals
+        .iter()
+        .flat_map(|&a| vals.iter().map(move |&b| (a, b)))
+        .collect();
+    for chunk in pairs.chunks(16) {
+        let mut a: Vec<f32> = chunk.iter().map(|p| p.0).collect();
+        let mut b: Vec<f32> = chunk.iter().map(|p| p.1).collect();
+        a.resize(16, 0.5);
+        b.resize(16, 0.25);
+        let (va, vb) = (pack16(&a), pack16(&b));
+        let (mx, mn) = (Real::max(va, vb).to_array(), Real::min(va, vb).to_array());
+        let ha: [f32; 8] = a[..8].try_into().unwrap();
+        let hb: [f32; 8] = b[..8].try_into().unwrap();
+        let (a8, b8) = (f32x8::from(ha), f32x8::from(hb));
+        let (mx8, mn8) = (Real::max(a8, b8).to_array(), Real::min(a8, b8).to_array());
+        for l in 0..16 {
+            let (x, y) = (a[l], b[l]);
+            let (sx, sn) = (<f32 as Real>::max(x, y), <f32 as Real>::min(x, y));
+            assert_eq!(mx[l].to_bits(), sx.to_bits(), "max({x}, {y})");
+            assert_eq!(mn[l].to_bits(), sn.to_bits(), "min({x}, {y})");
+            if l < 8 {
+                assert_eq!(mx8[l].to_bits(), sx.to_bits(), "f32x8 max({x}, {y})");
+                assert_eq!(mn8[l].to_bits(), sn.to_bits(), "f32x8 min({x}, {y})");
+            }
+        }
+    }
+}

@@ -495,11 +495,15 @@ pub fn step<T: Real>(
         (tau_acc[1] + tau4[1]) * sixth,
     ];
 
-    // Divergence: any non-finite component, or an error past the bounds.
-    let mut ok = T::and(tau[0].finite(), tau[1].finite());
+    // Divergence: any non-finite component, or an error past the bounds. Non-finite by one
+    // test (issue 16): `x · 0` is ±0 for finite `x` and NaN for ±∞ and NaN, so the sum of
+    // the 19 products is NaN exactly when some component is not finite (17 multiply-adds
+    // and one test instead of 19 tests and their conjunction; the same decision).
+    let mut nan = tau[1].mul_add(zero, tau[0] * zero);
     for v in y1.iter() {
-        ok = T::and(ok, v.finite());
+        nan = v.mul_add(zero, nan);
     }
+    let mut ok = nan.finite();
     for i in 0..2 {
         ok = T::and(ok, T::not(y1[i].abs().gt(c.e_max)));
         ok = T::and(ok, T::not(y1[2 + i].abs().gt(c.ed_max)));
@@ -540,33 +544,81 @@ pub fn step<T: Real>(
         digital::saturated(plant, tau[1], 1),
     ];
     let flush = (k + 1) % BLOCK == 0;
-    for j in 0..NQ {
-        let x = qv[j];
-        st.max[j] = T::select(keep, st.max[j].max(x), st.max[j]);
+    // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
+    // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
+    let z = T::c(0.0);
+    let limited = T::any(T::or(plant.tau_max[0].gt(z), plant.tau_max[1].gt(z)));
+    let nq = if limited { NQ } else { metrics::q::SAT1 };
+    let next = StepEnd {
+        y: &y1,
+        qv: &qv,
+        tau,
+        held,
+        dist: d1,
+        meas,
+        line: &line,
+    };
+    // While every lane is alive (nearly every step) the writes need no lane selects: the
+    // same values with the `keep` blends compiled out (issue 16).
+    if T::all(keep) {
+        commit(st, &next, keep, true, nq, flush);
+    } else {
+        commit(st, &next, keep, false, nq, flush);
+    }
+}
+
+/// What a step hands to [`commit`]: the state at `t_{k+1}` and its metric quantities.
+struct StepEnd<'a, T> {
+    y: &'a [T; NY],
+    qv: &'a [T; NQ],
+    tau: [T; 2],
+    held: [T; 2],
+    dist: [T; 2],
+    meas: ([T; 2], [T; 2]),
+    line: &'a [T; 2 * MAX_DELAY],
+}
+
+/// Accumulate the first `nq` metric quantities and store the new state, in the lanes of
+/// `keep` (`all`: every lane, the selects left out). The tail of [`step`]; twin: the end of
+/// `step` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+fn commit<T: Real>(
+    st: &mut State<T>,
+    n: &StepEnd<'_, T>,
+    keep: T::Mask,
+    all: bool,
+    nq: usize,
+    flush: bool,
+) {
+    let sel = |new: T, old: T| if all { new } else { T::select(keep, new, old) };
+    let zero = T::c(0.0);
+    for j in 0..nq {
+        let x = n.qv[j];
+        st.max[j] = sel(st.max[j].max(x), st.max[j]);
         let lo = st.sum_lo[j] + x;
         let sq = x.mul_add(x, st.sq_lo[j]);
         if flush {
-            st.sum_hi[j] = T::select(keep, st.sum_hi[j] + lo, st.sum_hi[j]);
-            st.sq_hi[j] = T::select(keep, st.sq_hi[j] + sq, st.sq_hi[j]);
-            st.sum_lo[j] = T::select(keep, zero, st.sum_lo[j]);
-            st.sq_lo[j] = T::select(keep, zero, st.sq_lo[j]);
+            st.sum_hi[j] = sel(st.sum_hi[j] + lo, st.sum_hi[j]);
+            st.sq_hi[j] = sel(st.sq_hi[j] + sq, st.sq_hi[j]);
+            st.sum_lo[j] = sel(zero, st.sum_lo[j]);
+            st.sq_lo[j] = sel(zero, st.sq_lo[j]);
         } else {
-            st.sum_lo[j] = T::select(keep, lo, st.sum_lo[j]);
-            st.sq_lo[j] = T::select(keep, sq, st.sq_lo[j]);
+            st.sum_lo[j] = sel(lo, st.sum_lo[j]);
+            st.sq_lo[j] = sel(sq, st.sq_lo[j]);
         }
     }
     for i in 0..NY {
-        st.y[i] = T::select(keep, y1[i], st.y[i]);
+        st.y[i] = sel(n.y[i], st.y[i]);
     }
     for i in 0..2 {
-        st.prev_tau[i] = T::select(keep, tau[i], st.prev_tau[i]);
-        st.held[i] = T::select(keep, held[i], st.held[i]);
-        st.dist[i] = T::select(keep, d1[i], st.dist[i]);
-        st.meas_prev[i] = T::select(keep, meas.0[i], st.meas_prev[i]);
-        st.vel_filt[i] = T::select(keep, meas.1[i], st.vel_filt[i]);
+        st.prev_tau[i] = sel(n.tau[i], st.prev_tau[i]);
+        st.held[i] = sel(n.held[i], st.held[i]);
+        st.dist[i] = sel(n.dist[i], st.dist[i]);
+        st.meas_prev[i] = sel(n.meas.0[i], st.meas_prev[i]);
+        st.vel_filt[i] = sel(n.meas.1[i], st.vel_filt[i]);
     }
     for j in 0..2 * MAX_DELAY {
-        st.delay_line[j] = T::select(keep, line[j], st.delay_line[j]);
+        st.delay_line[j] = sel(n.line[j], st.delay_line[j]);
     }
 }
 
