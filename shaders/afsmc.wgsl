@@ -118,7 +118,7 @@ struct Gains {
     mu0: f32,
     // Equally spaced sets (issue 16; twin: the last block of `control::Gains`).
     fz_fast: f32,
-    fz_rate: f32,
+    fz_rate: f32, // 2h/σ² · log₂e: a = exp2(−fz_rate |s − α_ZO|)
     fz_c1: f32,
     fz_c2: f32,
 }
@@ -454,10 +454,10 @@ fn fz_order(f: FuzzyTerms, v: array<f32, 5>) -> array<f32, 5> {
     );
 }
 
-// Twin: `FuzzyTerms::dot`: `Σ w_j v_j`, the early weights first.
-fn fz_dot(f: FuzzyTerms, v: array<f32, 5>) -> f32 {
-    let w = f.w;
-    return fma(w[3], v[3], fma(w[4], v[4], fma(w[2], v[2], fma(w[1], v[1], w[0] * v[0]))));
+// Twin: `FuzzyTerms::gain`: `(Σ_l w_l θ_l) · inv`, `w` the weights in set order.
+fn fz_gain(f: FuzzyTerms, w: array<f32, 5>, theta: array<f32, 5>) -> f32 {
+    let d = fma(w[4], theta[4], fma(w[3], theta[3], fma(w[2], theta[2], fma(w[1], theta[1], w[0] * theta[0]))));
+    return d * f.inv;
 }
 
 // Twin: `control::fuzzy_basis_terms` (softmax form, largest exponent subtracted first).
@@ -494,7 +494,7 @@ fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> FuzzyTerms {
 // counted from the end set nearer to `s`, powers from `a` flushed below 2⁻³¹ (FZ_FLUSH).
 fn fuzzy_basis_equal(s: f32, mid: f32, rate: f32, c1: f32, c2: f32) -> FuzzyTerms {
     let d = s - mid;
-    let a = exp(-(rate * abs(d)));
+    let a = exp2(-(rate * abs(d)));
     let ah = select(a, 0.0, a < FZ_FLUSH);
     let a2 = ah * ah;
     let a3 = a2 * ah;
@@ -538,9 +538,9 @@ fn control_law(
     } else {
         for (var i = 0u; i < 2u; i = i + 1u) {
             let f = fuzzy_terms(s[i], g);
-            k[i] = fz_dot(f, fz_order(f, ad.theta[i])) * f.inv;
-            let rate = g.eta * s[i] * f.inv;
             let w = fz_order(f, f.w);
+            k[i] = fz_gain(f, w, ad.theta[i]);
+            let rate = g.eta * s[i] * f.inv;
             for (var l = 0u; l < NSETS; l = l + 1u) {
                 dtheta[i][l] = rate * w[l];
             }

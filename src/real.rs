@@ -32,12 +32,25 @@ pub trait Real:
     fn cos(self) -> Self;
     /// `(sin x, cos x)` from one range reduction (a SIMD `sin` alone costs the same as both).
     fn sin_cos(self) -> (Self, Self);
+    /// `sin(2π u)` for a phase `u` in turns (the loads' `fract`-reduced phases, `0 ≤ u < 1`).
+    /// Plain floats: `sin(2π·u)`, the expression it replaces (the same bits). SIMD lanes
+    /// (issue 16): the quadrant `q = round(4u)` and `u − q/4` (exact) are taken in turns, so
+    /// the reduction is one multiply by 2π of a number in [−⅛, ⅛] instead of `sin`'s
+    /// three-part reduction of `2π·u` in radians; then `sin_cos`'s polynomials. Twin: WGSL's
+    /// `sin(TAU * u)`.
+    fn sin_turns(self) -> Self;
     fn exp(self) -> Self;
     /// `e^x` for `x ≤ 0` (the normalized exponents of the fuzzy softmax). Plain floats: the
     /// library `exp`. SIMD lanes: the same range reduction and polynomial as `wide`'s `exp`
     /// without its overflow and subnormal branches, which cannot be taken here (results
     /// below 2⁻¹²⁶, `x < −87`, are 0; NaN stays NaN). Twin: WGSL's `exp`.
     fn exp_nonpos(self) -> Self;
+    /// `2^x` for `x ≤ 0` (the factorized fuzzy basis, issue 16). Plain floats: the library
+    /// `exp2`. SIMD lanes: `2^r · 2^g` with `r = round(x)`, `g = x − r ∈ [−½, ½]` exact, `2^g`
+    /// from Cephes' degree-6 `exp2f` polynomial, and `2^r` added to the exponent field (no
+    /// second range-reduction constant, no multiply by log₂e); results below 2⁻¹²⁶,
+    /// `x < −126`, are 0, NaN stays NaN. Twin: WGSL's `exp2`.
+    fn exp2_nonpos(self) -> Self;
     fn sqrt(self) -> Self;
     /// `self · a + b` rounded once (a fused multiply-add: `vfmadd` on x86 with FMA, WGSL's
     /// `fma` in the kernel). The step writes its multiply-adds with it (issue 16): one
@@ -100,6 +113,10 @@ macro_rules! impl_real_float {
                 <$t>::sin(self)
             }
             #[inline(always)]
+            fn sin_turns(self) -> Self {
+                (Self::c(std::f64::consts::TAU) * self).sin()
+            }
+            #[inline(always)]
             fn cos(self) -> Self {
                 <$t>::cos(self)
             }
@@ -114,6 +131,10 @@ macro_rules! impl_real_float {
             #[inline(always)]
             fn exp_nonpos(self) -> Self {
                 <$t>::exp(self)
+            }
+            #[inline(always)]
+            fn exp2_nonpos(self) -> Self {
+                <$t>::exp2(self)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -215,7 +236,29 @@ use wide::{u32x16, u32x8};
 const ROUND_MAGIC: f32 = 12_582_912.0;
 
 macro_rules! impl_real_lanes {
-    ($t:ident, $u:ident, $n:expr) => {
+    ($t:ident, $u:ident, $n:expr, $kern:ident) => {
+        /// `(sin x, cos x)` on `[−π/4, π/4]`: `wide`'s degree-7/8 polynomials in its order
+        /// (the kernel of `sin_cos` and `sin_turns`).
+        #[allow(clippy::excessive_precision)]
+        #[inline(always)]
+        fn $kern(x: $t) -> ($t, $t) {
+            let c = |x: f32| $t::splat(x);
+            let x2 = x * x;
+            let x4 = x2 * x2;
+            let ps = x4.mul_add(
+                c(-1.951_529_589_1e-4),
+                x2.mul_add(c(8.332_160_873_6e-3), c(-1.666_665_461_1e-1)),
+            );
+            let pc = x4.mul_add(
+                c(2.443_315_711_809_948e-5),
+                x2.mul_add(c(-1.388_731_625_493_765e-3), c(4.166_664_568_298_827e-2)),
+            );
+            (
+                ps * (x * x2) + x,
+                pc * (x2 * x2) + c(0.5).mul_neg_add(x2, c(1.0)),
+            )
+        }
+
         impl Real for $t {
             type Mask = $t;
             const LANES: usize = $n;
@@ -260,18 +303,7 @@ macro_rules! impl_real_lanes {
                         y.mul_neg_add(c(0.785_156_25 * 2.0), xa),
                     ),
                 );
-                let x2 = x * x;
-                let x4 = x2 * x2;
-                let ps = x4.mul_add(
-                    c(-1.951_529_589_1e-4),
-                    x2.mul_add(c(8.332_160_873_6e-3), c(-1.666_665_461_1e-1)),
-                );
-                let pc = x4.mul_add(
-                    c(2.443_315_711_809_948e-5),
-                    x2.mul_add(c(-1.388_731_625_493_765e-3), c(4.166_664_568_298_827e-2)),
-                );
-                let s = ps * (x * x2) + x;
-                let cc = pc * (x2 * x2) + c(0.5).mul_neg_add(x2, c(1.0));
+                let (s, cc) = $kern(x);
                 let one = $u::splat(1);
                 let swap: $t = bytemuck::cast(!(q & one).simd_eq($u::splat(0)));
                 let sign = $u::splat(0x8000_0000);
@@ -279,6 +311,22 @@ macro_rules! impl_real_lanes {
                 let sin_sign: $t = bytemuck::cast(((q << 30u32) ^ bits) & sign);
                 let cos_sign: $t = bytemuck::cast(((q + one) & $u::splat(2)) << 30u32);
                 (swap.select(cc, s) ^ sin_sign, swap.select(s, cc) ^ cos_sign)
+            }
+            #[inline(always)]
+            fn sin_turns(self) -> Self {
+                let c = |x: f32| $t::splat(x);
+                // q = round(4u) from the magic-number sum (its low bits: q mod 4, two's
+                // complement for u < 0); u − q/4 is exact, and 2π times it lies in [−π/4, π/4].
+                let ym = self.mul_add(c(4.0), c(ROUND_MAGIC));
+                let y = ym - c(ROUND_MAGIC);
+                let x = y.mul_neg_add(c(0.25), self) * c(std::f32::consts::TAU);
+                let (s, cc) = $kern(x);
+                // sin(x + q·π/2): q odd takes the cosine, q ≡ 2, 3 (mod 4) the sign.
+                let q: $u = bytemuck::cast(ym);
+                let one = $u::splat(1);
+                let swap: $t = bytemuck::cast(!(q & one).simd_eq($u::splat(0)));
+                let sign: $t = bytemuck::cast((q & $u::splat(2)) << 30u32);
+                swap.select(cc, s) ^ sign
             }
             #[inline(always)]
             fn exp(self) -> Self {
@@ -313,6 +361,31 @@ macro_rules! impl_real_lanes {
                 // of a multiply on the path.
                 let bits: $u = bytemuck::cast(rm);
                 let m: $u = bytemuck::cast(em1 + c(1.0));
+                let y: $t = bytemuck::cast(m + (bits << 23u32));
+                under.select(c(0.0), y)
+            }
+            // Cephes' exp2f coefficients as it writes them.
+            #[allow(clippy::excessive_precision)]
+            #[inline(always)]
+            fn exp2_nonpos(self) -> Self {
+                let c = |x: f32| $t::splat(x);
+                let under = self.simd_lt(c(-126.0));
+                let x = under.select(c(0.0), self);
+                // r = round(x) (ties to even) from the magic-number sum, whose low bits then
+                // hold r; g = x − r is exact (|x| < 2²², both multiples of ulp(x)).
+                let rm = x + c(ROUND_MAGIC);
+                let r = rm - c(ROUND_MAGIC);
+                let g = x - r;
+                let p = c(1.535_336_188_319_500e-4)
+                    .mul_add(g, c(1.339_887_440_266_574e-3))
+                    .mul_add(g, c(9.618_437_357_674_640e-3))
+                    .mul_add(g, c(5.550_332_471_162_809e-2))
+                    .mul_add(g, c(2.402_264_791_363_012e-1))
+                    .mul_add(g, c(6.931_472_028_550_421e-1));
+                let m: $u = bytemuck::cast(g.mul_add(p, c(1.0)));
+                // · 2^r by an exponent add, as in `exp_nonpos` (2^g·2^r stays normal for
+                // x ≥ −126: r = −126 only with g ≥ 0).
+                let bits: $u = bytemuck::cast(rm);
                 let y: $t = bytemuck::cast(m + (bits << 23u32));
                 under.select(c(0.0), y)
             }
@@ -395,5 +468,5 @@ macro_rules! impl_real_lanes {
         }
     };
 }
-impl_real_lanes!(f32x8, u32x8, 8);
-impl_real_lanes!(f32x16, u32x16, 16);
+impl_real_lanes!(f32x8, u32x8, 8, sin_cos_kernel8);
+impl_real_lanes!(f32x16, u32x16, 16, sin_cos_kernel16);

@@ -96,6 +96,11 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
     // Re-minted again in that step: the law's order of operations was rearranged for a
     // shorter critical path (the fuzzy gain as `(Σ w θ)/Σw`, the switching term and the
     // torque added last, the mass inverse's entries before `b`): all 18 move.
+    // Re-minted in issue 16's fourth round: K̂ summed with the weights in set order, and the
+    // factorized basis' exponential taken as `exp2` (the rate in log₂ units): exactly the 12
+    // afsmc and smc-fuzzy values moved, smc-fixed's 6 (no fuzzy term) are unchanged. Then the
+    // SIMD lanes' disturbance became `sin_turns` (the phase reduced in turns): of smc-fixed's
+    // values exactly the two f32x8 ones moved; the scalar paths compute `sin(2π u)` as before.
     let golden = GOLDEN;
     let mut i = 0;
     for kind in [
@@ -118,24 +123,24 @@ fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
 }
 
 const GOLDEN: [u64; 18] = [
-    0x62a00de3bbfc36a3,
-    0xf1caaaecb984b0cf,
-    0x8a35691ac8e6f837,
-    0x35cbb15f44edd76f,
-    0x3d364282f5ea0ccb,
-    0x21ab5b340acf6713,
-    0xe14d3d8eec65d607,
-    0x002a5bb19390a810,
-    0x15a675fdd14af7f0,
-    0x52a469ab59310201,
-    0x555d8dda6f16793f,
-    0x8484883e07d9fcaa,
+    0x6e6faf0a59bfe1e6,
+    0x90d4d7636c730a50,
+    0x01cbc5336c3a09ff,
+    0x4d94530b73b7bc3d,
+    0xc9b6267e37a36bb0,
+    0x41d183e6e074e587,
+    0x90a2965841a424ce,
+    0x4f8e8c91a540267d,
+    0x49625b847721c232,
+    0x4d4a8168368afdf5,
+    0xd1bbdb961ef47539,
+    0xc1bb2b55a81e3152,
     0xcfd1625c8e131ca8,
     0x7736678a47eabedf,
-    0x1aad3da183557609,
+    0xd55fbab27469eb05,
     0x2a1a891f771bc635,
     0xb6e336d90b151573,
-    0xa09468d1671ec6e2,
+    0x236152d4a1d41425,
 ];
 
 #[test]

@@ -123,6 +123,63 @@ fn pack16(xs: &[f32]) -> afsmc::real::f32x16 {
 }
 
 #[test]
+fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
+    use afsmc::real::{f32x16, f32x8};
+    // Every f32 step of 2⁻¹² over [−130, 0], every half-integer neighbourhood (where the
+    // rounding of r changes) and the edges: within 2 ulp of the f64 exp2 where the result is
+    // normal, 0 below −126, exactly 1 at 0, NaN for NaN, f32x8 = f32x16 bit for bit.
+    let mut xs: Vec<f32> = (0..=130 * 4096).map(|i| -(i as f32) / 4096.0).collect();
+    for k in 0..=260 {
+        let h = -(k as f32) * 0.5;
+        xs.extend([
+            h,
+            f32::from_bits(h.to_bits() + 1),
+            f32::from_bits(h.to_bits().max(1) - 1),
+        ]);
+    }
+    xs.extend([
+        -0.0,
+        -1e-30,
+        -126.0,
+        -126.000_01,
+        -125.999_99,
+        -1e30,
+        f32::NEG_INFINITY,
+    ]);
+    xs.retain(|x| *x <= 0.0);
+    while xs.len() % 16 != 0 {
+        xs.push(-1.5);
+    }
+    let mut worst_ulp = 0.0f64;
+    for chunk in xs.chunks(16) {
+        let lean = pack16(chunk).exp2_nonpos().to_array();
+        let half: [f32; 8] = chunk[..8].try_into().unwrap();
+        let narrow = f32x8::from(half).exp2_nonpos().to_array();
+        for (l, &x) in chunk.iter().enumerate() {
+            if l < 8 {
+                assert_eq!(
+                    narrow[l].to_bits(),
+                    lean[l].to_bits(),
+                    "f32x8 vs f32x16 at {x}"
+                );
+            }
+            if x < -126.0 {
+                assert_eq!(lean[l], 0.0, "exp2({x})");
+                continue;
+            }
+            let exact = (x as f64).exp2();
+            let ulp = (lean[l] as f64 - exact).abs() / (exact * f32::EPSILON as f64);
+            worst_ulp = worst_ulp.max(ulp);
+        }
+    }
+    assert!(worst_ulp <= 2.0, "worst {worst_ulp} ulp");
+    assert_eq!(f32x16::splat(0.0).exp2_nonpos().to_array()[0], 1.0);
+    assert_eq!(f32x16::splat(-3.0).exp2_nonpos().to_array()[0], 0.125);
+    assert!(f32x16::splat(f32::NAN).exp2_nonpos().to_array()[0].is_nan());
+    println!("lane exp2 on [−126, 0]: worst {worst_ulp:.2} ulp of 2^x (f32 ulp)");
+}
+
+#[test]
 fn lane_exp_of_the_softmax_matches_wide_and_f64() {
     use afsmc::real::{f32x16, f32x8};
     // Every f32 step of 2⁻¹⁰ over [−90, 0] and the edges: bit-identical to wide's full `exp`
@@ -246,7 +303,7 @@ fn which_basis_a_controller_uses() {
     assert_eq!(gains::<f64>(&uneven).fz_fast, 0.0);
     // The constants: δ = 1 for the paper's sets.
     let g = gains::<f64>(&GainSpec::paper_defaults());
-    assert!((g.fz_rate - 2.0 * 0.02 / (0.02 * 0.02)).abs() < 1e-9);
+    assert!((g.fz_rate - 2.0 * 0.02 / (0.02 * 0.02) * std::f64::consts::LOG2_E).abs() < 1e-9);
     assert!((g.fz_c1 - 3f64.exp()).abs() < 1e-12 && (g.fz_c2 - 4f64.exp()).abs() < 1e-12);
     let _ = FZ_DELTA2_MAX;
 }
@@ -519,4 +576,49 @@ fn lane_max_min_are_the_scalar_selects() {
             }
         }
     }
+}
+
+#[test]
+fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
+    use afsmc::real::{f32x16, f32x8, Real};
+    // The loads' sin(2π u) of a phase in turns (issue 16): every f32 step of 2⁻¹⁶ over
+    // [0, 1) and of 2⁻¹² over [−1, 0), the quadrant boundaries and their neighbours: within
+    // 2 ulp of 1 of the f64 sin(2π u) of the same f32 phase, f32x8 = f32x16 bit for bit, and
+    // the scalar path is the expression it replaced.
+    let mut us: Vec<f32> = (0..65_536).map(|i| i as f32 / 65_536.0).collect();
+    us.extend((1..=4096).map(|i| -(i as f32) / 4096.0));
+    for k in -8..8 {
+        let b = k as f32 / 8.0;
+        us.extend([
+            b,
+            f32::from_bits(b.to_bits() + 1),
+            f32::from_bits(b.to_bits().max(1) - 1),
+        ]);
+    }
+    us.extend([0.999_999_94, 1e-30, -1e-30]);
+    while us.len() % 16 != 0 {
+        us.push(0.3);
+    }
+    let mut worst = 0.0f64;
+    for chunk in us.chunks(16) {
+        let s = pack16(chunk).sin_turns().to_array();
+        let half: [f32; 8] = chunk[..8].try_into().unwrap();
+        let n = f32x8::from(half).sin_turns().to_array();
+        for (l, &u) in chunk.iter().enumerate() {
+            if l < 8 {
+                assert_eq!(n[l].to_bits(), s[l].to_bits(), "f32x8 vs f32x16 at {u}");
+            }
+            let exact = (std::f64::consts::TAU * u as f64).sin();
+            worst = worst.max((s[l] as f64 - exact).abs() / f32::EPSILON as f64);
+        }
+    }
+    assert!(worst <= 2.0, "worst {worst} ulp of 1");
+    let u = 0.123_456_7f32;
+    let scalar = <f32 as Real>::sin_turns(u);
+    assert_eq!(
+        scalar.to_bits(),
+        (std::f32::consts::TAU * u).sin().to_bits()
+    );
+    assert!(f32x16::splat(f32::NAN).sin_turns().to_array()[0].is_nan());
+    println!("lane sin_turns: worst {worst:.2} ulp of 1 against f64");
 }

@@ -229,22 +229,25 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// Re-minted for issue 16's second step (fused multiply-adds, `Real::mul_add`, move all 12);
 /// with `mul_add` as `a * b + c` the tree reproduced the previous 12 values exactly.
 /// Re-minted again there for the law's rearranged order of operations (shorter critical path).
+/// Re-minted in issue 16's fourth round (K̂ in set order, the factorized basis' `exp2`; both
+/// studies run afsmc, so all 12 move; `tests/digital.rs` shows smc-fixed untouched), and
+/// for the lanes' `sin_turns` disturbance (3 of the 4 f32x8 values moved, no scalar one).
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.
     let golden: [u64; 12] = [
-        0x041cd094383ba823,
-        0x3b8ab736a60968bd,
-        0xab1e152fd97b0aa0,
-        0x6a5da016cbe6627d,
-        0x7f150e8baa1a49a6,
-        0xcce4794202abf86b,
-        0x1f7ad6acb1dc36ef,
-        0xe0489bdb39552fac,
-        0x5caafbddd3a40330,
-        0x506fd5cb45201377,
-        0x009ffaaf0393f552,
-        0x2775530b19526e28,
+        0xb6d3cdf5d2c590fb,
+        0xab371cac45fe28fe,
+        0xd9dfc5e3a9fa696d,
+        0x5e8733c1f747e40e,
+        0xe37bcf7b3c6f7abc,
+        0x035fd9fecca857ae,
+        0xdfe068c20cb85bd0,
+        0x3c019bceee384abd,
+        0x87d118c2f2234fe6,
+        0x9b8a3aebd70f6d4f,
+        0x021fac6af6b2bc7d,
+        0xb9d8cd622d39329a,
     ];
     let mut want = golden.iter();
     for (name, src) in [

@@ -102,6 +102,10 @@ impl Real for Counted {
         bump(|c| c.sin += 1);
         Counted(self.0.sin())
     }
+    fn sin_turns(self) -> Self {
+        bump(|c| c.sin += 1);
+        Counted((std::f64::consts::TAU * self.0).sin())
+    }
     fn cos(self) -> Self {
         bump(|c| c.cos += 1);
         Counted(self.0.cos())
@@ -116,6 +120,10 @@ impl Real for Counted {
     }
     fn exp_nonpos(self) -> Self {
         self.exp()
+    }
+    fn exp2_nonpos(self) -> Self {
+        bump(|c| c.exp += 1);
+        Counted(self.0.exp2())
     }
     fn sqrt(self) -> Self {
         bump(|c| c.sqrt += 1);

@@ -133,7 +133,7 @@ impl GainSpec {
         let (fast, rate, d2) = match self.equal_spacing() {
             Some(h) => (
                 1.0,
-                2.0 * h / (self.sigma * self.sigma),
+                2.0 * h / (self.sigma * self.sigma) * std::f64::consts::LOG2_E,
                 (h / self.sigma).powi(2),
             ),
             None => (0.0, 0.0, 0.0),
@@ -241,7 +241,10 @@ impl GainSpec {
         let h = (hi - lo) / n as f64;
         let mut slope = 0.0f64;
         for th in &g.theta0 {
-            let k = |s: f64| fuzzy_terms(s, &g).gain(th);
+            let k = |s: f64| {
+                let f = fuzzy_terms(s, &g);
+                f.gain(&f.weights(), th)
+            };
             for i in 0..n {
                 let s = lo + i as f64 * h;
                 slope = slope.max(((k(s + h) - k(s)) / h).abs());
@@ -280,7 +283,8 @@ pub struct Gains<T> {
     // [`GainSpec::to`]. Twin: the same block at the end of `struct Gains` in the shader.
     /// 1: the law uses [`fuzzy_basis_equal`]; 0: the general [`fuzzy_basis`].
     pub fz_fast: T,
-    /// `2h/σ²` (`h` the spacing of the centres): `a = exp(−fz_rate |s − α_ZO|)`.
+    /// `2h/σ² · log₂e` (`h` the spacing of the centres): `a = 2^(−fz_rate |s − α_ZO|)`
+    /// `= exp(−2h |s − α_ZO|/σ²)`.
     pub fz_rate: T,
     /// `e^{3δ²}` and `e^{4δ²}`, `δ = h/σ`.
     pub fz_c1: T,
@@ -333,9 +337,9 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
 /// The weights of a firing strength as the law uses them (issue 16): unnormalized weights
 /// `w` in an order `j` of the sets, their normalizer `inv = 1/Σ w`, and per lane `up`: `w_j`
 /// is set `4 − j` (counted from PM down) where set, set `j` (from NM up) elsewhere. The law
-/// takes `K̂ = (Σ_j w_j θ_(j)) · inv` with θ put in that order, so the dot product runs while
-/// the division does instead of after it (the chain through the law is the loop's critical
-/// path), and `θ̇ = (η s · inv) w` in set order.
+/// puts the weights in set order once ([`FuzzyTerms::weights`]) and takes both
+/// `K̂ = (Σ_l w_l θ_l) · inv` (the dot product runs while the division does, instead of after
+/// it) and `θ̇ = (η s · inv) w` from them.
 ///
 /// Twin: `struct FuzzyTerms` in `shaders/afsmc.wgsl`.
 #[derive(Debug, Clone, Copy)]
@@ -361,30 +365,33 @@ impl<T: Real> FuzzyTerms<T> {
         ]
     }
 
+    /// The unnormalized weights in set order (NM..PM).
+    #[inline(always)]
+    pub fn weights(&self) -> [T; NSETS] {
+        self.order(&self.w)
+    }
+
     /// The normalized firing strengths `ξ` in set order.
     #[inline(always)]
     pub fn xi(&self) -> [T; NSETS] {
         self.order(&self.w.map(|x| x * self.inv))
     }
 
-    /// `Σ_j w_j v_j` (`v` in the order of `w`), the early weights first: with the
-    /// factorized basis `w_0 = 1` is known at once and `w_3 = a³ C_1` comes last.
-    ///
-    /// Twin: `fn fz_dot` in `shaders/afsmc.wgsl`.
-    #[inline(always)]
-    pub fn dot(&self, v: &[T; NSETS]) -> T {
-        let w = &self.w;
-        w[3].mul_add(
-            v[3],
-            w[4].mul_add(v[4], w[2].mul_add(v[2], w[1].mul_add(v[1], w[0] * v[0]))),
-        )
-    }
-
     /// The fuzzy switching gain `K̂ = ξᵀθ` for consequents `theta` in set order, as
-    /// `(Σ_j w_j θ_(j)) · inv`.
+    /// `(Σ_l w_l θ_l) · inv` with `w` = [`Self::weights`] (passed in: the law reuses them for
+    /// `θ̇`, so the weights are put in set order once, not θ in the weights' order as well).
+    ///
+    /// Twin: `fn fz_gain` in `shaders/afsmc.wgsl`.
     #[inline(always)]
-    pub fn gain(&self, theta: &[T; NSETS]) -> T {
-        self.dot(&self.order(theta)) * self.inv
+    pub fn gain(&self, w: &[T; NSETS], theta: &[T; NSETS]) -> T {
+        let d = w[4].mul_add(
+            theta[4],
+            w[3].mul_add(
+                theta[3],
+                w[2].mul_add(theta[2], w[1].mul_add(theta[1], w[0] * theta[0])),
+            ),
+        );
+        d * self.inv
     }
 }
 
@@ -437,7 +444,7 @@ pub const FZ_FLUSH: f64 = 4.656_612_873_077_393e-10;
 /// end set, `u_end² − u_l²`, expand to `j·x + δ² j (4 − j)` with `x = −2δ |s − α_ZO|/σ ≤ 0`:
 ///
 /// ```text
-/// ξ ∝ W_j = a^j C_j,  a = e^x = exp(−fz_rate |s − α_ZO|) ≤ 1,  C_j = e^{δ² j (4 − j)}
+/// ξ ∝ W_j = a^j C_j,  a = e^x = 2^(−fz_rate |s − α_ZO|) ≤ 1,  C_j = e^{δ² j (4 − j)}
 ///   (C_0 = C_4 = 1, C_1 = C_3 = fz_c1 = e^{3δ²}, C_2 = fz_c2 = e^{4δ²})
 /// ```
 ///
@@ -459,7 +466,9 @@ pub fn fuzzy_basis_equal<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> [T; NS
 #[inline(always)]
 pub fn fuzzy_basis_equal_terms<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> FuzzyTerms<T> {
     let d = s - mid;
-    let a = (-(rate * d.abs())).exp_nonpos();
+    // `rate` is in log₂ units (`2h/σ² · log₂e`): the lanes' exp2 needs no multiply by log₂e
+    // and one range-reduction constant fewer than an exp (issue 16).
+    let a = (-(rate * d.abs())).exp2_nonpos();
     let ah = T::select(a.lt(T::c(FZ_FLUSH)), T::c(0.0), a);
     let a2 = ah * ah;
     let a3 = a2 * ah;
@@ -545,9 +554,10 @@ pub fn control_law<T: Real>(
         ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
             for i in 0..2 {
                 let f = fuzzy_terms(s[i], g);
-                k[i] = f.gain(&ad.theta[i]);
+                let w = f.weights();
+                k[i] = f.gain(&w, &ad.theta[i]);
                 let rate = g.eta * s[i] * f.inv;
-                dtheta[i] = f.order(&f.w).map(|x| rate * x);
+                dtheta[i] = w.map(|x| rate * x);
             }
             if kind == ControllerKind::Afsmc {
                 let en = e[0].mul_add(e[0], e[1] * e[1]).sqrt();

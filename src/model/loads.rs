@@ -181,7 +181,6 @@ impl<T: Real> Plant<T> {
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     pub fn load(&self, t: T) -> [T; 2] {
-        let tau = T::c(std::f64::consts::TAU);
         let zero = T::c(0.0);
         let mut d = self.disturbance(t);
         let on = T::not(t.lt(self.step_time));
@@ -195,8 +194,8 @@ impl<T: Real> Plant<T> {
             if n > 0 {
                 let mut acc = zero;
                 for k in 0..n {
-                    let x = tau * self.tone_freq[k].mul_add(t, self.tone_phase[i][k]).fract();
-                    acc = self.tone_shape[k].mul_add(x.sin(), acc);
+                    let u = self.tone_freq[k].mul_add(t, self.tone_phase[i][k]).fract();
+                    acc = self.tone_shape[k].mul_add(u.sin_turns(), acc);
                 }
                 d[i] = self.tone_rms[i].mul_add(acc, d[i]);
             }

@@ -401,10 +401,12 @@ impl<T: Real> Plant<T> {
     /// Twin: `fn disturbance` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn disturbance(&self, t: T) -> [T; 2] {
-        let tau = T::c(std::f64::consts::TAU);
         let d = |i: usize| {
             self.dist_amp[i]
-                * (tau * self.dist_freq[i].mul_add(t, self.dist_phase[i]).fract()).sin()
+                * self.dist_freq[i]
+                    .mul_add(t, self.dist_phase[i])
+                    .fract()
+                    .sin_turns()
         };
         [d(0), d(1)]
     }
