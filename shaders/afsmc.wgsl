@@ -546,8 +546,8 @@ fn control_law(
             }
         }
         if (kind == KIND_AFSMC) {
-            let en = sqrt(fma(e[0], e[0], e[1] * e[1]));
-            let rho = rmax(rmax(1.0, en), en * en);
+            // ρ = max(1, ‖e‖, ‖e‖²) = max(1, ‖e‖²): no square root needed.
+            let rho = rmax(1.0, fma(e[0], e[0], e[1] * e[1]));
             let sn = sqrt(fma(s[0], s[0], s[1] * s[1]));
             let beta = rho * ad.mu;
             let f = -(beta * beta) / fma(beta, sn, g.eps);

@@ -560,8 +560,9 @@ pub fn control_law<T: Real>(
                 dtheta[i] = w.map(|x| rate * x);
             }
             if kind == ControllerKind::Afsmc {
-                let en = e[0].mul_add(e[0], e[1] * e[1]).sqrt();
-                let rho = T::c(1.0).max(en).max(en * en);
+                // ρ = max(1, ‖e‖, ‖e‖²) = max(1, ‖e‖²): ‖e‖² ≥ ‖e‖ exactly when ‖e‖ ≥ 1, so
+                // the norm itself (a square root) is never needed (issue 16).
+                let rho = T::c(1.0).max(e[0].mul_add(e[0], e[1] * e[1]));
                 let sn = s[0].mul_add(s[0], s[1] * s[1]).sqrt();
                 let beta = rho * ad.mu;
                 let f = -(beta * beta) / beta.mul_add(sn, g.eps);

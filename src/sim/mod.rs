@@ -560,10 +560,11 @@ pub fn step<T: Real>(
     };
     // While every lane is alive (nearly every step) the writes need no lane selects: the
     // same values with the `keep` blends compiled out (issue 16).
+    let sampled = c.every > 0;
     if T::all(keep) {
-        commit(st, &next, keep, true, nq, flush);
+        commit(st, &next, keep, true, nq, flush, sampled);
     } else {
-        commit(st, &next, keep, false, nq, flush);
+        commit(st, &next, keep, false, nq, flush, sampled);
     }
 }
 
@@ -579,7 +580,9 @@ struct StepEnd<'a, T> {
 }
 
 /// Accumulate the first `nq` metric quantities and store the new state, in the lanes of
-/// `keep` (`all`: every lane, the selects left out). The tail of [`step`]; twin: the end of
+/// `keep` (`all`: every lane, the selects left out). The digital controller's state (held
+/// torque, delay line, sensor state) only moves in sampled mode: in continuous mode it is
+/// stored back unchanged, so it is not stored. The tail of [`step`]; twin: the end of
 /// `step` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 fn commit<T: Real>(
@@ -589,6 +592,7 @@ fn commit<T: Real>(
     all: bool,
     nq: usize,
     flush: bool,
+    sampled: bool,
 ) {
     let sel = |new: T, old: T| if all { new } else { T::select(keep, new, old) };
     let zero = T::c(0.0);
@@ -612,8 +616,13 @@ fn commit<T: Real>(
     }
     for i in 0..2 {
         st.prev_tau[i] = sel(n.tau[i], st.prev_tau[i]);
-        st.held[i] = sel(n.held[i], st.held[i]);
         st.dist[i] = sel(n.dist[i], st.dist[i]);
+    }
+    if !sampled {
+        return;
+    }
+    for i in 0..2 {
+        st.held[i] = sel(n.held[i], st.held[i]);
         st.meas_prev[i] = sel(n.meas.0[i], st.meas_prev[i]);
         st.vel_filt[i] = sel(n.meas.1[i], st.vel_filt[i]);
     }
