@@ -32,6 +32,10 @@ pub trait Real:
     fn cos(self) -> Self;
     /// `(sin x, cos x)` from one range reduction (a SIMD `sin` alone costs the same as both).
     fn sin_cos(self) -> (Self, Self);
+    /// [`Real::sin_cos`] for angles that are usually small (errors, half errors): the same
+    /// bits. SIMD lanes (issue 16): when every lane has `|x| < π/4` (where the quadrant is 0
+    /// and the reduction leaves `x` unchanged), the polynomials alone; otherwise `sin_cos`.
+    fn sin_cos_small(self) -> (Self, Self);
     /// `sin(2π u)` for a phase `u` in turns (the loads' `fract`-reduced phases, `0 ≤ u < 1`).
     /// Plain floats: `sin(2π·u)`, the expression it replaces (the same bits). SIMD lanes
     /// (issue 16): the quadrant `q = round(4u)` and `u − q/4` (exact) are taken in turns, so
@@ -115,6 +119,10 @@ macro_rules! impl_real_float {
             #[inline(always)]
             fn sin_turns(self) -> Self {
                 (Self::c(std::f64::consts::TAU) * self).sin()
+            }
+            #[inline(always)]
+            fn sin_cos_small(self) -> (Self, Self) {
+                <$t>::sin_cos(self)
             }
             #[inline(always)]
             fn cos(self) -> Self {
@@ -311,6 +319,18 @@ macro_rules! impl_real_lanes {
                 let sin_sign: $t = bytemuck::cast(((q << 30u32) ^ bits) & sign);
                 let cos_sign: $t = bytemuck::cast(((q + one) & $u::splat(2)) << 30u32);
                 (swap.select(cc, s) ^ sin_sign, swap.select(s, cc) ^ cos_sign)
+            }
+            #[inline(always)]
+            fn sin_cos_small(self) -> (Self, Self) {
+                // 0.78 < π/4: there |x|·2/π < 0.4966 rounds to quadrant 0 and the three-part
+                // reduction subtracts exact zeros, so `sin_cos` is `$kern(|x|)` with the sign
+                // of x on the sine; the kernel's sine is odd to the bit (its cosine even), so
+                // `$kern(x)` is the same.
+                if self.abs().simd_lt($t::splat(0.78)).all() {
+                    $kern(self)
+                } else {
+                    <Self as Real>::sin_cos(self)
+                }
             }
             #[inline(always)]
             fn sin_turns(self) -> Self {

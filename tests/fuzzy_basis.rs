@@ -622,3 +622,42 @@ fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
     assert!(f32x16::splat(f32::NAN).sin_turns().to_array()[0].is_nan());
     println!("lane sin_turns: worst {worst:.2} ulp of 1 against f64");
 }
+
+#[test]
+fn lane_sin_cos_small_is_sin_cos_to_the_bit() {
+    use afsmc::real::{f32x8, Real};
+    // sin_cos_small skips the range reduction when every lane has |x| < 0.78 (< π/4): it
+    // must give sin_cos's bits there, and (through the fallback) for packs with a large lane.
+    let mut xs: Vec<f32> = (-80_000..=80_000)
+        .map(|i| i as f32 * 0.78 / 80_000.0)
+        .collect();
+    xs.extend([0.0, -0.0, 1e-30, -1e-30, 0.779_999_9, -0.779_999_9]);
+    while xs.len() % 16 != 0 {
+        xs.push(0.25);
+    }
+    let mut mixed = xs.clone();
+    for (i, x) in mixed.iter_mut().enumerate() {
+        if i % 16 == 5 {
+            *x = 3.0 + i as f32 * 1e-3;
+        }
+    }
+    for set in [&xs, &mixed] {
+        for chunk in set.chunks(16) {
+            let v = pack16(chunk);
+            let (s, c) = Real::sin_cos_small(v);
+            let (ws, wc) = Real::sin_cos(v);
+            let half: [f32; 8] = chunk[..8].try_into().unwrap();
+            let (ns, nc) = Real::sin_cos_small(f32x8::from(half));
+            let (s, c, ws, wc) = (s.to_array(), c.to_array(), ws.to_array(), wc.to_array());
+            let (ns, nc) = (ns.to_array(), nc.to_array());
+            for (l, &x) in chunk.iter().enumerate() {
+                assert_eq!(s[l].to_bits(), ws[l].to_bits(), "sin_small({x:e})");
+                assert_eq!(c[l].to_bits(), wc[l].to_bits(), "cos_small({x:e})");
+                if l < 8 {
+                    assert_eq!(ns[l].to_bits(), s[l].to_bits(), "f32x8 sin_small({x:e})");
+                    assert_eq!(nc[l].to_bits(), c[l].to_bits(), "f32x8 cos_small({x:e})");
+                }
+            }
+        }
+    }
+}

@@ -102,6 +102,9 @@ impl Real for Counted {
         bump(|c| c.sin += 1);
         Counted(self.0.sin())
     }
+    fn sin_cos_small(self) -> (Self, Self) {
+        self.sin_cos()
+    }
     fn sin_turns(self) -> Self {
         bump(|c| c.sin += 1);
         Counted((std::f64::consts::TAU * self.0).sin())

@@ -342,8 +342,8 @@ pub fn task_error<T: Real>(
     let e1 = e[0];
     let e12 = e[0] + e[1];
     // Half-angle pieces, and the mid angles m = a + e/2.
-    let (h1, ch1) = (half * e1).sin_cos();
-    let (h12, ch12) = (half * e12).sin_cos();
+    let (h1, ch1) = (half * e1).sin_cos_small();
+    let (h12, ch12) = (half * e12).sin_cos_small();
     let sm1 = sr1.mul_add(ch1, cr1 * h1);
     let cm1 = cr1.mul_add(ch1, -(sr1 * h1));
     let sm12 = sr12.mul_add(ch12, cr12 * h12);
