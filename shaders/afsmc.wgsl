@@ -494,13 +494,13 @@ fn fuzzy_basis(s: f32, centres: array<f32, 5>, inv_sigma: f32) -> FuzzyTerms {
 // counted from the end set nearer to `s`, powers from `a` flushed below 2⁻³¹ (FZ_FLUSH).
 fn fuzzy_basis_equal(s: f32, mid: f32, rate: f32, c1: f32, c2: f32) -> FuzzyTerms {
     let d = s - mid;
-    let a = exp2(-(rate * abs(d)));
-    let ah = select(a, 0.0, a < FZ_FLUSH);
+    let a = exp2(rmax(-126.0, -(rate * abs(d))));
+    let ah = select(0.0, a, a >= FZ_FLUSH);
     let a2 = ah * ah;
     let a3 = a2 * ah;
     let w = array<f32, 5>(1.0, a * c1, a2 * c2, a3 * c1, a2 * a2);
     let inv = 1.0 / ((w[0] + w[1]) + (w[2] + w[4]) + w[3]);
-    return FuzzyTerms(w, inv, !(d < 0.0));
+    return FuzzyTerms(w, inv, d >= 0.0);
 }
 
 // Twin: `control::fuzzy_terms`: the factorized basis where the gains allow it (`fz_fast`,

@@ -49,11 +49,13 @@ pub trait Real:
     /// without its overflow and subnormal branches, which cannot be taken here (results
     /// below 2⁻¹²⁶, `x < −87`, are 0; NaN stays NaN). Twin: WGSL's `exp`.
     fn exp_nonpos(self) -> Self;
-    /// `2^x` for `x ≤ 0` (the factorized fuzzy basis, issue 16). Plain floats: the library
-    /// `exp2`. SIMD lanes: `2^r · 2^g` with `r = round(x)`, `g = x − r ∈ [−½, ½]` exact, `2^g`
-    /// from Cephes' degree-6 `exp2f` polynomial, and `2^r` added to the exponent field (no
-    /// second range-reduction constant, no multiply by log₂e); results below 2⁻¹²⁶,
-    /// `x < −126`, are 0, NaN stays NaN. Twin: WGSL's `exp2`.
+    /// `2^max(x, −126)` for `x ≤ 0` (the factorized fuzzy basis, issue 16): below 2⁻¹²⁶ the
+    /// result stays at 2⁻¹²⁶, the smallest normal f32, instead of going subnormal (a
+    /// micro-code assist per lane on x86) or to 0; NaN stays NaN. Plain floats: the library
+    /// `exp2` of the clamped argument. SIMD lanes: `2^r · 2^g` with `r = round(x)`,
+    /// `g = x − r ∈ [−½, ½]` exact, `2^g` from Cephes' degree-6 `exp2f` polynomial and `2^r`
+    /// added to the exponent field (no multiply by log₂e, one reduction constant, no select
+    /// on the result). Twin: WGSL's `exp2(rmax(-126.0, x))`.
     fn exp2_nonpos(self) -> Self;
     fn sqrt(self) -> Self;
     /// `self · a + b` rounded once (a fused multiply-add: `vfmadd` on x86 with FMA, WGSL's
@@ -66,6 +68,9 @@ pub trait Real:
     fn min(self, o: Self) -> Self;
     fn lt(self, o: Self) -> Self::Mask;
     fn gt(self, o: Self) -> Self::Mask;
+    /// `self ≥ o` (false for NaN, unlike `not(self < o)`; one compare in SIMD instead of a
+    /// compare and a mask negation).
+    fn ge(self, o: Self) -> Self::Mask;
     /// Lane-wise `if m { a } else { b }`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// Lane-wise "is finite". Twin: `fn finite` in `shaders/afsmc.wgsl` (on the bits).
@@ -142,7 +147,7 @@ macro_rules! impl_real_float {
             }
             #[inline(always)]
             fn exp2_nonpos(self) -> Self {
-                <$t>::exp2(self)
+                <$t>::exp2(<Self as Real>::max(Self::c(-126.0), self))
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -185,6 +190,10 @@ macro_rules! impl_real_float {
             #[inline(always)]
             fn gt(self, o: Self) -> bool {
                 self > o
+            }
+            #[inline(always)]
+            fn ge(self, o: Self) -> bool {
+                self >= o
             }
             #[inline(always)]
             fn select(m: bool, a: Self, b: Self) -> Self {
@@ -389,8 +398,9 @@ macro_rules! impl_real_lanes {
             #[inline(always)]
             fn exp2_nonpos(self) -> Self {
                 let c = |x: f32| $t::splat(x);
-                let under = self.simd_lt(c(-126.0));
-                let x = under.select(c(0.0), self);
+                // max(−126, x) as `Real::max` (x when NaN): the magic sum below needs
+                // |x| < 2²², and 2^−126 is the smallest normal.
+                let x = <Self as Real>::max(c(-126.0), self);
                 // r = round(x) (ties to even) from the magic-number sum, whose low bits then
                 // hold r; g = x − r is exact (|x| < 2²², both multiples of ulp(x)).
                 let rm = x + c(ROUND_MAGIC);
@@ -404,10 +414,9 @@ macro_rules! impl_real_lanes {
                     .mul_add(g, c(6.931_472_028_550_421e-1));
                 let m: $u = bytemuck::cast(g.mul_add(p, c(1.0)));
                 // · 2^r by an exponent add, as in `exp_nonpos` (2^g·2^r stays normal for
-                // x ≥ −126: r = −126 only with g ≥ 0).
+                // x ≥ −126: r = −126 only with g ≥ 0). NaN: r's bits shift out, NaN stays.
                 let bits: $u = bytemuck::cast(rm);
-                let y: $t = bytemuck::cast(m + (bits << 23u32));
-                under.select(c(0.0), y)
+                bytemuck::cast(m + (bits << 23u32))
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -444,6 +453,10 @@ macro_rules! impl_real_lanes {
             #[inline(always)]
             fn gt(self, o: Self) -> $t {
                 self.simd_gt(o)
+            }
+            #[inline(always)]
+            fn ge(self, o: Self) -> $t {
+                self.simd_ge(o)
             }
             #[inline(always)]
             fn select(m: $t, a: Self, b: Self) -> Self {

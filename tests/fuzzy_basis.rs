@@ -127,7 +127,8 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
     use afsmc::real::{f32x16, f32x8};
     // Every f32 step of 2⁻¹² over [−130, 0], every half-integer neighbourhood (where the
     // rounding of r changes) and the edges: within 2 ulp of the f64 exp2 where the result is
-    // normal, 0 below −126, exactly 1 at 0, NaN for NaN, f32x8 = f32x16 bit for bit.
+    // normal, held at 2⁻¹²⁶ below −126 (never subnormal), exactly 1 at 0, NaN for NaN,
+    // f32x8 = f32x16 bit for bit, and the scalar path the same clamp.
     let mut xs: Vec<f32> = (0..=130 * 4096).map(|i| -(i as f32) / 4096.0).collect();
     for k in 0..=260 {
         let h = -(k as f32) * 0.5;
@@ -164,7 +165,7 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
                 );
             }
             if x < -126.0 {
-                assert_eq!(lean[l], 0.0, "exp2({x})");
+                assert_eq!(lean[l], f32::MIN_POSITIVE, "exp2({x}) is held at 2^-126");
                 continue;
             }
             let exact = (x as f64).exp2();
@@ -176,6 +177,12 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
     assert_eq!(f32x16::splat(0.0).exp2_nonpos().to_array()[0], 1.0);
     assert_eq!(f32x16::splat(-3.0).exp2_nonpos().to_array()[0], 0.125);
     assert!(f32x16::splat(f32::NAN).exp2_nonpos().to_array()[0].is_nan());
+    assert!(f32::NAN.exp2_nonpos().is_nan());
+    assert_eq!((-1e30f32).exp2_nonpos(), f32::MIN_POSITIVE);
+    assert_eq!(
+        f32x16::splat(f32::NEG_INFINITY).exp2_nonpos().to_array()[0],
+        f32::MIN_POSITIVE
+    );
     println!("lane exp2 on [−126, 0]: worst {worst_ulp:.2} ulp of 2^x (f32 ulp)");
 }
 

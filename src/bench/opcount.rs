@@ -126,7 +126,7 @@ impl Real for Counted {
     }
     fn exp2_nonpos(self) -> Self {
         bump(|c| c.exp += 1);
-        Counted(self.0.exp2())
+        Counted(self.0.max(-126.0).exp2())
     }
     fn sqrt(self) -> Self {
         bump(|c| c.sqrt += 1);
@@ -171,6 +171,10 @@ impl Real for Counted {
     fn gt(self, o: Self) -> bool {
         bump(|c| c.other += 1);
         self.0 > o.0
+    }
+    fn ge(self, o: Self) -> bool {
+        bump(|c| c.other += 1);
+        self.0 >= o.0
     }
     fn select(m: bool, a: Self, b: Self) -> Self {
         bump(|c| c.other += 1);

@@ -469,7 +469,7 @@ pub fn fuzzy_basis_equal_terms<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> 
     // `rate` is in log₂ units (`2h/σ² · log₂e`): the lanes' exp2 needs no multiply by log₂e
     // and one range-reduction constant fewer than an exp (issue 16).
     let a = (-(rate * d.abs())).exp2_nonpos();
-    let ah = T::select(a.lt(T::c(FZ_FLUSH)), T::c(0.0), a);
+    let ah = T::select(a.ge(T::c(FZ_FLUSH)), a, T::c(0.0));
     let a2 = ah * ah;
     let a3 = a2 * ah;
     let w = [T::c(1.0), a * c1, a2 * c2, a3 * c1, a2 * a2];
@@ -477,7 +477,7 @@ pub fn fuzzy_basis_equal_terms<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> 
     FuzzyTerms {
         w,
         inv,
-        up: T::not(d.lt(T::c(0.0))),
+        up: d.ge(T::c(0.0)),
     }
 }
 
