@@ -336,6 +336,10 @@ fn solve_mass(d: Dyn, c2: f32, b: array<f32, 2>) -> array<f32, 2> {
 
 // Twin: `Plant::friction`.
 fn friction(p: Plant, qdot: array<f32, 2>) -> array<f32, 2> {
+    // No Coulomb friction: its term is ±0 with the sign of q̇, and fv q̇ + (±0) = fv q̇.
+    if (!(abs(p.coulomb[0]) > 0.0) && !(abs(p.coulomb[1]) > 0.0)) {
+        return array<f32, 2>(p.viscous[0] * qdot[0], p.viscous[1] * qdot[1]);
+    }
     let vs2 = p.coulomb_vs * p.coulomb_vs;
     var f: array<f32, 2>;
     for (var i = 0u; i < 2u; i = i + 1u) {

@@ -387,6 +387,16 @@ impl<T: Real> Plant<T> {
     /// Twin: `fn friction` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn friction(&self, qdot: [T; 2]) -> [T; 2] {
+        // Without Coulomb friction in any lane its term is ±0 with the sign of q̇, and
+        // `fv q̇ + (±0)` is `fv q̇` to the bit: skipped (issue 16: a square root and a
+        // division per joint and stage, in every pack of a study that does not sample it).
+        let z = T::c(0.0);
+        if !T::any(T::or(
+            self.coulomb[0].abs().gt(z),
+            self.coulomb[1].abs().gt(z),
+        )) {
+            return [self.viscous[0] * qdot[0], self.viscous[1] * qdot[1]];
+        }
         let vs2 = self.coulomb_vs * self.coulomb_vs;
         let f = |i: usize| {
             let c = self.coulomb[i] * qdot[i] / qdot[i].mul_add(qdot[i], vs2).sqrt();
