@@ -122,9 +122,30 @@ fn pack16(xs: &[f32]) -> afsmc::real::f32x16 {
     afsmc::real::f32x16::from(<[f32; 16]>::try_from(xs).unwrap())
 }
 
+/// A lane function on a chunk of 16 values at both widths: f32x8 on the first half must give
+/// f32x16's bits. Returns the f32x16 results.
+fn at_both_widths(
+    chunk: &[f32],
+    wide16: impl Fn(afsmc::real::f32x16) -> afsmc::real::f32x16,
+    wide8: impl Fn(afsmc::real::f32x8) -> afsmc::real::f32x8,
+) -> [f32; 16] {
+    let v16 = wide16(pack16(chunk)).to_array();
+    let half: [f32; 8] = chunk[..8].try_into().unwrap();
+    let v8 = wide8(afsmc::real::f32x8::from(half)).to_array();
+    for l in 0..8 {
+        assert_eq!(
+            v8[l].to_bits(),
+            v16[l].to_bits(),
+            "f32x8 vs f32x16 at {}",
+            chunk[l]
+        );
+    }
+    v16
+}
+
 #[test]
 fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
-    use afsmc::real::{f32x16, f32x8};
+    use afsmc::real::f32x16;
     // Every f32 step of 2⁻¹² over [−130, 0], every half-integer neighbourhood (where the
     // rounding of r changes) and the edges: within 2 ulp of the f64 exp2 where the result is
     // normal, held at 2⁻¹²⁶ below −126 (never subnormal), exactly 1 at 0, NaN for NaN,
@@ -153,17 +174,8 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
     }
     let mut worst_ulp = 0.0f64;
     for chunk in xs.chunks(16) {
-        let lean = pack16(chunk).exp2_nonpos().to_array();
-        let half: [f32; 8] = chunk[..8].try_into().unwrap();
-        let narrow = f32x8::from(half).exp2_nonpos().to_array();
+        let lean = at_both_widths(chunk, |v| v.exp2_nonpos(), |v| v.exp2_nonpos());
         for (l, &x) in chunk.iter().enumerate() {
-            if l < 8 {
-                assert_eq!(
-                    narrow[l].to_bits(),
-                    lean[l].to_bits(),
-                    "f32x8 vs f32x16 at {x}"
-                );
-            }
             if x < -126.0 {
                 assert_eq!(lean[l], f32::MIN_POSITIVE, "exp2({x}) is held at 2^-126");
                 continue;
@@ -188,7 +200,7 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
 
 #[test]
 fn lane_exp_of_the_softmax_matches_wide_and_f64() {
-    use afsmc::real::{f32x16, f32x8};
+    use afsmc::real::f32x16;
     // Every f32 step of 2⁻¹⁰ over [−90, 0] and the edges: bit-identical to wide's full `exp`
     // where the result is normal, within 2 ulp of the f64 exp, 0 below −87, NaN for NaN.
     let mut xs: Vec<f32> = (0..=90 * 1024).map(|i| -(i as f32) / 1024.0).collect();
@@ -206,19 +218,9 @@ fn lane_exp_of_the_softmax_matches_wide_and_f64() {
     }
     let mut worst_ulp = 0.0f64;
     for chunk in xs.chunks(16) {
-        let v = pack16(chunk);
-        let lean = v.exp_nonpos().to_array();
-        let full = f32x16::exp(v).to_array();
-        let half: [f32; 8] = chunk[..8].try_into().unwrap();
-        let narrow = f32x8::from(half).exp_nonpos().to_array();
+        let lean = at_both_widths(chunk, |v| v.exp_nonpos(), |v| v.exp_nonpos());
+        let full = f32x16::exp(pack16(chunk)).to_array();
         for (l, &x) in chunk.iter().enumerate() {
-            if l < 8 {
-                assert_eq!(
-                    narrow[l].to_bits(),
-                    lean[l].to_bits(),
-                    "f32x8 vs f32x16 at {x}"
-                );
-            }
             if x < -87.0 {
                 assert_eq!(lean[l], 0.0, "exp({x})");
                 continue;
@@ -587,7 +589,7 @@ fn lane_max_min_are_the_scalar_selects() {
 
 #[test]
 fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
-    use afsmc::real::{f32x16, f32x8, Real};
+    use afsmc::real::{f32x16, Real};
     // The loads' sin(2π u) of a phase in turns (issue 16): every f32 step of 2⁻¹⁶ over
     // [0, 1) and of 2⁻¹² over [−1, 0), the quadrant boundaries and their neighbours: within
     // 2 ulp of 1 of the f64 sin(2π u) of the same f32 phase, f32x8 = f32x16 bit for bit, and
@@ -608,13 +610,8 @@ fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
     }
     let mut worst = 0.0f64;
     for chunk in us.chunks(16) {
-        let s = pack16(chunk).sin_turns().to_array();
-        let half: [f32; 8] = chunk[..8].try_into().unwrap();
-        let n = f32x8::from(half).sin_turns().to_array();
+        let s = at_both_widths(chunk, |v| v.sin_turns(), |v| v.sin_turns());
         for (l, &u) in chunk.iter().enumerate() {
-            if l < 8 {
-                assert_eq!(n[l].to_bits(), s[l].to_bits(), "f32x8 vs f32x16 at {u}");
-            }
             let exact = (std::f64::consts::TAU * u as f64).sin();
             worst = worst.max((s[l] as f64 - exact).abs() / f32::EPSILON as f64);
         }

@@ -31,15 +31,23 @@ fn clamp_sym<T: Real>(x: T, lim: T) -> T {
     x.max(-lim).min(lim)
 }
 
+/// Whether some lane of the pack has a torque limit: without one, [`saturate`] is the
+/// identity and [`saturated`] is 0, so the step skips both (the same bits, issue 16).
+#[inline(always)]
+pub fn limited<T: Real>(p: &Plant<T>) -> bool {
+    let z = T::c(0.0);
+    T::any(T::or(p.tau_max[0].gt(z), p.tau_max[1].gt(z)))
+}
+
 /// Torque saturation `|τ_i| ≤ τ_max,i` where a limit is set.
 ///
 /// Twin: `fn saturate` in `shaders/afsmc.wgsl`.
 #[inline(always)]
 pub fn saturate<T: Real>(p: &Plant<T>, tau: [T; 2]) -> [T; 2] {
     let z = T::c(0.0);
-    // Without a limit in any lane this is the identity: skipped (the same bits), which takes
-    // the clamps off the chain from the law to the acceleration (issue 16).
-    if !T::any(T::or(p.tau_max[0].gt(z), p.tau_max[1].gt(z))) {
+    // Without a limit in any lane this is the identity: skipped, which takes the clamps off
+    // the chain from the law to the acceleration.
+    if !limited(p) {
         return tau;
     }
     let s = |i: usize| T::select(p.tau_max[i].gt(z), clamp_sym(tau[i], p.tau_max[i]), tau[i]);

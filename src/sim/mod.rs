@@ -497,8 +497,9 @@ pub fn step<T: Real>(
 
     // Divergence: any non-finite component, or an error past the bounds. Non-finite by one
     // test (issue 16): `x · 0` is ±0 for finite `x` and NaN for ±∞ and NaN, so the sum of
-    // the 19 products is NaN exactly when some component is not finite (17 multiply-adds
-    // and one test instead of 19 tests and their conjunction; the same decision).
+    // the 17 products (τ and y) is NaN exactly when some component is not finite (a multiply,
+    // 16 multiply-adds and one test instead of 17 tests and their conjunction; the same
+    // decision).
     let mut nan = tau[1].mul_add(zero, tau[0] * zero);
     for v in y1.iter() {
         nan = v.mul_add(zero, nan);
@@ -546,9 +547,11 @@ pub fn step<T: Real>(
     let flush = (k + 1) % BLOCK == 0;
     // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
     // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
-    let z = T::c(0.0);
-    let limited = T::any(T::or(plant.tau_max[0].gt(z), plant.tau_max[1].gt(z)));
-    let nq = if limited { NQ } else { metrics::q::SAT1 };
+    let nq = if digital::limited(plant) {
+        NQ
+    } else {
+        metrics::q::SAT1
+    };
     let next = StepEnd {
         y: &y1,
         qv: &qv,
