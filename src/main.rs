@@ -359,7 +359,7 @@ fn cmd_run(
         None if shards.is_some() => bail!("--shards: only with --shard auto"),
         None => None,
         Some("auto") => Some(
-            afsmc::mc::shard::ShardId::from_env(shards, &|k| std::env::var(k).ok())
+            afsmc::run::plan::ShardId::from_env(shards, &|k| std::env::var(k).ok())
                 .map_err(anyhow::Error::msg)?,
         ),
         Some(_) if shards.is_some() => bail!("--shards: only with --shard auto"),
@@ -370,7 +370,7 @@ fn cmd_run(
         eprintln!("afsmc: warning: {w}");
     }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
-    let plan = afsmc::report::checkpoint::RunPlan {
+    let plan = afsmc::run::checkpoint::RunPlan {
         out: out.clone(),
         shard,
         resume,
@@ -378,9 +378,9 @@ fn cmd_run(
         step_check,
     };
     // Before any work: --out usable, no partial run in the way.
-    let staged = afsmc::report::checkpoint::prepare(&study, &plan)?;
+    let staged = afsmc::run::checkpoint::prepare(&study, &plan)?;
     let be = select_backend(b)?;
-    let partial = afsmc::report::checkpoint::partial_dir(&out)?;
+    let partial = afsmc::run::checkpoint::partial_dir(&out)?;
     let again: Vec<String> = std::env::args()
         .map(|a| shell_word(&a))
         .filter(|a| a != "--resume")
@@ -396,13 +396,13 @@ fn cmd_run(
         Some(s) => format!("{} shard {s} on {}", study.name, be.name()),
         None => format!("{} on {}", study.name, be.name()),
     };
-    let bar = afsmc::report::progress::Bar::new(quiet, &what);
+    let bar = afsmc::run::progress::Bar::new(quiet, &what);
     let log = |m: &str| {
         if !quiet {
             bar.println(&format!("afsmc: {m}"))
         }
     };
-    let done = afsmc::report::checkpoint::run_to_folder(
+    let done = afsmc::run::checkpoint::run_to_folder(
         &study,
         be.as_ref(),
         &plan,
@@ -458,7 +458,7 @@ fn cmd_merge(shards: &[PathBuf], out: &Path, quiet: bool) -> Result<()> {
             eprintln!("afsmc: {m}")
         }
     };
-    let (study, summary, what) = afsmc::report::checkpoint::merge(shards, out, &log)
+    let (study, summary, what) = afsmc::run::checkpoint::merge(shards, out, &log)
         .with_context(|| format!("merge into {}", out.display()))?;
     if !quiet {
         println!("merged {what}");
@@ -512,12 +512,10 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
     let ts = afsmc::tune::TuneStudy::from_file(path).map_err(anyhow::Error::msg)?;
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("tune-{}", ts.study.name)));
     // Before the backend starts (tune checks again and stages the folder).
-    afsmc::report::outdir::check_out(&out)?;
+    afsmc::run::outdir::check_out(&out)?;
     let be = select_backend(b)?;
-    let bar = afsmc::report::progress::Bar::new(
-        quiet,
-        &format!("tune {} on {}", ts.study.name, be.name()),
-    );
+    let bar =
+        afsmc::run::progress::Bar::new(quiet, &format!("tune {} on {}", ts.study.name, be.name()));
     let log = |m: &str| {
         if !quiet {
             bar.println(m)
@@ -624,7 +622,7 @@ fn cmd_bench(
         println!("{}", afsmc::bench::table(&recs));
     }
     if let Some(stem) = plot {
-        afsmc::report::plot::save(&afsmc::bench::scaling_figure(&recs), stem)?;
+        afsmc::render::plot::save(&afsmc::bench::scaling_figure(&recs), stem)?;
         eprintln!("afsmc: wrote {}.png and .svg", stem.display());
     }
     Ok(())

@@ -225,7 +225,7 @@ fn the_first_diverged_plants_are_replayed_up_to_their_divergence() {
 fn worst_replay_in_summary_json_carries_labels_and_divergence() {
     let (study, run, sum) = run(DIVERGING);
     let rp = replay_worst(&study, &run, &sum).unwrap();
-    let prov = afsmc::report::provenance::Provenance::collect(&run.backend);
+    let prov = afsmc::results::provenance::Provenance::collect(&run.backend);
     let text =
         afsmc::report::study::summary_json(&study.resolved_toml(), &sum, &rp, &prov).unwrap();
     let js: serde_json::Value = serde_json::from_str(&text).unwrap();

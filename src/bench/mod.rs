@@ -311,8 +311,8 @@ pub fn table(recs: &[BenchRecord]) -> String {
 }
 
 /// plant-steps/s against N, one line per backend (x axis: log10 N).
-pub fn scaling_figure(recs: &[BenchRecord]) -> crate::report::plot::Figure {
-    use crate::report::plot::{Figure, Panel, Series, Style};
+pub fn scaling_figure(recs: &[BenchRecord]) -> crate::render::plot::Figure {
+    use crate::render::plot::{Figure, Panel, Series, Style};
     let mut names: Vec<String> = Vec::new();
     for r in recs {
         if !names.contains(&r.backend) {

@@ -12,11 +12,12 @@ pub mod step_check;
 use crate::model::PlantSpec;
 use crate::sim::{Backend, Metrics, SimError};
 use crate::stats::{self, Correlation, PairedDiff, Proportion, Summary};
+use crate::study::sample::{sample_row, Method};
 use crate::study::{Study, PARAMS};
 use serde::Serialize;
+use std::ops::Range;
 use std::sync::Arc;
 
-pub mod shard;
 // issue 14: Sobol indices of a [sensitivity] study.
 pub mod sobol;
 // issue 15: subset simulation of rare failures (`[[spec]] estimate = "subset"`).
@@ -48,7 +49,7 @@ pub fn run_study(
 
 /// Run samples `range` of a study of `n` samples (a shard, or a checkpoint chunk) under
 /// every controller on `backend`. The rows are those of the whole `n`-sample design (see
-/// [`shard::rows_in`]), so the records equal the same rows of [`run_study`]`(n)`.
+/// [`rows_in`]), so the records equal the same rows of [`run_study`]`(n)`.
 /// `StudyRun` indices are relative to `range.start`.
 pub fn run_range(
     study: &Study,
@@ -68,7 +69,7 @@ pub fn run_range(
         }
     }
     let first = range.start;
-    let rows = shard::rows_in(study, n, range);
+    let rows = rows_in(study, n, range);
     // Sample ids are global (first + i), so keyed noise does not depend on the split.
     let plants: Vec<PlantSpec> = rows
         .iter()
@@ -100,6 +101,22 @@ pub fn run_range(
         backend: backend.name(),
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// The rows `range` of the study's `n`-sample design (see the module docs).
+pub fn rows_in(study: &Study, n: usize, range: Range<usize>) -> Vec<Vec<f64>> {
+    match study.method {
+        Method::Random => range
+            .map(|i| sample_row(&study.dists, i, study.seed))
+            .collect(),
+        // Every other design is a function of (seed, n) as a whole.
+        _ => {
+            let mut all = study.sample_matrix(n);
+            all.truncate(range.end);
+            all.drain(..range.start);
+            all
+        }
+    }
 }
 
 /// Statistics of one metric under one controller.

@@ -13,12 +13,12 @@
 //! Nothing here is tuned toward the paper: every number in the report comes from the runs,
 //! and the paper's Table 3 is only printed beside ours.
 
-use super::atomic::write_atomic_str;
-use super::doc::{kv_table, render_html, render_md, Block, FigOut};
-use super::outdir::Staged;
-use super::plot::{self, Figure, Panel, Series, Style};
+use crate::atomic::write_atomic_str;
 use crate::control::{fuzzy_basis, ControllerKind, GainSpec, NSETS};
 use crate::model::Gravity;
+use crate::render::doc::{kv_table, render_html, render_md, Block, FigOut};
+use crate::render::plot::{self, Figure, Panel, Series, Style};
+use crate::run::outdir::Staged;
 use crate::sim::stability::StepCheck;
 use crate::sim::{run_single, Metrics, Mode, TracePoint};
 use crate::study::{NamedController, Study};
@@ -1554,7 +1554,8 @@ pub fn reproduce(study: &Study, out: &Path, control_rate_hz: f64) -> anyhow::Res
     );
 
     let digital = digital_section(study, &ctrls, &fig_dir)?;
-    let provenance = crate::report::provenance::Provenance::collect("CPU, f64 (single-plant runs)");
+    let provenance =
+        crate::results::provenance::Provenance::collect("CPU, f64 (single-plant runs)");
     doc.extend(digital.blocks);
     h2(&mut doc, "Provenance", "provenance");
     doc.push(kv_table(provenance.rows()));
@@ -2075,12 +2076,12 @@ mod tests {
             !dir.join("figures").join("stale.svg").exists(),
             "stale figure kept"
         );
-        let staging = crate::report::outdir::sibling(&dir, ".", ".staging").unwrap();
+        let staging = crate::run::outdir::sibling(&dir, ".", ".staging").unwrap();
         assert!(!staging.exists(), "staging folder left behind");
         // report.html from the same document: every table cell, every figure inline, no
         // external reference (the check every command's report gets).
         let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
-        let c = crate::report::doc::check::report_problems(&md, &html);
+        let c = crate::render::doc::check::report_problems(&md, &html);
         assert!(c.problems.is_empty(), "{:#?}", c.problems);
         assert!(c.cells > 150, "only {} cells checked", c.cells);
         assert_eq!(c.figures, FIGURE_STEMS.len() + 1);

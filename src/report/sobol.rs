@@ -5,9 +5,9 @@
 //! tables, figure references) and [`figures`] the figures they refer to; the study report
 //! maps both onto its own document model.
 
-use super::plot::{Figure, Panel, Series, Style};
-pub use super::section::Piece;
 use crate::mc::sobol::{ControllerSobol, SobolSummary};
+pub use crate::render::doc::Piece;
+use crate::render::plot::{Figure, Panel, Series, Style};
 use crate::stats::sobol::{Interval, SobolIndices};
 
 /// A figure of the section.

@@ -20,12 +20,12 @@
 //! Units in the reports: task-space errors in mm and mm/s, joint errors in mrad and
 //! mrad/s, torques in N·m, torque variation in N·m/s (the JSON and CSV keep SI units).
 
+use crate::atomic::write_atomic_str;
 use crate::mc::{self, ControllerSummary, StudyRun, StudySummary, KEY_METRICS};
-use crate::report::atomic::write_atomic_str;
 // The document model and its two renderers (shared with reproduce and tune).
-use crate::report::doc::{push_pieces, render_html, render_md, Block, FigOut};
-use crate::report::plot::{self, Figure, Panel, Series, Style};
-use crate::report::provenance::Provenance;
+use crate::render::doc::{push_pieces, render_html, render_md, Block, FigOut};
+use crate::render::plot::{self, Figure, Panel, Series, Style};
+use crate::results::provenance::Provenance;
 use crate::sim::diverge::Divergence;
 use crate::sim::{run_single, Mode, TracePoint};
 use crate::study::{Study, PARAMS};
@@ -1948,7 +1948,7 @@ pub fn write_all(
     {
         // Streamed: at 10⁶ samples the text is about 1 GB (issue 12).
         let p = out.join("samples.csv");
-        crate::report::atomic::write_atomic_with(&p, &mut |w| mc::write_samples_csv(study, run, w))
+        crate::atomic::write_atomic_with(&p, &mut |w| mc::write_samples_csv(study, run, w))
             .with_context(|| format!("writing {}", p.display()))?;
         log(&format!("wrote {}", p.display()));
     }
@@ -1999,7 +1999,7 @@ pub fn write_all(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::doc::inline_svg;
+    use crate::render::doc::inline_svg;
     use crate::sim::cpu::{CpuBackend, Precision};
 
     const TWO: &str = r#"
@@ -2468,7 +2468,7 @@ max = 1000.0
         let html = std::fs::read_to_string(out.join("report.html")).unwrap();
         // The check every command's report gets (report::doc::check): every table cell
         // in the html, tables in scrolling wrappers, self-contained, every figure inline.
-        let c = crate::report::doc::check::report_problems(&md, &html);
+        let c = crate::render::doc::check::report_problems(&md, &html);
         assert!(c.problems.is_empty(), "{:#?}", c.problems);
         assert!(c.cells > 100, "only {} cells checked", c.cells);
         // The significance stars of the sensitivity table are among them.

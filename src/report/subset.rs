@@ -4,8 +4,8 @@
 //!
 //! Every number comes from the [`SubsetResult`] (`summary.json` → `summary.subset`).
 
-pub use super::section::Piece;
 use crate::mc::subset::SubsetResult;
+pub use crate::render::doc::Piece;
 use crate::stats::subset::TARGET_ACCEPTANCE;
 
 fn g(x: f64) -> String {

@@ -5,9 +5,9 @@
 //! or from the f64 replay (`worst_replay[].worst[]`: its `labels` and `divergence`), and
 //! the median plant's parameters from the study's distributions.
 
-pub use super::section::Piece;
 use super::study::{mval_u, num, param_unit, pass_when, threshold, CaseReplay, ControllerReplay};
 use crate::mc::{ControllerSummary, ReplayPick, DIVERGED_LABEL};
+pub use crate::render::doc::Piece;
 use crate::sim::diverge::{Divergence, ERROR, RATE};
 use crate::study::{Study, PARAMS};
 

@@ -127,7 +127,7 @@ pub struct TuneResult {
     #[serde(skip)]
     pub validation_plants: Vec<PlantSpec>,
     /// Which afsmc, when, on which backend, from which command line.
-    pub provenance: crate::report::provenance::Provenance,
+    pub provenance: crate::results::provenance::Provenance,
 }
 
 impl TuneResult {
@@ -398,7 +398,7 @@ pub fn tune(
     let t0 = std::time::Instant::now();
     // Before any work: `out` can take the report; the folder is built beside it and swapped
     // in as one set at the end (report/outdir.rs), as `run` does.
-    let staged = crate::report::outdir::Staged::begin(out)?;
+    let staged = crate::run::outdir::Staged::begin(out)?;
     let s = &study.study;
     let t = &study.tune;
     let plants = plants_of(s, s.samples, s.seed)?;
@@ -470,7 +470,7 @@ pub fn tune(
         schema: TUNE_SCHEMA,
         study: s.name.clone(),
         backend: backend.name(),
-        provenance: crate::report::provenance::Provenance::collect(&backend.name()),
+        provenance: crate::results::provenance::Provenance::collect(&backend.name()),
         seconds: t0.elapsed().as_secs_f64(),
         plants: plants.len(),
         seed: s.seed,

@@ -5,9 +5,9 @@
 
 use super::spec::TuneStudy;
 use super::{Candidate, TuneResult, ValidationSide};
-use crate::report::atomic::write_atomic_str;
-use crate::report::doc::{kv_table, render_html, render_md, Block, FigOut};
-use crate::report::plot::{self, Figure, Panel, Series, Style};
+use crate::atomic::write_atomic_str;
+use crate::render::doc::{kv_table, render_html, render_md, Block, FigOut};
+use crate::render::plot::{self, Figure, Panel, Series, Style};
 use crate::study::Study;
 use anyhow::Context;
 use std::collections::HashMap;

@@ -98,9 +98,9 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     let out = temp_out("a-only");
     // Every figure it writes, every axis: three labelled ticks, titles and labels that fit.
     let (r, ticks) =
-        crate::report::plot::tick_record(|| tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap());
+        crate::render::plot::tick_record(|| tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap());
     assert_eq!(ticks.len(), 2 * 2, "two panels, rendered to svg and png");
-    let problems = crate::report::plot::tick_problems(&ticks);
+    let problems = crate::render::plot::tick_problems(&ticks);
     assert!(problems.is_empty(), "{problems:#?}");
     // The tracking axis is in mm, like the tables: its label says so and its ticks are of the
     // size of the evaluated tracking values × 10³.
@@ -185,7 +185,7 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     assert!(!html.contains("<img"), "self-contained");
     // The check every command's report gets (report::doc::check): both files from one
     // document, every table cell in the html, the figure inline, no external reference.
-    let c = crate::report::doc::check::report_problems(&md, &html);
+    let c = crate::render::doc::check::report_problems(&md, &html);
     assert!(c.problems.is_empty(), "{:#?}", c.problems);
     assert!(c.cells > 50, "only {} cells checked", c.cells);
     assert_eq!(c.figures, 1);

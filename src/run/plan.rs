@@ -7,7 +7,6 @@
 //! `(seed, N)`) rebuilds the whole `N`-row design and keeps the shard's rows. So a shard's
 //! records equal the same rows of an unsharded run on the same backend and precision.
 
-use crate::study::sample::{sample_row, Method};
 use crate::study::Study;
 use std::ops::Range;
 
@@ -118,22 +117,6 @@ impl ShardId {
     }
 }
 
-/// The rows `range` of the study's `n`-sample design (see the module docs).
-pub fn rows_in(study: &Study, n: usize, range: Range<usize>) -> Vec<Vec<f64>> {
-    match study.method {
-        Method::Random => range
-            .map(|i| sample_row(&study.dists, i, study.seed))
-            .collect(),
-        // Every other design is a function of (seed, n) as a whole.
-        _ => {
-            let mut all = study.sample_matrix(n);
-            all.truncate(range.end);
-            all.drain(..range.start);
-            all
-        }
-    }
-}
-
 /// The study's fingerprint: FNV-1a (64 bit) of its resolved TOML (every default filled in,
 /// seed and sample count included), as `fnv1a64:` + 16 hex digits. It tells shards of
 /// different studies apart; it is not a cryptographic hash.
@@ -176,6 +159,7 @@ pub fn chunks(study: &Study, range: Range<usize>, per: Option<usize>) -> Vec<Ran
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mc::rows_in;
     use std::collections::HashMap;
 
     #[test]

@@ -35,7 +35,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::atomic::write_atomic;
+use crate::atomic::write_atomic;
 
 /// The family name the bundled font is registered under.
 pub const FONT_FAMILY: &str = "sans-serif";

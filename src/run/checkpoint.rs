@@ -1,7 +1,7 @@
 //! `afsmc run` (whole study or one `--shard`) and `afsmc merge` into an output folder that is
 //! always one consistent set ([`outdir::Staged`]), with checkpoints for `--resume`.
 //!
-//! A run splits its sample range into chunks ([`crate::mc::shard::chunks`]); each finished
+//! A run splits its sample range into chunks ([`crate::run::plan::chunks`]); each finished
 //! chunk is written as a shard folder `chunk-A-B` into the sibling `NAME.partial/`. At the
 //! end the chunks are read back and joined by the same code as `afsmc merge`
 //! ([`shard::combine`]), the outputs are written into the staging folder by the one report
@@ -11,10 +11,11 @@
 //! (every plant is simulated on its own), the result is the same run. A run of one chunk
 //! writes no checkpoint (nothing would follow it) and keeps its records in memory.
 
-use crate::mc::shard::{chunks, fingerprint, ShardId};
 use crate::mc::{self, StudySummary};
-use crate::report::outdir::{self, Staged};
-use crate::report::{shard, study as report};
+use crate::report::study as report;
+use crate::run::outdir::{self, Staged};
+use crate::run::plan::{chunks, fingerprint, ShardId};
+use crate::run::shard;
 use crate::sim::Backend;
 use crate::study::Study;
 use anyhow::{bail, Context, Result};
@@ -28,7 +29,7 @@ pub struct RunPlan {
     pub shard: Option<ShardId>,
     /// Continue the checkpoints in `OUT.partial/`.
     pub resume: bool,
-    /// Samples per checkpoint chunk (`None`: [`crate::mc::shard::CHUNK_PLANT_STEPS`]).
+    /// Samples per checkpoint chunk (`None`: [`crate::run::plan::CHUNK_PLANT_STEPS`]).
     pub chunk: Option<usize>,
     /// Samples of the step-size self-check of a whole run (0 skips it; the report says so).
     pub step_check: usize,

@@ -15,10 +15,10 @@
 //! them gives back the exact f64s of the run; the merged run is bit for bit the unsharded
 //! one, and the one report writer ([`crate::report::study::write_all`]) gives the same files.
 
+use crate::atomic::write_atomic_str;
 use crate::control::NSETS;
-use crate::mc::shard::{fingerprint, fnv1a64, ShardId};
 use crate::mc::{self, StudyRun};
-use crate::report::atomic::write_atomic_str;
+use crate::run::plan::{fingerprint, fnv1a64, ShardId};
 use crate::sim::metrics::{Metrics, METRIC_NAMES};
 use crate::study::{Study, PARAMS};
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,15 @@
+//! A command's job end to end: the plan of a run (shards, checkpoint chunks, the study's
+//! fingerprint), the run into an output folder with checkpoints and `--resume`, shard
+//! folders and `merge`, the output folder swapped in as one consistent set, and progress.
+//!
+//! - [`plan`]: which slice of the sample range a shard runs, checkpoint chunks, fingerprint.
+//! - [`checkpoint`]: `afsmc run` (whole study or one `--shard`) and `afsmc merge`.
+//! - [`shard`]: writing and reading shard folders, joining them.
+//! - [`outdir`]: the output folder, staged and swapped in whole.
+//! - [`progress`]: the progress bar the CLI draws.
+
+pub mod checkpoint;
+pub mod outdir;
+pub mod plan;
+pub mod progress;
+pub mod shard;
