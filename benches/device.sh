@@ -4,7 +4,7 @@
 # About 8 min of device time at most (each step has its own timeout), in this order:
 #   1. adapters seen; every test binary with GPU checks (.devbin/tests/*) with
 #      AFSMC_REQUIRE_GPU=1 (a missing adapter fails them);
-#   2. the long-dispatch check of issue 16: one 5000-step dispatch against CPU-f32 and against
+#   2. the long-dispatch check: one 5000-step dispatch against CPU-f32 and against
 #      chunks (tests long_dispatch_*, truncated_dispatch_*, chunking_and_split_invariance);
 #   3. the kernel against the SIMD CPU path of the same machine, N = 10^3..10^6;
 #   4. the workgroup sweep (gpu@32..gpu@256);
@@ -53,7 +53,7 @@ jstep() {
     AFSMC_REQUIRE_GPU=1 step "tests/$(basename "$t").rs (AFSMC_REQUIRE_GPU=1)" "$TT" \
       "$t" --test-threads 4
   done
-  AFSMC_REQUIRE_GPU=1 step "long dispatch (issue 16)" 60 .devbin/tests/parity --nocapture \
+  AFSMC_REQUIRE_GPU=1 step "long dispatch" 60 .devbin/tests/parity --nocapture \
     --test-threads 1 long_dispatch truncated_dispatch chunking_and_split
   jstep "$OUT/bench.json" "bench gpu vs cpu-simd" 200 "$afsmc" bench --json \
     --plants "$N" --steps "$STEPS" --backends gpu,cpu-simd --repeat "$REP"

@@ -8,7 +8,7 @@
 #
 #   benches/trace_step.sh [BINARY] [DEPTH]     (default target/release/afsmc, depth 2)
 #
-# Needs gdb, objdump, addr2line, python3. Issue 16 used it to find where a step's ~2 700
+# Needs gdb, objdump, addr2line, python3. It found where a step's ~2 700
 # instructions go; numbers are in BENCHMARKS.md ("Fourth round").
 set -euo pipefail
 BIN=$(readlink -f "${1:-target/release/afsmc}")

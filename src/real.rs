@@ -33,12 +33,12 @@ pub trait Real:
     /// `(sin x, cos x)` from one range reduction (a SIMD `sin` alone costs the same as both).
     fn sin_cos(self) -> (Self, Self);
     /// [`Real::sin_cos`] for angles that are usually small (errors, half errors): the same
-    /// bits. SIMD lanes (issue 16): when every lane has `|x| < π/4` (where the quadrant is 0
+    /// bits. SIMD lanes: when every lane has `|x| < π/4` (where the quadrant is 0
     /// and the reduction leaves `x` unchanged), the polynomials alone; otherwise `sin_cos`.
     fn sin_cos_small(self) -> (Self, Self);
     /// `sin(2π u)` for a phase `u` in turns (the loads' `fract`-reduced phases, `0 ≤ u < 1`).
-    /// Plain floats: `sin(2π·u)`, the expression it replaces (the same bits). SIMD lanes
-    /// (issue 16): the quadrant `q = round(4u)` and `u − q/4` (exact) are taken in turns, so
+    /// Plain floats: `sin(2π·u)`, the expression it replaces (the same bits). SIMD lanes:
+    /// the quadrant `q = round(4u)` and `u − q/4` (exact) are taken in turns, so
     /// the reduction is one multiply by 2π of a number in [−⅛, ⅛] instead of `sin`'s
     /// three-part reduction of `2π·u` in radians; then `sin_cos`'s polynomials. Twin: WGSL's
     /// `sin(TAU * u)`.
@@ -49,7 +49,7 @@ pub trait Real:
     /// without its overflow and subnormal branches, which cannot be taken here (results
     /// below 2⁻¹²⁶, `x < −87`, are 0; NaN stays NaN). Twin: WGSL's `exp`.
     fn exp_nonpos(self) -> Self;
-    /// `2^max(x, −126)` for `x ≤ 0` (the factorized fuzzy basis, issue 16): below 2⁻¹²⁶ the
+    /// `2^max(x, −126)` for `x ≤ 0` (the factorized fuzzy basis): below 2⁻¹²⁶ the
     /// result stays at 2⁻¹²⁶, the smallest normal f32, instead of going subnormal (a
     /// micro-code assist per lane on x86) or to 0; NaN stays NaN. Plain floats: the library
     /// `exp2` of the clamped argument. SIMD lanes: `2^r · 2^g` with `r = round(x)`,
@@ -59,7 +59,7 @@ pub trait Real:
     fn exp2_nonpos(self) -> Self;
     fn sqrt(self) -> Self;
     /// `self · a + b` rounded once (a fused multiply-add: `vfmadd` on x86 with FMA, WGSL's
-    /// `fma` in the kernel). The step writes its multiply-adds with it (issue 16): one
+    /// `fma` in the kernel). The step writes its multiply-adds with it: one
     /// operation instead of two on the vector ports, and one rounding in every backend alike.
     fn mul_add(self, a: Self, b: Self) -> Self;
     fn abs(self) -> Self;
@@ -294,7 +294,7 @@ macro_rules! impl_real_lanes {
             /// `wide`'s `sin_cos` (Agner Fog's VCL: quadrant `y = round(|x|·2/π)`, a three-part
             /// Cody–Waite reduction, degree-7/8 polynomials on [−π/4, π/4]) in the same
             /// operations and order, so it gives the same bits wherever `|x|·2/π < 2²²`
-            /// (`|x| < 6.5·10⁶` rad; tested). Two things are leaner (issue 16: 14 of the 22
+            /// (`|x| < 6.5·10⁶` rad; tested). Two things are leaner (14 of the 22
             /// special functions of an afsmc step are these): the quadrant comes from the bits of
             /// the magic-number sum `|x|·2/π + 1.5·2²³` instead of a rounding instruction plus
             /// a guarded float-to-int conversion, and `wide`'s branches for `|x| ≥ 2²⁵` and
@@ -436,7 +436,7 @@ macro_rules! impl_real_lanes {
             }
             /// `select(self > o, self, o)` in one instruction: x86's `maxps` is defined as
             /// exactly that (`o` when either is NaN or both are zeros), and `wide`'s
-            /// `fast_max` is `maxps` (issue 16: one vector op instead of a compare and a blend).
+            /// `fast_max` is `maxps` (one vector op instead of a compare and a blend).
             #[inline(always)]
             fn max(self, o: Self) -> Self {
                 self.fast_max(o)

@@ -1,4 +1,4 @@
-//! What `afsmc bench --effects` turns on (issue 11): the cost of the digital implementation
+//! What `afsmc bench --effects` turns on: the cost of the digital implementation
 //! against the ideal sampled loop, on the same plants in the same run.
 
 use crate::control::ControllerKind;

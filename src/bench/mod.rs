@@ -39,7 +39,7 @@ pub struct BenchRecord {
     /// GPU only: invocations per workgroup.
     pub workgroup_size: Option<u32>,
     pub threads: usize,
-    // ---- issue 16
+    // ---- The GPU dispatch
     /// GPU only: steps asked per dispatch (`gpu:C`; the default otherwise) and dispatches
     /// issued (after the host's caps, see `sim::gpu::guard`).
     pub chunk_steps: Option<u32>,
@@ -85,7 +85,7 @@ fn is_gpu(b: &str) -> bool {
     b == "gpu" || b.starts_with("gpu@") || b.starts_with("gpu:")
 }
 
-/// The workgroup size and steps per dispatch a `gpu[@N][:C]` entry names (issue 16: `:C`).
+/// The workgroup size and steps per dispatch a `gpu[@N][:C]` entry names (`:C`).
 fn gpu_entry(b: &str) -> anyhow::Result<(u32, u32)> {
     let rest = b.strip_prefix("gpu").unwrap_or(b);
     let (wg, chunk) = match rest.split_once(':') {

@@ -279,7 +279,7 @@ pub struct Gains<T> {
     pub gamma: T,
     pub eps: T,
     pub mu0: T,
-    // --- Equally spaced sets (issue 16): the constants of [`fuzzy_basis_equal`], set by
+    // --- Equally spaced sets: the constants of [`fuzzy_basis_equal`], set by
     // [`GainSpec::to`]. Twin: the same block at the end of `struct Gains` in the shader.
     /// 1: the law uses [`fuzzy_basis_equal`]; 0: the general [`fuzzy_basis`].
     pub fz_fast: T,
@@ -334,7 +334,7 @@ pub fn fuzzy_basis<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> [T; NSE
     fuzzy_basis_terms(s, centres, inv_sigma).xi()
 }
 
-/// The weights of a firing strength as the law uses them (issue 16): unnormalized weights
+/// The weights of a firing strength as the law uses them: unnormalized weights
 /// `w` in an order `j` of the sets, their normalizer `inv = 1/Σ w`, and per lane `up`: `w_j`
 /// is set `4 − j` (counted from PM down) where set, set `j` (from NM up) elsewhere. The law
 /// puts the weights in set order once ([`FuzzyTerms::weights`]) and takes both
@@ -467,7 +467,7 @@ pub fn fuzzy_basis_equal<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> [T; NS
 pub fn fuzzy_basis_equal_terms<T: Real>(s: T, mid: T, rate: T, c1: T, c2: T) -> FuzzyTerms<T> {
     let d = s - mid;
     // `rate` is in log₂ units (`2h/σ² · log₂e`): the lanes' exp2 needs no multiply by log₂e
-    // and one range-reduction constant fewer than an exp (issue 16).
+    // and one range-reduction constant fewer than an exp.
     let a = (-(rate * d.abs())).exp2_nonpos();
     let ah = T::select(a.ge(T::c(FZ_FLUSH)), a, T::c(0.0));
     let a2 = ah * ah;
@@ -561,7 +561,7 @@ pub fn control_law<T: Real>(
             }
             if kind == ControllerKind::Afsmc {
                 // ρ = max(1, ‖e‖, ‖e‖²) = max(1, ‖e‖²): ‖e‖² ≥ ‖e‖ exactly when ‖e‖ ≥ 1, so
-                // the norm itself (a square root) is never needed (issue 16).
+                // the norm itself (a square root) is never needed.
                 let rho = T::c(1.0).max(e[0].mul_add(e[0], e[1] * e[1]));
                 let sn = s[0].mul_add(s[0], s[1] * s[1]).sqrt();
                 let beta = rho * ad.mu;

@@ -335,7 +335,7 @@ pub struct Plant<T> {
     /// Initial error `e(0) = q(0) − q_d(0)`, rad, and `ė(0)`, rad/s.
     pub e0: [T; 2],
     pub ed0: [T; 2],
-    // --- The digital implementation (issue 11): actuator and sensor, see `digital` and
+    // --- The digital implementation: actuator and sensor, see `digital` and
     // `sim::digital`. Each 0 is "off" (and then the step is bit-identical to no stage).
     /// Torque saturation per joint, N·m (0: none).
     pub tau_max: [T; 2],
@@ -360,7 +360,7 @@ pub struct Plant<T> {
     pub delay: T,
     /// The noise key's 16-bit halves `[lo, hi]` (exact in f32).
     pub noise_key: [T; 2],
-    // ---- Loads (issue 13, `loads.rs`); twin: the same block in `struct Plant` of the shader.
+    // ---- Loads (`loads.rs`); twin: the same block in `struct Plant` of the shader.
     /// Constant torque per joint, N·m.
     pub bias: [T; 2],
     /// Torque per joint from `step_time` on, N·m.
@@ -388,7 +388,7 @@ impl<T: Real> Plant<T> {
     #[inline(always)]
     pub fn friction(&self, qdot: [T; 2]) -> [T; 2] {
         // Without Coulomb friction in any lane its term is ±0 with the sign of q̇, and
-        // `fv q̇ + (±0)` is `fv q̇` to the bit: skipped (issue 16: a square root and a
+        // `fv q̇ + (±0)` is `fv q̇` to the bit: skipped (a square root and a
         // division per joint and stage, in every pack of a study that does not sample it).
         let z = T::c(0.0);
         if !T::any(T::or(
@@ -461,9 +461,9 @@ pub struct PlantSpec {
     pub dist_phase: [f64; 2],
     pub e0: [f64; 2],
     pub ed0: [f64; 2],
-    // --- The digital implementation (issue 11).
+    // --- The digital implementation.
     pub digital: digital::DigitalSpec,
-    /// Bias, step load, carried payload, multi-tone load (issue 13).
+    /// Bias, step load, carried payload, multi-tone load.
     pub loads: Loads,
 }
 

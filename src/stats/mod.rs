@@ -42,9 +42,9 @@ mod descriptive;
 mod paired;
 mod proportion;
 mod rank;
-// issue 14: Sobol indices and their bootstrap intervals.
+// Sobol indices and their bootstrap intervals.
 pub mod sobol;
-// issue 15: subset simulation (rare failure probabilities).
+// Subset simulation (rare failure probabilities).
 pub mod subset;
 
 pub use circular::circular_linear;
