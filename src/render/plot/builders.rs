@@ -1,0 +1,120 @@
+//! Builders of the common panels of a robustness study: histogram, empirical CDF, scatter
+//! and tornado.
+
+use super::model::{Panel, Series, Style, VALUE_LIMIT};
+
+/// Finite values of `values` (non-finite ones are dropped).
+fn finite(values: &[f64]) -> Vec<f64> {
+    values
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite() && v.abs() <= VALUE_LIMIT)
+        .collect()
+}
+
+/// A histogram of the finite `values` in `bins` equal bins (at least one) over their range,
+/// with an optional labelled vertical line (a specification limit). The y axis is "count".
+pub fn histogram_panel(
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    bins: usize,
+    spec_line: Option<(f64, String)>,
+) -> Panel {
+    let vals = finite(values);
+    let mut panel = Panel::new(title, x_label, "count");
+    panel.vlines.extend(spec_line);
+    if vals.is_empty() {
+        return panel;
+    }
+    let bins = bins.max(1);
+    let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if hi - lo > 1e-12 * (lo.abs() + hi.abs()) && hi > lo {
+        (lo, hi)
+    } else {
+        let half = if lo == 0.0 { 0.5 } else { lo.abs() * 0.05 };
+        (lo - half, lo + half)
+    };
+    let width = (hi - lo) / bins as f64;
+    let mut counts = vec![0.0f64; bins];
+    for v in &vals {
+        let i = (((v - lo) / width).floor().max(0.0) as usize).min(bins - 1);
+        counts[i] += 1.0;
+    }
+    let centres = (0..bins).map(|i| lo + (i as f64 + 0.5) * width).collect();
+    panel
+        .series
+        .push(Series::new("", centres, counts, Style::Bars { width }));
+    panel
+}
+
+/// The empirical CDF of the finite `values` (a step line from 0 to 1; y axis "fraction ≤ x"),
+/// with an optional labelled vertical line.
+pub fn ecdf_panel(
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    spec_line: Option<(f64, String)>,
+) -> Panel {
+    let mut vals = finite(values);
+    vals.sort_by(f64::total_cmp);
+    let mut panel = Panel::new(title, x_label, "fraction ≤ x");
+    panel.vlines.extend(spec_line);
+    if vals.is_empty() {
+        return panel;
+    }
+    let n = vals.len() as f64;
+    let mut xs = Vec::with_capacity(vals.len() + 1);
+    let mut ys = Vec::with_capacity(vals.len() + 1);
+    xs.push(vals[0]);
+    ys.push(0.0);
+    for (i, v) in vals.iter().enumerate() {
+        xs.push(*v);
+        ys.push((i + 1) as f64 / n);
+    }
+    panel.series.push(Series::new("", xs, ys, Style::Step));
+    panel
+}
+
+/// A scatter plot of `(xs[i], ys[i])`.
+pub fn scatter_panel(title: &str, x_label: &str, y_label: &str, xs: &[f64], ys: &[f64]) -> Panel {
+    let mut panel = Panel::new(title, x_label, y_label);
+    panel
+        .series
+        .push(Series::new("", xs.to_vec(), ys.to_vec(), Style::Points));
+    panel
+}
+
+/// A tornado chart of sensitivities (e.g. Spearman rank correlations, in [-1, 1]): one
+/// horizontal bar per `(name, value)`, the largest |value| at the top, names on the y axis.
+/// The x axis spans [-1, 1] (light dashed lines mark ±1). Non-finite values keep their row
+/// with the name suffixed " (n/a)" and no bar, at the bottom.
+pub fn tornado_panel(title: &str, bars: &[(String, f64)]) -> Panel {
+    let mut sorted: Vec<(String, f64)> = bars.to_vec();
+    sorted.sort_by(|a, b| {
+        let ka = if a.1.is_finite() { a.1.abs() } else { -1.0 };
+        let kb = if b.1.is_finite() { b.1.abs() } else { -1.0 };
+        kb.total_cmp(&ka)
+    });
+    let n = sorted.len();
+    let mut panel = Panel::new(title, "rank correlation", "");
+    let mut xs = Vec::with_capacity(n);
+    let mut ys = Vec::with_capacity(n);
+    let mut labels = Vec::with_capacity(n);
+    for (i, (name, v)) in sorted.into_iter().enumerate() {
+        ys.push((n - 1 - i) as f64);
+        if v.is_finite() {
+            xs.push(v);
+            labels.push(name);
+        } else {
+            xs.push(f64::NAN);
+            labels.push(format!("{name} (n/a)"));
+        }
+    }
+    panel
+        .series
+        .push(Series::new("", xs, ys, Style::HBars { labels }));
+    panel.vlines = vec![(-1.0, String::new()), (1.0, String::new())];
+    panel
+}

@@ -1,0 +1,142 @@
+//! Series reduced to what gets drawn: valid points only, lines split where points are
+//! invalid, steps turned into staircases, bar widths settled.
+
+use plotters::prelude::RGBColor;
+
+use super::model::{Series, Style, VALUE_LIMIT};
+use super::theme::PALETTE;
+
+/// A series reduced to what gets drawn: valid points only (finite, positive on a log axis).
+pub(super) enum Geom {
+    /// Pieces of a line, split where points were invalid.
+    Path {
+        segs: Vec<Vec<(f64, f64)>>,
+        dashed: bool,
+    },
+    Points(Vec<(f64, f64)>),
+    /// (centre, height)
+    Bars {
+        bars: Vec<(f64, f64)>,
+        width: f64,
+    },
+    /// Bars (value, row) and row labels (row, label).
+    HBars {
+        bars: Vec<(f64, f64)>,
+        labels: Vec<(f64, String)>,
+    },
+}
+
+pub(super) struct Prepared {
+    pub(super) label: String,
+    pub(super) geom: Geom,
+    pub(super) color: RGBColor,
+}
+
+impl Prepared {
+    pub(super) fn is_empty(&self) -> bool {
+        match &self.geom {
+            Geom::Path { segs, .. } => segs.is_empty(),
+            Geom::Points(p) => p.is_empty(),
+            Geom::Bars { bars, .. } => bars.is_empty(),
+            Geom::HBars { bars, labels } => bars.is_empty() && labels.is_empty(),
+        }
+    }
+}
+
+pub(super) fn usable(v: f64) -> bool {
+    v.is_finite() && v.abs() <= VALUE_LIMIT
+}
+
+fn valid_point(x: f64, y: f64, log_y: bool) -> bool {
+    usable(x) && usable(y) && (!log_y || y > 0.0)
+}
+
+pub(super) fn prepare(series: &Series, index: usize, log_y: bool) -> Prepared {
+    let pts: Vec<(f64, f64)> = series
+        .xs
+        .iter()
+        .copied()
+        .zip(series.ys.iter().copied())
+        .collect();
+    let geom = match &series.style {
+        Style::Line | Style::Dashed | Style::Step => {
+            let pts = if series.style == Style::Step {
+                staircase(&pts)
+            } else {
+                pts
+            };
+            let mut segs = Vec::new();
+            let mut cur: Vec<(f64, f64)> = Vec::new();
+            for (x, y) in pts {
+                if valid_point(x, y, log_y) {
+                    cur.push((x, y));
+                } else if !cur.is_empty() {
+                    segs.push(std::mem::take(&mut cur));
+                }
+            }
+            if !cur.is_empty() {
+                segs.push(cur);
+            }
+            Geom::Path {
+                segs,
+                dashed: series.style == Style::Dashed,
+            }
+        }
+        Style::Points => Geom::Points(
+            pts.into_iter()
+                .filter(|&(x, y)| valid_point(x, y, log_y))
+                .collect(),
+        ),
+        Style::Bars { width } => {
+            let bars: Vec<(f64, f64)> = pts
+                .into_iter()
+                .filter(|&(x, y)| valid_point(x, y, log_y))
+                .collect();
+            let width = if width.is_finite() && *width > 0.0 && *width <= VALUE_LIMIT {
+                *width
+            } else {
+                let mut cs: Vec<f64> = bars.iter().map(|b| b.0).collect();
+                cs.sort_by(f64::total_cmp);
+                cs.windows(2)
+                    .map(|w| w[1] - w[0])
+                    .filter(|d| *d > 0.0)
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let width = if width.is_finite() { width } else { 1.0 };
+            Geom::Bars { bars, width }
+        }
+        Style::HBars { labels } => {
+            let mut bars = Vec::new();
+            let mut rows = Vec::new();
+            for (i, &(x, y)) in pts.iter().enumerate() {
+                if !valid_point(0.0, y, log_y) {
+                    continue;
+                }
+                if usable(x) {
+                    bars.push((x, y));
+                }
+                if let Some(l) = labels.get(i) {
+                    rows.push((y, l.clone()));
+                }
+            }
+            Geom::HBars { bars, labels: rows }
+        }
+    };
+    Prepared {
+        label: series.label.clone(),
+        geom,
+        color: PALETTE[index % PALETTE.len()],
+    }
+}
+
+/// "Post" steps: (x0,y0) (x1,y0) (x1,y1) (x2,y1) ...
+fn staircase(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(pts.len() * 2);
+    for (i, &p) in pts.iter().enumerate() {
+        if i > 0 {
+            out.push((p.0, pts[i - 1].1));
+        }
+        out.push(p);
+    }
+    out
+}
