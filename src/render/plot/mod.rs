@@ -23,6 +23,14 @@
 //!
 //! Long lines are thinned before drawing (per pixel column: first, min, max and last point
 //! are kept), so a 10^5-step time series gives a small SVG that looks the same.
+//!
+//! Parts: `model` (the figure model and [`PlotError`]), `builders` (the common panels),
+//! `draw` (the figure, its shared legend band, each panel's frame and fit), `contents` (a
+//! panel's axes, series, reference lines and legend), `axes` (ranges, ticks and their
+//! labels), `ticks` (the tick record and its check), `geom` (series reduced to what gets
+//! drawn), `thin` (thinning, sharp turns, the data a legend avoids) and `theme` (sizes and
+//! colours). This module holds the entry points ([`render_svg`], [`render_png`], [`save`])
+//! and re-exports the public items of its parts.
 
 mod axes;
 mod builders;

@@ -122,7 +122,7 @@ pub(super) fn thin_points(
     });
 }
 
-/// Rectangles (u0, v0, u1, v1) in plot-normalised coordinates ([0,1]², v up) covered by data.
+/// Rectangles (u0, v0, u1, v1) in plot-normalised coordinates (\[0,1\]², v up) covered by data.
 pub(super) fn obstacles(
     prepared: &[Prepared],
     vlines: &[&(f64, String)],
