@@ -534,7 +534,7 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
 
 fn cmd_reproduce(path: Option<&Path>, out: &Path, control_rate: f64) -> Result<()> {
     let study = load_study(path, NOMINAL_STUDY)?;
-    let r = afsmc::report::reproduce::reproduce(&study, out, control_rate)
+    let r = afsmc::run::reproduce::reproduce(&study, out, control_rate)
         .with_context(|| format!("reproduce into {}", out.display()))?;
     println!("{r}");
     Ok(())

@@ -7,6 +7,7 @@
 //! Randomness is resolved here, before any backend runs (sample `i` is a function of
 //! `(seed, i)`); backends are pure functions of the batch.
 
+pub mod reproduce;
 pub mod step_check;
 
 use crate::model::PlantSpec;

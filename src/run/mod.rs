@@ -7,9 +7,11 @@
 //! - [`shard`]: writing and reading shard folders, joining them.
 //! - [`outdir`]: the output folder, staged and swapped in whole.
 //! - [`progress`]: the progress bar the CLI draws.
+//! - [`reproduce`]: `afsmc reproduce`, the paper's section 4 into an output folder.
 
 pub mod checkpoint;
 pub mod outdir;
 pub mod plan;
 pub mod progress;
+pub mod reproduce;
 pub mod shard;
