@@ -521,7 +521,7 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
             bar.println(m)
         }
     };
-    let r = afsmc::tune::tune(&ts, be.as_ref(), &out, &|d, t| bar.update(d, t), &log)
+    let r = afsmc::run::tune::tune(&ts, be.as_ref(), &out, &|d, t| bar.update(d, t), &log)
         .context("tuning failed")?;
     bar.finish();
     let _ = r;

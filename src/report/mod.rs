@@ -5,9 +5,11 @@
 //! - [`worst`]: the section on each spec's worst plant and the diverged plants.
 //! - [`sobol`]: the Sobol section of a `[sensitivity]` study.
 //! - [`subset`]: the subset-simulation section of the rare-failure specs.
+//! - [`tune`]: the report of a tune run (`afsmc tune`).
 
 pub mod reproduce;
 pub mod sobol;
 pub mod study;
 pub mod subset;
+pub mod tune;
 pub mod worst;

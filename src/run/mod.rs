@@ -8,6 +8,7 @@
 //! - [`outdir`]: the output folder, staged and swapped in whole.
 //! - [`progress`]: the progress bar the CLI draws.
 //! - [`reproduce`]: `afsmc reproduce`, the paper's section 4 into an output folder.
+//! - [`tune`]: `afsmc tune`, the search, the validation and the tune folder.
 
 pub mod checkpoint;
 pub mod outdir;
@@ -15,3 +16,4 @@ pub mod plan;
 pub mod progress;
 pub mod reproduce;
 pub mod shard;
+pub mod tune;

@@ -1,22 +1,18 @@
-//! The files of a tune run: `report.md` and `report.html` (one document, report/doc.rs; the
-//! html self-contained, figures inline as SVG), `figures/pareto.svg/.png`, `candidates.csv`,
-//! `tuned.toml` and `summary.json`, each written atomically into the staging folder that
-//! [`super::tune`] swaps in as one set.
+//! The report of a tune run (`afsmc tune`): one document (blocks of
+//! [`crate::render::doc`]) rendered to `report.md` and a self-contained `report.html` by
+//! [`crate::run::tune`], the Pareto figure as a plan, and the text of `tuned.toml`.
 
-use super::spec::TuneStudy;
-use super::{Candidate, TuneResult, ValidationSide};
-use crate::atomic::write_atomic_str;
-use crate::render::doc::{kv_table, render_html, render_md, Block, FigOut};
-use crate::render::plot::{self, Figure, Panel, Series, Style};
-use crate::study::Study;
-use anyhow::Context;
-use std::collections::HashMap;
-use std::fmt::Write;
-use std::path::Path;
+use crate::render::doc::{kv_table, Block};
+use crate::render::plot::{Figure, Panel, Series, Style};
+use crate::tune::{
+    Axis, Candidate, Constraint, Criterion, Eval, Scale, Statistic, TuneResult, TuneStudy,
+    ValidationSide,
+};
 
 /// Rows of the ranked table.
 pub const TOP: usize = 20;
 
+/// A gain or setting: four decimals without trailing zeros; scientific below 1e-3 or from 1e4.
 fn g(x: f64) -> String {
     if !x.is_finite() {
         return if x > 0.0 {
@@ -40,21 +36,21 @@ fn g(x: f64) -> String {
 
 /// A value of a criterion in the run report's units: a metric statistic in its display
 /// unit (mm, mrad, N·m, …), a failure probability in percent.
-pub fn crit_val(c: &super::Criterion, x: f64) -> String {
+pub fn crit_val(c: &Criterion, x: f64) -> String {
     if !x.is_finite() {
         return "n/a".into();
     }
     match c.statistic {
-        super::Statistic::Failure => format!("{} %", g(100.0 * x)),
+        Statistic::Failure => format!("{} %", g(100.0 * x)),
         _ => crate::report::study::mval_u(&c.metric, x),
     }
 }
 
 /// A constraint's value in its criterion's units (a count for "no plant diverged").
-fn constraint_val(c: &super::Constraint, x: f64) -> String {
+fn constraint_val(c: &Constraint, x: f64) -> String {
     match c {
-        super::Constraint::Max { criterion, .. } => crit_val(criterion, x),
-        super::Constraint::NoDiverged => g(x),
+        Constraint::Max { criterion, .. } => crit_val(criterion, x),
+        Constraint::NoDiverged => g(x),
     }
 }
 
@@ -82,23 +78,24 @@ pub fn tuned_toml(study: &TuneStudy, r: &TuneResult) -> String {
     study.study_toml_with("afsmc tuned", &w.gains, &header)
 }
 
-fn pareto_figure(r: &TuneResult) -> Figure {
-    let pick = |f: &dyn Fn(&Candidate) -> bool,
-                a: &dyn Fn(&super::Eval) -> f64,
-                b: &dyn Fn(&super::Eval) -> f64| {
-        let mut xs = vec![];
-        let mut ys = vec![];
-        for c in r.candidates.iter().filter(|c| f(c)) {
-            if let Some(e) = &c.eval {
-                xs.push(a(e));
-                ys.push(b(e));
+/// The Pareto figure ([`PARETO_STEM`]): the evaluated candidates on the search plants,
+/// tracking against chattering and against effort.
+pub fn pareto_figure(r: &TuneResult) -> Figure {
+    let pick =
+        |f: &dyn Fn(&Candidate) -> bool, a: &dyn Fn(&Eval) -> f64, b: &dyn Fn(&Eval) -> f64| {
+            let mut xs = vec![];
+            let mut ys = vec![];
+            for c in r.candidates.iter().filter(|c| f(c)) {
+                if let Some(e) = &c.eval {
+                    xs.push(a(e));
+                    ys.push(b(e));
+                }
             }
-        }
-        (xs, ys)
-    };
+            (xs, ys)
+        };
     let w = r.winner;
     let stat = match r.settings.objective.statistic {
-        super::Statistic::Failure => "p50".to_string(),
+        Statistic::Failure => "p50".to_string(),
         s => s.name().to_string(),
     };
     // The tracking metric in its display unit (mm for task.pos.max), as in the tables.
@@ -114,16 +111,16 @@ fn pareto_figure(r: &TuneResult) -> Figure {
         (
             "tracking vs chattering",
             format!("chattering: {stat}(tv), N·m/s"),
-            &(|e: &super::Eval| e.chattering) as &dyn Fn(&super::Eval) -> f64,
+            &(|e: &Eval| e.chattering) as &dyn Fn(&Eval) -> f64,
         ),
         (
             "tracking vs effort",
             format!("effort: {stat}(tau.rms), N·m"),
-            &(|e: &super::Eval| e.effort),
+            &(|e: &Eval| e.effort),
         ),
     ] {
         let mut p = Panel::new(title, tr.clone(), ylab);
-        let tx = |e: &super::Eval| scale * e.tracking;
+        let tx = |e: &Eval| scale * e.tracking;
         let (x, y) = pick(&|c| c.eval.as_ref().is_some_and(|e| !e.feasible), &tx, ysel);
         p.series
             .push(Series::new("infeasible", x, y, Style::Points));
@@ -146,52 +143,7 @@ fn pareto_figure(r: &TuneResult) -> Figure {
     f
 }
 
-fn candidates_csv(study: &TuneStudy, r: &TuneResult) -> String {
-    let mut s = String::new();
-    let dims: Vec<&str> = study.tune.space.dims.iter().map(|d| d.name).collect();
-    let _ = write!(s, "rank,id,round");
-    for d in &dims {
-        let _ = write!(s, ",{d}");
-    }
-    let _ = write!(s, ",step_h,step_excluded,objective");
-    for k in 0..study.tune.constraints.len() {
-        let _ = write!(s, ",constraint{k}");
-    }
-    let _ = writeln!(s, ",feasible,diverged,tracking,chattering,effort,pareto");
-    for (rank, &i) in r.ranking.iter().enumerate() {
-        let c = &r.candidates[i];
-        let _ = write!(s, "{},{},{}", rank + 1, c.id, c.round);
-        for v in &c.x {
-            let _ = write!(s, ",{v:e}");
-        }
-        let _ = write!(s, ",{:e},{}", c.step_h, c.step_excluded as u8);
-        match &c.eval {
-            None => {
-                let _ = write!(s, ",{}", ",".repeat(study.tune.constraints.len()));
-                let _ = writeln!(s, ",,,,,,{}", c.pareto as u8);
-            }
-            Some(e) => {
-                let _ = write!(s, ",{:e}", e.objective);
-                for v in &e.constraint_values {
-                    let _ = write!(s, ",{v:e}");
-                }
-                let _ = writeln!(
-                    s,
-                    ",{},{},{:e},{:e},{:e},{}",
-                    e.feasible as u8,
-                    e.diverged,
-                    e.tracking,
-                    e.chattering,
-                    e.effort,
-                    c.pareto as u8
-                );
-            }
-        }
-    }
-    s
-}
-
-/// A table of the report: a header and rows of cells (a document block, report/doc.rs).
+/// A table of the report: a header and rows of cells (a document block, render/doc.rs).
 struct Table {
     head: Vec<String>,
     rows: Vec<Vec<String>>,
@@ -359,50 +311,71 @@ fn space_lines(study: &TuneStudy) -> Vec<String> {
         .dims
         .iter()
         .map(|d| match d.axis {
-            super::Axis::Fixed { value } => format!("{} = {} (fixed)", d.name, g(value)),
-            super::Axis::Range { min, max, scale } => {
+            Axis::Fixed { value } => format!("{} = {} (fixed)", d.name, g(value)),
+            Axis::Range { min, max, scale } => {
                 format!(
                     "{} ∈ [{}, {}] ({})",
                     d.name,
                     g(min),
                     g(max),
-                    if scale == super::Scale::Log {
-                        "log"
-                    } else {
-                        "linear"
-                    }
+                    if scale == Scale::Log { "log" } else { "linear" }
                 )
             }
         })
         .collect()
 }
 
-/// The report's document, rendered to report.md and report.html (report/doc.rs); the Pareto
-/// figure is [`PARETO_STEM`].
-fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Block> {
-    let t = &study.tune;
-    let s = &study.study;
+/// The report's document, rendered to report.md and report.html; the Pareto figure is
+/// [`PARETO_STEM`] (`fig_error`: why it could not be rendered).
+pub fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Block> {
     let mut o: Vec<Block> = Vec::new();
-    let h = |o: &mut Vec<Block>, lvl: u8, text: &str| {
-        let id: String = text
-            .chars()
-            .map(|c| {
-                if c.is_alphanumeric() {
-                    c.to_ascii_lowercase()
-                } else {
-                    '-'
-                }
-            })
-            .collect();
-        o.push(Block::H(lvl, text.to_string(), id));
-    };
-    let p = |o: &mut Vec<Block>, text: &str| o.push(Block::P(text.to_string()));
-    let list = |o: &mut Vec<Block>, items: &[String]| o.push(Block::List(items.to_vec()));
-    let tab = |o: &mut Vec<Block>, tb: Table| o.push(tb.into());
+    intro(&mut o, study, r);
+    search_section(&mut o, study, r);
+    ranked_section(&mut o, study, r);
+    pareto_section(&mut o, r, fig_error);
+    gains_section(&mut o, study, r);
+    validation_section(&mut o, study, r);
+    heading(&mut o, 2, "Provenance");
+    o.push(kv_table(r.provenance.rows()));
+    o
+}
 
-    h(&mut o, 1, &format!("Tuning '{}'", r.study));
-    p(
-        &mut o,
+/// A heading with an anchor made of its text.
+fn heading(o: &mut Vec<Block>, lvl: u8, text: &str) {
+    let id: String = text
+        .chars()
+        .map(|c| {
+            if c.is_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    o.push(Block::H(lvl, text.to_string(), id));
+}
+
+/// A paragraph.
+fn para(o: &mut Vec<Block>, text: &str) {
+    o.push(Block::P(text.to_string()));
+}
+
+/// A list.
+fn list(o: &mut Vec<Block>, items: &[String]) {
+    o.push(Block::List(items.to_vec()));
+}
+
+/// A table.
+fn tab(o: &mut Vec<Block>, tb: Table) {
+    o.push(tb.into());
+}
+
+/// The title and what was tuned, on what, how long.
+fn intro(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
+    let s = &study.study;
+    heading(o, 1, &format!("Tuning '{}'", r.study));
+    para(
+        o,
         &format!(
             "{} {} controller, {} s at dt = {} s ({:?} mode), on {} sampled plants (seed {}, {}); backend {}, {:.1} s in all.",
             s.description,
@@ -417,7 +390,12 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
             r.seconds
         ),
     );
-    h(&mut o, 2, "Search");
+}
+
+/// The section "Search": objective, constraints, space, design, the counts and the rounds.
+fn search_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
+    let t = &study.tune;
+    heading(o, 2, "Search");
     let mut items = vec![format!(
         "Objective: minimise {} over the search plants (a diverged plant counts as +∞).",
         t.objective.label()
@@ -436,15 +414,15 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
         100.0 * t.keep,
         r.plants
     ));
-    list(&mut o, &items);
+    list(o, &items);
     let misses: Vec<String> = t
         .constraints
         .iter()
         .zip(&r.constraint_misses)
         .map(|(c, n)| format!("{n} miss {}", c.label()))
         .collect();
-    p(
-        &mut o,
+    para(
+        o,
         &format!(
             "{} candidates drawn; {} excluded before running by the step bound (dt·λ_fast > {} on the worst sampled plant, λ_min(M) smallest); {} evaluated; {} excluded by the constraints ({}); {} feasible.",
             r.candidates.len(),
@@ -484,15 +462,23 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
             })
             .collect(),
     };
-    tab(&mut o, rt);
-    h(&mut o, 2, &format!("Ranked candidates (top {TOP})"));
-    tab(&mut o, ranked_table(study, r));
+    tab(o, rt);
+}
+
+/// The section "Ranked candidates".
+fn ranked_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
+    heading(o, 2, &format!("Ranked candidates (top {TOP})"));
+    tab(o, ranked_table(study, r));
     if !r.winner_feasible {
-        p(&mut o, "WARNING: no candidate met every constraint; the winner below is the least-violating candidate.");
+        para(o, "WARNING: no candidate met every constraint; the winner below is the least-violating candidate.");
     }
-    h(&mut o, 2, "Pareto front: tracking vs chattering vs effort");
-    p(
-        &mut o,
+}
+
+/// The section "Pareto front".
+fn pareto_section(o: &mut Vec<Block>, r: &TuneResult, fig_error: Option<&str>) {
+    heading(o, 2, "Pareto front: tracking vs chattering vs effort");
+    para(
+        o,
         &format!(
             "{} candidates are non-dominated in (tracking, chattering tv, effort tau.rms) among the evaluated candidates with no diverged plant.",
             r.candidates.iter().filter(|c| c.pareto).count()
@@ -504,22 +490,31 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
             "The figure could not be rendered: {e}."
         )));
     }
-    h(&mut o, 2, "Chosen gains");
-    tab(&mut o, gains_table(study, r));
-    p(
-        &mut o,
+}
+
+/// The section "Chosen gains".
+fn gains_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
+    heading(o, 2, "Chosen gains");
+    tab(o, gains_table(study, r));
+    para(
+        o,
         "Written as a ready-to-run study: tuned.toml (run it with `afsmc run tuned.toml`).",
     );
-    h(
-        &mut o,
+}
+
+/// The section "Validation": the verdict, the table, the paired difference, the warnings.
+fn validation_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
+    let t = &study.tune;
+    heading(
+        o,
         2,
         &format!(
             "Validation on {} held-out plants (seed {})",
             r.validation.samples, r.validation.seed
         ),
     );
-    p(&mut o, &r.validation.verdict);
-    tab(&mut o, validation_table(study, r));
+    para(o, &r.validation.verdict);
+    tab(o, validation_table(study, r));
     if let Some(d) = &r.validation.difference {
         let mu = |x: f64| crate::report::study::mval_u(&t.objective.metric, x);
         let p_is = |x: f64| {
@@ -530,8 +525,8 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
                 format!("p = {v}")
             }
         };
-        p(
-            &mut o,
+        para(
+            o,
             &format!(
                 "Paired difference of {} (tuned − base) over {} plants where neither diverged: mean {}, sd {}, 95 % CI [{}, {}], {}; the tuned gains are better on {:.1} % of them. Failure probabilities carry exact (Clopper–Pearson) 95 % intervals.",
                 t.objective.metric,
@@ -546,59 +541,9 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
         );
     }
     for w in &r.validation.warnings {
-        p(&mut o, &format!("Warning: {w}"));
+        para(o, &format!("Warning: {w}"));
     }
-    h(&mut o, 2, "Provenance");
-    o.push(kv_table(r.provenance.rows()));
-    o
 }
 
 /// The stem of the Pareto figure (`figures/pareto.png|svg`).
 pub const PARETO_STEM: &str = "pareto";
-
-/// Write every file of the run into `out/` (the staging folder of [`super::tune`]).
-pub fn write_all(study: &TuneStudy, r: &TuneResult, out: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let w = |name: &str, text: &str| {
-        write_atomic_str(&out.join(name), text)
-            .with_context(|| format!("cannot write {}", out.join(name).display()))
-    };
-
-    let tuned = tuned_toml(study, r);
-    Study::from_toml(&tuned)
-        .map_err(|e| anyhow::anyhow!("internal error: tuned.toml does not parse: {e}"))?;
-    w("tuned.toml", &tuned)?;
-    w("candidates.csv", &candidates_csv(study, r))?;
-    let fig_dir = out.join("figures");
-    std::fs::create_dir_all(&fig_dir)
-        .with_context(|| format!("cannot create {}", fig_dir.display()))?;
-    let fig = pareto_figure(r);
-    let stem = fig_dir.join(PARETO_STEM);
-    let (svg, error) = match plot::save(&fig, &stem)
-        .map_err(|e| e.to_string())
-        .and_then(|()| {
-            std::fs::read_to_string(stem.with_extension("svg")).map_err(|e| e.to_string())
-        }) {
-        Ok(svg) => (Some(svg), None),
-        Err(e) => (None, Some(e)),
-    };
-    let mut figs = HashMap::new();
-    figs.insert(
-        PARETO_STEM.to_string(),
-        FigOut {
-            caption: "The evaluated candidates on the search plants: tracking against chattering \
-                      (tv) and effort (tau.rms); the Pareto front and the winner marked"
-                .into(),
-            svg,
-            error: error.clone(),
-        },
-    );
-    let doc = report(study, r, error.as_deref());
-    w("report.md", &render_md(&doc, &figs))?;
-    w(
-        "report.html",
-        &render_html(&doc, &figs, &format!("Tuning {}", r.study)),
-    )?;
-    w("summary.json", &serde_json::to_string_pretty(r)?)?;
-    Ok(())
-}
