@@ -1,0 +1,150 @@
+use super::parse::line_of;
+use super::*;
+
+pub(crate) const BASE: &str = r#"
+name = "t"
+[sim]
+horizon = 0.1
+dt = 1e-4
+[plant]
+m1 = { pct = 20 }
+[controller]
+kind = "afsmc"
+[monte_carlo]
+samples = 4
+seed = 3
+[[spec]]
+metric = "task.pos.max"
+max = 5e-4
+"#;
+
+fn parse(tune: &str) -> Result<TuneStudy, StudyError> {
+    TuneStudy::from_toml(&format!("{BASE}{tune}"))
+}
+
+const OK: &str = r#"
+[tune]
+objective = { metric = "task.pos.max", statistic = "p95" }
+[tune.space]
+A = { min = 20, max = 300 }
+lambda = { min = 5, max = 20, scale = "log" }
+sigma = 0.03
+[[tune.constraint]]
+metric = "tv"
+statistic = "p95"
+max = 500
+[[tune.constraint]]
+no_diverged = true
+"#;
+
+#[test]
+fn parses_a_full_section() {
+    let t = parse(OK).unwrap();
+    assert_eq!(t.tune.space.dims.len(), 3);
+    assert_eq!(t.tune.space.dims[0].name, "lambda");
+    assert_eq!(t.tune.space.searched(), vec![0, 1]);
+    assert_eq!(t.tune.constraints.len(), 2);
+    assert_eq!(t.tune.rounds, 3);
+    assert_eq!(t.tune.validation_seed, 4);
+    assert_eq!(t.study.samples, 4);
+    assert!(!t.base_doc.contains_key("tune"));
+    let g = t
+        .tune
+        .space
+        .gains(&t.study.controllers[0].gains, &[10.0, 100.0, 0.03]);
+    assert_eq!(g.a, [100.0, 100.0]);
+    assert_eq!(g.lambda, [10.0, 10.0]);
+    assert_eq!(g.sigma, 0.03);
+}
+
+#[test]
+fn log_axis_round_trips() {
+    let a = Axis::Range {
+        min: 1.0,
+        max: 100.0,
+        scale: Scale::Log,
+    };
+    assert!((a.at(0.5) - 10.0).abs() < 1e-9);
+    assert!((a.unit(10.0) - 0.5).abs() < 1e-12);
+}
+
+fn msg(tune: &str) -> String {
+    let e = parse(tune).unwrap_err().to_string();
+    assert!(!e.contains('\n'), "multi-line error: {e}");
+    e
+}
+
+#[test]
+fn errors_are_one_line_and_name_the_field() {
+    let obj =
+        "[tune]\nobjective = { metric = \"task.pos.max\", statistic = \"p95\" }\n[tune.space]\n";
+    let e = msg(&format!("{obj}A = {{ min = 200, max = 100 }}\n"));
+    assert!(e.contains("tune.space.A: min 200 must be < max 100"), "{e}");
+    let e = msg(&format!("{obj}A = {{ min = 100, max = 100 }}\n"));
+    assert!(e.contains("tune.space.A: min 100 must be < max 100"), "{e}");
+    let e = msg(&format!(
+        "{obj}mu0 = {{ min = 0, max = 1, scale = \"log\" }}\n"
+    ));
+    assert!(e.contains("tune.space.mu0: log scale needs min > 0"), "{e}");
+    let e = msg(&format!("{obj}A = {{ min = -5, max = 100 }}\n"));
+    assert!(e.contains("tune.space.A: min must be > 0"), "{e}");
+    let e = msg(&format!("{obj}Q = {{ min = 1, max = 2 }}\n"));
+    assert!(e.contains("tune.space.Q: unknown gain"), "{e}");
+    let e = msg(&format!("{obj}A = {{ min = 1, max = 2, step = 1 }}\n"));
+    assert!(e.contains("tune.space.A: unknown key 'step'"), "{e}");
+    let e = msg(&format!(
+        "{obj}A = {{ min = 1, max = 2, scale = \"cubic\" }}\n"
+    ));
+    assert!(e.contains("tune.space.A.scale: unknown scale"), "{e}");
+    let e = msg("[tune]\nobjective = { metric = \"nope\", statistic = \"p95\" }\n[tune.space]\nA = { min = 1, max = 2 }\n");
+    assert!(
+        e.contains("tune.objective.metric: unknown metric 'nope'"),
+        "{e}"
+    );
+    let e = msg("[tune]\nobjective = { metric = \"tv\", statistic = \"p99\" }\n[tune.space]\nA = { min = 1, max = 2 }\n");
+    assert!(
+        e.contains("tune.objective.statistic: unknown statistic 'p99'"),
+        "{e}"
+    );
+    let e = msg("[tune]\nobjective = { metric = \"tv\", statistic = \"failure\" }\n[tune.space]\nA = { min = 1, max = 2 }\n");
+    assert!(e.contains("tune.objective.threshold"), "{e}");
+    let e = msg(&format!("{obj}A = {{ min = 1, max = 2 }}\n[[tune.constraint]]\nmetric = \"tv\"\nstatistic = \"p95\"\nmax = 1\nno_diverged = true\n"));
+    assert!(e.contains("tune.constraint[0]"), "{e}");
+    let e = msg(&format!("[tune]\nfoo = 1\n{}", &obj[7..]));
+    assert!(
+        e.starts_with("line ") && e.contains("tune:") && e.contains("foo"),
+        "{e}"
+    );
+    let e = msg(&format!("{obj}sigma = 0.02\n"));
+    assert!(e.contains("tune.space: nothing to search"), "{e}");
+    let e = msg("[tune]\nvalidation_seed = 3\nobjective = { metric = \"tv\", statistic = \"p95\" }\n[tune.space]\nA = { min = 1, max = 2 }\n");
+    assert!(e.contains("tune.validation_seed: must differ"), "{e}");
+    let e = parse("").unwrap_err().to_string();
+    assert!(e.contains("tune: missing section"), "{e}");
+}
+
+#[test]
+fn line_numbers_of_the_study_part_are_the_files() {
+    let src = format!("{}{OK}", BASE.replace("dt = 1e-4", "dt = -1"));
+    let e = TuneStudy::from_toml(&src).unwrap_err();
+    assert_eq!(e.field, "sim.dt");
+    // The study parser points at the offending `dt` line: its line in the tune file.
+    assert_eq!(e.line, Some(line_of(&src, src.find("dt = -1").unwrap())));
+    let tune = format!(
+        "{}\n[tune.space]\nA = {{ min = 3, max = 1 }}\n",
+        &OK[..OK.find("[tune.space]").unwrap()]
+    );
+    let full = format!("{BASE}{tune}");
+    let line = line_of(&full, full.find("A = { min = 3").unwrap());
+    let e = msg(&tune);
+    assert!(
+        e.starts_with(&format!("line {line}: ")),
+        "{e} (expected line {line})"
+    );
+}
+
+#[test]
+fn failure_threshold_defaults_to_the_spec() {
+    let t = parse("[tune]\nobjective = { metric = \"task.pos.max\", statistic = \"failure\" }\n[tune.space]\nA = { min = 20, max = 300 }\n").unwrap();
+    assert_eq!(t.tune.objective.threshold, Some(5e-4));
+}
