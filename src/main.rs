@@ -521,7 +521,7 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
             bar.println(m)
         }
     };
-    let r = afsmc::tune::tune(&ts, be.as_ref(), &out, &|d, t| bar.update(d, t), &log)
+    let r = afsmc::run::tune::tune(&ts, be.as_ref(), &out, &|d, t| bar.update(d, t), &log)
         .context("tuning failed")?;
     bar.finish();
     let _ = r;
@@ -534,7 +534,7 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
 
 fn cmd_reproduce(path: Option<&Path>, out: &Path, control_rate: f64) -> Result<()> {
     let study = load_study(path, NOMINAL_STUDY)?;
-    let r = afsmc::report::reproduce::reproduce(&study, out, control_rate)
+    let r = afsmc::run::reproduce::reproduce(&study, out, control_rate)
         .with_context(|| format!("reproduce into {}", out.display()))?;
     println!("{r}");
     Ok(())
