@@ -1,4 +1,4 @@
-//! The host's guard against a dispatch that did not do what it was asked (issue 16).
+//! The host's guard against a dispatch that did not do what it was asked.
 //!
 //! Mesa's software rasterizers (llvmpipe for GL, lavapipe for Vulkan, both built on
 //! gallivm) end every loop of a shader invocation once 65535 loop iterations of that
@@ -20,18 +20,16 @@
 //! - [`check_progress`]: the kernel counts the steps each plant has done
 //!   ([`Progress`]) and, after every dispatch, a live plant that did not reach the chunk's
 //!   end is an error naming the chunk, never a silent wrong mean. A canary loop of
-//!   [`CANARY_LOOPS`] iterations after the chunk catches a budget that ran out inside the
-//!   chunk's last step (the count complete, that step's inner loops cut short): it then
-//!   ends after one iteration, and the plant's `intact` flag is 0.
+//!   [`CANARY_LOOPS`](super::layout::CANARY_LOOPS) iterations after the chunk catches a
+//!   budget that ran out inside the chunk's last step (the count complete, that step's
+//!   inner loops cut short): it then ends after one iteration, and the plant's `intact` flag
+//!   is 0.
 
 use super::layout::Progress;
 use super::{AdapterRecord, GpuError};
 
 /// Loop iterations an invocation may run on Mesa's gallivm drivers before every loop ends.
 pub const MESA_LOOP_LIMIT: u32 = 65535;
-/// Iterations of the kernel's canary loop (`Params::canary_loops`): two, so that a budget
-/// already spent shows as one.
-pub const CANARY_LOOPS: u32 = 2;
 /// Steps per dispatch on llvmpipe (GL): at most 19 counted iterations per step measured
 /// (sampled every step), so 1024 steps use under 20 000 of the [`MESA_LOOP_LIMIT`].
 pub const LLVMPIPE_GL_CHUNK_STEPS: u32 = 1024;

@@ -1,5 +1,6 @@
 //! The structs the kernel reads and writes, byte for byte (checked by `tests/layout.rs`
-//! against the layout naga computes for the WGSL structs of the same names).
+//! against the layout naga computes for the WGSL structs of the same names), and the value
+//! the host writes into the uniform's canary count ([`CANARY_LOOPS`]).
 
 use crate::control::Gains;
 use crate::model::kinematics::RefSample;
@@ -20,6 +21,10 @@ unsafe impl bytemuck::Zeroable for State<f32> {}
 unsafe impl bytemuck::Pod for State<f32> {}
 unsafe impl bytemuck::Zeroable for RefSample<f32> {}
 unsafe impl bytemuck::Pod for RefSample<f32> {}
+
+/// Iterations of the kernel's canary loop (`Params::canary_loops`): two, so that a budget
+/// already spent shows as one (see [`super::guard`]).
+pub const CANARY_LOOPS: u32 = 2;
 
 /// The kernel's uniform: [`StepConsts<f32>`] and the dispatch's bookkeeping.
 /// Twin: `struct Params` in `shaders/afsmc.wgsl`. 64 bytes (a multiple of 16, as uniform
@@ -47,7 +52,7 @@ pub struct Params {
     pub n_plants: u32,
     /// 1: one `Gains` per plant; 0: `gains[0]` shared.
     pub per_plant_gains: u32,
-    /// Iterations of the kernel's canary loop ([`super::guard::CANARY_LOOPS`], issue 16).
+    /// Iterations of the kernel's canary loop ([`CANARY_LOOPS`]).
     pub canary_loops: u32,
     pub _pad1: u32,
 }
@@ -70,13 +75,13 @@ impl Params {
             nsteps,
             n_plants,
             per_plant_gains: per_plant as u32,
-            canary_loops: super::guard::CANARY_LOOPS,
+            canary_loops: CANARY_LOOPS,
             _pad1: 0,
         }
     }
 }
 
-// ---- issue 16: the step count of every plant, checked by the host after each dispatch.
+// ---- The step count of every plant, checked by the host after each dispatch.
 
 /// What the kernel's invocation for one plant has done, written at the end of every dispatch
 /// and checked by [`super::guard::check_progress`]. Twin: `struct Progress` in
