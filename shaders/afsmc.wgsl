@@ -19,7 +19,7 @@ const NSETS: u32 = 5u;
 const NY: u32 = 15u;
 // Metric quantities: `sim::metrics::NQ`.
 const NQ: u32 = 16u;
-// Tones of the multi-tone load per plant: `model::MAX_TONES` (issue 13).
+// Tones of the multi-tone load per plant: `model::MAX_TONES`.
 const MAX_TONES: u32 = 16u;
 // Blocked sums flush every BLOCK steps by global step index: `sim::BLOCK`.
 const BLOCK: u32 = 1024u;
@@ -28,7 +28,7 @@ const WORKGROUP_SIZE: u32 = 64u;
 // `T::c(std::f64::consts::TAU)` and `T::c(1.0 / 6.0)`: abstract floats rounded once to f32.
 const TAU: f32 = 6.283185307179586476925;
 const SIXTH: f32 = 0.1666666666666666666667;
-// 2⁻³¹: `control::FZ_FLUSH` (issue 16).
+// 2⁻³¹: `control::FZ_FLUSH`.
 const FZ_FLUSH: f32 = 4.656612873077393e-10;
 
 // Indices of the metric quantities: `sim::metrics::q`.
@@ -46,7 +46,7 @@ const Q_VY: u32 = 10u;
 const Q_VN: u32 = 11u;
 const Q_DTAU1: u32 = 12u;
 const Q_DTAU2: u32 = 13u;
-// Issue 11: 1 while joint i's applied torque sits at its limit.
+// 1 while joint i's applied torque sits at its limit.
 const Q_SAT1: u32 = 14u;
 const Q_SAT2: u32 = 15u;
 // Twin: `model::digital::MAX_DELAY`.
@@ -76,7 +76,7 @@ struct Plant {
     dist_phase: array<f32, 2>,
     e0: array<f32, 2>,
     ed0: array<f32, 2>,
-    // The digital implementation (issue 11; twin: the last fields of `model::Plant`).
+    // The digital implementation (twin: the last fields of `model::Plant`).
     tau_max: array<f32, 2>,
     sat_level: array<f32, 2>,
     rate_step: array<f32, 2>,
@@ -89,7 +89,7 @@ struct Plant {
     vel_alpha: f32,
     delay: f32,
     noise_key: array<f32, 2>,
-    // ---- Loads (issue 13); twin: the same block of `model::Plant` (`model/loads.rs`).
+    // ---- Loads; twin: the same block of `model::Plant` (`model/loads.rs`).
     bias: array<f32, 2>,
     step_load: array<f32, 2>,
     step_time: f32,
@@ -116,7 +116,7 @@ struct Gains {
     gamma: f32,
     eps: f32,
     mu0: f32,
-    // Equally spaced sets (issue 16; twin: the last block of `control::Gains`).
+    // Equally spaced sets (twin: the last block of `control::Gains`).
     fz_fast: f32,
     fz_rate: f32, // 2h/σ² · log₂e: a = exp2(−fz_rate |s − α_ZO|)
     fz_c1: f32,
@@ -137,7 +137,7 @@ struct State {
     sq_lo: array<f32, 16>,
     dist: array<f32, 2>,
     _pad: array<f32, 1>,
-    // The digital implementation's state (issue 11; twin: the last fields of `sim::State`).
+    // The digital implementation's state (twin: the last fields of `sim::State`).
     meas_prev: array<f32, 2>,
     vel_filt: array<f32, 2>,
     delay_line: array<f32, 8>,
@@ -172,14 +172,14 @@ struct Params {
     n_plants: u32,
     // 1: `gains[i]` for plant i; 0: `gains[0]` for all.
     per_plant_gains: u32,
-    // Iterations of the canary loop at the end of `main` (`sim::gpu::guard::CANARY_LOOPS`).
+    // Iterations of the canary loop at the end of `main` (`sim::gpu::layout::CANARY_LOOPS`).
     canary_loops: u32,
     _pad1: u32,
 }
 
 // Twin: `sim::gpu::layout::Progress`: what the invocation of plant i has done, read back by
 // the host after every dispatch (`sim::gpu::guard::check_progress`), so a dispatch the
-// driver cut short is an error, never a silent wrong mean (issue 16).
+// driver cut short is an error, never a silent wrong mean.
 struct Progress {
     // RK4 steps stepped in all dispatches so far (a live plant: the chunk's end `k0 + nsteps`).
     steps: u32,
@@ -232,7 +232,7 @@ struct Deriv {
 @group(0) @binding(2) var<storage, read> gains: array<Gains>;
 @group(0) @binding(3) var<storage, read> refs: array<RefSample>;
 @group(0) @binding(4) var<storage, read_write> states: array<State>;
-// issue 16: the step count the host checks (one per plant, like `states`).
+// The step count the host checks (one per plant, like `states`).
 @group(0) @binding(5) var<storage, read_write> progress: array<Progress>;
 
 // ---------------------------------------------------------------------------------------
@@ -777,7 +777,9 @@ fn axpy(y: array<f32, 15>, h: f32, k: array<f32, 15>) -> array<f32, 15> {
 }
 
 // Twin: `sim::step`: one RK4 step `k → k+1`, accumulating the metrics at `t_{k+1}`. A plant
-// that diverges keeps its last finite state and stops accumulating.
+// that diverges keeps its last finite state and stops accumulating. Split into the same
+// helpers as the Rust twin, in the same order: `controller_tick` (sampled mode), `rk4`,
+// `within_bounds`, `metric_quantities`, `commit`.
 fn step(
     c: Params,
     plant: Plant,
@@ -788,7 +790,6 @@ fn step(
     rh: RefSample,
     r1: RefSample,
 ) {
-    let zero = 0.0;
     let alive = (*st).diverged < 0.5;
     if (!alive) {
         return;
@@ -804,33 +805,99 @@ fn step(
     let sampled = c.every > 0u;
     if (sampled) {
         if (k % c.every == 0u) {
-            // The digital controller measures the state (sensor stage), holds its torque
-            // (actuator stage), and updates its adaptive states at its own rate (forward
-            // Euler). With every effect off the stage returns the true e, ė and the torque.
-            let tick = k / c.every;
-            let m = digital_measure(plant, st, r0, array<f32, 2>(y0[0], y0[1]), array<f32, 2>(y0[2], y0[3]), tick);
-            let e = m.e;
-            let ed = m.ed;
-            let q = array<f32, 2>(r0.q[0] + e[0], r0.q[1] + e[1]);
-            let qdot = array<f32, 2>(r0.qd[0] + ed[0], r0.qd[1] + ed[1]);
-            let pose = pose_new(q);
-            let out = control_law(c.kind, g, adapt_of(g, y0), pose, qdot, e, ed, r0);
-            held = digital_actuate(plant, &line, (*st).held, out.tau);
-            meas_q = m.q;
-            meas_v = m.v;
-            for (var i = 0u; i < 2u; i = i + 1u) {
-                for (var l = 0u; l < NSETS; l = l + 1u) {
-                    let j = 4u + i * NSETS + l;
-                    y0[j] = fma(c.t_ctrl, out.dtheta[i][l], y0[j]);
-                }
-            }
-            y0[NY - 1u] = fma(c.t_ctrl, out.dmu, y0[NY - 1u]);
+            let tick = controller_tick(c, plant, g, st, k, r0, &y0, &line);
+            held = tick.held;
+            meas_q = tick.meas_q;
+            meas_v = tick.meas_v;
         }
     }
+    let end = rk4(c, plant, g, k, t0, th, t1, y0, (*st).dist, r0, rh, r1, sampled, held);
+
+    let ok = within_bounds(c, end.y, end.tau);
+    let keep = alive && ok;
+    let newly = alive && !ok;
+    (*st).diverged = select((*st).diverged, 1.0, newly);
+    (*st).t_div = select((*st).t_div, t1, newly);
+
+    let qv = metric_quantities(c, plant, (*st).prev_tau, k, r1, end.y, end.tau);
+    let flush = (k + 1u) % BLOCK == 0u;
+    let next = StepEnd(end.y, qv, end.tau, held, end.dist, meas_q, meas_v, line);
+    commit(st, next, keep, flush);
+}
+
+// Twin: `sim::Tick`: the torque the digital controller now holds and its sensor state (the
+// positions measured, the velocity estimate).
+struct Tick {
+    held: array<f32, 2>,
+    meas_q: array<f32, 2>,
+    meas_v: array<f32, 2>,
+}
+
+// Twin: `sim::controller_tick`: the digital controller's tick at step `k` (sampled mode, `k`
+// a multiple of `every`). It measures the state (sensor stage), holds its torque (actuator
+// stage, `line` the delay line), and updates its adaptive states in `y0` at its own rate
+// (forward Euler). With every effect off the stage returns the true e, ė and the torque.
+fn controller_tick(
+    c: Params,
+    plant: Plant,
+    g: Gains,
+    st: ptr<function, State>,
+    k: u32,
+    r0: RefSample,
+    y0: ptr<function, array<f32, 15>>,
+    line: ptr<function, array<f32, 8>>,
+) -> Tick {
+    let tick = k / c.every;
+    let m = digital_measure(plant, st, r0, array<f32, 2>((*y0)[0], (*y0)[1]), array<f32, 2>((*y0)[2], (*y0)[3]), tick);
+    let e = m.e;
+    let ed = m.ed;
+    let q = array<f32, 2>(r0.q[0] + e[0], r0.q[1] + e[1]);
+    let qdot = array<f32, 2>(r0.qd[0] + ed[0], r0.qd[1] + ed[1]);
+    let pose = pose_new(q);
+    let out = control_law(c.kind, g, adapt_of(g, *y0), pose, qdot, e, ed, r0);
+    let held = digital_actuate(plant, line, (*st).held, out.tau);
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        for (var l = 0u; l < NSETS; l = l + 1u) {
+            let j = 4u + i * NSETS + l;
+            (*y0)[j] = fma(c.t_ctrl, out.dtheta[i][l], (*y0)[j]);
+        }
+    }
+    (*y0)[NY - 1u] = fma(c.t_ctrl, out.dmu, (*y0)[NY - 1u]);
+    return Tick(held, m.q, m.v);
+}
+
+// Twin: `sim::Rk4Out`: the state at `t_{k+1}`, the torque applied over the step (RK4-weighted,
+// or held) and the disturbance at `t_{k+1}`.
+struct Rk4Out {
+    y: array<f32, 15>,
+    tau: array<f32, 2>,
+    dist: array<f32, 2>,
+}
+
+// Twin: `sim::rk4`: the four stages of the step `k → k+1` from `y0`, at the times `t0, th,
+// t1` against the reference samples `r0, rh, r1` there. `dist_prev` is the state's
+// disturbance (the previous step's value at its end); `sampled` and `held` the held torque
+// in sampled mode.
+fn rk4(
+    c: Params,
+    plant: Plant,
+    g: Gains,
+    k: u32,
+    t0: f32,
+    th: f32,
+    t1: f32,
+    y0: array<f32, 15>,
+    dist_prev: array<f32, 2>,
+    r0: RefSample,
+    rh: RefSample,
+    r1: RefSample,
+    sampled: bool,
+    held: array<f32, 2>,
+) -> Rk4Out {
     // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
     // Loads, and the payload switch at step boundaries (the dynamics of a whole step are
-    // those at its start): `model/loads.rs` (issue 13).
-    var dist0 = (*st).dist;
+    // those at its start): `model/loads.rs`.
+    var dist0 = dist_prev;
     if (k == 0u) {
         dist0 = load(plant, t0);
     }
@@ -851,8 +918,13 @@ fn step(
         (fma(two, d2.tau[0] + d3.tau[0], d1.tau[0]) + d4.tau[0]) * sixth,
         (fma(two, d2.tau[1] + d3.tau[1], d1.tau[1]) + d4.tau[1]) * sixth,
     );
+    return Rk4Out(y1, tau, dist1);
+}
 
-    // Divergence: any non-finite component, or an error past the bounds.
+// Twin: `sim::within_bounds`: whether the step ended within bounds, every component of `y1`
+// and `tau` finite and the errors inside the bounds. Here by 17 finiteness tests and their
+// conjunction (the Rust side tests one sum of products for NaN: the same decision).
+fn within_bounds(c: Params, y1: array<f32, 15>, tau: array<f32, 2>) -> bool {
     var ok = finite(tau[0]) && finite(tau[1]);
     for (var i = 0u; i < NY; i = i + 1u) {
         ok = ok && finite(y1[i]);
@@ -861,12 +933,22 @@ fn step(
         ok = ok && !(abs(y1[i]) > c.e_max);
         ok = ok && !(abs(y1[2u + i]) > c.ed_max);
     }
-    let keep = alive && ok;
-    let newly = alive && !ok;
-    (*st).diverged = select((*st).diverged, 1.0, newly);
-    (*st).t_div = select((*st).t_div, t1, newly);
+    return ok;
+}
 
-    // Metric quantities at t_{k+1}.
+// Twin: `sim::metric_quantities`: the metric quantities at `t_{k+1}` (indices `Q_*`) of the
+// state `y1` and the torque `tau` applied over the step; `prev_tau` is the previous step's
+// torque (the variation is 0 at the first step).
+fn metric_quantities(
+    c: Params,
+    plant: Plant,
+    prev_tau: array<f32, 2>,
+    k: u32,
+    r1: RefSample,
+    y1: array<f32, 15>,
+    tau: array<f32, 2>,
+) -> array<f32, 16> {
+    let zero = 0.0;
     let e = array<f32, 2>(y1[0], y1[1]);
     let ed = array<f32, 2>(y1[2], y1[3]);
     let te = task_error(c.l1, c.l2, r1, e, ed);
@@ -875,7 +957,7 @@ fn step(
     let first = k == 0u;
     var dtau = array<f32, 2>(zero, zero);
     if (!first) {
-        dtau = array<f32, 2>(abs(tau[0] - (*st).prev_tau[0]), abs(tau[1] - (*st).prev_tau[1]));
+        dtau = array<f32, 2>(abs(tau[0] - prev_tau[0]), abs(tau[1] - prev_tau[1]));
     }
     var qv: array<f32, 16>;
     qv[Q_E1] = abs(e[0]);
@@ -894,9 +976,31 @@ fn step(
     qv[Q_DTAU2] = dtau[1];
     qv[Q_SAT1] = saturated(plant, tau[0], 0u);
     qv[Q_SAT2] = saturated(plant, tau[1], 1u);
-    let flush = (k + 1u) % BLOCK == 0u;
+    return qv;
+}
+
+// Twin: `sim::StepEnd`: what a step hands to `commit`, the state at `t_{k+1}` and its
+// metric quantities.
+struct StepEnd {
+    y: array<f32, 15>,
+    qv: array<f32, 16>,
+    tau: array<f32, 2>,
+    held: array<f32, 2>,
+    dist: array<f32, 2>,
+    meas_q: array<f32, 2>,
+    meas_v: array<f32, 2>,
+    line: array<f32, 8>,
+}
+
+// Twin: `sim::commit`: accumulate the metric quantities and store the new state, in a plant
+// that kept within bounds (`keep`). Every quantity and every field goes through the select
+// (the Rust side leaves out what cannot change: the selects while every lane is alive, the
+// saturation quantities without a torque limit, the digital state in continuous mode; the
+// same values).
+fn commit(st: ptr<function, State>, n: StepEnd, keep: bool, flush: bool) {
+    let zero = 0.0;
     for (var j = 0u; j < NQ; j = j + 1u) {
-        let x = qv[j];
+        let x = n.qv[j];
         (*st).max[j] = select((*st).max[j], rmax((*st).max[j], x), keep);
         let lo = (*st).sum_lo[j] + x;
         let sq = fma(x, x, (*st).sq_lo[j]);
@@ -911,17 +1015,17 @@ fn step(
         }
     }
     for (var i = 0u; i < NY; i = i + 1u) {
-        (*st).y[i] = select((*st).y[i], y1[i], keep);
+        (*st).y[i] = select((*st).y[i], n.y[i], keep);
     }
     for (var i = 0u; i < 2u; i = i + 1u) {
-        (*st).prev_tau[i] = select((*st).prev_tau[i], tau[i], keep);
-        (*st).held[i] = select((*st).held[i], held[i], keep);
-        (*st).dist[i] = select((*st).dist[i], dist1[i], keep);
-        (*st).meas_prev[i] = select((*st).meas_prev[i], meas_q[i], keep);
-        (*st).vel_filt[i] = select((*st).vel_filt[i], meas_v[i], keep);
+        (*st).prev_tau[i] = select((*st).prev_tau[i], n.tau[i], keep);
+        (*st).held[i] = select((*st).held[i], n.held[i], keep);
+        (*st).dist[i] = select((*st).dist[i], n.dist[i], keep);
+        (*st).meas_prev[i] = select((*st).meas_prev[i], n.meas_q[i], keep);
+        (*st).vel_filt[i] = select((*st).vel_filt[i], n.meas_v[i], keep);
     }
     for (var j = 0u; j < 2u * MAX_DELAY; j = j + 1u) {
-        (*st).delay_line[j] = select((*st).delay_line[j], line[j], keep);
+        (*st).delay_line[j] = select((*st).delay_line[j], n.line[j], keep);
     }
 }
 

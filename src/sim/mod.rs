@@ -15,7 +15,7 @@ pub mod gpu;
 pub mod metrics;
 pub mod noise;
 pub mod stability;
-// issue 10: where and why a replayed plant diverges.
+// Where and why a replayed plant diverges.
 pub mod diverge;
 
 use crate::control::{control_law, Adapt, ControllerKind, GainSpec, Gains, NSETS};
@@ -191,7 +191,7 @@ pub struct State<T> {
     /// its end, so each step evaluates `d` at two times (`t + dt/2`, `t + dt`), not four.
     pub dist: [T; 2],
     pub _pad: [T; 1],
-    // --- The digital implementation's state (issue 11, `digital`).
+    // --- The digital implementation's state (`digital`).
     /// The previous tick's measured positions, rad.
     pub meas_prev: [T; 2],
     /// The (filtered) velocity estimate, rad/s.
@@ -393,9 +393,13 @@ fn axpy<T: Real>(y: &[T; NY], h: T, k: &[T; NY]) -> [T; NY] {
 
 /// One RK4 step `k → k+1` of one plant (or one pack of lanes), accumulating the metrics at
 /// `t_{k+1}`. `r0, rh, r1` are the reference at `t_k`, `t_k + dt/2`, `t_{k+1}`. A lane that
-/// diverges keeps its last finite state and stops accumulating. Twin: `step` in the shader.
-// Arguments and index loops mirror the WGSL twin (`step` in shaders/afsmc.wgsl) line for line.
-#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+/// diverges keeps its last finite state and stops accumulating. The parts, in order: the
+/// digital controller's tick ([`controller_tick`], sampled mode), the four stages
+/// ([`rk4`]), the divergence test ([`within_bounds`]), the metric quantities at `t_{k+1}`
+/// ([`metric_quantities`]) and the store ([`commit`]). Twin: `fn step` in
+/// `shaders/afsmc.wgsl`, split into the same helpers.
+// Arguments mirror the WGSL twin (`step` in shaders/afsmc.wgsl) line for line.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn step<T: Real>(
     c: &StepConsts<T>,
@@ -407,7 +411,6 @@ pub fn step<T: Real>(
     rh: &RefSample<T>,
     r1: &RefSample<T>,
 ) {
-    let zero = T::c(0.0);
     let alive = st.diverged.lt(T::c(0.5));
     if !T::any(alive) {
         return;
@@ -422,43 +425,148 @@ pub fn step<T: Real>(
     let mut sampled = None;
     if c.every > 0 {
         if k % c.every == 0 {
-            // The digital controller measures the state (sensor stage), holds its torque
-            // (actuator stage), and updates its adaptive states at its own rate (forward
-            // Euler). With every effect off the stage returns the true e, ė and the torque.
-            let tick = k / c.every;
-            let m = digital::measure(plant, st, r0, [y0[0], y0[1]], [y0[2], y0[3]], tick);
-            let e = m.e;
-            let ed = m.ed;
-            let q = [r0.q[0] + e[0], r0.q[1] + e[1]];
-            let qdot = [r0.qd[0] + ed[0], r0.qd[1] + ed[1]];
-            let pose = Pose::new(q);
-            let out = control_law(c.kind, gains, &adapt_of(gains, &y0), &pose, qdot, e, ed, r0);
-            held = digital::actuate(plant, &mut line, st.held, out.tau);
-            meas = (m.q, m.v);
-            for i in 0..2 {
-                for l in 0..NSETS {
-                    let j = 4 + i * NSETS + l;
-                    y0[j] = c.t_ctrl.mul_add(out.dtheta[i][l], y0[j]);
-                }
-            }
-            y0[NY - 1] = c.t_ctrl.mul_add(out.dmu, y0[NY - 1]);
+            let tick = controller_tick(c, plant, gains, st, k, r0, &mut y0, &mut line);
+            held = tick.held;
+            meas = tick.meas;
         }
         sampled = Some(held);
     }
+    let end = rk4(
+        c, plant, gains, k, t0, th, t1, &y0, st.dist, r0, rh, r1, sampled,
+    );
+    let y1 = end.y;
+    let tau = end.tau;
+
+    let ok = within_bounds(c, &y1, tau);
+    let keep = T::and(alive, ok);
+    let newly = T::and(alive, T::not(ok));
+    st.diverged = T::select(newly, T::c(1.0), st.diverged);
+    st.t_div = T::select(newly, t1, st.t_div);
+
+    let qv = metric_quantities(c, plant, &st.prev_tau, k, r1, &y1, tau);
+    let flush = (k + 1) % BLOCK == 0;
+    // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
+    // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
+    let nq = if digital::limited(plant) {
+        NQ
+    } else {
+        metrics::q::SAT1
+    };
+    let next = StepEnd {
+        y: &y1,
+        qv: &qv,
+        tau,
+        held,
+        dist: end.dist,
+        meas,
+        line: &line,
+    };
+    // While every lane is alive (nearly every step) the writes need no lane selects: the
+    // same values with the `keep` blends compiled out.
+    let sampled = c.every > 0;
+    if T::all(keep) {
+        commit(st, &next, keep, true, nq, flush, sampled);
+    } else {
+        commit(st, &next, keep, false, nq, flush, sampled);
+    }
+}
+
+/// What a tick of the digital controller hands back to [`step`]: the torque it now holds and
+/// its sensor state (the positions measured, the velocity estimate).
+///
+/// Twin: `struct Tick` in `shaders/afsmc.wgsl`.
+struct Tick<T> {
+    held: [T; 2],
+    meas: ([T; 2], [T; 2]),
+}
+
+/// The digital controller's tick at step `k` (sampled mode, `k` a multiple of `every`): it
+/// measures the state (sensor stage), holds its torque (actuator stage, `line` the delay
+/// line), and updates its adaptive states in `y0` at its own rate (forward Euler). With
+/// every effect off the stage returns the true e, ė and the torque.
+///
+/// Twin: `fn controller_tick` in `shaders/afsmc.wgsl`.
+// The argument list mirrors the WGSL twin's signature.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn controller_tick<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    gains: &Gains<T>,
+    st: &State<T>,
+    k: u32,
+    r0: &RefSample<T>,
+    y0: &mut [T; NY],
+    line: &mut [T; 2 * MAX_DELAY],
+) -> Tick<T> {
+    let tick = k / c.every;
+    let m = digital::measure(plant, st, r0, [y0[0], y0[1]], [y0[2], y0[3]], tick);
+    let e = m.e;
+    let ed = m.ed;
+    let q = [r0.q[0] + e[0], r0.q[1] + e[1]];
+    let qdot = [r0.qd[0] + ed[0], r0.qd[1] + ed[1]];
+    let pose = Pose::new(q);
+    let out = control_law(c.kind, gains, &adapt_of(gains, y0), &pose, qdot, e, ed, r0);
+    let held = digital::actuate(plant, line, st.held, out.tau);
+    let meas = (m.q, m.v);
+    for i in 0..2 {
+        for l in 0..NSETS {
+            let j = 4 + i * NSETS + l;
+            y0[j] = c.t_ctrl.mul_add(out.dtheta[i][l], y0[j]);
+        }
+    }
+    y0[NY - 1] = c.t_ctrl.mul_add(out.dmu, y0[NY - 1]);
+    Tick { held, meas }
+}
+
+/// What the four stages of [`rk4`] give: the state at `t_{k+1}`, the torque applied over
+/// the step (RK4-weighted, or held) and the disturbance at `t_{k+1}`.
+///
+/// Twin: `struct Rk4Out` in `shaders/afsmc.wgsl`.
+struct Rk4Out<T> {
+    y: [T; NY],
+    tau: [T; 2],
+    dist: [T; 2],
+}
+
+/// The four stages of the RK4 step `k → k+1` from `y0`, at the times `t0, th, t1` (`t_k`,
+/// `t_k + dt/2`, `t_{k+1}`) against the reference samples `r0, rh, r1` there. `dist_prev` is
+/// the state's disturbance (the previous step's value at its end); `sampled` the held torque
+/// in sampled mode.
+///
+/// Twin: `fn rk4` in `shaders/afsmc.wgsl`.
+// Arguments and index loops mirror the WGSL twin's signature and loops.
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+#[inline(always)]
+fn rk4<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    gains: &Gains<T>,
+    k: u32,
+    t0: T,
+    th: T,
+    t1: T,
+    y0: &[T; NY],
+    dist_prev: [T; 2],
+    r0: &RefSample<T>,
+    rh: &RefSample<T>,
+    r1: &RefSample<T>,
+    sampled: Option<[T; 2]>,
+) -> Rk4Out<T> {
     // d(t_k) is the previous step's d(t_{k+1}): the same function of the same time.
     // Loads, and the payload switch at step boundaries (the dynamics of a whole step are
-    // those at its start, so no RK4 step straddles the jump): `model/loads.rs` (issue 13).
-    let d0 = if k == 0 { plant.load(t0) } else { st.dist };
+    // those at its start, so no RK4 step straddles the jump): `model/loads.rs`.
+    let d0 = if k == 0 { plant.load(t0) } else { dist_prev };
     let dh = plant.load(th);
     let d1 = plant.load(t1);
     let dn = plant.dynamics_at(t0);
-    let (k1, tau1) = deriv(c, plant, &dn, gains, &y0, d0, r0, sampled);
+    let (k1, tau1) = deriv(c, plant, &dn, gains, y0, d0, r0, sampled);
     let (k2, tau2) = deriv(
         c,
         plant,
         &dn,
         gains,
-        &axpy(&y0, c.half_dt, &k1),
+        &axpy(y0, c.half_dt, &k1),
         dh,
         rh,
         sampled,
@@ -468,7 +576,7 @@ pub fn step<T: Real>(
         plant,
         &dn,
         gains,
-        &axpy(&y0, c.half_dt, &k2),
+        &axpy(y0, c.half_dt, &k2),
         dh,
         rh,
         sampled,
@@ -477,7 +585,7 @@ pub fn step<T: Real>(
     // registers spilled in SIMD); the sum is the same expression as in the shader.
     let two = T::c(2.0);
     let sixth = T::c(1.0 / 6.0);
-    let mut acc = y0;
+    let mut acc = *y0;
     for i in 0..NY {
         acc[i] = two.mul_add(k2[i] + k3[i], k1[i]);
     }
@@ -485,8 +593,8 @@ pub fn step<T: Real>(
         two.mul_add(tau2[0] + tau3[0], tau1[0]),
         two.mul_add(tau2[1] + tau3[1], tau1[1]),
     ];
-    let (k4, tau4) = deriv(c, plant, &dn, gains, &axpy(&y0, c.dt, &k3), d1, r1, sampled);
-    let mut y1 = y0;
+    let (k4, tau4) = deriv(c, plant, &dn, gains, &axpy(y0, c.dt, &k3), d1, r1, sampled);
+    let mut y1 = *y0;
     for i in 0..NY {
         y1[i] = c.sixth_dt.mul_add(acc[i] + k4[i], y0[i]);
     }
@@ -494,12 +602,23 @@ pub fn step<T: Real>(
         (tau_acc[0] + tau4[0]) * sixth,
         (tau_acc[1] + tau4[1]) * sixth,
     ];
+    Rk4Out {
+        y: y1,
+        tau,
+        dist: d1,
+    }
+}
 
-    // Divergence: any non-finite component, or an error past the bounds. Non-finite by one
-    // test (issue 16): `x · 0` is ±0 for finite `x` and NaN for ±∞ and NaN, so the sum of
-    // the 17 products (τ and y) is NaN exactly when some component is not finite (a multiply,
-    // 16 multiply-adds and one test instead of 17 tests and their conjunction; the same
-    // decision).
+/// The lanes whose step ended within bounds: every component of `y1` and `tau` finite and
+/// the errors inside `c`'s bounds. Non-finite by one test: `x · 0` is ±0 for finite `x` and
+/// NaN for ±∞ and NaN, so the sum of the 17 products (τ and y) is NaN exactly when some
+/// component is not finite (a multiply, 16 multiply-adds and one test instead of 17 tests
+/// and their conjunction; the same decision).
+///
+/// Twin: `fn within_bounds` in `shaders/afsmc.wgsl` (there 17 tests and their conjunction).
+#[inline(always)]
+fn within_bounds<T: Real>(c: &StepConsts<T>, y1: &[T; NY], tau: [T; 2]) -> T::Mask {
+    let zero = T::c(0.0);
     let mut nan = tau[1].mul_add(zero, tau[0] * zero);
     for v in y1.iter() {
         nan = v.mul_add(zero, nan);
@@ -509,12 +628,27 @@ pub fn step<T: Real>(
         ok = T::and(ok, T::not(y1[i].abs().gt(c.e_max)));
         ok = T::and(ok, T::not(y1[2 + i].abs().gt(c.ed_max)));
     }
-    let keep = T::and(alive, ok);
-    let newly = T::and(alive, T::not(ok));
-    st.diverged = T::select(newly, T::c(1.0), st.diverged);
-    st.t_div = T::select(newly, t1, st.t_div);
+    ok
+}
 
-    // Metric quantities at t_{k+1}.
+/// The metric quantities at `t_{k+1}` (indices [`metrics::q`]) of the state `y1` and the
+/// torque `tau` applied over the step; `prev_tau` is the previous step's torque (the
+/// variation is 0 at the first step).
+///
+/// Twin: `fn metric_quantities` in `shaders/afsmc.wgsl`.
+// The argument list mirrors the WGSL twin's signature.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn metric_quantities<T: Real>(
+    c: &StepConsts<T>,
+    plant: &Plant<T>,
+    prev_tau: &[T; 2],
+    k: u32,
+    r1: &RefSample<T>,
+    y1: &[T; NY],
+    tau: [T; 2],
+) -> [T; NQ] {
+    let zero = T::c(0.0);
     let e = [y1[0], y1[1]];
     let ed = [y1[2], y1[3]];
     let (dp, dv) = task_error(c.l1, c.l2, r1, e, ed);
@@ -523,10 +657,10 @@ pub fn step<T: Real>(
         if first {
             zero
         } else {
-            (tau[i] - st.prev_tau[i]).abs()
+            (tau[i] - prev_tau[i]).abs()
         }
     };
-    let qv: [T; NQ] = [
+    [
         e[0].abs(),
         e[1].abs(),
         ed[0].abs(),
@@ -543,35 +677,12 @@ pub fn step<T: Real>(
         dtau(1),
         digital::saturated(plant, tau[0], 0),
         digital::saturated(plant, tau[1], 1),
-    ];
-    let flush = (k + 1) % BLOCK == 0;
-    // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
-    // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
-    let nq = if digital::limited(plant) {
-        NQ
-    } else {
-        metrics::q::SAT1
-    };
-    let next = StepEnd {
-        y: &y1,
-        qv: &qv,
-        tau,
-        held,
-        dist: d1,
-        meas,
-        line: &line,
-    };
-    // While every lane is alive (nearly every step) the writes need no lane selects: the
-    // same values with the `keep` blends compiled out (issue 16).
-    let sampled = c.every > 0;
-    if T::all(keep) {
-        commit(st, &next, keep, true, nq, flush, sampled);
-    } else {
-        commit(st, &next, keep, false, nq, flush, sampled);
-    }
+    ]
 }
 
 /// What a step hands to [`commit`]: the state at `t_{k+1}` and its metric quantities.
+///
+/// Twin: `struct StepEnd` in `shaders/afsmc.wgsl`.
 struct StepEnd<'a, T> {
     y: &'a [T; NY],
     qv: &'a [T; NQ],
@@ -585,8 +696,10 @@ struct StepEnd<'a, T> {
 /// Accumulate the first `nq` metric quantities and store the new state, in the lanes of
 /// `keep` (`all`: every lane, the selects left out). The digital controller's state (held
 /// torque, delay line, sensor state) only moves in sampled mode: in continuous mode it is
-/// stored back unchanged, so it is not stored. The tail of [`step`]; twin: the end of
-/// `step` in `shaders/afsmc.wgsl`.
+/// stored back unchanged, so it is not stored. The tail of [`step`].
+///
+/// Twin: `fn commit` in `shaders/afsmc.wgsl` (which stores every field, through the
+/// selects).
 #[inline(always)]
 fn commit<T: Real>(
     st: &mut State<T>,
