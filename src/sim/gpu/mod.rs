@@ -9,20 +9,21 @@
 //! on the chunking or the split (every plant is independent and the blocked sums flush by
 //! global step index). After every dispatch the host reads back each plant's step count and
 //! a live plant short of the chunk's end is a [`GpuError::Incomplete`]; on drivers known to
-//! end long dispatches early the chunk is capped ([`guard`], issue 16).
+//! end long dispatches early the chunk is capped ([`guard`]). This file holds the context
+//! (adapter choice, device, pipeline, waits and mappings) and the backend; the run itself
+//! (plan, sub-batch buffers, dispatches, read-back) is in `dispatch.rs`.
 //!
 //! Every failure (no adapter, a shader that does not validate, a lost device, a failed
 //! mapping, a wait that times out) is a typed [`GpuError`], never a panic or a hang.
 
+mod dispatch;
 pub mod guard;
 pub mod layout;
 pub mod probe;
 
-use super::{Backend, Batch, Metrics, SimError, State, StepConsts};
-use crate::control::Gains;
+use super::{Backend, Batch, Metrics, SimError, State};
 use crate::model::kinematics::RefSample;
 use crate::model::Plant;
-use layout::{Params, Progress};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -76,7 +77,7 @@ pub enum GpuError {
     Wait(String),
     #[error("invalid batch for the GPU: {0}")]
     Invalid(String),
-    /// issue 16: a dispatch came back with live plants short of the chunk's end
+    /// A dispatch came back with live plants short of the chunk's end
     /// ([`guard::check_progress`]).
     #[error("GPU dispatch incomplete: {0}")]
     Incomplete(String),
@@ -222,7 +223,6 @@ pub struct GpuOptions {
     pub max_plants_per_dispatch: Option<usize>,
     /// Bound on one wait for the device (a dispatch or the read-back).
     pub timeout: Duration,
-    // ---- issue 16
     /// Cap `chunk_steps` where the driver is known to end long dispatches early
     /// ([`guard::loop_limited_chunk`]: Mesa's llvmpipe and lavapipe). `false` issues the
     /// chunks as asked, so the step-count guard ([`guard::check_progress`]) turns such a
@@ -423,7 +423,7 @@ impl GpuContext {
                 storage(2, true),
                 storage(3, true),
                 storage(4, false),
-                // issue 16: the per-plant step counts (`Progress`).
+                // The per-plant step counts (`layout::Progress`).
                 storage(5, false),
             ],
         });
@@ -573,268 +573,6 @@ impl GpuContext {
             })
             .map_err(|e| GpuError::Wait(e.to_string()))?;
         self.check_lost()
-    }
-
-    /// Run a batch: one [`Metrics`] per plant, in order, and where the time went.
-    /// `progress` receives the cumulative number of plant-steps done.
-    pub fn run(
-        &self,
-        batch: &Batch,
-        opts: &GpuOptions,
-        progress: &(dyn Fn(u64) + Sync),
-    ) -> Result<GpuRun, GpuError> {
-        batch
-            .check()
-            .map_err(|e| GpuError::Invalid(e.to_string()))?;
-        if batch.steps >= u32::MAX as u64 {
-            return Err(GpuError::Invalid(format!(
-                "{} steps: the kernel's step index is 32-bit",
-                batch.steps
-            )));
-        }
-        let _guard = match self.run_lock.lock() {
-            Ok(g) => g,
-            Err(p) => p.into_inner(),
-        };
-        self.check_lost()?;
-        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let result = self.run_scoped(batch, opts, progress);
-        let val_err = pollster::block_on(val.pop());
-        let oom_err = pollster::block_on(oom.pop());
-        // A scope error explains a downstream failure better than the failure itself.
-        if let Some(e) = oom_err.or(val_err) {
-            return Err(scope_error(e));
-        }
-        let mut run = result?;
-        self.check_lost()?;
-        run.timings.pipeline = self.pipeline_time;
-        Ok(run)
-    }
-
-    fn run_scoped(
-        &self,
-        batch: &Batch,
-        opts: &GpuOptions,
-        progress: &(dyn Fn(u64) + Sync),
-    ) -> Result<GpuRun, GpuError> {
-        use wgpu::util::DeviceExt;
-        let n = batch.plants.len();
-        let mut timings = GpuTimings::default();
-        let steps = batch.steps as u32;
-        let c = StepConsts::<f32>::of(batch);
-        let per_plant = batch.controllers.len() != 1;
-        let chunk = opts.chunk_steps.clamp(1, self.max_steps_per_dispatch(opts));
-        let per_sub = opts
-            .max_plants_per_dispatch
-            .unwrap_or(usize::MAX)
-            .min(self.max_plants_per_dispatch())
-            .max(1);
-
-        let t = Instant::now();
-        let refs: Vec<RefSample<f32>> = batch.reference.points[..=2 * batch.steps as usize]
-            .iter()
-            .map(RefSample::from_point)
-            .collect();
-        let plants: Vec<Plant<f32>> = (0..batch.plants.len())
-            .map(|i| batch.plant::<f32>(i))
-            .collect();
-        let gains: Vec<Gains<f32>> = batch.controllers.iter().map(|g| g.to::<f32>()).collect();
-        timings.upload += t.elapsed();
-
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let mut out: Vec<State<f32>> = Vec::with_capacity(n);
-        let mut sub_batches = 0;
-        let mut dispatches = 0;
-        let mut lo = 0;
-        while lo < n {
-            let hi = (lo + per_sub).min(n);
-            let m = hi - lo;
-            sub_batches += 1;
-
-            // Upload.
-            let t = Instant::now();
-            let g_slice = if per_plant {
-                &gains[lo..hi]
-            } else {
-                &gains[..1]
-            };
-            let states: Vec<State<f32>> = (lo..hi)
-                .map(|i| {
-                    let g = &gains[if per_plant { i } else { 0 }];
-                    State::initial_at(&plants[i], g, &c, &refs[0])
-                })
-                .collect();
-            let params_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("params"),
-                size: std::mem::size_of::<Params>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let plants_buf = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("plants"),
-                    contents: bytemuck::cast_slice(&plants[lo..hi]),
-                    usage,
-                });
-            let gains_buf = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("gains"),
-                    contents: bytemuck::cast_slice(g_slice),
-                    usage,
-                });
-            let ref_len = (2 * chunk.min(steps.max(1)) as usize + 1).min(refs.len());
-            let refs_buf = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("refs"),
-                    contents: bytemuck::cast_slice(&refs[..ref_len]),
-                    usage,
-                });
-            let states_buf = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("states"),
-                    contents: bytemuck::cast_slice(&states),
-                    usage: usage | wgpu::BufferUsages::COPY_SRC,
-                });
-            let bytes = std::mem::size_of_val(states.as_slice()) as u64;
-            let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback"),
-                size: bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            // issue 16: the step counts, zero to start, read back after every dispatch.
-            let progress_buf = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("progress"),
-                    contents: bytemuck::cast_slice(&vec![Progress::default(); m]),
-                    usage: usage | wgpu::BufferUsages::COPY_SRC,
-                });
-            let progress_bytes = (m * std::mem::size_of::<Progress>()) as u64;
-            let progress_readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("progress readback"),
-                size: progress_bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("afsmc"),
-                layout: &self.bind_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: plants_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: gains_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: refs_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: states_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 5,
-                        resource: progress_buf.as_entire_binding(),
-                    },
-                ],
-            });
-            timings.upload += t.elapsed();
-
-            // Stepping: one dispatch per chunk, each waited for (bounded by the timeout).
-            let t = Instant::now();
-            let groups = (m as u32).div_ceil(self.workgroup_size);
-            let mut k0 = 0u32;
-            let mut dispatches_here = 0;
-            while k0 < steps {
-                let ns = chunk.min(steps - k0);
-                let p = Params::new(&c, k0, ns, m as u32, per_plant);
-                self.queue
-                    .write_buffer(&params_buf, 0, bytemuck::bytes_of(&p));
-                let r = &refs[2 * k0 as usize..=2 * (k0 + ns) as usize];
-                self.queue
-                    .write_buffer(&refs_buf, 0, bytemuck::cast_slice(r));
-                let mut enc = self
-                    .device
-                    .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                        label: Some("afsmc chunk"),
-                    });
-                {
-                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                        label: Some("afsmc step"),
-                        timestamp_writes: None,
-                    });
-                    pass.set_pipeline(&self.pipeline);
-                    pass.set_bind_group(0, &bind, &[]);
-                    pass.dispatch_workgroups(groups, 1, 1);
-                }
-                // The step counts come back with the dispatch's own wait (issue 16).
-                enc.copy_buffer_to_buffer(&progress_buf, 0, &progress_readback, 0, progress_bytes);
-                let idx = self.queue.submit([enc.finish()]);
-                let chunk_at = guard::Chunk {
-                    index: dispatches_here,
-                    k0,
-                    nsteps: ns,
-                    first_plant: lo,
-                };
-                self.read_mapped(&progress_readback, idx, opts.timeout, |b| {
-                    guard::check_progress(&bytemuck::pod_collect_to_vec(b), &chunk_at)
-                })??;
-                dispatches_here += 1;
-                dispatches += 1;
-                k0 += ns;
-                progress(lo as u64 * batch.steps + m as u64 * k0 as u64);
-            }
-            timings.stepping += t.elapsed();
-
-            // Read-back.
-            let t = Instant::now();
-            let mut enc = self
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("afsmc readback"),
-                });
-            enc.copy_buffer_to_buffer(&states_buf, 0, &readback, 0, bytes);
-            let idx = self.queue.submit([enc.finish()]);
-            self.read_mapped(&readback, idx, opts.timeout, |b| {
-                out.extend(bytemuck::pod_collect_to_vec::<u8, State<f32>>(b))
-            })?;
-            timings.readback += t.elapsed();
-            if steps == 0 {
-                progress(hi as u64 * batch.steps);
-            }
-            lo = hi;
-        }
-
-        let t = Instant::now();
-        let metrics = out
-            .iter()
-            .enumerate()
-            .map(|(i, st)| {
-                let g = &batch.controller_for(i).gains;
-                Metrics::from_state(st, 0, batch.steps, batch.dt, &g.theta0, g.mu0)
-            })
-            .collect();
-        timings.readback += t.elapsed();
-        Ok(GpuRun {
-            metrics,
-            timings,
-            sub_batches,
-            dispatches,
-        })
     }
 }
 
