@@ -32,7 +32,7 @@ fn clamp_sym<T: Real>(x: T, lim: T) -> T {
 }
 
 /// Whether some lane of the pack has a torque limit: without one, [`saturate`] is the
-/// identity and [`saturated`] is 0, so the step skips both (the same bits, issue 16).
+/// identity and [`saturated`] is 0, so the step skips both (the same bits).
 #[inline(always)]
 pub fn limited<T: Real>(p: &Plant<T>) -> bool {
     let z = T::c(0.0);

@@ -1,4 +1,4 @@
-//! Where and why a plant diverges (issue 10): the step, the time and the check that failed,
+//! Where and why a plant diverges: the step, the time and the check that failed,
 //! for the report's replay of diverged plants.
 //!
 //! [`super::step`] marks a plant diverged when the state after a step is non-finite or a

@@ -38,7 +38,7 @@ pub mod q {
     pub const VN: usize = 11;
     pub const DTAU1: usize = 12;
     pub const DTAU2: usize = 13;
-    /// 1 while joint i's applied torque sits at its limit (issue 11), else 0.
+    /// 1 while joint i's applied torque sits at its limit, else 0.
     pub const SAT1: usize = 14;
     pub const SAT2: usize = 15;
 }
@@ -128,7 +128,7 @@ pub const METRIC_NAMES: &[&str] = &[
     "joint2.tv",
     "tv",
     "mu",
-    // --- issue 11: fraction of time in torque saturation.
+    // --- Fraction of time in torque saturation.
     "joint1.sat",
     "joint2.sat",
     "sat",
@@ -249,7 +249,7 @@ impl Metrics {
     }
 }
 
-// issue 10: "did you mean" for a misspelt metric name.
+// "Did you mean" for a misspelt metric name.
 /// The message for an unknown metric name: the nearest known name (by edit distance) as a
 /// suggestion, then every name.
 pub fn unknown_metric_message(name: &str) -> String {
