@@ -82,6 +82,7 @@ struct Plant {
     rate_step: array<f32, 2>,
     quantum: array<f32, 2>,
     inv_quantum: array<f32, 2>,
+    quantum_lo: array<f32, 2>,
     noise_q: array<f32, 2>,
     noise_qd: array<f32, 2>,
     vel_diff: f32,
@@ -150,6 +151,10 @@ struct RefSample {
     qdd: array<f32, 2>,
     // sin a1, cos a1, sin a12, cos a12 of the reference angles (from f64 on the host).
     trig: array<f32, 4>,
+    // q_d − q, the f64 reference angle's part below f32 (for `encoder_remainder`).
+    q_lo: array<f32, 2>,
+    // (q_d(t) − q_d(t − T))/T, the reference's difference over the control period, from f64.
+    qd_diff: array<f32, 2>,
 }
 
 // Twin: `sim::StepConsts<f32>` plus the dispatch's bookkeeping (`sim::gpu::layout::Params`).
@@ -646,8 +651,17 @@ fn saturated(p: Plant, tau: f32, i: u32) -> f32 {
 struct Measured {
     e: array<f32, 2>,
     ed: array<f32, 2>,
-    q: array<f32, 2>,
+    em: array<f32, 2>,
     v: array<f32, 2>,
+}
+
+// Twin: `digital::encoder_remainder`: r = q_d − n·Δ on joint i's encoder grid, with q_d and Δ
+// in two parts and the product's exact rounding error from `fma` (error bound: the Rust twin).
+fn encoder_remainder(p: Plant, r0: RefSample, i: u32) -> f32 {
+    let n = floor(r0.q[i] * p.inv_quantum[i] + 0.5);
+    let prod = p.quantum[i] * n;
+    let prod_err = fma(p.quantum[i], n, -prod);
+    return ((r0.q[i] - prod) - prod_err) + (r0.q_lo[i] - n * p.quantum_lo[i]);
 }
 
 // Twin: `digital::measure`.
@@ -672,22 +686,27 @@ fn digital_measure(
     if (p.noise_qd[0] > z || p.noise_qd[1] > z) {
         zqd = array<f32, 2>(noise_normal(base, 2u), noise_normal(base, 3u));
     }
+    var rem = array<f32, 2>(z, z);
+    if (p.quantum[0] > z || p.quantum[1] > z) {
+        rem = array<f32, 2>(encoder_remainder(p, r0, 0u), encoder_remainder(p, r0, 1u));
+    }
     var out = Measured(e, ed, array<f32, 2>(z, z), array<f32, 2>(z, z));
     for (var i = 0u; i < 2u; i = i + 1u) {
-        let q_true = r0.q[i] + e[i];
         let qd_true = r0.qd[i] + ed[i];
-        let q_noisy = q_true + p.noise_q[i] * zq[i];
-        let quantized = p.quantum[i] * floor(q_noisy * p.inv_quantum[i] + half);
-        let q_m = select(q_noisy, quantized, p.quantum[i] > z);
+        // In deviation form, never through q_d + e rounded (see the Rust twin).
+        let e_noisy = e[i] + p.noise_q[i] * zq[i];
+        let count = floor((rem[i] + e_noisy) * p.inv_quantum[i] + half);
+        let quantized = fma(p.quantum[i], count, -rem[i]);
+        let e_m = select(e_noisy, quantized, p.quantum[i] > z);
         let pos_on = p.quantum[i] > z || p.noise_q[i] > z;
-        out.e[i] = select(e[i], q_m - r0.q[i], pos_on);
-        out.q[i] = q_m;
+        out.e[i] = select(e[i], e_m, pos_on);
+        out.em[i] = e_m;
         let qd_noisy = qd_true + p.noise_qd[i] * zqd[i];
         let ed_exact = select(ed[i], qd_noisy - r0.qd[i], p.noise_qd[i] > z);
         var v_raw = qd_true;
         var filtered = qd_true;
         if (!first) {
-            v_raw = (q_m - (*st).meas_prev[i]) * p.inv_t_ctrl;
+            v_raw = (e_m - (*st).meas_prev[i]) * p.inv_t_ctrl + r0.qd_diff[i];
             filtered = (*st).vel_filt[i] + p.vel_alpha * (v_raw - (*st).vel_filt[i]);
         }
         let v = select(v_raw, filtered, p.vel_alpha < 1.0);
@@ -826,7 +845,7 @@ fn step(
 }
 
 // Twin: `sim::Tick`: the torque the digital controller now holds and its sensor state (the
-// positions measured, the velocity estimate).
+// deviations measured, the velocity estimate).
 struct Tick {
     held: array<f32, 2>,
     meas_q: array<f32, 2>,
@@ -863,7 +882,7 @@ fn controller_tick(
         }
     }
     (*y0)[NY - 1u] = fma(c.t_ctrl, out.dmu, (*y0)[NY - 1u]);
-    return Tick(held, m.q, m.v);
+    return Tick(held, m.em, m.v);
 }
 
 // Twin: `sim::Rk4Out`: the state at `t_{k+1}`, the torque applied over the step (RK4-weighted,

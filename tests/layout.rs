@@ -71,8 +71,8 @@ fn plant_layout() {
         "Plant",
         size_of::<Plant<f32>>(),
         fields!(Plant<f32>; dynamics, viscous, coulomb, coulomb_vs, dist_amp, dist_freq,
-            dist_phase, e0, ed0, tau_max, sat_level, rate_step, quantum, inv_quantum, noise_q,
-            noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key,
+            dist_phase, e0, ed0, tau_max, sat_level, rate_step, quantum, inv_quantum,
+            quantum_lo, noise_q, noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key,
             // issue 13: loads
             bias, step_load, step_time, carry, pick_time, drop_time, tone_count, tone_rms,
             tone_freq, tone_shape, tone_phase),
@@ -106,7 +106,7 @@ fn ref_sample_layout() {
     check(
         "RefSample",
         size_of::<RefSample<f32>>(),
-        fields!(RefSample<f32>; q, qd, qdd, trig),
+        fields!(RefSample<f32>; q, qd, qdd, trig, q_lo, qd_diff),
     );
 }
 

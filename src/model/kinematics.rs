@@ -290,10 +290,27 @@ impl Reference {
         Ok(Reference { dt, steps, points })
     }
 
-    /// Half-step sample `j` in the simulation scalar.
+    /// Half-step sample `j` in the simulation scalar (no control period: its `qd_diff` is
+    /// `q̇_d`).
     #[inline]
     pub fn sample<T: Real>(&self, j: usize) -> RefSample<T> {
         RefSample::from_point(&self.points[j])
+    }
+
+    /// Half-step sample `j` for a digital controller every `every` steps (`Mode::code`; 0:
+    /// continuous, as [`Self::sample`]): with the reference's backward difference over the
+    /// control period `T = every·dt`, in f64, where the table reaches `T` back.
+    #[inline]
+    pub fn sample_every<T: Real>(&self, j: usize, every: u32) -> RefSample<T> {
+        let back = 2 * every as usize;
+        let prev =
+            (every > 0 && j >= back).then(|| (&self.points[j - back], every as f64 * self.dt));
+        RefSample::with_prev(&self.points[j], prev)
+    }
+
+    /// Samples `0..n` as [`Self::sample_every`] gives them (the backends' tables).
+    pub fn table<T: Real>(&self, n: usize, every: u32) -> Vec<RefSample<T>> {
+        (0..n).map(|j| self.sample_every(j, every)).collect()
     }
 }
 
@@ -307,17 +324,39 @@ pub struct RefSample<T> {
     /// `[sin a1, cos a1, sin a12, cos a12]` of the reference's absolute link angles
     /// `a1 = q_d1`, `a12 = q_d1 + q_d2`, computed in f64 on the host (for [`task_error`]).
     pub trig: [T; 4],
+    /// `q_d − q`: the part of the f64 reference angle below the precision of `T`, rounded to
+    /// `T` (0 in f64), so `q + q_lo` carries q_d to ~2⁻⁴⁸ relative. For the encoder's
+    /// remainder (`sim::digital::encoder_remainder`).
+    pub q_lo: [T; 2],
+    /// `(q_d(t) − q_d(t − T))/T`, the reference's backward difference over the digital
+    /// controller's period `T`, in f64 (the differenced velocity adds it to the difference of
+    /// the measured deviations, `sim::digital::measure`); `q̇_d` where there is no sample `T`
+    /// back (the first tick, which uses the true velocity) and in continuous mode.
+    pub qd_diff: [T; 2],
 }
 
 impl<T: Real> RefSample<T> {
+    /// The sample of `p` without a control period (`qd_diff = q̇_d`).
     pub fn from_point(p: &RefPoint) -> Self {
+        Self::with_prev(p, None)
+    }
+
+    /// The sample of `p`; `prev`: the reference one control period `T` earlier and `T`, s.
+    pub fn with_prev(p: &RefPoint, prev: Option<(&RefPoint, f64)>) -> Self {
         let c = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
         let a12 = p.q[0] + p.q[1];
+        let lo = |x: f64| x - T::c(x).lane(0);
+        let qd_diff = match prev {
+            Some((b, t)) => [(p.q[0] - b.q[0]) / t, (p.q[1] - b.q[1]) / t],
+            None => p.qd,
+        };
         RefSample {
             q: c(p.q),
             qd: c(p.qd),
             qdd: c(p.qdd),
             trig: [p.q[0].sin(), p.q[0].cos(), a12.sin(), a12.cos()].map(T::c),
+            q_lo: c(p.q.map(lo)),
+            qd_diff: c(qd_diff),
         }
     }
 }

@@ -347,6 +347,10 @@ pub struct Plant<T> {
     /// Encoder quantum `2π/counts`, rad (0: exact), and its inverse.
     pub quantum: [T; 2],
     pub inv_quantum: [T; 2],
+    /// `Δ − quantum`: the part of the f64 quantum below the precision of `T`, rounded to `T`
+    /// (0 in f64), so the encoder's grid `n·Δ` at `n` ~ 10⁷ counts is the f64 one
+    /// (`sim::digital::encoder_remainder`).
+    pub quantum_lo: [T; 2],
     /// Noise standard deviations on the measured position (rad) and velocity (rad/s).
     pub noise_q: [T; 2],
     pub noise_qd: [T; 2],
@@ -537,6 +541,7 @@ impl PlantSpec {
                     0.0
                 }
             }),
+            quantum_lo: per_joint(&|i| quantum(i) - T::c(quantum(i)).lane(0)),
             noise_q: c2(dg.noise_q),
             noise_qd: c2(dg.noise_qd),
             vel_diff: T::c(match dg.velocity {

@@ -107,6 +107,8 @@ fn splat<W: Wide>(r: &RefSample<f32>) -> RefSample<W> {
         qd: r.qd.map(s),
         qdd: r.qdd.map(s),
         trig: r.trig.map(s),
+        q_lo: r.q_lo.map(s),
+        qd_diff: r.qd_diff.map(s),
     }
 }
 
@@ -115,10 +117,7 @@ pub fn run_scalar<T: Real>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Ve
     let c = StepConsts::<T>::of(batch);
     let refs: Vec<RefSample<T>> = batch
         .reference
-        .points
-        .iter()
-        .map(RefSample::from_point)
-        .collect();
+        .table(batch.reference.points.len(), batch.mode.code());
     let done = AtomicU64::new(0);
     (0..batch.plants.len())
         .into_par_iter()
@@ -215,7 +214,7 @@ unsafe impl<W: Wide> Lanes<W> for Gains<f32> {
 
 /// Every plant of the batch, `W::LANES` per SIMD pack (the last pack padded with copies of
 /// the last plant, whose results are dropped). Same generic `step` as the scalar path. The
-/// reference table stays in f32 (40 B per sample, shared) and is broadcast to the lanes as
+/// reference table stays in f32 (56 B per sample, shared) and is broadcast to the lanes as
 /// it is read.
 #[allow(private_bounds)]
 pub fn run_simd<W: Wide>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Vec<Metrics>
@@ -227,10 +226,7 @@ where
     let c = StepConsts::<W>::of(batch);
     let refs: Vec<RefSample<f32>> = batch
         .reference
-        .points
-        .iter()
-        .map(RefSample::from_point)
-        .collect();
+        .table(batch.reference.points.len(), batch.mode.code());
     let n = batch.plants.len();
     let done = AtomicU64::new(0);
     let packs: Vec<Vec<Metrics>> = (0..n.div_ceil(lanes))

@@ -7,6 +7,8 @@
 //!    difference of the measured positions over the control period, optionally low-passed
 //!    (`v ← v + α (v_raw − v)`). The first tick has no previous reading: its difference is
 //!    the true velocity (the drive starts from a known state), and it seeds the filter.
+//!    All of it in deviation form (`e_m = q_m − q_d`, never `q_d + e` rounded), so f32 keeps
+//!    the digits of `e` that the difference quotient needs.
 //! 2. the law runs on the measured `(e, ė)`;
 //! 3. [`actuate`]: the commanded torque enters a delay line of `delay` periods, is clamped to
 //!    `±τ_max`, and the held torque moves toward it by at most `r_max·T` per period.
@@ -83,13 +85,44 @@ fn normal_pair<T: Real>(p: &Plant<T>, tick: u32, ch0: u32) -> [T; 2] {
 pub struct Measured<T> {
     pub e: [T; 2],
     pub ed: [T; 2],
-    /// The measured positions (the next tick's previous reading).
-    pub q: [T; 2],
+    /// The measured deviations `e_m = q_m − q_d` (the next tick's previous reading).
+    pub em: [T; 2],
     /// The (filtered) velocity estimate.
     pub v: [T; 2],
 }
 
+/// The remainder `r = q_d − n·Δ` of the reference angle on joint `i`'s encoder grid, for an
+/// integer `n` (near `q_d/Δ`; any integer serves): the reading `Δ·round((q_d + x)/Δ)` is then
+/// `q_d + Δ·round((r + x)/Δ) − r`, with `x` only a deviation. `q_d = q + q_lo` and
+/// `Δ = quantum + quantum_lo` come in two parts (the `lo` parts 0 in f64), the product
+/// `quantum·n` with its exact rounding error (`fma`), so in f32 `q − quantum·n` is exact
+/// (Sterbenz) and
+///
+/// `|r̂ − r| ≤ 2⁻²²·max(|r|, 2⁻²³|q_d|) + 2⁻⁴⁷|q_d|`,
+///
+/// about 10⁻¹³ rad at 2²⁴ counts (`|r| ≤ Δ = 3.7·10⁻⁷ rad`, `|q_d| ≤ π`), 3·10⁻⁷ of a count;
+/// rounding `q_d + e` in f32 instead loses up to `2⁻²⁴|q_d|` = 1.2·10⁻⁷ rad, 0.3 count. In f64
+/// the same bound with 2⁻⁵³. (Needs a fused `fma`, as every GPU and x86-64 with FMA have.)
+///
+/// Twin: `fn encoder_remainder` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+fn encoder_remainder<T: Real>(p: &Plant<T>, r0: &RefSample<T>, i: usize) -> T {
+    let n = (r0.q[i] * p.inv_quantum[i] + T::c(0.5)).floor();
+    let prod = p.quantum[i] * n;
+    let prod_err = p.quantum[i].mul_add(n, -prod);
+    ((r0.q[i] - prod) - prod_err) + (r0.q_lo[i] - n * p.quantum_lo[i])
+}
+
 /// The sensor at tick `tick` (see the module doc). `e`, `ed`: the true errors at `t_k`.
+///
+/// Everything is formed as a deviation from the reference, never through `q_d + e` rounded
+/// in `T` (whose f32 spacing at 2 rad, 2.4·10⁻⁷ rad, the difference quotient would turn into
+/// ~10⁻³ rad/s of noise): the measured deviation is `e_m = e + σ_q z` (one rounding of
+/// `e_m`), with an encoder `e_m = Δ·round((r + e + σ_q z)/Δ) − r` ([`encoder_remainder`]: its
+/// error plus an ulp of `e_m` and `m·quantum_lo`, ~2⁻²³|e_m|; the count itself can differ
+/// from the exact one only where `(q_d + e + σ_q z)/Δ` lies within ~2⁻²²(|e_m|/Δ + 1) of a
+/// half-integer). The differenced velocity is `(e_m − e_m,prev)/T + qd_diff`, `qd_diff` the
+/// reference's difference over `T` from the host in f64 ([`RefSample::qd_diff`]).
 ///
 /// Twin: `fn digital_measure` in `shaders/afsmc.wgsl`.
 #[inline(always)]
@@ -104,7 +137,8 @@ pub fn measure<T: Real>(
     let z = T::c(0.0);
     let half = T::c(0.5);
     let first = tick == 0;
-    // The noise is drawn only when some lane has some σ (its draws cost integer work).
+    // The noise is drawn only when some lane has some σ (its draws cost integer work), the
+    // encoder's remainders only when some lane has an encoder.
     let noisy_q = T::or(p.noise_q[0].gt(z), p.noise_q[1].gt(z));
     let noisy_qd = T::or(p.noise_qd[0].gt(z), p.noise_qd[1].gt(z));
     let zq = if T::any(noisy_q) {
@@ -117,28 +151,33 @@ pub fn measure<T: Real>(
     } else {
         [z, z]
     };
+    let rem = if T::any(T::or(p.quantum[0].gt(z), p.quantum[1].gt(z))) {
+        [encoder_remainder(p, r0, 0), encoder_remainder(p, r0, 1)]
+    } else {
+        [z, z]
+    };
     let mut out = Measured {
         e,
         ed,
-        q: [z, z],
+        em: [z, z],
         v: [z, z],
     };
     for i in 0..2 {
-        let q_true = r0.q[i] + e[i];
         let qd_true = r0.qd[i] + ed[i];
-        let q_noisy = q_true + p.noise_q[i] * zq[i];
-        let quantized = p.quantum[i] * (q_noisy * p.inv_quantum[i] + half).floor();
-        let q_m = T::select(p.quantum[i].gt(z), quantized, q_noisy);
+        let e_noisy = e[i] + p.noise_q[i] * zq[i];
+        let count = ((rem[i] + e_noisy) * p.inv_quantum[i] + half).floor();
+        let quantized = p.quantum[i].mul_add(count, -rem[i]);
+        let e_m = T::select(p.quantum[i].gt(z), quantized, e_noisy);
         let pos_on = T::or(p.quantum[i].gt(z), p.noise_q[i].gt(z));
-        out.e[i] = T::select(pos_on, q_m - r0.q[i], e[i]);
-        out.q[i] = q_m;
+        out.e[i] = T::select(pos_on, e_m, e[i]);
+        out.em[i] = e_m;
         // Velocity: a tachometer (exact + noise) or the difference of readings.
         let qd_noisy = qd_true + p.noise_qd[i] * zqd[i];
         let ed_exact = T::select(p.noise_qd[i].gt(z), qd_noisy - r0.qd[i], ed[i]);
         let v_raw = if first {
             qd_true
         } else {
-            (q_m - st.meas_prev[i]) * p.inv_t_ctrl
+            (e_m - st.meas_prev[i]) * p.inv_t_ctrl + r0.qd_diff[i]
         };
         let filtered = if first {
             v_raw

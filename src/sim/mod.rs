@@ -192,7 +192,7 @@ pub struct State<T> {
     pub dist: [T; 2],
     pub _pad: [T; 1],
     // --- The digital implementation's state (`digital`).
-    /// The previous tick's measured positions, rad.
+    /// The previous tick's measured deviations `e_m = q_m − q_d`, rad.
     pub meas_prev: [T; 2],
     /// The (filtered) velocity estimate, rad/s.
     pub vel_filt: [T; 2],
@@ -472,7 +472,7 @@ pub fn step<T: Real>(
 }
 
 /// What a tick of the digital controller hands back to [`step`]: the torque it now holds and
-/// its sensor state (the positions measured, the velocity estimate).
+/// its sensor state (the deviations measured, the velocity estimate).
 ///
 /// Twin: `struct Tick` in `shaders/afsmc.wgsl`.
 struct Tick<T> {
@@ -508,7 +508,7 @@ fn controller_tick<T: Real>(
     let pose = Pose::new(q);
     let out = control_law(c.kind, gains, &adapt_of(gains, y0), &pose, qdot, e, ed, r0);
     let held = digital::actuate(plant, line, st.held, out.tau);
-    let meas = (m.q, m.v);
+    let meas = (m.em, m.v);
     for i in 0..2 {
         for l in 0..NSETS {
             let j = 4 + i * NSETS + l;
@@ -771,7 +771,9 @@ pub struct TracePoint {
 }
 
 /// Step `k → k + 1` of one plant against `reference`: its samples `2k`, `2k + 1` and
-/// `2k + 2` (the step's start, half step and end). The single-plant runs' form of [`step`].
+/// `2k + 2` (the step's start, half step and end), with the reference's difference over
+/// `c`'s control period ([`Reference::sample_every`]). The single-plant runs' form of
+/// [`step`].
 pub fn step_on<T: Real>(
     c: &StepConsts<T>,
     plant: &Plant<T>,
@@ -787,9 +789,9 @@ pub fn step_on<T: Real>(
         gains,
         st,
         k as u32,
-        &reference.sample(j),
-        &reference.sample(j + 1),
-        &reference.sample(j + 2),
+        &reference.sample_every(j, c.every),
+        &reference.sample_every(j + 1, c.every),
+        &reference.sample_every(j + 2, c.every),
     );
 }
 

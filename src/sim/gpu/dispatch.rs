@@ -37,10 +37,9 @@ struct HostRecords {
 
 impl HostRecords {
     fn of(batch: &Batch) -> Self {
-        let refs: Vec<RefSample<f32>> = batch.reference.points[..=2 * batch.steps as usize]
-            .iter()
-            .map(RefSample::from_point)
-            .collect();
+        let refs: Vec<RefSample<f32>> = batch
+            .reference
+            .table(2 * batch.steps as usize + 1, batch.mode.code());
         let plants: Vec<Plant<f32>> = (0..batch.plants.len())
             .map(|i| batch.plant::<f32>(i))
             .collect();
