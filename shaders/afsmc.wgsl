@@ -655,13 +655,26 @@ struct Measured {
     v: array<f32, 2>,
 }
 
+// The exact rounding error `a·b − p` of `p = a·b` (Dekker's two-product, the operands split
+// into 12-bit halves by masking the mantissa). The Rust twin writes it `a.mul_add(b, −p)`:
+// a fused fma gives the same, unique number, but WGSL does not promise that `fma` rounds
+// once (Mesa's llvmpipe does not), and every partial product here is exact, so a driver
+// that contracts `x·y + z` changes nothing.
+fn two_product_err(a: f32, b: f32, p: f32) -> f32 {
+    let a_hi = bitcast<f32>(bitcast<u32>(a) & 0xfffff000u);
+    let a_lo = a - a_hi;
+    let b_hi = bitcast<f32>(bitcast<u32>(b) & 0xfffff000u);
+    let b_lo = b - b_hi;
+    return (((a_hi * b_hi - p) + a_hi * b_lo) + a_lo * b_hi) + a_lo * b_lo;
+}
+
 // Twin: `digital::encoder_remainder`: r = q_d − n·Δ on joint i's encoder grid, with q_d and Δ
 // in two parts and the product's exact rounding error from `fma` (error bound: the Rust twin).
 fn encoder_remainder(p: Plant, r0: RefSample, i: u32) -> f32 {
-    let n = floor(r0.q[i] * p.inv_quantum[i] + 0.5);
+    let n = floor(fma(r0.q[i], p.inv_quantum[i], 0.5));
     let prod = p.quantum[i] * n;
-    let prod_err = fma(p.quantum[i], n, -prod);
-    return ((r0.q[i] - prod) - prod_err) + (r0.q_lo[i] - n * p.quantum_lo[i]);
+    let prod_err = two_product_err(p.quantum[i], n, prod);
+    return ((r0.q[i] - prod) - prod_err) + fma(-n, p.quantum_lo[i], r0.q_lo[i]);
 }
 
 // Twin: `digital::measure`.
@@ -694,20 +707,20 @@ fn digital_measure(
     for (var i = 0u; i < 2u; i = i + 1u) {
         let qd_true = r0.qd[i] + ed[i];
         // In deviation form, never through q_d + e rounded (see the Rust twin).
-        let e_noisy = e[i] + p.noise_q[i] * zq[i];
-        let count = floor((rem[i] + e_noisy) * p.inv_quantum[i] + half);
+        let e_noisy = fma(p.noise_q[i], zq[i], e[i]);
+        let count = floor(fma(rem[i] + e_noisy, p.inv_quantum[i], half));
         let quantized = fma(p.quantum[i], count, -rem[i]);
         let e_m = select(e_noisy, quantized, p.quantum[i] > z);
         let pos_on = p.quantum[i] > z || p.noise_q[i] > z;
         out.e[i] = select(e[i], e_m, pos_on);
         out.em[i] = e_m;
-        let qd_noisy = qd_true + p.noise_qd[i] * zqd[i];
+        let qd_noisy = fma(p.noise_qd[i], zqd[i], qd_true);
         let ed_exact = select(ed[i], qd_noisy - r0.qd[i], p.noise_qd[i] > z);
         var v_raw = qd_true;
         var filtered = qd_true;
         if (!first) {
-            v_raw = (e_m - (*st).meas_prev[i]) * p.inv_t_ctrl + r0.qd_diff[i];
-            filtered = (*st).vel_filt[i] + p.vel_alpha * (v_raw - (*st).vel_filt[i]);
+            v_raw = fma(e_m - (*st).meas_prev[i], p.inv_t_ctrl, r0.qd_diff[i]);
+            filtered = fma(p.vel_alpha, v_raw - (*st).vel_filt[i], (*st).vel_filt[i]);
         }
         let v = select(v_raw, filtered, p.vel_alpha < 1.0);
         out.v[i] = v;

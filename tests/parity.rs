@@ -726,13 +726,10 @@ fn digital_parity_saturation_and_rate_limit() {
 #[test]
 fn digital_parity_quantization() {
     let b = digital_batch(22, |_, d| d.counts = [4096.0, 65536.0]);
-    // Since the reading is formed in deviation form (`digital::encoder_remainder`) the twins
-    // part more here: measured worst 4.3e-3 (joint2.tv of one plant), 4e-4 on Δθ (llvmpipe
-    // GL), against 1.1e-6 when q_d + e was rounded in f32; bound 1e-2. Why is not yet
-    // established (a reading at a code boundary rounding to neighbouring codes on the two
-    // twins is the suspect; the 2^24-count case of tests/velocity_difference.rs agrees with
-    // f64 to 2.9e-3 on the GPU).
-    digital_parity("2^12 / 2^16 counts", &b, 1e-2);
+    // The reading in deviation form needs the exact rounding error of Δ·n
+    // (`digital::encoder_remainder`): the shader forms it with Dekker's two-product, since
+    // llvmpipe's `fma` is not fused (with `fma` there this test parted at 4.3e-3).
+    digital_parity("2^12 / 2^16 counts", &b, 1e-4);
 }
 
 #[test]

@@ -104,13 +104,15 @@ pub struct Measured<T> {
 /// rounding `q_d + e` in f32 instead loses up to `2⁻²⁴|q_d|` = 1.2·10⁻⁷ rad, 0.3 count. In f64
 /// the same bound with 2⁻⁵³. (Needs a fused `fma`, as every GPU and x86-64 with FMA have.)
 ///
-/// Twin: `fn encoder_remainder` in `shaders/afsmc.wgsl`.
+/// Twin: `fn encoder_remainder` in `shaders/afsmc.wgsl`, which forms the product's error with
+/// Dekker's two-product (`two_product_err`: WGSL does not promise a fused `fma`, and Mesa's
+/// llvmpipe does not fuse it); the exact error is one number, so both give the same bits.
 #[inline(always)]
 fn encoder_remainder<T: Real>(p: &Plant<T>, r0: &RefSample<T>, i: usize) -> T {
-    let n = (r0.q[i] * p.inv_quantum[i] + T::c(0.5)).floor();
+    let n = r0.q[i].mul_add(p.inv_quantum[i], T::c(0.5)).floor();
     let prod = p.quantum[i] * n;
     let prod_err = p.quantum[i].mul_add(n, -prod);
-    ((r0.q[i] - prod) - prod_err) + (r0.q_lo[i] - n * p.quantum_lo[i])
+    ((r0.q[i] - prod) - prod_err) + (-n).mul_add(p.quantum_lo[i], r0.q_lo[i])
 }
 
 /// The sensor at tick `tick` (see the module doc). `e`, `ed`: the true errors at `t_k`.
@@ -164,25 +166,25 @@ pub fn measure<T: Real>(
     };
     for i in 0..2 {
         let qd_true = r0.qd[i] + ed[i];
-        let e_noisy = e[i] + p.noise_q[i] * zq[i];
-        let count = ((rem[i] + e_noisy) * p.inv_quantum[i] + half).floor();
+        let e_noisy = p.noise_q[i].mul_add(zq[i], e[i]);
+        let count = (rem[i] + e_noisy).mul_add(p.inv_quantum[i], half).floor();
         let quantized = p.quantum[i].mul_add(count, -rem[i]);
         let e_m = T::select(p.quantum[i].gt(z), quantized, e_noisy);
         let pos_on = T::or(p.quantum[i].gt(z), p.noise_q[i].gt(z));
         out.e[i] = T::select(pos_on, e_m, e[i]);
         out.em[i] = e_m;
         // Velocity: a tachometer (exact + noise) or the difference of readings.
-        let qd_noisy = qd_true + p.noise_qd[i] * zqd[i];
+        let qd_noisy = p.noise_qd[i].mul_add(zqd[i], qd_true);
         let ed_exact = T::select(p.noise_qd[i].gt(z), qd_noisy - r0.qd[i], ed[i]);
         let v_raw = if first {
             qd_true
         } else {
-            (e_m - st.meas_prev[i]) * p.inv_t_ctrl + r0.qd_diff[i]
+            (e_m - st.meas_prev[i]).mul_add(p.inv_t_ctrl, r0.qd_diff[i])
         };
         let filtered = if first {
             v_raw
         } else {
-            st.vel_filt[i] + p.vel_alpha * (v_raw - st.vel_filt[i])
+            p.vel_alpha.mul_add(v_raw - st.vel_filt[i], st.vel_filt[i])
         };
         let v = T::select(p.vel_alpha.lt(T::c(1.0)), filtered, v_raw);
         out.v[i] = v;
