@@ -421,7 +421,10 @@ fn cmd_run(
     match (&done.summary, shard) {
         (Some(summary), _) => {
             // The summary is the result: printed with --quiet too (which silences progress only).
-            println!("{}", afsmc::report::study::console_summary(&study, summary));
+            println!(
+                "{}",
+                afsmc::report::study::console::console_summary(&study, summary)
+            );
             println!("report: {}", out.join("report.html").display());
         }
         (None, Some(s)) => {
@@ -464,7 +467,7 @@ fn cmd_merge(shards: &[PathBuf], out: &Path, quiet: bool) -> Result<()> {
         println!("merged {what}");
         println!(
             "{}",
-            afsmc::report::study::console_summary(&study, &summary)
+            afsmc::report::study::console::console_summary(&study, &summary)
         );
         println!("report: {}", out.join("report.html").display());
     }

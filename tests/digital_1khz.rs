@@ -3,7 +3,8 @@
 //! ideal actuators every plant diverges and is counted as diverged, never averaged in; as
 //! built, the torque limit holds the unstable loop in a limit cycle at the limit.
 
-use afsmc::mc::{run_study, summarize};
+use afsmc::mc::run_study;
+use afsmc::results::summary::summarize;
 use afsmc::sim::cpu::{CpuBackend, Precision};
 use afsmc::study::spec::Study;
 

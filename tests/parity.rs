@@ -12,6 +12,7 @@
 
 use afsmc::control::{ControllerKind, GainSpec, NSETS};
 use afsmc::model::{ArmParams, PlantSpec};
+use afsmc::results::summary::{summarize, ControllerSummary};
 use afsmc::sim::cpu::{CpuBackend, Precision};
 use afsmc::sim::gpu::{GpuContext, GpuError, GpuOptions};
 use afsmc::sim::{Backend, Batch, Bounds, ControllerSpec, Metrics, Mode};
@@ -645,13 +646,12 @@ fn study_summary_is_the_same_on_both_backends() {
     let gpub = afsmc::sim::gpu::GpuBackend::new(ctx);
     let a = afsmc::mc::run_study(&study, 48, &cpu, &|_, _| {}).unwrap();
     let b = afsmc::mc::run_study(&study, 48, &gpub, &|_, _| {}).unwrap();
-    let sa = afsmc::mc::summarize(&study, &a);
-    let sb = afsmc::mc::summarize(&study, &b);
+    let sa = summarize(&study, &a);
+    let sb = summarize(&study, &b);
     let mut worst = 0.0f64;
     for (ca, cb) in sa.controllers.iter().zip(&sb.controllers) {
         assert_eq!(ca.diverged, cb.diverged);
-        let ids =
-            |c: &afsmc::mc::ControllerSummary| c.worst.iter().map(|w| w.sample).collect::<Vec<_>>();
+        let ids = |c: &ControllerSummary| c.worst.iter().map(|w| w.sample).collect::<Vec<_>>();
         assert_eq!(ids(ca), ids(cb), "{}: worst-case ids differ", ca.name);
         for (ma, mb) in ca.metrics.iter().zip(&cb.metrics) {
             let (Some(x), Some(y)) = (&ma.summary, &mb.summary) else {
@@ -851,8 +851,8 @@ fn sobol_indices_are_the_same_on_both_backends() {
     let gpub = afsmc::sim::gpu::GpuBackend::new(ctx);
     let a = afsmc::mc::run_study(&study, study.samples, &cpu, &|_, _| {}).unwrap();
     let b = afsmc::mc::run_study(&study, study.samples, &gpub, &|_, _| {}).unwrap();
-    let sa = afsmc::mc::summarize(&study, &a).sobol.unwrap();
-    let sb = afsmc::mc::summarize(&study, &b).sobol.unwrap();
+    let sa = summarize(&study, &a).sobol.unwrap();
+    let sb = summarize(&study, &b).sobol.unwrap();
     let mut worst = 0.0f64;
     for (ma, mb) in sa.controllers[0]
         .metrics

@@ -13,10 +13,10 @@ fn every_csv_column_has_its_unit_and_meaning_in_samples_columns_json() {
     .unwrap();
     let be = CpuBackend::new(Precision::F64);
     let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
-    let summary = afsmc::mc::summarize(&study, &run);
+    let summary = afsmc::results::summary::summarize(&study, &run);
     let out = std::env::temp_dir().join(format!("afsmc-columns-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    afsmc::report::study::write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+    afsmc::run::study_out::write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
 
     let csv = std::fs::read_to_string(out.join("samples.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();

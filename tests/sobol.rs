@@ -2,7 +2,8 @@
 //! as run by the backend, indices against known answers (an input with no effect) and
 //! against Spearman, and the files (samples.csv lets the indices be recomputed).
 
-use afsmc::mc::{run_study, summarize, StudyRun, StudySummary};
+use afsmc::mc::{run_study, StudyRun};
+use afsmc::results::summary::{summarize, StudySummary};
 use afsmc::sim::cpu::{CpuBackend, Precision};
 use afsmc::study::sobol::{design_index, sampling_warning, Matrix};
 use afsmc::study::Study;
@@ -237,7 +238,9 @@ fn paper_mc_dominant_parameter_agrees_with_spearman_and_csv_recomputes() {
     let top_rho = sens
         .iter()
         .max_by(|a, b| {
-            let k = |s: &&&afsmc::mc::Sensitivity| s.correlation.as_ref().unwrap().rho.abs();
+            let k = |s: &&&afsmc::results::summary::Sensitivity| {
+                s.correlation.as_ref().unwrap().rho.abs()
+            };
             k(a).total_cmp(&k(b))
         })
         .unwrap();
@@ -245,7 +248,7 @@ fn paper_mc_dominant_parameter_agrees_with_spearman_and_csv_recomputes() {
     assert!(ix.indices[top_st].total_ci.lo > 0.1);
 
     // samples.csv: the matrix and base columns, and the indices recomputed from it.
-    let csv = afsmc::mc::samples_csv(&study, &run);
+    let csv = afsmc::results::samples::samples_csv(&study, &run);
     let mut lines = csv.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| head.iter().position(|c| *c == name).unwrap();
@@ -313,7 +316,7 @@ fn report_has_a_sobol_section_and_summary_json_the_indices() {
     let (study, run, summary) = run_src(&src, 2);
     let out = std::env::temp_dir().join(format!("afsmc-sobol-report-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    afsmc::report::study::write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+    afsmc::run::study_out::write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(
         md.contains("Variance-based sensitivity: Sobol indices"),

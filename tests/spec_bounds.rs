@@ -45,7 +45,7 @@ fn min_max_and_both_count_failures_on_either_side() {
     assert_eq!(Study::from_toml(&s.resolved_toml()).unwrap().specs, s.specs);
     let run = afsmc::mc::run_study(&s, s.samples, &be, &|_, _| {}).unwrap();
     let got = |run: &afsmc::mc::StudyRun| -> Vec<u64> {
-        afsmc::mc::summarize(&s, run).controllers[0]
+        afsmc::results::summary::summarize(&s, run).controllers[0]
             .specs
             .iter()
             .map(|r| r.failures)
@@ -64,7 +64,9 @@ fn min_max_and_both_count_failures_on_either_side() {
     assert_eq!(got(&div), vec![3, 2, 4, 1, 8]);
 
     // summary.json carries both bounds, absent where a spec has none.
-    let j = serde_json::to_value(&afsmc::mc::summarize(&s, &run).controllers[0].specs).unwrap();
+    let j =
+        serde_json::to_value(&afsmc::results::summary::summarize(&s, &run).controllers[0].specs)
+            .unwrap();
     assert_eq!(j[0]["min"].as_f64(), Some(lo));
     assert!(j[0].get("max").is_none());
     assert!(j[1].get("min").is_none());

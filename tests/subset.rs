@@ -225,7 +225,7 @@ fn plant_subset_agrees_with_plain_monte_carlo_near_one_percent() {
     let be = CpuBackend::new(Precision::F32x8);
     // Plain Monte Carlo of the same spec.
     let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
-    let summary = afsmc::mc::summarize(&study, &run);
+    let summary = afsmc::results::summary::summarize(&study, &run);
     let mc = summary.controllers[0].specs[0].probability.clone().unwrap();
     let sub = run_subset(&study, 0, 0, &be, 4096).unwrap();
     let [lo, hi] = sub.estimate.interval.unwrap();
@@ -391,12 +391,12 @@ fn subset_estimate_reaches_summary_json_and_the_report() {
     study.samples = 20;
     let be = CpuBackend::new(Precision::F32x8);
     let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
-    let mut summary = afsmc::mc::summarize(&study, &run);
+    let mut summary = afsmc::results::summary::summarize(&study, &run);
     summary.subset = afsmc::mc::subset::run_all(&study, &be, 4096, &|_| {}).unwrap();
     assert_eq!(summary.subset.len(), 1);
     let r = &summary.subset[0];
     let dir = std::env::temp_dir().join(format!("afsmc-subset-report-{}", std::process::id()));
-    afsmc::report::study::write_all(&study, &run, &summary, &dir, &|_| {}).unwrap();
+    afsmc::run::study_out::write_all(&study, &run, &summary, &dir, &|_| {}).unwrap();
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let s = &json["summary"]["subset"][0];

@@ -1,20 +1,21 @@
-//! Worst cases of every spec and the first diverged plants (issue 10): which plants
-//! `mc::summarize` picks (each spec's worst in the direction of its bound, one pick per
+//! Worst cases of every spec and the first diverged plants: which plants
+//! `results::summary::summarize` picks (each spec's worst in the direction of its bound, one pick per
 //! plant with all its labels, the first `report.worst` diverged plants), and their f64
 //! replays (diverged ones located: step, time, joint and check, checked against a replay
 //! with the divergence bounds lifted; traces finite and ending before the divergence).
 
-use afsmc::mc::{self, spec_label, DIVERGED_LABEL, HEADLINE_LABEL};
-use afsmc::report::study::replay_worst;
+use afsmc::mc::{self, StudyRun};
+use afsmc::results::summary::{self, spec_label, StudySummary, DIVERGED_LABEL, HEADLINE_LABEL};
+use afsmc::run::replay::replay_worst;
 use afsmc::sim::cpu::{CpuBackend, Precision};
 use afsmc::sim::{run_single, Bounds};
 use afsmc::study::{SpecLine, Study};
 
-fn run(src: &str) -> (Study, mc::StudyRun, mc::StudySummary) {
+fn run(src: &str) -> (Study, StudyRun, StudySummary) {
     let s = Study::from_toml(src).unwrap();
     let be = CpuBackend::new(Precision::F64);
     let run = mc::run_study(&s, s.samples, &be, &|_, _| {}).unwrap();
-    let sum = mc::summarize(&s, &run);
+    let sum = summary::summarize(&s, &run);
     (s, run, sum)
 }
 
@@ -227,7 +228,7 @@ fn worst_replay_in_summary_json_carries_labels_and_divergence() {
     let rp = replay_worst(&study, &run, &sum).unwrap();
     let prov = afsmc::results::provenance::Provenance::collect(&run.backend);
     let text =
-        afsmc::report::study::summary_json(&study.resolved_toml(), &sum, &rp, &prov).unwrap();
+        afsmc::results::json::summary_json(&study.resolved_toml(), &sum, &rp, &prov).unwrap();
     let js: serde_json::Value = serde_json::from_str(&text).unwrap();
     let ws = js["worst_replay"][0]["worst"].as_array().unwrap();
     assert_eq!(ws.len(), sum.controllers[0].replay.len());

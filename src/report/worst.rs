@@ -1,13 +1,15 @@
-//! The report section on each spec's worst plant and the diverged plants (issue 10), as a
+//! The report section on each spec's worst plant and the diverged plants, as a
 //! list of [`Piece`]s the study report renders (like the Sobol and subset sections).
 //!
 //! Every number comes from the summary (`summary.controllers[].spec_worst`, `diverged_ids`)
 //! or from the f64 replay (`worst_replay[].worst[]`: its `labels` and `divergence`), and
 //! the median plant's parameters from the study's distributions.
 
-use super::study::{mval_u, num, param_unit, pass_when, threshold, CaseReplay, ControllerReplay};
-use crate::mc::{ControllerSummary, ReplayPick, DIVERGED_LABEL};
+use super::format::{mval_u, num, pass_when, threshold};
 pub use crate::render::doc::Piece;
+use crate::results::replay::{CaseReplay, ControllerReplay};
+use crate::results::summary::{ControllerSummary, ReplayPick, DIVERGED_LABEL};
+use crate::results::units::param_unit;
 use crate::sim::diverge::{Divergence, ERROR, RATE};
 use crate::study::{Study, PARAMS};
 

@@ -5,17 +5,18 @@
 //! chunk is written as a shard folder `chunk-A-B` into the sibling `NAME.partial/`. At the
 //! end the chunks are read back and joined by the same code as `afsmc merge`
 //! ([`shard::combine`]), the outputs are written into the staging folder by the one report
-//! writer ([`study::write_all`], or [`shard::write_shard`] for a shard) and swapped in, and
+//! writer ([`study_out::write_all`], or [`shard::write_shard`] for a shard) and swapped in, and
 //! `NAME.partial/` is removed. After a kill, `--resume` reruns only the chunks without a
 //! valid `shard.json`; since a chunk's records equal the same rows of an uninterrupted run
 //! (every plant is simulated on its own), the result is the same run. A run of one chunk
 //! writes no checkpoint (nothing would follow it) and keeps its records in memory.
 
-use crate::mc::{self, StudySummary};
-use crate::report::study as report;
+use crate::mc;
+use crate::results::summary::{summarize, StudySummary};
 use crate::run::outdir::{self, Staged};
 use crate::run::plan::{chunks, fingerprint, ShardId};
 use crate::run::shard;
+use crate::run::study_out;
 use crate::sim::Backend;
 use crate::study::Study;
 use anyhow::{bail, Context, Result};
@@ -186,7 +187,7 @@ fn finish(
         }
         None => {
             let summary = summarize_checked(study, run, plan.step_check, backend, log)?;
-            report::write_all(study, run, &summary, staged.dir(), log)?;
+            study_out::write_all(study, run, &summary, staged.dir(), log)?;
             Some(summary)
         }
     })
@@ -227,7 +228,7 @@ pub fn merge(
         &cpu,
         log,
     )?;
-    report::write_all(&joined.study, &joined.run, &summary, staged.dir(), log)?;
+    study_out::write_all(&joined.study, &joined.run, &summary, staged.dir(), log)?;
     staged.commit()?;
     Ok((joined.study, summary, what))
 }
@@ -241,7 +242,7 @@ fn summarize_checked(
     backend: &dyn Backend,
     log: &dyn Fn(&str),
 ) -> Result<StudySummary> {
-    let mut summary = mc::summarize(study, run);
+    let mut summary = summarize(study, run);
     summary.subset =
         mc::subset::run_all(study, backend, 1 << 16, log).context("subset simulation failed")?;
     if k > 0 {

@@ -6,10 +6,14 @@
 //! - [`checkpoint`]: `afsmc run` (whole study or one `--shard`) and `afsmc merge`.
 //! - [`shard`]: writing and reading shard folders, joining them.
 //! - [`outdir`]: the output folder, staged and swapped in whole.
+//! - [`study_out`]: a study's output folder: every file written, the figures rendered.
+//! - [`replay`]: the f64 replays with traces of the picked plants (summary.json, report).
 //! - [`progress`]: the progress bar the CLI draws.
 
 pub mod checkpoint;
 pub mod outdir;
 pub mod plan;
 pub mod progress;
+pub mod replay;
 pub mod shard;
+pub mod study_out;

@@ -13,11 +13,12 @@
 //!
 //! The numbers in `samples.csv` are printed in Rust's shortest round-trip form, so parsing
 //! them gives back the exact f64s of the run; the merged run is bit for bit the unsharded
-//! one, and the one report writer ([`crate::report::study::write_all`]) gives the same files.
+//! one, and the one report writer ([`crate::run::study_out::write_all`]) gives the same files.
 
 use crate::atomic::write_atomic_str;
 use crate::control::NSETS;
-use crate::mc::{self, StudyRun};
+use crate::mc::StudyRun;
+use crate::results::samples::{samples_csv_header, samples_csv_rows};
 use crate::run::plan::{fingerprint, fnv1a64, ShardId};
 use crate::sim::metrics::{Metrics, METRIC_NAMES};
 use crate::study::{Study, PARAMS};
@@ -95,9 +96,9 @@ pub fn write_shard(
         Ok(())
     };
     put("study.resolved.toml", &study.resolved_toml())?;
-    let mut csv = mc::samples_csv_header(study);
+    let mut csv = samples_csv_header(study);
     for ci in 0..study.controllers.len() {
-        mc::samples_csv_rows(study, run, ci, first, &mut csv);
+        samples_csv_rows(study, run, ci, first, &mut csv);
     }
     put("samples.csv", &csv)?;
     let m = ShardManifest {
@@ -400,7 +401,7 @@ fn read_rows(
     }
     let bad = |line: usize, what: String| format!("{}:{}: {what}", p.display(), line + 1);
     let mut lines = text.lines().enumerate();
-    let header = mc::samples_csv_header(study);
+    let header = samples_csv_header(study);
     match lines.next() {
         Some((_, h)) if h == header.trim_end() => {}
         _ => {
@@ -595,7 +596,8 @@ seed = 11
     #[test]
     fn a_record_read_back_gives_every_metric_bit_for_bit() {
         let study = Study::from_toml(TINY).unwrap();
-        let run = mc::run_study(&study, 9, &CpuBackend::new(Precision::F64), &|_, _| {}).unwrap();
+        let run =
+            crate::mc::run_study(&study, 9, &CpuBackend::new(Precision::F64), &|_, _| {}).unwrap();
         for m in &run.records[0] {
             let mut back = blank_metrics(m.diverged, m.diverged_at);
             for name in METRIC_NAMES {

@@ -351,7 +351,7 @@ pub fn validate(
         ),
         Some(d) => {
             // In the run report's units (mm, mrad, N·m, %), as the tune report prints them.
-            let mu = |x: f64| crate::report::study::mval_u(metric, x);
+            let mu = |x: f64| crate::report::format::mval_u(metric, x);
             let ov = |x: f64| report::crit_val(&study.tune.objective, x);
             let ci = format!(
                 "mean difference tuned − base {}, 95 % CI [{}, {}], n = {}",

@@ -46,7 +46,7 @@ pub fn crit_val(c: &super::Criterion, x: f64) -> String {
     }
     match c.statistic {
         super::Statistic::Failure => format!("{} %", g(100.0 * x)),
-        _ => crate::report::study::mval_u(&c.metric, x),
+        _ => crate::report::format::mval_u(&c.metric, x),
     }
 }
 
@@ -103,7 +103,7 @@ fn pareto_figure(r: &TuneResult) -> Figure {
     };
     // The tracking metric in its display unit (mm for task.pos.max), as in the tables.
     let metric = &r.settings.objective.metric;
-    let (scale, unit) = crate::report::study::metric_unit(metric);
+    let (scale, unit) = crate::results::units::metric_unit(metric);
     let tr = if unit.is_empty() {
         format!("tracking: {stat}({metric})")
     } else {
@@ -521,9 +521,9 @@ fn report(study: &TuneStudy, r: &TuneResult, fig_error: Option<&str>) -> Vec<Blo
     p(&mut o, &r.validation.verdict);
     tab(&mut o, validation_table(study, r));
     if let Some(d) = &r.validation.difference {
-        let mu = |x: f64| crate::report::study::mval_u(&t.objective.metric, x);
+        let mu = |x: f64| crate::report::format::mval_u(&t.objective.metric, x);
         let p_is = |x: f64| {
-            let v = crate::report::study::pval(x);
+            let v = crate::report::format::pval(x);
             if v.starts_with('<') {
                 format!("p {v}")
             } else {

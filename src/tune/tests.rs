@@ -161,7 +161,7 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
     // The objective in the run report's units (task.pos.max in mm), the p-value as the run
     // report writes it (4 decimals or "< 0.0001"), never "p = 0.000e0".
     let d = r.validation.difference.as_ref().unwrap();
-    let p_text = crate::report::study::pval(d.p_value);
+    let p_text = crate::report::format::pval(d.p_value);
     assert!(
         md.contains(&format!("p = {p_text}")) || md.contains(&format!("p {p_text}")),
         "{p_text}"

@@ -1,0 +1,132 @@
+//! What the terminal shows after a run ([`console_summary`]) and the warnings a reader must
+//! see before trusting the numbers ([`trust_warnings`]; the report puts them at its top).
+
+use crate::report::format::{mval_u, pct, plain};
+use crate::results::summary::StudySummary;
+use crate::sim::Mode;
+use crate::study::Study;
+use std::fmt::Write as _;
+
+/// What a reader must know before trusting the numbers: a discontinuous law run in
+/// continuous mode (its chattering and torque are understated), and the step-size
+/// self-check (a headline or spec metric that changes by more than the tolerance at dt/2, or
+/// the check not performed). One line each; the report puts them at its top and the console
+/// summary prints them as warnings.
+pub fn trust_warnings(study: &Study, summary: &StudySummary) -> Vec<String> {
+    let mut w = Vec::new();
+    if matches!(study.sim.mode, Mode::Continuous) {
+        for c in study
+            .controllers
+            .iter()
+            .filter(|c| c.kind.is_discontinuous())
+        {
+            w.push(format!(
+                "{} ({}) has a discontinuous law (K·sgn(s)) and runs in continuous mode: the RK4-weighted torque hides its switching inside each step, so its chattering (tv) and torque figures are understated. Run it in sampled mode (sim.mode = \"sampled\" with a control_rate) to see what a digital controller applies.",
+                c.name,
+                c.kind.name()
+            ));
+        }
+    }
+    match &summary.step_check {
+        None => w.push(
+            "The step-size self-check was not performed (--step-check 0): nothing here says the step dt is small enough.".into(),
+        ),
+        Some(sc) => {
+            for r in &sc.not_converged {
+                let change = if r.rel.is_finite() {
+                    format!("changes by {:.1e} (relative)", r.rel)
+                } else {
+                    "cannot be compared".into()
+                };
+                w.push(format!(
+                    "Step-size self-check: {} `{}` {change} between dt = {} s and dt/2 on {} sample(s), beyond the tolerance {:.0e}: reduce sim.dt before trusting it.",
+                    r.controller,
+                    r.metric,
+                    plain(sc.dt),
+                    sc.samples,
+                    sc.tolerance
+                ));
+            }
+        }
+    }
+    w
+}
+
+/// One line on the step-size self-check for the report and console.
+pub(crate) fn step_check_line(summary: &StudySummary) -> String {
+    match &summary.step_check {
+        None => "not performed".into(),
+        Some(sc) => {
+            let worst = sc.rows.iter().map(|r| r.rel).fold(0.0_f64, |a, b| {
+                if b.is_nan() {
+                    f64::INFINITY
+                } else {
+                    a.max(b)
+                }
+            });
+            format!(
+                "{}: largest relative change of {} metric(s) × {} controller(s) between dt = {} s and dt/2 is {:.1e} on {} sample(s) in f64 (tolerance {:.0e})",
+                if sc.converged { "converged" } else { "NOT converged" },
+                sc.rows.len() / summary.controllers.len().max(1),
+                summary.controllers.len(),
+                plain(sc.dt),
+                worst,
+                sc.samples,
+                sc.tolerance
+            )
+        }
+    }
+}
+
+/// A few lines for the terminal: per controller the headline p50/p95/max, the diverged
+/// count, each spec's failure probability with its 95 % interval.
+pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
+    let mut s = String::new();
+    let h = &study.headline;
+    let _ = writeln!(
+        s,
+        "{}: {} samples, {} controller(s), {} in {:.1} s",
+        summary.study,
+        summary.samples,
+        summary.controllers.len(),
+        summary.backend,
+        summary.seconds
+    );
+    let _ = writeln!(s, "  step-size self-check: {}", step_check_line(summary));
+    for cs in &summary.controllers {
+        let hs = cs
+            .metrics
+            .iter()
+            .find(|m| &m.metric == h)
+            .and_then(|m| m.summary.as_ref());
+        let stats = match hs {
+            Some(x) => format!(
+                "{h} p50 {}, p95 {}, max {}",
+                mval_u(h, x.p50),
+                mval_u(h, x.p95),
+                mval_u(h, x.max)
+            ),
+            None => format!("{h}: no statistics (no plant survived)"),
+        };
+        let _ = writeln!(
+            s,
+            "  {} [{}]: {stats}; diverged {}/{}",
+            cs.name, cs.kind, cs.diverged, cs.samples
+        );
+        for sp in &cs.specs {
+            let p = match &sp.probability {
+                Some(p) => format!("P(fail) = {} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi)),
+                None => "P(fail) = n/a".into(),
+            };
+            let _ = writeln!(
+                s,
+                "    {}: {p} ({}/{} failed)",
+                sp.label, sp.failures, cs.samples
+            );
+        }
+    }
+    for w in trust_warnings(study, summary) {
+        let _ = writeln!(s, "  warning: {w}");
+    }
+    s
+}

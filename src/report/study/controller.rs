@@ -1,0 +1,481 @@
+//! The section of one controller in the study report: which plants diverged, the key
+//! metrics, the specs, the sensitivity (Spearman, and the Sobol indices of a
+//! `[sensitivity]` study), the worst cases with the replay check, each spec's worst plant and
+//! the diverged plants.
+
+use super::figures::slug;
+use crate::mc::KEY_METRICS;
+use crate::render::doc::{push_pieces, Block};
+use crate::report::format::{mval, mval_u, num, p_is, pass_when, pct, pval};
+use crate::results::replay::ControllerReplay;
+use crate::results::summary::{ControllerSummary, Sensitivity, StudySummary, CIRCULAR_LINEAR};
+use crate::results::units::{metric_description, metric_unit, param_unit};
+use crate::stats::Correlation;
+use crate::study::Study;
+
+/// The metrics of the per-controller table: headline, key metrics, peak torque, spec metrics.
+fn table_metrics(study: &Study) -> Vec<String> {
+    let mut v: Vec<String> = vec![study.headline.clone()];
+    let more = KEY_METRICS
+        .iter()
+        .map(|s| s.to_string())
+        .chain(std::iter::once("tau.max".to_string()))
+        .chain(study.specs.iter().map(|s| s.metric.clone()));
+    for m in more {
+        if !v.contains(&m) {
+            v.push(m);
+        }
+    }
+    v
+}
+
+/// A correlation in a table: `+0.123` for Spearman's ρ, `R = 0.123` for a phase's
+/// circular–linear R (unsigned), with `digits` decimals.
+fn corr_cell(s: &Sensitivity, c: &Correlation, digits: usize) -> String {
+    if s.measure == CIRCULAR_LINEAR {
+        format!("R = {:.*}", digits, c.rho)
+    } else {
+        format!("{:+.*}", digits, c.rho)
+    }
+}
+
+/// The section of controller `ci` (anchors and figure stems start with its slug).
+pub(crate) fn controller_section(
+    d: &mut Vec<Block>,
+    study: &Study,
+    summary: &StudySummary,
+    cs: &ControllerSummary,
+    ci: usize,
+    replay: Option<&ControllerReplay>,
+    fig: &dyn Fn(&mut Vec<Block>, String),
+) {
+    let h = summary.headline.as_str();
+    let sl = slug(ci, &cs.name);
+    let n = cs.samples;
+    d.push(Block::H(
+        2,
+        format!("Controller {} ({})", cs.name, cs.kind),
+        sl.clone(),
+    ));
+    let all_diverged = n > 0 && cs.diverged == n;
+    push_divergence_note(d, cs, all_diverged);
+
+    // Key metrics.
+    if !all_diverged {
+        push_key_metrics(d, study, cs, &sl);
+    }
+
+    push_specs(d, cs, &sl);
+    if all_diverged {
+        if let Some(t) = replay.and_then(|r| r.median_plant.diverged_at) {
+            d.push(Block::P(format!(
+                "The median plant (every distribution at its median) diverges too under {}, at t = {} s (f64 replay).",
+                cs.name,
+                num(t)
+            )));
+        }
+        return;
+    }
+    fig(d, format!("{sl}-headline"));
+    fig(d, format!("{sl}-metrics"));
+
+    push_sensitivity(d, cs, h, &sl, fig);
+
+    // Sobol indices beside the Spearman table.
+    if let Some(sb) = &summary.sobol {
+        push_pieces(d, crate::report::sobol::section(sb, ci, &sl), fig);
+    }
+
+    push_worst_cases(d, study, summary, cs, replay, &sl, fig);
+}
+
+/// How many plants diverged (and which), or that none did.
+fn push_divergence_note(d: &mut Vec<Block>, cs: &ControllerSummary, all_diverged: bool) {
+    let n = cs.samples;
+    if all_diverged {
+        d.push(Block::Note(format!(
+            "Every plant diverged ({} of {n}): there are no statistics to show, and every spec failed on every plant.",
+            cs.diverged
+        )));
+    } else if cs.diverged > 0 {
+        let shown: Vec<String> = cs
+            .diverged_ids
+            .iter()
+            .take(20)
+            .map(|i| i.to_string())
+            .collect();
+        let more = if cs.diverged_ids.len() > 20 {
+            ", …"
+        } else {
+            ""
+        };
+        d.push(Block::Note(format!(
+            "{} of {n} plants diverged (samples {}{more}). Diverged plants are excluded from the statistics below and counted as failures of every spec.",
+            cs.diverged,
+            shown.join(", ")
+        )));
+    } else {
+        d.push(Block::P(format!(
+            "No plant diverged (0 of {n}). (A diverged plant would be excluded from the statistics and counted as a failure of every spec.)"
+        )));
+    }
+}
+
+/// The table of the key metrics: mean with its interval, sd and percentiles.
+fn push_key_metrics(d: &mut Vec<Block>, study: &Study, cs: &ControllerSummary, sl: &str) {
+    d.push(Block::H(3, "Key metrics".into(), format!("{sl}-metrics")));
+    let mut rows = Vec::new();
+    for m in table_metrics(study) {
+        let unit = metric_unit(&m).1.to_string();
+        let s = cs
+            .metrics
+            .iter()
+            .find(|x| x.metric == m)
+            .and_then(|x| x.summary.as_ref());
+        let mut row = vec![format!("`{m}`"), metric_description(&m), unit];
+        match s {
+            Some(s) => {
+                row.push(s.n.to_string());
+                row.push(match s.mean_ci95 {
+                    Some(ci) => format!(
+                        "{} [{}, {}]",
+                        mval(&m, s.mean),
+                        mval(&m, ci[0]),
+                        mval(&m, ci[1])
+                    ),
+                    None => format!("{} (no interval: n = 1)", mval(&m, s.mean)),
+                });
+                // One value has no spread estimate: no sd either (summary.json keeps 0).
+                row.push(if s.n < 2 {
+                    "n/a".into()
+                } else {
+                    mval(&m, s.sd)
+                });
+                for v in [s.p5, s.p50, s.p95, s.p99, s.max] {
+                    row.push(mval(&m, v));
+                }
+            }
+            None => row.extend(std::iter::repeat_n("n/a".to_string(), 8)),
+        }
+        rows.push(row);
+    }
+    d.push(Block::Table {
+        head: [
+            "metric",
+            "what",
+            "unit",
+            "n",
+            "mean [95 % CI]",
+            "sd",
+            "p5",
+            "p50",
+            "p95",
+            "p99",
+            "max",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect(),
+        rows,
+    });
+}
+
+/// Each spec's failures and failure probability with its interval.
+fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
+    let n = cs.samples;
+    d.push(Block::H(3, "Specs".into(), format!("{sl}-specs")));
+    if cs.specs.is_empty() {
+        d.push(Block::P("The study defines no spec.".into()));
+    } else {
+        let rows = cs
+            .specs
+            .iter()
+            .map(|sp| {
+                let (p, int) = match &sp.probability {
+                    Some(p) => (pct(p.p_hat), format!("[{}, {}]", pct(p.lo), pct(p.hi))),
+                    None => ("n/a".into(), "n/a".into()),
+                };
+                vec![
+                    sp.label.clone(),
+                    pass_when(&sp.metric, sp.min, sp.max),
+                    format!("{} / {n}", sp.failures),
+                    p,
+                    int,
+                ]
+            })
+            .collect();
+        d.push(Block::Table {
+            head: vec![
+                "spec".into(),
+                "pass when".into(),
+                "failures / samples".into(),
+                "failure probability".into(),
+                "95 % CI (Clopper–Pearson)".into(),
+            ],
+            rows,
+        });
+        for sp in &cs.specs {
+            if let (0, Some(p)) = (sp.failures, &sp.probability) {
+                d.push(Block::P(format!(
+                    "No failure of \"{}\" in {n} plants: its failure probability is below {} with 95 % confidence.",
+                    sp.label,
+                    pct(p.hi)
+                )));
+            }
+        }
+    }
+}
+
+/// What drives the headline metric: the ranked correlations, the strongest driver in a
+/// sentence, the correlations with every key metric, and their figures.
+fn push_sensitivity(
+    d: &mut Vec<Block>,
+    cs: &ControllerSummary,
+    h: &str,
+    sl: &str,
+    fig: &dyn Fn(&mut Vec<Block>, String),
+) {
+    d.push(Block::H(
+        3,
+        "What drives the error: sensitivity".into(),
+        format!("{sl}-sensitivity"),
+    ));
+    let mut sens: Vec<&Sensitivity> = cs.sensitivities.iter().filter(|s| s.metric == h).collect();
+    if sens.is_empty() {
+        d.push(Block::P(
+            "No plant parameter varies, so there is no sensitivity to rank.".into(),
+        ));
+    } else {
+        let key = |s: &Sensitivity| s.correlation.as_ref().map_or(-1.0, |c| c.rho.abs());
+        sens.sort_by(|a, b| key(b).total_cmp(&key(a)));
+        d.push(Block::P(format!(
+            "Spearman rank correlation ρ of each varying parameter with `{h}`, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign):"
+        )));
+        d.push(ranked_sensitivity_table(&sens));
+        d.push(Block::P(strongest_driver(&sens, h)));
+        d.push(Block::P(
+            "ρ against every key metric (R for a phase; * : p < 0.05):".into(),
+        ));
+        d.push(key_metric_correlations(cs, &sens));
+        fig(d, format!("{sl}-sensitivity"));
+        fig(d, format!("{sl}-scatter"));
+    }
+}
+
+/// The parameters ranked by the strength of their correlation with the headline metric.
+fn ranked_sensitivity_table(sens: &[&Sensitivity]) -> Block {
+    let rows = sens
+        .iter()
+        .enumerate()
+        .map(|(r, s)| match &s.correlation {
+            Some(c) => vec![
+                (r + 1).to_string(),
+                format!("`{}`", s.parameter),
+                corr_cell(s, c, 3),
+                pval(c.p_value),
+                if c.p_value < 0.05 { "yes" } else { "no" }.into(),
+            ],
+            None => vec![
+                (r + 1).to_string(),
+                format!("`{}`", s.parameter),
+                "n/a".into(),
+                "n/a".into(),
+                "n/a".into(),
+            ],
+        })
+        .collect();
+    Block::Table {
+        head: vec![
+            "rank".into(),
+            "parameter".into(),
+            "ρ (R: phase)".into(),
+            "p".into(),
+            "significant at 5 %".into(),
+        ],
+        rows,
+    }
+}
+
+/// The sentence on the strongest driver of `h` (`sens` ranked, strongest first).
+fn strongest_driver(sens: &[&Sensitivity], h: &str) -> String {
+    let top = sens
+        .first()
+        .and_then(|s| s.correlation.as_ref().map(|c| (s, c)));
+    match top {
+        Some((s, c)) if c.p_value < 0.05 && s.measure == CIRCULAR_LINEAR => format!(
+            "The strongest driver of `{h}` is the phase `{}` (circular–linear R = {:.3}, {}): `{h}` depends on where in its cycle the phase lies.",
+            s.parameter,
+            c.rho,
+            p_is(c.p_value),
+        ),
+        Some((s, c)) if c.p_value < 0.05 => format!(
+            "The strongest driver of `{h}` is `{}` (ρ = {:+.3}, {}): plants with a {} `{}` tend to have a {} `{h}`.",
+            s.parameter,
+            c.rho,
+            p_is(c.p_value),
+            if c.rho > 0.0 { "larger" } else { "smaller" },
+            s.parameter,
+            "larger"
+        ),
+        Some(_) => format!("No parameter has a significant rank correlation with `{h}` at the 5 % level."),
+        None => format!("The correlations with `{h}` are undefined (too few plants or a constant metric)."),
+    }
+}
+
+/// ρ (R for a phase) of each parameter, in the ranked order, against every key metric.
+fn key_metric_correlations(cs: &ControllerSummary, sens: &[&Sensitivity]) -> Block {
+    let mut metrics: Vec<String> = Vec::new();
+    for s in &cs.sensitivities {
+        if !metrics.contains(&s.metric) {
+            metrics.push(s.metric.clone());
+        }
+    }
+    let params: Vec<String> = sens.iter().map(|s| s.parameter.clone()).collect();
+    let rows = params
+        .iter()
+        .map(|p| {
+            let mut row = vec![format!("`{p}`")];
+            for m in &metrics {
+                let c = cs
+                    .sensitivities
+                    .iter()
+                    .find(|s| &s.parameter == p && &s.metric == m)
+                    .and_then(|s| s.correlation.as_ref());
+                row.push(match c {
+                    Some(c) => {
+                        let s = cs
+                            .sensitivities
+                            .iter()
+                            .find(|s| &s.parameter == p && &s.metric == m)
+                            .expect("found above");
+                        let star = if c.p_value < 0.05 { " *" } else { "" };
+                        format!("{}{star}", corr_cell(s, c, 2))
+                    }
+                    None => "n/a".into(),
+                });
+            }
+            row
+        })
+        .collect();
+    let mut head = vec!["parameter".to_string()];
+    head.extend(metrics.iter().map(|m| format!("`{m}`")));
+    Block::Table { head, rows }
+}
+
+/// The headline's worst cases against their f64 replays, the replay check, the median
+/// plant, the figure, then each spec's worst plant and the first diverged plants.
+fn push_worst_cases(
+    d: &mut Vec<Block>,
+    study: &Study,
+    summary: &StudySummary,
+    cs: &ControllerSummary,
+    replay: Option<&ControllerReplay>,
+    sl: &str,
+    fig: &dyn Fn(&mut Vec<Block>, String),
+) {
+    let h = summary.headline.as_str();
+    d.push(Block::H(3, "Worst cases".into(), format!("{sl}-worst")));
+    if cs.worst.is_empty() {
+        d.push(Block::P(
+            "No worst case to show (no non-diverged plant, or the study asks for none).".into(),
+        ));
+        // The diverged plants are still shown.
+        push_pieces(d, crate::report::worst::section(study, cs, replay, sl), fig);
+        return;
+    }
+    d.push(Block::P(format!(
+        "The {} plants with the largest `{h}` (sample ids are the `sample` column of samples.csv), replayed in f64 on the CPU:",
+        cs.worst.len()
+    )));
+    d.push(worst_cases_table(cs, replay, h));
+    if let Some(rp) = replay {
+        push_replay_check(d, summary, cs, rp, h);
+    }
+    fig(d, format!("{sl}-worst"));
+    // Each spec's worst plant and the first diverged plants.
+    push_pieces(d, crate::report::worst::section(study, cs, replay, sl), fig);
+}
+
+/// The worst cases: batch value, varying parameters, f64 replay value and the relative
+/// difference.
+fn worst_cases_table(cs: &ControllerSummary, replay: Option<&ControllerReplay>, h: &str) -> Block {
+    let vary: Vec<String> = cs.worst[0]
+        .parameters
+        .iter()
+        .map(|(p, _)| p.clone())
+        .collect();
+    let mut head = vec!["rank".to_string(), "sample".into(), format!("{h} (batch)")];
+    head.extend(vary.iter().map(|p| match param_unit(p) {
+        "" => format!("`{p}`"),
+        u => format!("`{p}` ({u})"),
+    }));
+    head.push(format!("{h} (f64 replay)"));
+    head.push("relative difference".into());
+    let rows = cs
+        .worst
+        .iter()
+        .enumerate()
+        .map(|(r, w)| {
+            let mut row = vec![
+                (r + 1).to_string(),
+                w.sample.to_string(),
+                mval_u(h, w.value),
+            ];
+            row.extend(w.parameters.iter().map(|(_, v)| num(*v)));
+            let rp = replay.and_then(|rp| rp.worst.iter().find(|x| x.sample == Some(w.sample)));
+            match rp {
+                Some(x) => {
+                    row.push(match (x.replay_value, x.diverged) {
+                        (Some(v), _) => mval_u(h, v),
+                        (None, true) => "diverged".into(),
+                        (None, false) => "n/a".into(),
+                    });
+                    row.push(x.rel_diff.map_or("n/a".into(), |v| format!("{v:.1e}")));
+                }
+                None => {
+                    row.push("not replayed".into());
+                    row.push("n/a".into());
+                }
+            }
+            row
+        })
+        .collect();
+    Block::Table { head, rows }
+}
+
+/// The largest batch-versus-replay difference, and the median plant's value.
+fn push_replay_check(
+    d: &mut Vec<Block>,
+    summary: &StudySummary,
+    cs: &ControllerSummary,
+    rp: &ControllerReplay,
+    h: &str,
+) {
+    let diffs: Vec<f64> = rp.worst.iter().filter_map(|w| w.rel_diff).collect();
+    let max = diffs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if diffs.is_empty() {
+        d.push(Block::Note(
+            "The replay check has no value: the f64 replays diverged.".into(),
+        ));
+    } else {
+        d.push(Block::P(format!(
+            "Replay check: the largest relative difference between the batch value ({}) and the f64 CPU replay is {max:.1e} over {} case(s).",
+            summary.backend,
+            diffs.len()
+        )));
+    }
+    let nom = &rp.median_plant;
+    d.push(Block::P(match (nom.replay_value, nom.diverged_at) {
+        (Some(v), _) => format!(
+            "The median plant (every distribution at its median; not necessarily the paper's nominal robot) gives `{h}` = {} under {}.",
+            mval_u(h, v),
+            cs.name
+        ),
+        (None, Some(t)) => format!(
+            "The median plant diverged under {} at t = {} s.",
+            cs.name,
+            num(t)
+        ),
+        (None, None) => format!("The median plant gives no `{h}` under {}.", cs.name),
+    }));
+}

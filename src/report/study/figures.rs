@@ -1,0 +1,515 @@
+//! The plans of the study report's figures: what each figure shows, its file stem and
+//! caption (per controller the headline distribution, the key metrics, the sensitivity and
+//! the replayed traces; the comparison of several controllers; the Sobol indices).
+//! Rendering them into files is `run::study_out`'s.
+
+use crate::mc::StudyRun;
+use crate::render::plot::{self, Figure, Panel, Series, Style};
+use crate::report::format::{num, with_unit};
+use crate::results::replay::{CaseReplay, ControllerReplay};
+use crate::results::summary::{ControllerSummary, StudySummary, DIVERGED_LABEL, HEADLINE_LABEL};
+use crate::results::units::{metric_description, metric_unit, param_unit};
+use crate::sim::TracePoint;
+use crate::study::{Study, PARAMS};
+
+/// One figure of the report: its file stem (under `figures/`), its caption and the figure.
+pub struct FigPlan {
+    pub stem: String,
+    pub caption: String,
+    pub figure: Figure,
+}
+
+/// The anchor and figure-stem prefix of controller `ci`: `c{ci}-` and its name in lower
+/// case, every run of other characters one dash.
+pub(crate) fn slug(ci: usize, name: &str) -> String {
+    let mut s = format!("c{ci}-");
+    let mut dash = false;
+    for ch in name.chars() {
+        if ch.is_ascii_alphanumeric() {
+            s.push(ch.to_ascii_lowercase());
+            dash = false;
+        } else if !dash {
+            s.push('-');
+            dash = true;
+        }
+    }
+    s.trim_end_matches('-').to_string()
+}
+
+/// Non-diverged sample ids of controller `ci` and their values of `metric` (SI).
+fn alive_values(run: &StudyRun, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64>) {
+    let mut ids = Vec::new();
+    let mut vals = Vec::new();
+    for (i, r) in run.records[ci].iter().enumerate() {
+        if !r.diverged {
+            if let Some(v) = r.get(metric).filter(|v| v.is_finite()) {
+                ids.push(i);
+                vals.push(v);
+            }
+        }
+    }
+    (ids, vals)
+}
+
+/// The spec bounds on `metric` in its display unit, with their labels (dashed lines).
+fn spec_lines(study: &Study, metric: &str) -> Vec<(f64, String)> {
+    let scale = metric_unit(metric).0;
+    study
+        .specs
+        .iter()
+        .filter(|s| s.metric == metric)
+        .flat_map(|s| {
+            [s.min, s.max]
+                .into_iter()
+                .flatten()
+                .map(|b| (b * scale, s.label.clone()))
+        })
+        .collect()
+}
+
+/// Histogram bins for `n` values: √n, between 5 and 40.
+fn bins(n: usize) -> usize {
+    ((n as f64).sqrt().ceil() as usize).clamp(5, 40)
+}
+
+/// Values of `metric` in its display unit.
+fn scaled(metric: &str, v: &[f64]) -> Vec<f64> {
+    let k = metric_unit(metric).0;
+    v.iter().map(|x| x * k).collect()
+}
+
+/// Every figure of the report, in order: per controller (with a non-diverged plant) its
+/// headline, key-metric, sensitivity and replay figures; the comparison of several
+/// controllers; the Sobol figures.
+pub fn plan_figures(
+    study: &Study,
+    run: &StudyRun,
+    summary: &StudySummary,
+    replays: &[ControllerReplay],
+) -> Vec<FigPlan> {
+    let h = study.headline.as_str();
+    let mut plans = Vec::new();
+    for (ci, cs) in summary.controllers.iter().enumerate() {
+        let sl = slug(ci, &cs.name);
+        let (ids, hv) = alive_values(run, ci, h);
+        if hv.is_empty() {
+            continue;
+        }
+        let hvs = scaled(h, &hv);
+        plans.push(headline_figure(study, cs, &sl, &hv, &hvs));
+        plans.push(key_metrics_figure(study, run, ci, cs, &sl));
+        plans.extend(sensitivity_figures(study, run, cs, &sl, &ids, &hvs));
+        // Worst-case traces against the median plant; the replays that diverged apart, up
+        // to their divergence.
+        if let Some(rp) = replays.get(ci) {
+            plans.extend(replay_figures(h, cs, &sl, rp));
+        }
+    }
+    // Several controllers: overlaid ECDF and the paired differences.
+    if summary.controllers.len() > 1 {
+        plans.extend(compare_ecdf_figure(study, run, summary));
+        plans.extend(paired_figure(run, summary, h));
+    }
+    // The Sobol section's figures.
+    if let Some(sb) = &summary.sobol {
+        for (ci, cs) in summary.controllers.iter().enumerate() {
+            for f in crate::report::sobol::figures(sb, ci, &slug(ci, &cs.name)) {
+                plans.push(FigPlan {
+                    stem: f.stem,
+                    caption: f.caption,
+                    figure: f.figure,
+                });
+            }
+        }
+    }
+    plans
+}
+
+/// Headline histogram and ECDF with the spec thresholds (`hv` in SI units, `hvs` scaled).
+fn headline_figure(
+    study: &Study,
+    cs: &ControllerSummary,
+    sl: &str,
+    hv: &[f64],
+    hvs: &[f64],
+) -> FigPlan {
+    let h = study.headline.as_str();
+    let hl = with_unit(h);
+    let mut hist = plot::histogram_panel("Histogram", &hl, hvs, bins(hvs.len()), None);
+    hist.vlines = spec_lines(study, h);
+    let mut ecdf = plot::ecdf_panel("Empirical CDF", &hl, hvs, None);
+    ecdf.vlines = spec_lines(study, h);
+    let mut f = Figure::new(
+        format!("{}: {}", cs.name, metric_description(h)),
+        vec![hist, ecdf],
+        2,
+    );
+    f.width = 1400;
+    f.height = 560;
+    // The caption explains dashed lines only where the figure has some.
+    let dashed = if spec_lines(study, h).is_empty() {
+        ""
+    } else {
+        " (dashed: spec thresholds on this metric)"
+    };
+    FigPlan {
+        stem: format!("{sl}-headline"),
+        caption: format!(
+            "{}: distribution of {h} over the {} non-diverged plants{dashed}.",
+            cs.name,
+            hv.len()
+        ),
+        figure: f,
+    }
+}
+
+/// Key metric histograms.
+fn key_metrics_figure(
+    study: &Study,
+    run: &StudyRun,
+    ci: usize,
+    cs: &ControllerSummary,
+    sl: &str,
+) -> FigPlan {
+    let panels: Vec<Panel> = ["task.pos.rms", "tau.rms", "tv"]
+        .iter()
+        .map(|m| {
+            let (_, v) = alive_values(run, ci, m);
+            let mut p = plot::histogram_panel(
+                &metric_description(m),
+                &with_unit(m),
+                &scaled(m, &v),
+                bins(v.len()),
+                None,
+            );
+            p.vlines = spec_lines(study, m);
+            p
+        })
+        .collect();
+    let mut f = Figure::new(format!("{}: key metrics", cs.name), panels, 3);
+    f.width = 1500;
+    f.height = 500;
+    FigPlan {
+        stem: format!("{sl}-metrics"),
+        caption: format!(
+            "{}: histograms of task.pos.rms, tau.rms and tv over the non-diverged plants.",
+            cs.name
+        ),
+        figure: f,
+    }
+}
+
+/// Sensitivity: tornado and the top-2 scatter (none when no parameter varies). `ids` are the
+/// plants of `hvs`, the scaled headline values.
+fn sensitivity_figures(
+    study: &Study,
+    run: &StudyRun,
+    cs: &ControllerSummary,
+    sl: &str,
+    ids: &[usize],
+    hvs: &[f64],
+) -> Vec<FigPlan> {
+    let h = study.headline.as_str();
+    let hl = with_unit(h);
+    let mut plans = Vec::new();
+    let sens: Vec<(String, f64)> = cs
+        .sensitivities
+        .iter()
+        .filter(|s| s.metric == h)
+        .map(|s| {
+            (
+                s.parameter.clone(),
+                s.correlation.as_ref().map_or(f64::NAN, |c| c.rho),
+            )
+        })
+        .collect();
+    if !sens.is_empty() {
+        let mut f = Figure::new(
+            format!(
+                "{}: Spearman ρ of each parameter vs {h} (phases: circular–linear R ≥ 0)",
+                cs.name
+            ),
+            vec![plot::tornado_panel("", &sens)],
+            1,
+        );
+        f.width = 1000;
+        f.height = (220 + 45 * sens.len() as u32).clamp(320, 1600);
+        plans.push(FigPlan {
+            stem: format!("{sl}-sensitivity"),
+            caption: format!(
+                "{}: rank correlation of each varying parameter with {h} (blue: larger parameter, larger {h}).",
+                cs.name
+            ),
+            figure: f,
+        });
+        let mut order: Vec<&(String, f64)> = sens.iter().collect();
+        order.sort_by(|a, b| {
+            let ka = if a.1.is_finite() { a.1.abs() } else { -1.0 };
+            let kb = if b.1.is_finite() { b.1.abs() } else { -1.0 };
+            kb.total_cmp(&ka)
+        });
+        let panels: Vec<Panel> = order
+            .iter()
+            .take(2)
+            .map(|(p, rho)| {
+                let j = PARAMS.iter().position(|q| q.0 == p).unwrap_or(0);
+                let xs: Vec<f64> = ids.iter().map(|&i| run.rows[i][j]).collect();
+                let unit = param_unit(p);
+                scatter_panel_titled(
+                    &format!("{p} (ρ = {})", num(*rho)),
+                    &if unit.is_empty() {
+                        p.clone()
+                    } else {
+                        format!("{p} ({unit})")
+                    },
+                    &hl,
+                    &xs,
+                    hvs,
+                )
+            })
+            .collect();
+        let cols = panels.len();
+        let mut f = Figure::new(
+            format!("{}: {h} vs the strongest parameters", cs.name),
+            panels,
+            cols,
+        );
+        f.width = 700 * cols as u32;
+        f.height = 560;
+        plans.push(FigPlan {
+            stem: format!("{sl}-scatter"),
+            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|, one point per non-diverged plant.", cs.name),
+            figure: f,
+        });
+    }
+    plans
+}
+
+/// The traces of the replayed plants that did not diverge, and those of the diverged ones
+/// (up to their divergence), each against the median plant.
+fn replay_figures(
+    h: &str,
+    cs: &ControllerSummary,
+    sl: &str,
+    rp: &ControllerReplay,
+) -> Vec<FigPlan> {
+    let mut plans = Vec::new();
+    let (div, ok): (Vec<&CaseReplay>, Vec<&CaseReplay>) = rp.worst.iter().partition(|w| w.diverged);
+    // A plant that diverged in its first step has no trace to draw.
+    let div: Vec<&CaseReplay> = div.into_iter().filter(|w| w.trace.len() > 1).collect();
+    if !ok.is_empty() {
+        plans.push(FigPlan {
+            stem: format!("{sl}-worst"),
+            caption: format!(
+                "{}: f64 replays of {} plants, the worst by {h} and each spec's worst (solid), and the median plant (every distribution at its median; dashed).",
+                cs.name,
+                ok.len()
+            ),
+            figure: worst_figure(
+                &format!("{}: worst cases vs the median plant", cs.name),
+                &rp.median_plant,
+                &ok,
+            ),
+        });
+    }
+    if !div.is_empty() {
+        plans.push(FigPlan {
+            stem: format!("{sl}-diverged"),
+            caption: format!(
+                "{}: f64 replays of {} diverged plants up to their divergence (solid; each trace ends at its last finite sample before the step that left the bounds) and the median plant (dashed).",
+                cs.name,
+                div.len()
+            ),
+            figure: worst_figure(
+                &format!("{}: diverged plants vs the median plant", cs.name),
+                &rp.median_plant,
+                &div,
+            ),
+        });
+    }
+    plans
+}
+
+/// The empirical CDFs of the headline metric of every controller, overlaid (none when no
+/// controller has a non-diverged plant).
+fn compare_ecdf_figure(study: &Study, run: &StudyRun, summary: &StudySummary) -> Option<FigPlan> {
+    let h = study.headline.as_str();
+    let hl = with_unit(h);
+    let mut p = Panel::new(format!("Empirical CDF of {h}"), hl.clone(), "fraction ≤ x");
+    for (ci, cs) in summary.controllers.iter().enumerate() {
+        let (_, v) = alive_values(run, ci, h);
+        let ecdf = plot::ecdf_panel("", "", &scaled(h, &v), None);
+        for s in ecdf.series {
+            p.series
+                .push(Series::new(cs.name.clone(), s.xs, s.ys, Style::Step));
+        }
+    }
+    p.vlines = spec_lines(study, h);
+    if !p.series.is_empty() {
+        let mut f = Figure::new(format!("{h}: all controllers"), vec![p], 1);
+        f.width = 1000;
+        f.height = 640;
+        return Some(FigPlan {
+            stem: "compare-ecdf".into(),
+            caption: format!("Empirical CDF of {h} of every controller over its non-diverged plants (same plants for all)."),
+            figure: f,
+        });
+    }
+    None
+}
+
+/// The paired differences of the headline metric, the first controller against each other
+/// one: a histogram and a scatter per pair (none when no pair has a plant).
+fn paired_figure(run: &StudyRun, summary: &StudySummary, h: &str) -> Option<FigPlan> {
+    let hl = with_unit(h);
+    let mut panels = Vec::new();
+    let a = 0;
+    for b in 1..summary.controllers.len() {
+        let (na, nb) = (&summary.controllers[a].name, &summary.controllers[b].name);
+        let (xa, xb) = paired_values(run, a, b, h);
+        if xa.is_empty() {
+            continue;
+        }
+        let d: Vec<f64> = xa.iter().zip(&xb).map(|(x, y)| x - y).collect();
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let mut hp = plot::histogram_panel(
+            &format!("{na} − {nb}, per plant"),
+            &format!("difference of {hl}"),
+            &d,
+            bins(d.len()),
+            None,
+        );
+        hp.vlines = vec![(0.0, "0".into()), (mean, "mean".into())];
+        let lo = xa.iter().chain(&xb).copied().fold(f64::INFINITY, f64::min);
+        let hi = xa
+            .iter()
+            .chain(&xb)
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut sp = Panel::new(
+            format!("{na} vs {nb}"),
+            format!("{nb}: {hl}"),
+            format!("{na}: {hl}"),
+        );
+        sp.series.push(Series::new("plants", xb, xa, Style::Points));
+        sp.series.push(Series::new(
+            "equal",
+            vec![lo, hi],
+            vec![lo, hi],
+            Style::Dashed,
+        ));
+        panels.push(hp);
+        panels.push(sp);
+    }
+    if !panels.is_empty() {
+        let rows = panels.len() / 2;
+        let mut f = Figure::new(
+            format!("Paired differences of {h} (same plants)"),
+            panels,
+            2,
+        );
+        f.width = 1400;
+        f.height = (520 * rows as u32).min(8000);
+        return Some(FigPlan {
+            stem: "compare-paired".into(),
+            caption: format!(
+                "Paired differences of {h} on the plants where neither controller diverged: negative differences and points below the dashed line favour the first controller."
+            ),
+            figure: f,
+        });
+    }
+    None
+}
+
+/// The headline values (display unit) of controllers `a` and `b` on the plants where
+/// neither diverged and both are finite.
+fn paired_values(run: &StudyRun, a: usize, b: usize, h: &str) -> (Vec<f64>, Vec<f64>) {
+    let mut xa = Vec::new();
+    let mut xb = Vec::new();
+    for i in 0..run.rows.len() {
+        let (ra, rb) = (&run.records[a][i], &run.records[b][i]);
+        if ra.diverged || rb.diverged {
+            continue;
+        }
+        if let (Some(va), Some(vb)) = (ra.get(h), rb.get(h)) {
+            if va.is_finite() && vb.is_finite() {
+                xa.push(va * metric_unit(h).0);
+                xb.push(vb * metric_unit(h).0);
+            }
+        }
+    }
+    (xa, xb)
+}
+
+fn scatter_panel_titled(title: &str, x: &str, y: &str, xs: &[f64], ys: &[f64]) -> Panel {
+    plot::scatter_panel(title, x, y, xs, ys)
+}
+
+/// The legend label of a replayed plant: its sample id and why it is shown.
+fn case_label(w: &CaseReplay) -> String {
+    let specs = w.labels.iter().filter(|l| l.starts_with("spec: ")).count();
+    let mut tags: Vec<String> = Vec::new();
+    if w.labels.iter().any(|l| l == HEADLINE_LABEL) {
+        tags.push("headline".into());
+    }
+    match specs {
+        0 => {}
+        1 => tags.push("spec".into()),
+        n => tags.push(format!("{n} specs")),
+    }
+    // A replay that diverged says so (its line ends early), the median plant's too.
+    if w.diverged || w.labels.iter().any(|l| l == DIVERGED_LABEL) {
+        tags.push("diverged".into());
+    }
+    let name = match w.sample {
+        Some(i) => format!("sample {i}"),
+        None => "median plant".into(),
+    };
+    if tags.is_empty() {
+        name
+    } else {
+        format!("{name} ({})", tags.join(", "))
+    }
+}
+
+/// Traces of replayed plants (solid) against the median plant (dashed): the task-space
+/// error, both joint errors and torques, and the norm of the sliding variables.
+pub(crate) fn worst_figure(title: &str, median: &CaseReplay, cases: &[&CaseReplay]) -> Figure {
+    let mut panels = vec![
+        Panel::new("task-space position error |Δx|", "t (s)", "mm"),
+        Panel::new("joint 1 error e₁", "t (s)", "mrad"),
+        Panel::new("joint 2 error e₂", "t (s)", "mrad"),
+        Panel::new("joint 1 torque τ₁", "t (s)", "N·m"),
+        Panel::new("joint 2 torque τ₂", "t (s)", "N·m"),
+        Panel::new("sliding variables |s| = ‖(s₁, s₂)‖", "t (s)", "mrad/s"),
+    ];
+    let mut add = |label: String, tr: &[TracePoint], style: Style| {
+        let t: Vec<f64> = tr.iter().map(|p| p.t).collect();
+        let cols: [Vec<f64>; 6] = [
+            tr.iter()
+                .map(|p| 1e3 * (p.x[0] - p.x_ref[0]).hypot(p.x[1] - p.x_ref[1]))
+                .collect(),
+            tr.iter().map(|p| 1e3 * p.e[0]).collect(),
+            tr.iter().map(|p| 1e3 * p.e[1]).collect(),
+            tr.iter().map(|p| p.tau[0]).collect(),
+            tr.iter().map(|p| p.tau[1]).collect(),
+            tr.iter().map(|p| 1e3 * p.s[0].hypot(p.s[1])).collect(),
+        ];
+        for (panel, ys) in panels.iter_mut().zip(cols) {
+            panel
+                .series
+                .push(Series::new(label.clone(), t.clone(), ys, style.clone()));
+        }
+    };
+    add(case_label(median), &median.trace, Style::Dashed);
+    for w in cases {
+        add(case_label(w), &w.trace, Style::Line);
+    }
+    let mut f = Figure::new(title, panels, 3);
+    f.width = 1500;
+    f.height = 900;
+    // One legend above the grid: a legend inside each panel needs room above the data
+    // (every corner of a trace panel holds data), which doubled the y ranges.
+    f.shared_legend = true;
+    f
+}
