@@ -1,4 +1,4 @@
-//! `studies/digital-1khz.toml` (issue 11): `studies/digital.toml`'s plants, seed and
+//! `studies/digital-1khz.toml`: `studies/digital.toml`'s plants, seed and
 //! controllers at a 1 kHz control rate. The paper's gains are unstable there (T·λ ≈ 9): with
 //! ideal actuators every plant diverges and is counted as diverged, never averaged in; as
 //! built, the torque limit holds the unstable loop in a limit cycle at the limit.

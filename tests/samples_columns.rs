@@ -1,4 +1,4 @@
-//! `samples.columns.json` (issue 10): beside samples.csv, the name, unit and meaning of
+//! `samples.columns.json`: beside samples.csv, the name, unit and meaning of
 //! every column, in the header's order, written by the same writer `run` and `merge` use.
 
 use afsmc::sim::cpu::{CpuBackend, Precision};

@@ -1,4 +1,4 @@
-//! `[[spec]]` lower bounds (issue 10): `min` beside `max`, either or both. A plant fails a
+//! `[[spec]]` lower bounds: `min` beside `max`, either or both. A plant fails a
 //! spec below `min` or above `max`; a diverged plant fails every spec. The failure counts
 //! are checked against counts made here from the per-plant records, and against bounds
 //! with a known answer (every plant passes / every plant fails).
