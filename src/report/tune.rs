@@ -42,7 +42,7 @@ pub fn crit_val(c: &Criterion, x: f64) -> String {
     }
     match c.statistic {
         Statistic::Failure => format!("{} %", g(100.0 * x)),
-        _ => crate::report::study::mval_u(&c.metric, x),
+        _ => crate::report::format::mval_u(&c.metric, x),
     }
 }
 
@@ -100,7 +100,7 @@ pub fn pareto_figure(r: &TuneResult) -> Figure {
     };
     // The tracking metric in its display unit (mm for task.pos.max), as in the tables.
     let metric = &r.settings.objective.metric;
-    let (scale, unit) = crate::report::study::metric_unit(metric);
+    let (scale, unit) = crate::results::units::metric_unit(metric);
     let tr = if unit.is_empty() {
         format!("tracking: {stat}({metric})")
     } else {
@@ -516,9 +516,9 @@ fn validation_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
     para(o, &r.validation.verdict);
     tab(o, validation_table(study, r));
     if let Some(d) = &r.validation.difference {
-        let mu = |x: f64| crate::report::study::mval_u(&t.objective.metric, x);
+        let mu = |x: f64| crate::report::format::mval_u(&t.objective.metric, x);
         let p_is = |x: f64| {
-            let v = crate::report::study::pval(x);
+            let v = crate::report::format::pval(x);
             if v.starts_with('<') {
                 format!("p {v}")
             } else {

@@ -6,6 +6,8 @@
 //! - [`checkpoint`]: `afsmc run` (whole study or one `--shard`) and `afsmc merge`.
 //! - [`shard`]: writing and reading shard folders, joining them.
 //! - [`outdir`]: the output folder, staged and swapped in whole.
+//! - [`study_out`]: a study's output folder: every file written, the figures rendered.
+//! - [`replay`]: the f64 replays with traces of the picked plants (summary.json, report).
 //! - [`progress`]: the progress bar the CLI draws.
 //! - [`reproduce`]: `afsmc reproduce`, the paper's section 4 into an output folder.
 //! - [`tune`]: `afsmc tune`, the search, the validation and the tune folder.
@@ -14,6 +16,8 @@ pub mod checkpoint;
 pub mod outdir;
 pub mod plan;
 pub mod progress;
+pub mod replay;
 pub mod reproduce;
 pub mod shard;
+pub mod study_out;
 pub mod tune;
