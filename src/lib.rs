@@ -10,6 +10,7 @@ pub mod real;
 pub mod render;
 pub mod report;
 pub mod results;
+pub mod rng;
 pub mod run;
 pub mod sim;
 pub mod stats;

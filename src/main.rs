@@ -366,7 +366,7 @@ fn cmd_run(
         Some(s) => Some(s.parse().map_err(anyhow::Error::msg)?),
     };
     // issue 14: a Sobol point count that is not a power of two loses its balance.
-    if let Some(w) = afsmc::study::sobol::sampling_warning(&study, n) {
+    if let Some(w) = afsmc::study::sampling_warning(&study, n) {
         eprintln!("afsmc: warning: {w}");
     }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));

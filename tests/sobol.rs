@@ -4,7 +4,8 @@
 
 use afsmc::mc::{run_study, summarize, StudyRun, StudySummary};
 use afsmc::sim::cpu::{CpuBackend, Precision};
-use afsmc::study::sobol::{design_index, sampling_warning, Matrix};
+use afsmc::study::sampling_warning;
+use afsmc::study::sobol::{design_index, Matrix};
 use afsmc::study::Study;
 
 const SHIPPED: &str = include_str!("../studies/sensitivity.toml");

@@ -10,8 +10,8 @@
 //! ([`ControllerSobol::excluded`]), never averaged in.
 
 use super::{key_metrics, StudyRun};
+use crate::rng::key;
 use crate::stats::sobol::{sobol_indices, SobolIndices};
-use crate::study::sample::key;
 use crate::study::sobol::{design_index, Matrix};
 use crate::study::{Study, PARAMS};
 use serde::Serialize;

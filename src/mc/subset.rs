@@ -1,5 +1,6 @@
 //! Subset simulation on the plant: the batch driver between a study's subset spec
-//! (`[[spec]] … estimate = "subset"`) and the estimator of [`crate::stats::subset`].
+//! (`[[spec]] … estimate = "subset"`, a [`SubsetSpec`]) and the estimator of
+//! [`crate::stats::subset`] (which takes the plain [`SubsetConfig`] built from it).
 //!
 //! The estimator works in standard-normal space; a point `u` (one coordinate per varying
 //! plant parameter, in [`PARAMS`] order) becomes the plant whose parameter `j` is
@@ -17,7 +18,7 @@ use crate::model::PlantSpec;
 use crate::sim::{run_single, Backend, SimError};
 use crate::stats::subset::{subset_simulation, SubsetConfig, SubsetError, SubsetEstimate};
 use crate::stats::{quantile_sorted, summarize};
-use crate::study::{Study, PARAMS};
+use crate::study::{Study, SubsetSpec, PARAMS};
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -69,6 +70,16 @@ pub struct SubsetResult {
     pub backend: String,
 }
 
+/// The estimator's settings of a study's subset spec.
+pub fn subset_config(s: SubsetSpec) -> SubsetConfig {
+    SubsetConfig {
+        p0: s.p0,
+        samples_per_level: s.samples_per_level,
+        max_levels: s.max_levels,
+        seed: s.seed,
+    }
+}
+
 /// The plant-parameter row of a standard-normal point over the varying parameters.
 pub fn row_of(study: &Study, varying: &[usize], u: &[f64]) -> Vec<f64> {
     let mut row: Vec<f64> = study.dists.iter().map(|d| d.inverse_cdf(0.5)).collect();
@@ -88,10 +99,10 @@ pub fn run_subset(
 ) -> Result<SubsetResult, SimError> {
     let t0 = std::time::Instant::now();
     let spec = &study.specs[si];
-    let cfg = spec.subset.ok_or_else(|| {
+    let cfg = spec.subset.map(subset_config).ok_or_else(|| {
         SimError::Invalid(format!("spec[{si}]: not a subset spec (estimate = \"mc\")"))
     })?;
-    // Validation refuses `min` and requires `max` on a subset spec (issue 10).
+    // Validation refuses `min` and requires `max` on a subset spec.
     let max = match (spec.min, spec.max) {
         (None, Some(m)) => m,
         _ => {

@@ -33,7 +33,7 @@
 //! sample module's key hash, so the chains depend only on the seed and the responses,
 //! never on how the limit-state function splits the batch or how many threads it uses.
 
-use crate::study::sample::key;
+use crate::rng::key;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;

@@ -1,4 +1,4 @@
-//! The study's digital implementation (issue 11) in words, for the reports' *What was run*.
+//! The study's digital implementation in words, for the reports' *What was run*.
 
 use super::{Study, PARAMS};
 use crate::model::digital::VelocityEstimate;

@@ -12,15 +12,23 @@
 //!   with fewer samples is a prefix of a larger one), by Latin hypercube sampling, or by
 //!   scrambled Sobol points.
 //! - [`sobol`]: the scrambled Sobol sequence (Joe–Kuo direction numbers, Owen-type
-//!   scrambling) and the Saltelli design of a `[sensitivity] method = "sobol"` study.
+//!   scrambling) and the Saltelli design.
+//! - [`sensitivity`]: a validated `[sensitivity] method = "sobol"` study, whose sample
+//!   matrix is its Saltelli design.
+//! - [`scenario`]: the `[reference]` kinds and the `[plant] tones` spectrum.
+//! - [`digital`]: the study's digital implementation in words, for the reports.
+//!
+//! Imports run one way: `dist` ← `sobol` ← `sample` ← `sensitivity` ← `spec` ← `digital`
+//! (`scenario` beside them, used by `spec`).
 
 pub mod digital;
 pub mod dist;
 pub mod sample;
-// issue 13: the `[reference]` kinds and the `[plant] tones` spectrum.
 pub mod scenario;
-// issue 14: the scrambled Sobol sequence and the Saltelli design.
+pub mod sensitivity;
 pub mod sobol;
 pub mod spec;
 
-pub use spec::{NamedController, SpecLine, Study, StudyError, PARAMS};
+pub use spec::{
+    sampling_warning, NamedController, SpecLine, Study, StudyError, SubsetSpec, PARAMS,
+};

@@ -4,8 +4,9 @@
 //! # Determinism
 //!
 //! Every random number comes from a `rand::rngs::StdRng` seeded (via
-//! `SeedableRng::seed_from_u64`) with a 64-bit key derived from `(seed, i, j)` by a
-//! SplitMix64-finaliser hash, so nothing depends on thread scheduling or draw order.
+//! `SeedableRng::seed_from_u64`) with a 64-bit key derived from `(seed, i, j)` by the
+//! SplitMix64-finaliser hash of [`crate::rng`], so nothing depends on thread scheduling
+//! or draw order.
 //! Values are reproducible for a given `rand` version (pinned in `Cargo.lock`).
 //!
 //! - [`Method::Random`]: the value of parameter `j` in sample `i` is a function of
@@ -30,6 +31,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, LogNormal, Normal, Uniform};
 
 use super::dist::Dist;
+use crate::rng::key;
 
 /// How the sample matrix is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -39,7 +41,6 @@ pub enum Method {
     Random,
     /// Latin hypercube: one sample per equal-probability stratum per parameter.
     LatinHypercube,
-    // issue 14: scrambled Sobol points (see `study::sobol`).
     /// Scrambled Sobol low-discrepancy points: value `(i, j)` is a function of
     /// `(seed, i, j)` (a prefix of a power-of-two length keeps its balance).
     Sobol,
@@ -189,24 +190,7 @@ pub(crate) fn stratum_point(k: usize, n: usize, frac: f64) -> f64 {
 const TAG_VALUE: u64 = 1;
 const TAG_PERM: u64 = 2;
 
-/// The SplitMix64 output function (a bijection on u64 with good avalanche).
-fn splitmix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Hashes a word sequence into one 64-bit key. Each step is a bijection of the next
-/// word for a fixed prefix, so keys differing in one word never collide.
-/// (Also keys the subset-simulation chains, `stats::subset`.)
-pub(crate) fn key(words: &[u64]) -> u64 {
-    const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
-    words.iter().fold(0x243F_6A88_85A3_08D3, |h, &w| {
-        splitmix64(h ^ splitmix64(w.wrapping_add(1).wrapping_mul(GOLDEN)))
-    })
-}
-
-/// Domain tag of the multi-tone phases (issue 13).
+/// Domain tag of the multi-tone phases.
 const TAG_TONE: u64 = 3;
 
 /// The phase (cycles, in `[0, 1)`) of tone `k` on joint `j` of sample `i`: a pure function of

@@ -1,4 +1,4 @@
-//! The scenario parts of a study file (issue 13): the `[reference]` kinds beyond the cosine
+//! The scenario parts of a study file: the `[reference]` kinds beyond the cosine
 //! family (`point-to-point`, `waypoints`, `joint-waypoints`) and the `[plant] tones`
 //! spectrum of the multi-tone load. Errors are `(field, message)` pairs, turned into one-line
 //! [`super::StudyError`]s by the caller; a waypoint file's errors name the file and its row.

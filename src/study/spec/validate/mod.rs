@@ -1,0 +1,225 @@
+//! The checks of a study file, one table at a time, in the order its first error is
+//! reported: `[sim]`, `[reference]` and `[model]`, `[plant]`, `[controller]` and
+//! `[[compare]]`, `[monte_carlo]`, `[[spec]]`, `[report]`, `[sensitivity]`, then the
+//! checks of the whole study (the tones a `tone_rms` needs, the step size with every
+//! controller, the reference over the horizon).
+
+mod controller;
+mod model;
+mod monte_carlo;
+mod plant;
+mod reference;
+mod report;
+mod sensitivity;
+mod sim;
+mod specs;
+
+use super::raw::RawStudy;
+use super::{Study, StudyError, PARAMS};
+use crate::model::Gravity;
+use crate::sim::metrics::METRIC_NAMES;
+use crate::sim::stability::StepCheck;
+use crate::study::dist::Dist;
+
+/// The `[table]` (or `[[table]]`) whose body holds byte `offset` of `src`; `None` at the top
+/// level.
+pub(super) fn table_at(src: &str, offset: usize) -> Option<String> {
+    let before = &src[..offset.min(src.len())];
+    before.lines().rev().find_map(|l| {
+        let l = l.trim();
+        let name = l.strip_prefix("[[").and_then(|r| r.split("]]").next());
+        let name = name.or_else(|| l.strip_prefix('[').and_then(|r| r.split(']').next()));
+        name.map(|n| n.trim().to_string())
+    })
+}
+
+/// The line of `key = …` inside `[table]`, for errors about a value (not the table header).
+pub(super) fn key_line(src: &str, table: &str, key: &str) -> Option<usize> {
+    let mut inside = false;
+    for (i, l) in src.lines().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            inside = table_at(&format!("{t}\n"), t.len() + 1).as_deref() == Some(table);
+            continue;
+        }
+        if inside {
+            let k = t.split('=').next().unwrap_or("").trim().trim_matches('"');
+            if t.contains('=') && k == key {
+                return Some(i + 1);
+            }
+        }
+    }
+    None
+}
+
+pub(super) fn line_of(src: &str, offset: usize) -> usize {
+    src[..offset.min(src.len())].matches('\n').count() + 1
+}
+
+pub(super) fn finite_pos(field: &str, v: f64) -> Result<f64, StudyError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(StudyError::new(
+            field,
+            format!("must be a finite number > 0 (got {v})"),
+        ))
+    }
+}
+
+pub(super) fn parse_gravity(field: &str, s: &str) -> Result<Gravity, StudyError> {
+    match s {
+        "physical" => Ok(Gravity::Physical),
+        "paper-eq31" => Ok(Gravity::PaperEq31),
+        _ => Err(StudyError::new(
+            field,
+            format!("unknown gravity '{s}' (expected \"physical\" or \"paper-eq31\")"),
+        )),
+    }
+}
+
+/// The line of the start of `span` in `src`.
+pub(super) fn span_line(src: &str, span: std::ops::Range<usize>) -> Option<usize> {
+    Some(line_of(src, span.start))
+}
+
+/// `ArmParams::validate` returns "field: message"; split it into a StudyError.
+pub(super) fn split_field(e: StudyError) -> StudyError {
+    match e.message.split_once(": ") {
+        Some((f, m)) => StudyError {
+            line: e.line,
+            field: f.to_string(),
+            message: m.to_string(),
+        },
+        None => e,
+    }
+}
+
+pub(super) fn check_metric(field: &str, name: &str) -> Result<(), StudyError> {
+    if METRIC_NAMES.contains(&name) {
+        Ok(())
+    } else {
+        Err(StudyError::new(
+            field,
+            crate::sim::metrics::unknown_metric_message(name),
+        ))
+    }
+}
+
+impl Study {
+    /// Parse and validate a study from its TOML text.
+    pub fn from_toml(src: &str) -> Result<Study, StudyError> {
+        Study::from_toml_in(src, None)
+    }
+
+    /// [`Study::from_toml`] for a file in `dir`: files the study names (a waypoint CSV) are
+    /// read relative to it (to the working directory when `None`).
+    pub fn from_toml_in(src: &str, dir: Option<&std::path::Path>) -> Result<Study, StudyError> {
+        let raw: RawStudy = toml::from_str(src).map_err(|e| {
+            let line = e.span().map(|s| line_of(src, s.start));
+            let msg = e.message().replace('\n', " ");
+            // Name the table the error is in (`sim.horizn`, not `study`).
+            let table = e.span().and_then(|s| table_at(src, s.start));
+            let key = msg
+                .strip_prefix("unknown field `")
+                .and_then(|r| r.split('`').next());
+            let field = match (&table, key) {
+                (Some(t), Some(k)) => format!("{t}.{k}"),
+                (Some(t), None) => t.clone(),
+                (None, Some(k)) => k.to_string(),
+                (None, None) => "study".into(),
+            };
+            StudyError {
+                line,
+                field,
+                message: msg.trim().to_string(),
+            }
+        })?;
+        Study::from_raw(raw, src, dir)
+    }
+
+    /// Read, parse and validate a study file; errors carry the file name.
+    pub fn from_file(path: &std::path::Path) -> Result<Study, String> {
+        let src = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        Study::from_toml_in(&src, path.parent()).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// The study from its typed tables, each checked by its own helper in the order the
+    /// tables' first errors are reported.
+    fn from_raw(
+        raw: RawStudy,
+        src: &str,
+        dir: Option<&std::path::Path>,
+    ) -> Result<Study, StudyError> {
+        let sim_line = span_line(src, raw.sim.span());
+        let sim = sim::sim_settings(raw.sim.into_inner(), src, sim_line)?;
+        let (ref_line, rp, path) = reference::cosine_path(raw.reference, src)?;
+        let model = model::model_arm(raw.model, src)?;
+        let trajectory = reference::trajectory(&rp, path, &model, dir, ref_line)?;
+        let plant = plant::plant(raw.plant, src, &model, sim.mode)?;
+        let controllers = controller::controllers(raw.controller, raw.compare, src)?;
+        let mc_given = sensitivity::mc_given(raw.monte_carlo.as_ref());
+        let mc = monte_carlo::monte_carlo(raw.monte_carlo, src)?;
+        let specs = specs::spec_lines(raw.spec, src, mc.seed, &plant.dists)?;
+        let report = report::report(raw.report, src)?;
+        let (sensitivity, samples, method) =
+            sensitivity::sensitivity(raw.sensitivity, src, &plant.dists, mc_given, &mc)?;
+
+        let study = Study {
+            name: raw.name.unwrap_or_else(|| "study".into()),
+            description: raw.description.unwrap_or_default(),
+            sim,
+            path,
+            model,
+            dists: plant.dists,
+            coulomb_vs: plant.coulomb_vs,
+            plant_gravity: plant.plant_gravity,
+            velocity: plant.velocity,
+            controllers,
+            samples,
+            seed: mc.seed,
+            method,
+            specs,
+            headline: report.headline,
+            worst: report.worst as usize,
+            trace_every: report.trace_every as u64,
+            trajectory,
+            tones: plant.tones,
+            sensitivity,
+        };
+        check_whole_study(&study, sim_line)?;
+        Ok(study)
+    }
+}
+
+/// The checks of the whole study: the multi-tone loads need a spectrum, the step size is
+/// safe with every controller, and the reference is followable over the horizon.
+fn check_whole_study(study: &Study, sim_line: Option<usize>) -> Result<(), StudyError> {
+    for name in ["tone_rms1", "tone_rms2"] {
+        let j = PARAMS
+            .iter()
+            .position(|p| p.0 == name)
+            .expect("known param");
+        if study.tones.is_none() && !matches!(study.dists[j], Dist::Fixed(x) if x == 0.0) {
+            return Err(StudyError::new(
+                format!("plant.{name}"),
+                "needs a spectrum: [plant] tones = { count = …, band = [lo, hi] }",
+            ));
+        }
+    }
+    // Step-size safety, with the study's own gains, on the model plant.
+    for c in &study.controllers {
+        if let StepCheck::Error(m) = study.step_check(c, &study.model) {
+            let m = m.trim_start_matches("sim.dt: ");
+            return Err(
+                StudyError::new("sim.dt", format!("{m} [controller '{}']", c.name)).at(sim_line),
+            );
+        }
+    }
+    // The reference must be followable over the whole horizon.
+    study
+        .reference()
+        .map_err(|e| StudyError::new("reference", e.to_string()))?;
+    Ok(())
+}

@@ -1,0 +1,69 @@
+//! `[monte_carlo]`: sample count, seed, sampling method.
+
+use super::super::raw::RawMc;
+use super::super::{StudyError, MAX_SAMPLES};
+use super::span_line;
+use crate::study::sample::Method;
+use toml::Spanned;
+
+/// The checked `[monte_carlo]` table (one sample, seed 1, random sampling when absent).
+pub(super) struct MonteCarlo {
+    /// The line of the `[monte_carlo]` header.
+    pub(super) line: Option<usize>,
+    pub(super) samples: usize,
+    pub(super) seed: u64,
+    pub(super) method: Method,
+}
+
+/// The `[monte_carlo]` checks in order: samples, seed, method.
+pub(super) fn monte_carlo(
+    monte_carlo: Option<Spanned<RawMc>>,
+    src: &str,
+) -> Result<MonteCarlo, StudyError> {
+    let (mc_line, mc) = match monte_carlo {
+        Some(m) => (span_line(src, m.span()), Some(m.into_inner())),
+        None => (None, None),
+    };
+    let (samples, seed, method) = match mc {
+        None => (1usize, 1u64, Method::Random),
+        Some(m) => {
+            let samples = m.samples.unwrap_or(1000);
+            if samples < 1 || samples as u64 > MAX_SAMPLES as u64 {
+                return Err(StudyError::new(
+                    "monte_carlo.samples",
+                    format!("must be in 1..={MAX_SAMPLES} (got {samples})"),
+                )
+                .at(mc_line));
+            }
+            let seed = m.seed.unwrap_or(1);
+            if seed < 0 {
+                return Err(StudyError::new(
+                    "monte_carlo.seed",
+                    format!("must be ≥ 0 (got {seed})"),
+                )
+                .at(mc_line));
+            }
+            let method = match m.method.as_deref().unwrap_or("random") {
+                "random" => Method::Random,
+                "lhs" | "latin-hypercube" => Method::LatinHypercube,
+                "sobol" => Method::Sobol,
+                other => {
+                    return Err(StudyError::new(
+                        "monte_carlo.method",
+                        format!(
+                            "unknown method '{other}' (expected \"random\", \"lhs\" or \"sobol\")"
+                        ),
+                    )
+                    .at(mc_line))
+                }
+            };
+            (samples as usize, seed as u64, method)
+        }
+    };
+    Ok(MonteCarlo {
+        line: mc_line,
+        samples,
+        seed,
+        method,
+    })
+}

@@ -1,0 +1,252 @@
+//! `[plant]`: the real robots. Each perturbable parameter of [`PARAMS`] a number or a
+//! distribution in its physical range (unset = the model's value, or the paper's
+//! disturbance and no friction), then the keys that are not distributions, then the
+//! digital parameters that depend on each other.
+
+use super::super::{StudyError, PARAMS};
+use super::{finite_pos, parse_gravity, span_line};
+use crate::model::digital::{VelocityEstimate, MAX_DELAY};
+use crate::model::{ArmParams, Gravity, PlantSpec, ToneSpec, NEVER};
+use crate::sim::Mode;
+use crate::study::dist::Dist;
+use crate::study::scenario;
+use std::collections::BTreeMap;
+use toml::Spanned;
+
+/// The `[plant]` table as typed: key → value with its span.
+type RawPlant = BTreeMap<String, Spanned<toml::Value>>;
+
+/// The digital parameters that need a digital controller (`sim.mode = "sampled"`).
+const SAMPLED_ONLY: &[&str] = &[
+    "rate_max1",
+    "rate_max2",
+    "counts1",
+    "counts2",
+    "noise_q1",
+    "noise_q2",
+    "noise_qd1",
+    "noise_qd2",
+    "vel_cutoff",
+    "delay",
+];
+
+/// Plant keys that are not distributions.
+const PLANT_SCALARS: &[&str] = &["coulomb_vs", "gravity", "velocity", "tones"];
+
+/// The checked `[plant]` table.
+pub(super) struct Plant {
+    /// One distribution per entry of [`PARAMS`].
+    pub(super) dists: Vec<Dist>,
+    pub(super) coulomb_vs: f64,
+    pub(super) plant_gravity: Gravity,
+    pub(super) velocity: VelocityEstimate,
+    pub(super) tones: Option<ToneSpec>,
+}
+
+/// The `[plant]` checks in order: the distributions, the scalar keys, unknown keys, the
+/// digital parameters together.
+pub(super) fn plant(
+    raw: Option<RawPlant>,
+    src: &str,
+    model: &ArmParams,
+    mode: Mode,
+) -> Result<Plant, StudyError> {
+    let paper = PlantSpec::paper();
+    let mut plant = raw.unwrap_or_default();
+    let dists = plant_dists(&mut plant, src, model, &paper, mode)?;
+    let mut p = Plant {
+        dists,
+        coulomb_vs: paper.coulomb_vs,
+        plant_gravity: model.gravity,
+        velocity: VelocityEstimate::Exact,
+        tones: None,
+    };
+    plant_scalars(&mut plant, src, mode, &mut p)?;
+    unknown_plant_key(plant, src)?;
+    check_digital(&p.dists, p.velocity)?;
+    Ok(p)
+}
+
+/// The distribution of every entry of [`PARAMS`], taken out of `plant` (the model's or
+/// the paper's nominal value where unset).
+fn plant_dists(
+    plant: &mut RawPlant,
+    src: &str,
+    model: &ArmParams,
+    paper: &PlantSpec,
+    mode: Mode,
+) -> Result<Vec<Dist>, StudyError> {
+    let nominal = |name: &str| -> f64 {
+        match name {
+            "m1" => model.m1,
+            "m2" => model.m2,
+            "s1" => model.s1,
+            "s2" => model.s2,
+            "I1" => model.i1,
+            "I2" => model.i2,
+            "dist_amp1" => paper.dist_amp[0],
+            "dist_amp2" => paper.dist_amp[1],
+            "dist_freq1" => paper.dist_freq[0],
+            "dist_freq2" => paper.dist_freq[1],
+            "step_time" | "pick_time" | "drop_time" => NEVER,
+            _ => 0.0,
+        }
+    };
+    let mut dists = Vec::with_capacity(PARAMS.len());
+    for (name, _, _) in PARAMS {
+        let field = format!("plant.{name}");
+        let nom = nominal(name);
+        let d = match plant.remove(*name) {
+            None => Dist::Fixed(nom),
+            Some(v) => {
+                let line = span_line(src, v.span());
+                let d = Dist::from_toml(v.get_ref(), Some(nom), &field)
+                    .map_err(|e| StudyError::new(e.field, e.message).at(line))?;
+                plant_range(name, &d, &field).map_err(|e| e.at(line))?;
+                if SAMPLED_ONLY.contains(name)
+                    && mode == Mode::Continuous
+                    && !(d.is_fixed() && d.inverse_cdf(0.5) == 0.0)
+                {
+                    return Err(StudyError::new(
+                        field,
+                        "a digital-controller effect: only meaningful with sim.mode = \"sampled\"",
+                    )
+                    .at(line));
+                }
+                d
+            }
+        };
+        dists.push(d);
+    }
+    Ok(dists)
+}
+
+/// The keys of `plant` that are not distributions ([`PLANT_SCALARS`]), taken out of it
+/// into `p`.
+fn plant_scalars(
+    plant: &mut RawPlant,
+    src: &str,
+    mode: Mode,
+    p: &mut Plant,
+) -> Result<(), StudyError> {
+    for key in PLANT_SCALARS {
+        if let Some(v) = plant.remove(*key) {
+            let line = span_line(src, v.span());
+            let field = format!("plant.{key}");
+            match (*key, v.get_ref()) {
+                ("coulomb_vs", toml::Value::Float(x)) => {
+                    p.coulomb_vs = finite_pos(&field, *x).map_err(|e| e.at(line))?
+                }
+                ("coulomb_vs", toml::Value::Integer(x)) => {
+                    p.coulomb_vs = finite_pos(&field, *x as f64).map_err(|e| e.at(line))?
+                }
+                ("gravity", toml::Value::String(s)) => {
+                    p.plant_gravity = parse_gravity(&field, s).map_err(|e| e.at(line))?
+                }
+                ("velocity", toml::Value::String(s)) => {
+                    p.velocity = parse_velocity(&field, s, mode).map_err(|e| e.at(line))?
+                }
+                ("tones", v) => {
+                    p.tones = Some(
+                        scenario::tone_spec(v, &field)
+                            .map_err(|(f, m)| StudyError::new(f, m).at(line))?,
+                    )
+                }
+                _ => {
+                    return Err(StudyError::new(
+                        field,
+                        "wrong type (a number for coulomb_vs, a string for gravity and velocity, a table for tones)",
+                    )
+                    .at(line))
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The first key left in `plant` (none should be) is an error.
+fn unknown_plant_key(plant: RawPlant, src: &str) -> Result<(), StudyError> {
+    if let Some((k, v)) = plant.into_iter().next() {
+        let names: Vec<&str> = PARAMS
+            .iter()
+            .map(|p| p.0)
+            .chain(PLANT_SCALARS.iter().copied())
+            .collect();
+        return Err(StudyError::new(
+            format!("plant.{k}"),
+            format!("unknown key (expected one of {})", names.join(", ")),
+        )
+        .at(span_line(src, v.span())));
+    }
+    Ok(())
+}
+
+fn parse_velocity(field: &str, s: &str, mode: Mode) -> Result<VelocityEstimate, StudyError> {
+    let v = match s {
+        "exact" => VelocityEstimate::Exact,
+        "difference" => VelocityEstimate::Difference,
+        _ => {
+            return Err(StudyError::new(
+                field,
+                format!("unknown velocity '{s}' (expected \"exact\" or \"difference\")"),
+            ))
+        }
+    };
+    if v == VelocityEstimate::Difference && mode == Mode::Continuous {
+        return Err(StudyError::new(
+            field,
+            "a differenced velocity needs a digital controller: only meaningful with sim.mode = \"sampled\"",
+        ));
+    }
+    Ok(v)
+}
+
+/// The digital parameters that depend on each other.
+fn check_digital(dists: &[Dist], velocity: VelocityEstimate) -> Result<(), StudyError> {
+    let d = |name: &str| &dists[PARAMS.iter().position(|p| p.0 == name).expect("known")];
+    let zero = |x: &Dist| x.is_fixed() && x.inverse_cdf(0.5) == 0.0;
+    if velocity != VelocityEstimate::Difference && !zero(d("vel_cutoff")) {
+        return Err(StudyError::new(
+            "plant.vel_cutoff",
+            "filters the differenced velocity: needs plant.velocity = \"difference\"",
+        ));
+    }
+    if velocity == VelocityEstimate::Difference {
+        for n in ["noise_qd1", "noise_qd2"] {
+            if !zero(d(n)) {
+                return Err(StudyError::new(
+                    format!("plant.{n}"),
+                    "noise on a measured velocity; with velocity = \"difference\" put the noise on the positions (noise_q)",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The physical range of each perturbable parameter.
+fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
+    let r = match name {
+        "m1" | "m2" | "s1" | "s2" | "I1" | "I2" => {
+            d.validate_range(field, 0.0, f64::INFINITY, false)
+        }
+        "payload" | "viscous1" | "viscous2" | "coulomb1" | "coulomb2" | "dist_amp1"
+        | "dist_amp2" | "dist_freq1" | "dist_freq2" => {
+            d.validate_range(field, 0.0, f64::INFINITY, true)
+        }
+        "e0_1" | "e0_2" => d.validate_range(field, -0.5, 0.5, true),
+        "tau_max1" | "tau_max2" | "rate_max1" | "rate_max2" | "noise_q1" | "noise_q2"
+        | "noise_qd1" | "noise_qd2" | "vel_cutoff" => {
+            d.validate_range(field, 0.0, f64::INFINITY, true)
+        }
+        "counts1" | "counts2" if d.is_fixed() && d.inverse_cdf(0.5) == 0.0 => Ok(()),
+        "counts1" | "counts2" => d.validate_range(field, 1.0, f64::INFINITY, true),
+        "delay" => d.validate_range(field, 0.0, MAX_DELAY as f64, true),
+        "step_time" | "payload_carried" | "pick_time" | "drop_time" | "tone_rms1" | "tone_rms2" => {
+            d.validate_range(field, 0.0, f64::INFINITY, true)
+        }
+        _ => d.validate_range(field, f64::MIN, f64::MAX, true),
+    };
+    r.map_err(|e| StudyError::new(e.field, e.message))
+}

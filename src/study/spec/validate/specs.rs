@@ -1,0 +1,175 @@
+//! `[[spec]]`: the thresholds that define a failure, each with its optional
+//! subset-simulation settings.
+
+use super::super::raw::RawSpecLine;
+use super::super::{SpecLine, StudyError, SubsetSpec, MAX_SAMPLES};
+use super::{check_metric, span_line};
+use crate::study::dist::Dist;
+use toml::Spanned;
+
+/// The checked `[[spec]]` lines, in file order.
+pub(super) fn spec_lines(
+    spec: Option<Vec<Spanned<RawSpecLine>>>,
+    src: &str,
+    seed: u64,
+    dists: &[Dist],
+) -> Result<Vec<SpecLine>, StudyError> {
+    let mut specs = vec![];
+    for (i, s) in spec.unwrap_or_default().into_iter().enumerate() {
+        let line = span_line(src, s.span());
+        let s = s.into_inner();
+        check_metric(&format!("spec[{i}].metric"), &s.metric).map_err(|e| e.at(line))?;
+        let bound = |k: &str, v: Option<f64>| -> Result<(), StudyError> {
+            match v {
+                Some(x) if !x.is_finite() => Err(StudyError::new(
+                    format!("spec[{i}].{k}"),
+                    format!("must be a finite number (got {x})"),
+                )
+                .at(line)),
+                _ => Ok(()),
+            }
+        };
+        bound("min", s.min)?;
+        bound("max", s.max)?;
+        match (s.min, s.max) {
+            (None, None) => {
+                return Err(StudyError::new(
+                    format!("spec[{i}].max"),
+                    "missing: a spec needs a bound, `max = …` (pass when ≤), `min = …` (pass when ≥) or both",
+                )
+                .at(line))
+            }
+            (_, Some(mx)) if mx < 0.0 => {
+                return Err(StudyError::new(
+                    format!("spec[{i}].max"),
+                    format!("must be a finite number ≥ 0 (got {mx})"),
+                )
+                .at(line))
+            }
+            (Some(mn), Some(mx)) if mn > mx => {
+                return Err(StudyError::new(
+                    format!("spec[{i}].min"),
+                    format!("must be ≤ spec[{i}].max (got min = {mn} > max = {mx})"),
+                )
+                .at(line))
+            }
+            _ => {}
+        }
+        let subset = subset_settings(i, &s, seed, dists.iter().any(|d| !d.is_fixed()))
+            .map_err(|e| e.at(line))?;
+        let label = s.label.unwrap_or_else(|| match (s.min, s.max) {
+            (Some(mn), Some(mx)) => format!("{mn} ≤ {} ≤ {mx}", s.metric),
+            (Some(mn), None) => format!("{} ≥ {mn}", s.metric),
+            (None, mx) => format!(
+                "{} ≤ {}",
+                s.metric,
+                mx.map_or(String::new(), |m| m.to_string())
+            ),
+        });
+        specs.push(SpecLine {
+            label,
+            metric: s.metric,
+            min: s.min,
+            max: s.max,
+            subset,
+        });
+    }
+    Ok(specs)
+}
+
+/// The subset-simulation settings of `[[spec]]` number `i`: `None` for plain
+/// Monte Carlo; the seed defaults to the study's.
+fn subset_settings(
+    i: usize,
+    s: &RawSpecLine,
+    study_seed: u64,
+    any_varying: bool,
+) -> Result<Option<SubsetSpec>, StudyError> {
+    let f = |k: &str| format!("spec[{i}].{k}");
+    match s.estimate.as_deref().unwrap_or("mc") {
+        "mc" => {
+            for (k, set) in [
+                ("p0", s.p0.is_some()),
+                ("samples_per_level", s.samples_per_level.is_some()),
+                ("max_levels", s.max_levels.is_some()),
+                ("seed", s.seed.is_some()),
+            ] {
+                if set {
+                    return Err(StudyError::new(
+                        f(k),
+                        "only meaningful with estimate = \"subset\"",
+                    ));
+                }
+            }
+            Ok(None)
+        }
+        "subset" => {
+            // The limit state of `stats::subset` is `metric > max` (no lower bound).
+            if s.min.is_some() {
+                return Err(StudyError::new(
+                    f("min"),
+                    "not supported with estimate = \"subset\" (subset simulation is defined on an upper bound, `max`)",
+                ));
+            }
+            if !any_varying {
+                return Err(StudyError::new(
+                    f("estimate"),
+                    "subset simulation needs at least one distributed [plant] parameter (every one is fixed, so there is no CDF to map to standard normals)",
+                ));
+            }
+            let count = |k: &str, v: Option<i64>, def: i64| -> Result<usize, StudyError> {
+                let v = v.unwrap_or(def);
+                usize::try_from(v)
+                    .map_err(|_| StudyError::new(f(k), format!("must be ≥ 0 (got {v})")))
+            };
+            let seed = match s.seed {
+                None => study_seed,
+                Some(v) => u64::try_from(v)
+                    .map_err(|_| StudyError::new(f("seed"), format!("must be ≥ 0 (got {v})")))?,
+            };
+            let c = SubsetSpec {
+                p0: s.p0.unwrap_or(0.1),
+                samples_per_level: count("samples_per_level", s.samples_per_level, 1000)?,
+                max_levels: count("max_levels", s.max_levels, 10)?,
+                seed,
+            };
+            if c.samples_per_level > MAX_SAMPLES {
+                return Err(StudyError::new(
+                    f("samples_per_level"),
+                    format!("must be ≤ {MAX_SAMPLES} (got {})", c.samples_per_level),
+                ));
+            }
+            check_subset(&c).map_err(|m| {
+                let (k, m) = m.split_once(": ").unwrap_or(("estimate", &m));
+                StudyError::new(f(k), m.to_string())
+            })?;
+            Ok(Some(c))
+        }
+        other => Err(StudyError::new(
+            f("estimate"),
+            format!("unknown estimate '{other}' (expected \"mc\" or \"subset\")"),
+        )),
+    }
+}
+
+/// The estimator's own check of its settings (`stats::subset::SubsetConfig::validate`, the
+/// same messages), made here so that a bad `[[spec]]` fails when the study is read.
+fn check_subset(c: &SubsetSpec) -> Result<(), String> {
+    if !(c.p0 > 0.0 && c.p0 <= 0.5) {
+        return Err(format!("p0: must be in (0, 0.5] (got {})", c.p0));
+    }
+    let chains = c.samples_per_level as f64 * c.p0;
+    if chains < 1.0 || (chains - chains.round()).abs() > 1e-9 || c.samples_per_level < 10 {
+        return Err(format!(
+            "samples_per_level: must be ≥ 10 and make samples_per_level × p0 a whole number ≥ 1 of chains (got {} × {})",
+            c.samples_per_level, c.p0
+        ));
+    }
+    if !(2..=50).contains(&c.max_levels) {
+        return Err(format!(
+            "max_levels: must be in 2..=50 (got {})",
+            c.max_levels
+        ));
+    }
+    Ok(())
+}
