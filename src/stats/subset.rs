@@ -30,7 +30,7 @@
 //!   `P·exp(±1.96·s)`, `s² = ln(1 + δ²)` (a 95 % interval that stays positive).
 //!
 //! Random numbers come from `StdRng` keyed by `(seed, level, chain, step)` through the
-//! sample module's key hash, so the chains depend only on the seed and the responses,
+//! keyed hash of [`crate::rng`], so the chains depend only on the seed and the responses,
 //! never on how the limit-state function splits the batch or how many threads it uses.
 
 use crate::rng::key;
@@ -243,45 +243,31 @@ pub fn subset_simulation<E>(
     };
 
     // Level 0: direct Monte Carlo.
-    let mut u: Vec<Vec<f64>> = (0..n)
-        .map(|i| {
-            let mut rng = StdRng::seed_from_u64(key(&[TAG_LEVEL0, cfg.seed, i as u64]));
-            normals(&mut rng, dim)
-        })
-        .collect();
+    let mut u = level_zero(cfg, dim);
     let mut y = call(&u)?;
-    let mut runs = n;
     let mut level_runs = n;
     let mut chains_of_level: Vec<Vec<usize>> = Vec::new(); // sample indices per chain
     let mut acceptance: Option<f64> = None;
     let mut lambda = LAMBDA0;
     let mut spread: Option<f64> = None;
     let mut conditioned_on: Option<f64> = None;
-    let mut levels = Vec::new();
-    let mut all_samples = vec![u.clone()];
-    let mut product = 1.0;
-    let mut var = 0.0;
+    let mut acc = Accumulated {
+        runs: n,
+        levels: Vec::new(),
+        all_samples: vec![u.clone()],
+        product: 1.0,
+        var: 0.0,
+    };
     for level in 0.. {
         let (bk, seeds) = intermediate(&y, nc);
         let last = bk >= b || level + 1 >= cfg.max_levels || seeds.is_empty();
         let threshold = if last { b } else { bk };
-        let fail: Vec<bool> = y.iter().map(|&v| v > threshold).collect();
-        let p = fail.iter().filter(|&&f| f).count() as f64 / n as f64;
-        let gamma = if level == 0 {
-            0.0
-        } else {
-            let ind: Vec<Vec<bool>> = chains_of_level
-                .iter()
-                .map(|c| c.iter().map(|&i| fail[i]).collect())
-                .collect();
-            chain_gamma(&ind, p)
-        };
-        let cov = (p > 0.0).then(|| ((1.0 - p) / (n as f64 * p) * (1.0 + gamma)).sqrt());
-        product *= p;
+        let (fail, p, gamma, cov) = level_probability(&y, threshold, n, level, &chains_of_level);
+        acc.product *= p;
         if let Some(c) = cov {
-            var += c * c;
+            acc.var += c * c;
         }
-        levels.push(Level {
+        acc.levels.push(Level {
             level,
             samples: n,
             runs: level_runs,
@@ -294,124 +280,240 @@ pub fn subset_simulation<E>(
             spread,
         });
         if last {
-            let reached = bk >= b;
-            let failing: Vec<usize> = (0..n).filter(|&i| fail[i]).collect();
-            let norm = |v: &Vec<f64>| v.iter().map(|x| x * x).sum::<f64>();
-            let design = failing
-                .iter()
-                .copied()
-                .min_by(|&a, &c| norm(&u[a]).total_cmp(&norm(&u[c])).then(a.cmp(&c)))
-                .map(|i| (u[i].clone(), y[i]));
-            let cov_total = (product > 0.0).then(|| var.sqrt());
-            let interval = cov_total.map(|d| {
-                let s = (1.0 + d * d).ln().sqrt();
-                [product * (-1.96 * s).exp(), product * (1.96 * s).exp()]
-            });
-            return Ok(SubsetEstimate {
-                probability: product,
-                cov: cov_total,
-                interval,
-                runs,
-                reached,
-                levels,
-                failing_y: failing.iter().map(|&i| y[i]).collect(),
-                failing: failing.iter().map(|&i| u[i].clone()).collect(),
-                design_point: design,
-                all_samples,
-            });
+            return Ok(acc.estimate(n, &u, &y, &fail, bk >= b));
         }
 
         // Next level: the seeds (taking the first nc above bk, in index order) start chains.
         let seeds: Vec<usize> = seeds.into_iter().take(nc).collect();
-        let m = seeds.len();
-        let sd: Vec<f64> = (0..dim)
-            .map(|j| {
-                let xs: Vec<f64> = seeds.iter().map(|&i| u[i][j]).collect();
-                match super::mean_sd(&xs) {
-                    Some((_, s)) if s > 0.0 => s,
-                    _ => 1.0,
-                }
-            })
+        let next = run_chains(
+            cfg,
+            dim,
+            level,
+            (&u, &y),
+            &seeds,
+            bk,
+            &mut lambda,
+            &mut call,
+        )?;
+        level_runs = next.runs;
+        acc.runs += level_runs;
+        acceptance = Some(next.acceptance);
+        spread = Some(lambda);
+        conditioned_on = Some(bk);
+        chains_of_level = next.chains;
+        u = next.u;
+        y = next.y;
+        acc.all_samples.push(u.clone());
+    }
+    unreachable!("the level loop returns")
+}
+
+/// The `N` independent standard-normal points of level 0, point `i` keyed by
+/// `(seed, i)`.
+fn level_zero(cfg: &SubsetConfig, dim: usize) -> Vec<Vec<f64>> {
+    (0..cfg.samples_per_level)
+        .map(|i| {
+            let mut rng = StdRng::seed_from_u64(key(&[TAG_LEVEL0, cfg.seed, i as u64]));
+            normals(&mut rng, dim)
+        })
+        .collect()
+}
+
+/// A level's failure indicators above `threshold`, their fraction `p`, the chains'
+/// correlation factor `γ` (0 for level 0) and the level's CoV (`None` when `p` is 0).
+fn level_probability(
+    y: &[f64],
+    threshold: f64,
+    n: usize,
+    level: usize,
+    chains_of_level: &[Vec<usize>],
+) -> (Vec<bool>, f64, f64, Option<f64>) {
+    let fail: Vec<bool> = y.iter().map(|&v| v > threshold).collect();
+    let p = fail.iter().filter(|&&f| f).count() as f64 / n as f64;
+    let gamma = if level == 0 {
+        0.0
+    } else {
+        let ind: Vec<Vec<bool>> = chains_of_level
+            .iter()
+            .map(|c| c.iter().map(|&i| fail[i]).collect())
             .collect();
-        // Chain lengths: n states in all, the first m·(n/m) evenly, the rest one longer.
-        let lens: Vec<usize> = (0..m).map(|c| n / m + usize::from(c < n % m)).collect();
-        let mut states: Vec<Vec<f64>> = seeds.iter().map(|&i| u[i].clone()).collect();
-        let mut resp: Vec<f64> = seeds.iter().map(|&i| y[i]).collect();
-        let mut new_u: Vec<Vec<f64>> = Vec::with_capacity(n);
-        let mut new_y: Vec<f64> = Vec::with_capacity(n);
-        let mut chain_idx: Vec<Vec<usize>> = vec![Vec::new(); m];
-        for c in 0..m {
+        chain_gamma(&ind, p)
+    };
+    let cov = (p > 0.0).then(|| ((1.0 - p) / (n as f64 * p) * (1.0 + gamma)).sqrt());
+    (fail, p, gamma, cov)
+}
+
+/// What the levels so far add up to.
+struct Accumulated {
+    /// Limit-state evaluations.
+    runs: usize,
+    levels: Vec<Level>,
+    all_samples: Vec<Vec<Vec<f64>>>,
+    /// The product of the levels' probabilities.
+    product: f64,
+    /// The sum of the levels' squared CoVs.
+    var: f64,
+}
+
+impl Accumulated {
+    /// The estimate after the last level (its `n` samples `u`, responses `y`, failing
+    /// `fail`).
+    fn estimate(
+        self,
+        n: usize,
+        u: &[Vec<f64>],
+        y: &[f64],
+        fail: &[bool],
+        reached: bool,
+    ) -> SubsetEstimate {
+        let product = self.product;
+        let failing: Vec<usize> = (0..n).filter(|&i| fail[i]).collect();
+        let norm = |v: &Vec<f64>| v.iter().map(|x| x * x).sum::<f64>();
+        let design = failing
+            .iter()
+            .copied()
+            .min_by(|&a, &c| norm(&u[a]).total_cmp(&norm(&u[c])).then(a.cmp(&c)))
+            .map(|i| (u[i].clone(), y[i]));
+        let cov_total = (product > 0.0).then(|| self.var.sqrt());
+        let interval = cov_total.map(|d| {
+            let s = (1.0 + d * d).ln().sqrt();
+            [product * (-1.96 * s).exp(), product * (1.96 * s).exp()]
+        });
+        SubsetEstimate {
+            probability: product,
+            cov: cov_total,
+            interval,
+            runs: self.runs,
+            reached,
+            levels: self.levels,
+            failing_y: failing.iter().map(|&i| y[i]).collect(),
+            failing: failing.iter().map(|&i| u[i].clone()).collect(),
+            design_point: design,
+            all_samples: self.all_samples,
+        }
+    }
+}
+
+/// The samples of a chain level.
+struct ChainLevel {
+    u: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    /// Sample indices per chain.
+    chains: Vec<Vec<usize>>,
+    /// Limit-state evaluations of the level.
+    runs: usize,
+    /// Fraction of chain steps that moved.
+    acceptance: f64,
+}
+
+/// One level's MCMC: a chain from each seed (indices into `u`), `N` states in all, every
+/// chain one modified-Metropolis step at a time in one batched call, conditioned on
+/// `y > bk`; `lambda` adapts after each step.
+#[allow(clippy::too_many_arguments)]
+fn run_chains<E>(
+    cfg: &SubsetConfig,
+    dim: usize,
+    level: usize,
+    (u, y): (&[Vec<f64>], &[f64]),
+    seeds: &[usize],
+    bk: f64,
+    lambda: &mut f64,
+    call: &mut impl FnMut(&[Vec<f64>]) -> Result<Vec<f64>, SubsetError<E>>,
+) -> Result<ChainLevel, SubsetError<E>> {
+    let n = cfg.samples_per_level;
+    let m = seeds.len();
+    let sd: Vec<f64> = (0..dim)
+        .map(|j| {
+            let xs: Vec<f64> = seeds.iter().map(|&i| u[i][j]).collect();
+            match super::mean_sd(&xs) {
+                Some((_, s)) if s > 0.0 => s,
+                _ => 1.0,
+            }
+        })
+        .collect();
+    // Chain lengths: n states in all, the first m·(n/m) evenly, the rest one longer.
+    let lens: Vec<usize> = (0..m).map(|c| n / m + usize::from(c < n % m)).collect();
+    let mut states: Vec<Vec<f64>> = seeds.iter().map(|&i| u[i].clone()).collect();
+    let mut resp: Vec<f64> = seeds.iter().map(|&i| y[i]).collect();
+    let mut new_u: Vec<Vec<f64>> = Vec::with_capacity(n);
+    let mut new_y: Vec<f64> = Vec::with_capacity(n);
+    let mut chain_idx: Vec<Vec<usize>> = vec![Vec::new(); m];
+    for c in 0..m {
+        chain_idx[c].push(new_u.len());
+        new_u.push(states[c].clone());
+        new_y.push(resp[c]);
+    }
+    let (mut moved, mut stepped) = (0usize, 0usize);
+    let mut level_runs = 0;
+    let steps = lens.iter().copied().max().unwrap_or(1);
+    for t in 1..steps {
+        let sigma: Vec<f64> = sd.iter().map(|s| (*lambda * s).min(1.0)).collect();
+        let active: Vec<usize> = (0..m).filter(|&c| lens[c] > t).collect();
+        let mut cand: Vec<(usize, Vec<f64>)> = Vec::new();
+        for &c in &active {
+            let mut rng = StdRng::seed_from_u64(key(&[
+                TAG_CHAIN,
+                cfg.seed,
+                level as u64 + 1,
+                c as u64,
+                t as u64,
+            ]));
+            if let Some(xi) = propose(&states[c], &sigma, dim, &mut rng) {
+                cand.push((c, xi));
+            }
+        }
+        let pts: Vec<Vec<f64>> = cand.iter().map(|(_, x)| x.clone()).collect();
+        let ys = if pts.is_empty() {
+            Vec::new()
+        } else {
+            call(&pts)?
+        };
+        level_runs += pts.len();
+        let mut moved_now = 0usize;
+        for ((c, xi), yc) in cand.into_iter().zip(ys) {
+            if yc > bk {
+                states[c] = xi;
+                resp[c] = yc;
+                moved_now += 1;
+            }
+        }
+        for &c in &active {
             chain_idx[c].push(new_u.len());
             new_u.push(states[c].clone());
             new_y.push(resp[c]);
         }
-        let (mut moved, mut stepped) = (0usize, 0usize);
-        level_runs = 0;
-        let steps = lens.iter().copied().max().unwrap_or(1);
-        for t in 1..steps {
-            let sigma: Vec<f64> = sd.iter().map(|s| (lambda * s).min(1.0)).collect();
-            let active: Vec<usize> = (0..m).filter(|&c| lens[c] > t).collect();
-            let mut cand: Vec<(usize, Vec<f64>)> = Vec::new();
-            for &c in &active {
-                let mut rng = StdRng::seed_from_u64(key(&[
-                    TAG_CHAIN,
-                    cfg.seed,
-                    level as u64 + 1,
-                    c as u64,
-                    t as u64,
-                ]));
-                let mut xi = states[c].clone();
-                let mut changed = false;
-                for j in 0..dim {
-                    let eps: f64 = rng.sample(StandardNormal);
-                    let r: f64 = rng.random();
-                    let x = states[c][j] + sigma[j] * eps;
-                    let ratio = (-0.5 * (x * x - states[c][j] * states[c][j])).exp();
-                    if r < ratio {
-                        xi[j] = x;
-                        changed = true;
-                    }
-                }
-                if changed {
-                    cand.push((c, xi));
-                }
-            }
-            let pts: Vec<Vec<f64>> = cand.iter().map(|(_, x)| x.clone()).collect();
-            let ys = if pts.is_empty() {
-                Vec::new()
-            } else {
-                call(&pts)?
-            };
-            level_runs += pts.len();
-            let mut moved_now = 0usize;
-            for ((c, xi), yc) in cand.into_iter().zip(ys) {
-                if yc > bk {
-                    states[c] = xi;
-                    resp[c] = yc;
-                    moved_now += 1;
-                }
-            }
-            for &c in &active {
-                chain_idx[c].push(new_u.len());
-                new_u.push(states[c].clone());
-                new_y.push(resp[c]);
-            }
-            moved += moved_now;
-            stepped += active.len();
-            let a_t = moved_now as f64 / active.len().max(1) as f64;
-            lambda =
-                (lambda * ((a_t - TARGET_ACCEPTANCE) / (t as f64).sqrt()).exp()).clamp(1e-3, 1e3);
-        }
-        runs += level_runs;
-        acceptance = Some(moved as f64 / stepped.max(1) as f64);
-        spread = Some(lambda);
-        conditioned_on = Some(bk);
-        chains_of_level = chain_idx;
-        u = new_u;
-        y = new_y;
-        all_samples.push(u.clone());
+        moved += moved_now;
+        stepped += active.len();
+        let a_t = moved_now as f64 / active.len().max(1) as f64;
+        *lambda =
+            (*lambda * ((a_t - TARGET_ACCEPTANCE) / (t as f64).sqrt()).exp()).clamp(1e-3, 1e3);
     }
-    unreachable!("the level loop returns")
+    Ok(ChainLevel {
+        u: new_u,
+        y: new_y,
+        chains: chain_idx,
+        runs: level_runs,
+        acceptance: moved as f64 / stepped.max(1) as f64,
+    })
+}
+
+/// The modified-Metropolis candidate from `state`: each component `j` proposes
+/// `state_j + σ_j ε` and is accepted with probability `min(1, φ(ξ_j)/φ(state_j))`;
+/// `None` when no component moved.
+fn propose(state: &[f64], sigma: &[f64], dim: usize, rng: &mut StdRng) -> Option<Vec<f64>> {
+    let mut xi = state.to_vec();
+    let mut changed = false;
+    for j in 0..dim {
+        let eps: f64 = rng.sample(StandardNormal);
+        let r: f64 = rng.random();
+        let x = state[j] + sigma[j] * eps;
+        let ratio = (-0.5 * (x * x - state[j] * state[j])).exp();
+        if r < ratio {
+            xi[j] = x;
+            changed = true;
+        }
+    }
+    changed.then_some(xi)
 }
 
 #[cfg(test)]
