@@ -1,7 +1,7 @@
 //! The deterministic keyed streams every random number of a study comes from.
 //!
 //! A stream is a `rand::rngs::StdRng` seeded (via `SeedableRng::seed_from_u64`) with a
-//! 64-bit [`key`] hashed from a word sequence: a domain tag, the study seed and the
+//! 64-bit `key` hashed from a word sequence: a domain tag, the study seed and the
 //! indices that name the value (sample, parameter, level, chain, step, …). Nothing then
 //! depends on thread scheduling, draw order or how a batch is split. Users: the sample
 //! matrix and the multi-tone phases (`study::sample`), the Sobol scrambling keys

@@ -3,7 +3,7 @@
 
 use super::super::raw::RawController;
 use super::super::{NamedController, StudyError};
-use super::{span_line, split_field};
+use super::shared::{span_line, split_field};
 use crate::control::{ControllerKind, GainSpec, NSETS};
 use toml::Spanned;
 

@@ -2,7 +2,7 @@
 
 use super::super::raw::RawModel;
 use super::super::StudyError;
-use super::{parse_gravity, span_line, split_field};
+use super::shared::{parse_gravity, span_line, split_field};
 use crate::model::{ArmParams, Gravity};
 use toml::Spanned;
 

@@ -2,7 +2,7 @@
 
 use super::super::raw::RawMc;
 use super::super::{StudyError, MAX_SAMPLES};
-use super::span_line;
+use super::shared::span_line;
 use crate::study::sample::Method;
 use toml::Spanned;
 

@@ -4,7 +4,7 @@
 //! digital parameters that depend on each other.
 
 use super::super::{StudyError, PARAMS};
-use super::{finite_pos, parse_gravity, span_line};
+use super::shared::{finite_pos, parse_gravity, span_line};
 use crate::model::digital::{VelocityEstimate, MAX_DELAY};
 use crate::model::{ArmParams, Gravity, PlantSpec, ToneSpec, NEVER};
 use crate::sim::Mode;

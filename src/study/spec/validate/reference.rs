@@ -3,7 +3,7 @@
 
 use super::super::raw::RawPath;
 use super::super::StudyError;
-use super::span_line;
+use super::shared::span_line;
 use crate::model::kinematics::{CosinePath, Geometry, Trajectory};
 use crate::model::ArmParams;
 use crate::study::scenario;

@@ -2,7 +2,7 @@
 
 use super::super::raw::RawReport;
 use super::super::StudyError;
-use super::{check_metric, span_line};
+use super::shared::{check_metric, span_line};
 use toml::Spanned;
 
 /// The checked `[report]` table (defaults where unset).

@@ -4,7 +4,7 @@
 use super::super::raw::{RawMc, RawSensitivity};
 use super::super::{StudyError, MAX_SAMPLES, PARAMS};
 use super::monte_carlo::MonteCarlo;
-use super::span_line;
+use super::shared::span_line;
 use crate::study::dist::Dist;
 use crate::study::sample::Method;
 use crate::study::sensitivity::{SobolSpec, DEFAULT_RESAMPLES, MAX_RESAMPLES, MIN_RESAMPLES};

@@ -2,7 +2,7 @@
 
 use super::super::raw::RawSim;
 use super::super::{SimSettings, StudyError, MAX_STEPS};
-use super::{finite_pos, key_line};
+use super::shared::{finite_pos, key_line};
 use crate::sim::{Bounds, Mode};
 
 /// The checked `[sim]` table; an error carries the line of the offending key (`dt = 0`),

@@ -3,7 +3,7 @@
 
 use super::super::raw::RawSpecLine;
 use super::super::{SpecLine, StudyError, SubsetSpec, MAX_SAMPLES};
-use super::{check_metric, span_line};
+use super::shared::{check_metric, span_line};
 use crate::study::dist::Dist;
 use toml::Spanned;
 
