@@ -18,7 +18,7 @@ use crate::model::PlantSpec;
 use crate::sim::{run_single, Backend, SimError};
 use crate::stats::subset::{subset_simulation, SubsetConfig, SubsetError, SubsetEstimate};
 use crate::stats::{quantile_sorted, summarize};
-use crate::study::{Study, SubsetSpec, PARAMS};
+use crate::study::{Study, PARAMS};
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -70,16 +70,6 @@ pub struct SubsetResult {
     pub backend: String,
 }
 
-/// The estimator's settings of a study's subset spec.
-pub fn subset_config(s: SubsetSpec) -> SubsetConfig {
-    SubsetConfig {
-        p0: s.p0,
-        samples_per_level: s.samples_per_level,
-        max_levels: s.max_levels,
-        seed: s.seed,
-    }
-}
-
 /// The plant-parameter row of a standard-normal point over the varying parameters.
 pub fn row_of(study: &Study, varying: &[usize], u: &[f64]) -> Vec<f64> {
     let mut row: Vec<f64> = study.dists.iter().map(|d| d.inverse_cdf(0.5)).collect();
@@ -99,7 +89,7 @@ pub fn run_subset(
 ) -> Result<SubsetResult, SimError> {
     let t0 = std::time::Instant::now();
     let spec = &study.specs[si];
-    let cfg = spec.subset.map(subset_config).ok_or_else(|| {
+    let cfg = spec.subset.map(|s| s.config()).ok_or_else(|| {
         SimError::Invalid(format!("spec[{si}]: not a subset spec (estimate = \"mc\")"))
     })?;
     // Validation refuses `min` and requires `max` on a subset spec.

@@ -33,6 +33,7 @@ use crate::model::kinematics::{CosinePath, Geometry, Reference, Trajectory};
 use crate::model::{ArmParams, Gravity, Loads, PlantSpec, ToneSpec, MAX_TONES};
 use crate::sim::stability::{check_step, fast_mode, StepCheck};
 use crate::sim::{Batch, Bounds, ControllerSpec, Mode};
+use crate::stats::subset::SubsetConfig;
 use std::sync::Arc;
 
 /// A study-file error: one line naming the field (and the line of the file when known).
@@ -216,6 +217,20 @@ pub struct SubsetSpec {
     /// Most levels (level 0 included) before giving up.
     pub max_levels: usize,
     pub seed: u64,
+}
+
+impl SubsetSpec {
+    /// The estimator's plain configuration. The study checks its settings with the
+    /// estimator's own rule ([`SubsetConfig::validate`]) when it is read, so that a bad
+    /// `[[spec]]` fails there, naming its field.
+    pub fn config(&self) -> SubsetConfig {
+        SubsetConfig {
+            p0: self.p0,
+            samples_per_level: self.samples_per_level,
+            max_levels: self.max_levels,
+            seed: self.seed,
+        }
+    }
 }
 
 /// The validated study.

@@ -139,7 +139,7 @@ fn subset_settings(
                     format!("must be ≤ {MAX_SAMPLES} (got {})", c.samples_per_level),
                 ));
             }
-            check_subset(&c).map_err(|m| {
+            c.config().validate().map_err(|m| {
                 let (k, m) = m.split_once(": ").unwrap_or(("estimate", &m));
                 StudyError::new(f(k), m.to_string())
             })?;
@@ -150,26 +150,4 @@ fn subset_settings(
             format!("unknown estimate '{other}' (expected \"mc\" or \"subset\")"),
         )),
     }
-}
-
-/// The estimator's own check of its settings (`stats::subset::SubsetConfig::validate`, the
-/// same messages), made here so that a bad `[[spec]]` fails when the study is read.
-fn check_subset(c: &SubsetSpec) -> Result<(), String> {
-    if !(c.p0 > 0.0 && c.p0 <= 0.5) {
-        return Err(format!("p0: must be in (0, 0.5] (got {})", c.p0));
-    }
-    let chains = c.samples_per_level as f64 * c.p0;
-    if chains < 1.0 || (chains - chains.round()).abs() > 1e-9 || c.samples_per_level < 10 {
-        return Err(format!(
-            "samples_per_level: must be ≥ 10 and make samples_per_level × p0 a whole number ≥ 1 of chains (got {} × {})",
-            c.samples_per_level, c.p0
-        ));
-    }
-    if !(2..=50).contains(&c.max_levels) {
-        return Err(format!(
-            "max_levels: must be in 2..=50 (got {})",
-            c.max_levels
-        ));
-    }
-    Ok(())
 }
