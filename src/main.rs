@@ -75,7 +75,7 @@ enum Cmd {
         /// the report says so).
         #[arg(long, default_value_t = afsmc::mc::step_check::RUN_SAMPLES)]
         step_check: usize,
-        // Issue 12: shards and resume.
+        // Shards and resume.
         /// Run only shard K of N (0-based: a contiguous slice of the samples) and write a
         /// shard folder for `afsmc merge`; `auto` reads the Slurm array or Kubernetes
         /// Indexed Job variables.
@@ -365,7 +365,7 @@ fn cmd_run(
         Some(_) if shards.is_some() => bail!("--shards: only with --shard auto"),
         Some(s) => Some(s.parse().map_err(anyhow::Error::msg)?),
     };
-    // issue 14: a Sobol point count that is not a power of two loses its balance.
+    // A Sobol point count that is not a power of two loses its balance.
     if let Some(w) = afsmc::study::sampling_warning(&study, n) {
         eprintln!("afsmc: warning: {w}");
     }

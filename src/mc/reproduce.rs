@@ -243,13 +243,14 @@ pub fn digital_runs(study: &Study, ctrls: &[NamedController]) -> anyhow::Result<
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use crate::mc::step_check::{check_step, CheckRow, CHECK_METRICS};
     use crate::study::Study;
 
     const NOMINAL: &str = include_str!("../../studies/paper-nominal.toml");
 
-    fn short_study() -> Study {
+    /// The section-4 study cut to a 1 s horizon (the reproduce tests share it).
+    pub(crate) fn short_study() -> Study {
         let src = NOMINAL.replace("horizon = 10.0", "horizon = 1.0");
         assert_ne!(src, NOMINAL, "horizon line not found in paper-nominal.toml");
         Study::from_toml(&src).expect("short study parses")

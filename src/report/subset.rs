@@ -1,4 +1,4 @@
-//! The report section of a subset spec (issue 15): one self-contained section per
+//! The report section of a subset spec: one self-contained section per
 //! [`SubsetResult`], as a list of [`Piece`]s the study report renders (headings, text,
 //! notes, tables), so that it moves unchanged into any document model.
 //!

@@ -138,17 +138,10 @@ fn written_figures(fig_dir: &Path) -> anyhow::Result<HashMap<String, FigOut>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mc::reproduce::tests::short_study;
     use crate::render::plot;
     use crate::report::reproduce::{DIGITAL_FIGURE_STEM, FIGURE_STEMS, SCHEMA};
     use serde_json::Value;
-
-    const NOMINAL: &str = include_str!("../../studies/paper-nominal.toml");
-
-    fn short_study() -> Study {
-        let src = NOMINAL.replace("horizon = 10.0", "horizon = 1.0");
-        assert_ne!(src, NOMINAL, "horizon line not found in paper-nominal.toml");
-        Study::from_toml(&src).expect("short study parses")
-    }
 
     fn scratch(tag: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!("afsmc-reproduce-{tag}-{}", std::process::id()));
