@@ -814,6 +814,20 @@ fn digital_noise_is_the_same_on_both_backends_and_any_split() {
         let c = afsmc::sim::noise::normal(afsmc::sim::noise::tick_base(d[0], d[1]), d[2]);
         assert_eq!(z.to_bits(), c.to_bits(), "draw {d:?}: gpu {z} vs cpu {c}");
     }
+    // The word-to-deviate map on every octave of the tail probability and every segment
+    // end (the far tails included, which random draws never reach), ± one word, both signs.
+    let words: Vec<u32> = (0..32u32)
+        .flat_map(|o| (0..64u32).map(move |j| ((64 + j) << 25) >> o >> 1))
+        .flat_map(|m| [m.wrapping_sub(1), m, m + 1])
+        .flat_map(|m| [m & 0x7fff_ffff, m | 1 << 31])
+        .chain([0, 1, 0x7fff_ffff, 1 << 31, u32::MAX])
+        .collect();
+    let raw: Vec<[u32; 3]> = words.iter().map(|&u| [u, 0, u32::MAX]).collect();
+    let g = ctx.noise_probe(&raw).expect("noise probe (words)");
+    for (u, z) in words.iter().zip(&g) {
+        let c = afsmc::sim::noise::normal_word(*u);
+        assert_eq!(z.to_bits(), c.to_bits(), "word {u:#x}: gpu {z} vs cpu {c}");
+    }
     // In the step: noisy plants give bitwise the same results in chunks and sub-batches.
     let b = digital_batch(27, |_, d| {
         d.noise_q = [1e-4, 1e-4];

@@ -14,6 +14,7 @@ pub mod digital;
 pub mod gpu;
 pub mod metrics;
 pub mod noise;
+pub mod normal_table;
 pub mod stability;
 // issue 10: where and why a replayed plant diverges.
 pub mod diverge;

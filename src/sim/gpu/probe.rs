@@ -8,15 +8,21 @@ use std::time::Duration;
 const PROBE_ENTRY: &str = r#"
 @group(0) @binding(0) var<storage, read_write> probe_io: array<u32>;
 
-// io[4i .. 4i+3] = (key, tick, channel, out): out = the deviate's bits.
+// io[4i .. 4i+3] = (key, tick, channel, out): out = the deviate's bits; channel 0xffffffff:
+// the deviate of the uniform word `key` itself (the word-to-deviate map alone).
 @compute @workgroup_size(64)
 fn noise_probe(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= arrayLength(&probe_io) / 4u) {
         return;
     }
+    let ch = probe_io[4u * i + 2u];
+    if (ch == 0xffffffffu) {
+        probe_io[4u * i + 3u] = bitcast<u32>(noise_normal_word(probe_io[4u * i]));
+        return;
+    }
     let base = noise_tick_base(probe_io[4u * i], probe_io[4u * i + 1u]);
-    probe_io[4u * i + 3u] = bitcast<u32>(noise_normal(base, probe_io[4u * i + 2u]));
+    probe_io[4u * i + 3u] = bitcast<u32>(noise_normal(base, ch));
 }
 "#;
 
@@ -32,7 +38,8 @@ pub fn noise_probe_source() -> String {
 }
 
 impl GpuContext {
-    /// The kernel's deviates for `(key, tick, channel)` triples, as the step draws them.
+    /// The kernel's deviates for `(key, tick, channel)` triples, as the step draws them
+    /// (channel `u32::MAX`: `noise::normal_word(key)`, the deviate of the word `key`).
     pub fn noise_probe(&self, draws: &[[u32; 3]]) -> Result<Vec<f32>, GpuError> {
         use wgpu::util::DeviceExt;
         let _guard = self.run_lock.lock().unwrap_or_else(|e| e.into_inner());
