@@ -17,10 +17,11 @@
 //!   inside it. Every operation up to the final `i32 → f32` conversion is 32-bit integer;
 //!   that value is below 2²⁴ in magnitude, so it and its scaling by 2⁻²¹ are exact in f32 and
 //!   f64: the deviate is the same number on every backend. Resolution 2⁻²¹ (4.8·10⁻⁷), range
-//!   ±6.33796 (`w = 2⁻³³`; 2⁻³¹ of the draws lie beyond 6.2σ, as for N(0, 1) to the
-//!   discreteness of 2³² cells). The CDF differs from Φ by less than 5·10⁻⁶ everywhere
-//!   (linear interpolation; a KS test cannot see it below ~10¹¹ draws) and the tail
-//!   probabilities `P(|z| > t)` are those of N(0, 1) to 10⁻⁴ relative up to 5σ.
+//!   ±6.33796 (the smallest cell, `w = 2⁻³³`). The CDF differs from Φ by less than 5·10⁻⁶
+//!   everywhere (the linear interpolation; a KS test needs ~10¹⁰ draws to see that), and the
+//!   tail probabilities `P(|z| > t)` are those of N(0, 1) to 2·10⁻⁵ relative at 3σ and 4σ,
+//!   1.3·10⁻⁴ at 5σ and −6 % at 6σ (about 8 of the 2³² cells lie beyond it: their
+//!   discreteness).
 //!
 //! The mixing function is Chris Wellons' `lowbias32` (a 32-bit integer hash with full
 //! avalanche). Twin: `fn noise_mix`, `fn noise_tick_base`, `fn noise_normal` in
