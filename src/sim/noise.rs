@@ -25,7 +25,7 @@
 //!
 //! The mixing function is Chris Wellons' `lowbias32` (a 32-bit integer hash with full
 //! avalanche). Twin: `fn noise_mix`, `fn noise_tick_base`, `fn noise_normal` in
-//! `shaders/afsmc.wgsl`.
+//! `shaders/noise.wgsl`.
 
 /// Uniform words per deviate.
 pub const WORDS: u32 = 1;
@@ -40,7 +40,7 @@ const GOLDEN: u32 = 0x9e37_79b9;
 
 use super::normal_table::NORMAL_TABLE;
 
-/// `lowbias32`: a bijective 32-bit mix. Twin: `fn noise_mix` in `shaders/afsmc.wgsl`.
+/// `lowbias32`: a bijective 32-bit mix. Twin: `fn noise_mix` in `shaders/noise.wgsl`.
 #[inline(always)]
 pub fn mix(mut x: u32) -> u32 {
     x ^= x >> 16;
@@ -64,14 +64,14 @@ pub fn key_from_halves(lo: f64, hi: f64) -> u32 {
     (lo as u32) | ((hi as u32) << 16)
 }
 
-/// The key mixed with the control tick. Twin: `fn noise_tick_base` in `shaders/afsmc.wgsl`.
+/// The key mixed with the control tick. Twin: `fn noise_tick_base` in `shaders/noise.wgsl`.
 #[inline(always)]
 pub fn tick_base(key: u32, tick: u32) -> u32 {
     mix(key ^ mix(tick.wrapping_add(0x2c1b_3c6d)))
 }
 
 /// The standard normal deviate of one uniform word, in units of 2⁻²¹ (see the module doc):
-/// `|value| ≤ 13 291 661` (6.33796). Twin: `fn noise_normal_fixed` in `shaders/afsmc.wgsl`.
+/// `|value| ≤ 13 291 661` (6.33796). Twin: `fn noise_normal_fixed` in `shaders/noise.wgsl`.
 #[inline(always)]
 pub fn normal_fixed(u: u32) -> i32 {
     let w = (u << 1) | 1;
@@ -92,14 +92,14 @@ pub fn normal_fixed(u: u32) -> i32 {
 }
 
 /// [`normal_fixed`] as f32: exact (below 2²⁴ times a power of two), the same bits in f32 and
-/// f64. Twin: `fn noise_normal_word` in `shaders/afsmc.wgsl`.
+/// f64. Twin: `fn noise_normal_word` in `shaders/noise.wgsl`.
 #[inline(always)]
 pub fn normal_word(u: u32) -> f32 {
     normal_fixed(u) as f32 * SCALE
 }
 
 /// The deviate of channel `ch` at a tick (see the module doc). Exact: the same bits in f32
-/// and f64. Twin: `fn noise_normal` in `shaders/afsmc.wgsl`.
+/// and f64. Twin: `fn noise_normal` in `shaders/noise.wgsl`.
 #[inline(always)]
 pub fn normal(base: u32, ch: u32) -> f32 {
     let u = mix(base.wrapping_add((ch * WORDS + 1).wrapping_mul(GOLDEN)));
@@ -202,7 +202,7 @@ mod tests {
             std::fs::write(&path, out).unwrap();
         };
         splice("src/sim/normal_table.rs", RUST_BEGIN, "];\n");
-        splice("shaders/afsmc.wgsl", WGSL_BEGIN, WGSL_END);
+        splice("shaders/noise.wgsl", WGSL_BEGIN, WGSL_END);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //!
 //! Generated, do not edit: `cargo test --lib sim::noise::tests::regenerate_normal_table --
 //! --ignored` writes this file and the identical `NOISE_NORMAL_TABLE` in
-//! `shaders/afsmc.wgsl` from an f64 inverse normal CDF; `sim::noise`'s tests check both
+//! `shaders/noise.wgsl` from an f64 inverse normal CDF; `sim::noise`'s tests check both
 //! against it and against each other.
 
 /// See the module doc.

@@ -27,8 +27,12 @@ use crate::model::Plant;
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// The kernel source, compiled into the binary.
-pub const SHADER_SOURCE: &str = include_str!("../../../shaders/afsmc.wgsl");
+/// The kernel source, compiled into the binary: `afsmc.wgsl` (the model, the laws, the step)
+/// and `noise.wgsl` (the noise generator), one module.
+pub const SHADER_SOURCE: &str = concat!(
+    include_str!("../../../shaders/afsmc.wgsl"),
+    include_str!("../../../shaders/noise.wgsl")
+);
 /// Default invocations per workgroup: `WORKGROUP_SIZE` in the shader (the shader
 /// bounds-checks). [`GpuContext::with_workgroup_size`] builds the pipeline with another
 /// (`afsmc bench --backends gpu@128,…` measures them).

@@ -1,5 +1,5 @@
 //! The kernel's noise generator on its own: the `NOISE BEGIN … NOISE END` section of
-//! `shaders/afsmc.wgsl` compiled with a probe entry point, so a test can compare its draws
+//! `shaders/noise.wgsl` compiled with a probe entry point, so a test can compare its draws
 //! with `sim::noise` bit for bit (the step's use of them is covered by the parity tests).
 
 use super::{GpuContext, GpuError, SHADER_SOURCE};
@@ -30,10 +30,10 @@ fn noise_probe(@builtin(global_invocation_id) gid: vec3<u32>) {
 pub fn noise_probe_source() -> String {
     let a = SHADER_SOURCE
         .find("// NOISE BEGIN")
-        .expect("shaders/afsmc.wgsl marks its noise section");
+        .expect("shaders/noise.wgsl marks its noise section");
     let b = SHADER_SOURCE
         .find("// NOISE END")
-        .expect("shaders/afsmc.wgsl marks its noise section");
+        .expect("shaders/noise.wgsl marks its noise section");
     format!("{}{PROBE_ENTRY}", &SHADER_SOURCE[a..b])
 }
 
