@@ -1,4 +1,4 @@
-//! The digital implementation (issue 11): torque saturation and rate limit, encoder
+//! The digital implementation: torque saturation and rate limit, encoder
 //! quantization, measurement noise, velocity estimate and computation delay, each off by
 //! default and then bit-identical to the runs before the stage existed. CPU only; the
 //! GPU twin is checked in `tests/parity.rs` (section "digital implementation").
@@ -49,7 +49,7 @@ fn run(b: &Batch, p: Precision) -> Vec<Metrics> {
     CpuBackend::new(p).run(b, &|_| {}).expect("CPU run")
 }
 
-/// FNV-1a over the bits of the metrics that existed before issue 11 (the first 36 names),
+/// FNV-1a over the bits of the metrics that existed before the digital implementation (the first 36 names),
 /// θ, diverged and steps.
 fn fingerprint(m: &[Metrics]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -82,21 +82,21 @@ fn assert_identical(label: &str, a: &[Metrics], b: &[Metrics]) {
 fn every_effect_off_is_bit_identical_to_the_runs_before_the_stage() {
     // Fingerprints of the same batches and hash: every bit of every pre-existing metric, θ
     // and the step counts, on f64, f32 and SIMD lanes, continuous and sampled, for the three
-    // laws. First minted on the commit before issue 11 (f86a973, `examples/golden11.rs` on
-    // an unmodified copy). Re-minted at the merge of issues 10–15: issue 10 starts the error
+    // laws. First minted on the commit before the digital implementation (f86a973, `examples/golden11.rs` on
+    // an unmodified copy). Re-minted at the merge of the report, digital, shard, scenario, Sobol and subset work: the worst-case report work starts the error
     // maxima at t = 0 (these plants have initial offsets, so their maxima changed on
     // purpose); with that seeding switched off the merged tree reproduced the f86a973
-    // values exactly, i.e. the digital stage and the loads of issue 13 changed no bit.
-    // Re-minted for issue 16: the factorized fuzzy basis of equally spaced sets rounds
+    // values exactly, i.e. the digital stage and the scenario loads changed no bit.
+    // Re-minted for the speed work: the factorized fuzzy basis of equally spaced sets rounds
     // differently (the 12 afsmc and smc-fuzzy values; smc-fixed's 6 unchanged); with that
     // basis switched off (`fz_fast = 0`) the tree reproduced the previous 18 values exactly.
-    // Re-minted for issue 16's second step: the step's multiply-adds became fused
+    // Re-minted for the speed work's second step: the step's multiply-adds became fused
     // (`Real::mul_add`), which moves every value; with `mul_add` as `a * b + c` the tree
     // reproduced the previous 18 values exactly (the rewrite changed nothing but the fusion).
     // Re-minted again in that step: the law's order of operations was rearranged for a
     // shorter critical path (the fuzzy gain as `(Σ w θ)/Σw`, the switching term and the
     // torque added last, the mass inverse's entries before `b`): all 18 move.
-    // Re-minted in issue 16's fourth round: K̂ summed with the weights in set order, and the
+    // Re-minted in the speed work's fourth round: K̂ summed with the weights in set order, and the
     // factorized basis' exponential taken as `exp2` (the rate in log₂ units): exactly the 12
     // afsmc and smc-fuzzy values moved, smc-fixed's 6 (no fuzzy term) are unchanged. Then the
     // SIMD lanes' disturbance became `sin_turns` (the phase reduced in turns): of smc-fixed's

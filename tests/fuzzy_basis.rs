@@ -268,7 +268,7 @@ fn lane_basis_matches_the_scalar_basis() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Issue 16: the factorized basis of equally spaced sets (`fuzzy_basis_equal`, one exp).
+// The factorized basis of equally spaced sets (`fuzzy_basis_equal`, one exp).
 
 use afsmc::control::{fuzzy_basis_equal, fuzzy_weights, Gains, FZ_DELTA2_MAX};
 use afsmc::model::ArmParams;
@@ -481,7 +481,7 @@ fn a_pack_mixing_both_bases_keeps_each_lanes_bits() {
 #[test]
 fn lane_sin_cos_matches_wide_and_f64() {
     use afsmc::real::{f32x16, f32x8, Real};
-    // The lanes' sin_cos (issue 16: the quadrant from a magic-number sum, no overflow branch)
+    // The lanes' sin_cos (the quadrant from a magic-number sum, no overflow branch)
     // against wide's: bit-identical wherever |x|·2/π < 2²², within 2 ulp of 1 of the f64
     // functions on the angles a plant sees, NaN for NaN and ±∞, and f32x8 = f32x16.
     let mut xs: Vec<f32> = (-64 * 1024..=64 * 1024)
@@ -542,7 +542,7 @@ fn lane_sin_cos_matches_wide_and_f64() {
 #[test]
 fn lane_max_min_are_the_scalar_selects() {
     use afsmc::real::{f32x8, Real};
-    // The lanes' max/min are one maxps/minps (issue 16); they must be the scalar path's
+    // The lanes' max/min are one maxps/minps; they must be the scalar path's
     // `select(a > b, a, b)` / `select(a < b, a, b)` for every pair, NaN and signed zeros
     // included, at both widths.
     let vals = [
@@ -590,7 +590,7 @@ fn lane_max_min_are_the_scalar_selects() {
 #[test]
 fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
     use afsmc::real::{f32x16, Real};
-    // The loads' sin(2π u) of a phase in turns (issue 16): every f32 step of 2⁻¹⁶ over
+    // The loads' sin(2π u) of a phase in turns: every f32 step of 2⁻¹⁶ over
     // [0, 1) and of 2⁻¹² over [−1, 0), the quadrant boundaries and their neighbours: within
     // 2 ulp of 1 of the f64 sin(2π u) of the same f32 phase, f32x8 = f32x16 bit for bit, and
     // the scalar path is the expression it replaced.

@@ -73,7 +73,7 @@ fn plant_layout() {
         fields!(Plant<f32>; dynamics, viscous, coulomb, coulomb_vs, dist_amp, dist_freq,
             dist_phase, e0, ed0, tau_max, sat_level, rate_step, quantum, inv_quantum, noise_q,
             noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key,
-            // issue 13: loads
+            // Loads
             bias, step_load, step_time, carry, pick_time, drop_time, tone_count, tone_rms,
             tone_freq, tone_shape, tone_phase),
     );
@@ -86,7 +86,7 @@ fn gains_layout() {
         size_of::<Gains<f32>>(),
         fields!(Gains<f32>; model, lambda, a, k, centres, inv_sigma, theta0, eta, gamma, eps,
             mu0,
-            // issue 16: equally spaced sets
+            // Equally spaced sets
             fz_fast, fz_rate, fz_c1, fz_c2),
     );
 }
@@ -181,7 +181,7 @@ fn shader_constants_match() {
     has(&format!("const KIND_AFSMC: u32 = {}u;", K::Afsmc.code()));
 }
 
-// ---- issue 16: the per-plant step counts the host checks after every dispatch.
+// ---- the per-plant step counts the host checks after every dispatch.
 
 #[test]
 fn progress_layout() {

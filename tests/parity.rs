@@ -394,7 +394,7 @@ fn parity_sampled() {
     compare("gpu vs cpu-f32 (afsmc, sampled every 5)", &b, &gm, &c, 1e-5);
 }
 
-/// Every plant of `batch(...)` with the issue-13 loads: a bias, a step load at a random
+/// Every plant of `batch(...)` with the scenario loads: a bias, a step load at a random
 /// time, a payload picked and dropped at random times, and a 1..16-tone load.
 fn with_loads(mut b: Batch, seed: u64) -> Batch {
     let mut r = Rng(seed);
@@ -424,7 +424,7 @@ fn with_loads(mut b: Batch, seed: u64) -> Batch {
     b
 }
 
-// The loads (issue 13): the shader's `load` / `dynamics_at` against the Rust twins, with
+// The loads: the shader's `load` / `dynamics_at` against the Rust twins, with
 // a different tone count per plant. Tolerance as for parity_afsmc; measured worst on
 // llvmpipe (GL): 9.5e-7 (joint2.tv), 1.1e-6 on Δθ.
 #[test]
@@ -678,7 +678,7 @@ fn study_summary_is_the_same_on_both_backends() {
 }
 
 // ---------------------------------------------------------------------------------------
-// The digital implementation (issue 11): each effect on the GPU against cpu-f32, on the
+// The digital implementation: each effect on the GPU against cpu-f32, on the
 // softened sampled loop of `parity_sampled` (every 5 steps, T = 0.5 ms), 0.5 s.
 
 fn digital_batch(seed: u64, f: impl Fn(usize, &mut afsmc::model::digital::DigitalSpec)) -> Batch {
@@ -736,7 +736,7 @@ fn digital_parity_noise_and_velocity() {
         d.noise_qd = [1e-2, 1e-2];
     });
     // Noise makes the peaks (|ė|max, |τ|max) the most sensitive values of the suite. Seeds
-    // 23..=30, both fuzzy bases (issue 16; the general one forced by moving a centre 1e-7):
+    // 23..=30, both fuzzy bases (the general one forced by moving a centre 1e-7):
     // worst 2.7e-6..1.32e-5 with the factorized basis, 3.5e-6..1.38e-5 with the general
     // softmax (over 1e-5 in 4 of 8 seeds, the factorized in 2 of 8): the bound of 1e-5 held
     // for seed 23 by chance (6.0e-6 before, 1.32e-5 after the basis changed), so 2e-5.
@@ -834,7 +834,7 @@ fn digital_noise_is_the_same_on_both_backends_and_any_split() {
         d.noise_qd = [1e-2, 1e-2];
     });
     // The reference runs in the default chunks (2048 steps). A single dispatch of the whole
-    // 5000-step horizon stopped short on llvmpipe (the driver's loop limit, issue 16): the
+    // 5000-step horizon stopped short on llvmpipe (the driver's loop limit): the
     // host now caps the chunk there and checks every dispatch's step counts
     // (`long_dispatch_matches_cpu_f32`, `truncated_dispatch_is_an_error`).
     let reference = run_gpu(&ctx, &b, &GpuOptions::default());
@@ -851,7 +851,7 @@ fn digital_noise_is_the_same_on_both_backends_and_any_split() {
 }
 
 // ---------------------------------------------------------------------------------------
-// issue 14: a [sensitivity] study (its Saltelli design) on both backends.
+// A [sensitivity] study (its Saltelli design) on both backends.
 
 #[test]
 fn sobol_indices_are_the_same_on_both_backends() {
@@ -884,7 +884,7 @@ fn sobol_indices_are_the_same_on_both_backends() {
 }
 
 // ---------------------------------------------------------------------------------------
-// issue 16: a long dispatch. On Mesa's llvmpipe (GL) one dispatch of this batch stopped
+// A long dispatch. On Mesa's llvmpipe (GL) one dispatch of this batch stopped
 // after 3948 of its 5000 steps (the driver's limit of 65535 loop iterations per invocation,
 // see `sim::gpu::guard`), and the means came out 10 % low.
 
@@ -975,7 +975,7 @@ fn truncated_dispatch_is_an_error() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Issue 16: the two fuzzy bases side by side.
+// The two fuzzy bases side by side.
 
 /// Per-plant controllers of which every third has σ = 0.008 (δ² = 6.25: the general softmax
 /// basis) and the others the factorized basis of equally spaced sets: the WGSL `fuzzy_weights`

@@ -1,4 +1,4 @@
-//! Scenarios (issue 13): the user's own paths (point-to-point minimum-jerk moves, task- and
+//! Scenarios: the user's own paths (point-to-point minimum-jerk moves, task- and
 //! joint-space waypoint splines) and loads (bias, step load, payload pick/drop, multi-tone
 //! load), each against a closed form or an independent run; the default path's results
 //! against fingerprints minted before scenarios existed; and the scenario errors.
@@ -215,21 +215,21 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// Minted at f86a973 (before scenarios) with this same function: the `Debug` text of every
 /// metrics record, hashed. A change to `Metrics` itself (new fields) changes the text too:
 /// re-mint then from the commit before the change, and say so. Re-minted at the merge of
-/// issues 10–15, where issue 11 added the saturation metrics to `Metrics`: the bit-identity
+/// the report, digital, shard, scenario, Sobol and subset work, where the digital implementation added the saturation metrics to `Metrics`: the bit-identity
 /// of every pre-existing metric to f86a973 is then held by `tests/digital.rs`'s goldens
-/// (checked against f86a973's values at that merge, with issue 10's t = 0 seeding off).
-/// Re-minted for issue 16 (the factorized fuzzy basis rounds differently); with that basis
+/// (checked against f86a973's values at that merge, with the worst-case report work's t = 0 seeding off).
+/// Re-minted for the speed work (the factorized fuzzy basis rounds differently); with that basis
 /// switched off (`fz_fast = 0`) the tree reproduced the previous 12 values exactly.
-/// Re-minted (paper-mc, F64, both modes) by issue 10-doc, where a `pct` bound became the
+/// Re-minted (paper-mc, F64, both modes) by the report documentation round, where a `pct` bound became the
 /// shortest decimal within 2 ulps of nominal·(1 ± p) (0.64, not 0.6400000000000001): the
 /// sampled plants move by at most 2 ulps. With that rounding off (`PCT_ULPS = 0`) all twelve
 /// values were checked to be the ones above it, unchanged; the f32 runs do not see it.
 /// At the merge of the two, exactly the entries each re-mint predicts moved: the 10 that only
-/// the fuzzy basis touches equal issue 16's values, and the two paper-mc F64 entries carry both.
-/// Re-minted for issue 16's second step (fused multiply-adds, `Real::mul_add`, move all 12);
+/// the fuzzy basis touches equal the speed work's values, and the two paper-mc F64 entries carry both.
+/// Re-minted for the speed work's second step (fused multiply-adds, `Real::mul_add`, move all 12);
 /// with `mul_add` as `a * b + c` the tree reproduced the previous 12 values exactly.
 /// Re-minted again there for the law's rearranged order of operations (shorter critical path).
-/// Re-minted in issue 16's fourth round (K̂ in set order, the factorized basis' `exp2`; both
+/// Re-minted in the speed work's fourth round (K̂ in set order, the factorized basis' `exp2`; both
 /// studies run afsmc, so all 12 move; `tests/digital.rs` shows smc-fixed untouched), and
 /// for the lanes' `sin_turns` disturbance (3 of the 4 f32x8 values moved, no scalar one).
 #[test]

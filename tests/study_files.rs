@@ -41,9 +41,9 @@ fn every_shipped_study_parses() {
             "compare",
             include_str!("../studies/compare-controllers.toml"),
         ),
-        // issue 15
+        // Subset simulation
         ("rare-failure", include_str!("../studies/rare-failure.toml")),
-        // issue 11
+        // The controller as built
         ("digital", include_str!("../studies/digital.toml")),
         ("digital-1khz", include_str!("../studies/digital-1khz.toml")),
     ] {
@@ -90,7 +90,7 @@ fn malformed_studies_give_one_line_errors_naming_the_field() {
         (with_line(MC, "metric", "metric = \"task.pos.maximum\""), "spec[0].metric", "unknown metric"),
         (with_line(MC, "metric", "metric = \"task.pos.mxa\""), "spec[0].metric", "did you mean 'task.pos.max'?"),
         (with_line(MC, "max", "max = -1.0"), "spec[0].max", "≥ 0"),
-        // issue 10: lower bounds; a spec needs a bound, and min ≤ max.
+        // Lower bounds; a spec needs a bound, and min ≤ max.
         (with_line(MC, "max", ""), "spec[0].max", "missing"),
         (with_line(MC, "max", "max = 0.01\nmin = 0.02"), "spec[0].min", "≤ spec[0].max"),
         (with_line(MC, "max", "min = nan"), "spec[0].min", "finite"),

@@ -1,4 +1,4 @@
-//! Subset simulation (issue 15): the estimator of `stats::subset` on limit states with a
+//! Subset simulation: the estimator of `stats::subset` on limit states with a
 //! known answer (a cheap function in place of the plant), the plant driver of
 //! `mc::subset` against plain Monte Carlo, reproducibility across backends and batch
 //! splits, and the study-file errors of a subset spec.
@@ -336,7 +336,7 @@ fn subset_spec_errors_are_one_line_and_name_the_field() {
     };
     for (extra, field, want) in [
         ("p0 = 0.0", "spec[0].p0", "(0, 0.5]"),
-        // issue 10: the limit state is defined on `max` only.
+        // The limit state is defined on `max` only.
         ("min = 1e-4", "spec[0].min", "upper bound"),
         ("p0 = 0.7", "spec[0].p0", "(0, 0.5]"),
         ("p0 = -0.1", "spec[0].p0", "(0, 0.5]"),
