@@ -13,6 +13,9 @@
 // - `sgn` (Real::sgn) and "is finite" (Real::finite) are explicit, not `sign`/`isinf`.
 // - `fract(x)` is `x - floor(x)` (Real::fract), written out.
 // - time is `(f32(k) + 0.5) * dt` exactly like `stage_time`, never an accumulated sum.
+//
+// The measurement-noise generator (`sim::noise`) and its table are in `noise.wgsl`, compiled
+// with this file as one module.
 
 const NSETS: u32 = 5u;
 // e (2), ė (2), Δθ (2 × 5), Δμ̂ (1): `sim::NY`.
@@ -591,39 +594,6 @@ fn stage_time(k: u32, half: bool, dt: f32) -> f32 {
     }
     return kk * dt;
 }
-
-// ---------------------------------------------------------------------------------------
-// Measurement noise (twin: `sim::noise`): 32-bit integer operations only, so both sides
-// draw the same bits. The section between the markers is also compiled alone, with a
-// probe entry point, by `sim::gpu::probe` (the CPU/GPU bit-equality test).
-// NOISE BEGIN
-
-// Twin: `noise::mix` (lowbias32).
-fn noise_mix(x0: u32) -> u32 {
-    var x = x0;
-    x ^= x >> 16u;
-    x = x * 0x7feb352du;
-    x ^= x >> 15u;
-    x = x * 0x846ca68bu;
-    x ^= x >> 16u;
-    return x;
-}
-
-// Twin: `noise::tick_base`.
-fn noise_tick_base(key: u32, tick: u32) -> u32 {
-    return noise_mix(key ^ noise_mix(tick + 0x2c1b3c6du));
-}
-
-// Twin: `noise::normal`: twelve 16-bit uniforms summed, centred, scaled by 2^-16 (exact).
-fn noise_normal(base: u32, ch: u32) -> f32 {
-    var s = 0u;
-    for (var j = 0u; j < 6u; j = j + 1u) {
-        let w = noise_mix(base + (ch * 6u + j + 1u) * 0x9e3779b9u);
-        s += (w & 0xffffu) + (w >> 16u);
-    }
-    return f32(i32(s) - 393210i) * 0.0000152587890625;
-}
-// NOISE END
 
 // ---------------------------------------------------------------------------------------
 // The actuator and sensor stage (twin: `sim::digital`).

@@ -75,7 +75,7 @@ enum Cmd {
         /// the report says so).
         #[arg(long, default_value_t = afsmc::mc::step_check::RUN_SAMPLES)]
         step_check: usize,
-        // Issue 12: shards and resume.
+        // Shards and resume.
         /// Run only shard K of N (0-based: a contiguous slice of the samples) and write a
         /// shard folder for `afsmc merge`; `auto` reads the Slurm array or Kubernetes
         /// Indexed Job variables.
@@ -365,8 +365,8 @@ fn cmd_run(
         Some(_) if shards.is_some() => bail!("--shards: only with --shard auto"),
         Some(s) => Some(s.parse().map_err(anyhow::Error::msg)?),
     };
-    // issue 14: a Sobol point count that is not a power of two loses its balance.
-    if let Some(w) = afsmc::study::sobol::sampling_warning(&study, n) {
+    // A Sobol point count that is not a power of two loses its balance.
+    if let Some(w) = afsmc::study::sampling_warning(&study, n) {
         eprintln!("afsmc: warning: {w}");
     }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
@@ -421,7 +421,10 @@ fn cmd_run(
     match (&done.summary, shard) {
         (Some(summary), _) => {
             // The summary is the result: printed with --quiet too (which silences progress only).
-            println!("{}", afsmc::report::study::console_summary(&study, summary));
+            println!(
+                "{}",
+                afsmc::report::study::console::console_summary(&study, summary)
+            );
             println!("report: {}", out.join("report.html").display());
         }
         (None, Some(s)) => {
@@ -464,7 +467,7 @@ fn cmd_merge(shards: &[PathBuf], out: &Path, quiet: bool) -> Result<()> {
         println!("merged {what}");
         println!(
             "{}",
-            afsmc::report::study::console_summary(&study, &summary)
+            afsmc::report::study::console::console_summary(&study, &summary)
         );
         println!("report: {}", out.join("report.html").display());
     }

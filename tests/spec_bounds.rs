@@ -1,4 +1,4 @@
-//! `[[spec]]` lower bounds (issue 10): `min` beside `max`, either or both. A plant fails a
+//! `[[spec]]` lower bounds: `min` beside `max`, either or both. A plant fails a
 //! spec below `min` or above `max`; a diverged plant fails every spec. The failure counts
 //! are checked against counts made here from the per-plant records, and against bounds
 //! with a known answer (every plant passes / every plant fails).
@@ -45,7 +45,7 @@ fn min_max_and_both_count_failures_on_either_side() {
     assert_eq!(Study::from_toml(&s.resolved_toml()).unwrap().specs, s.specs);
     let run = afsmc::mc::run_study(&s, s.samples, &be, &|_, _| {}).unwrap();
     let got = |run: &afsmc::mc::StudyRun| -> Vec<u64> {
-        afsmc::mc::summarize(&s, run).controllers[0]
+        afsmc::results::summary::summarize(&s, run).controllers[0]
             .specs
             .iter()
             .map(|r| r.failures)
@@ -64,7 +64,9 @@ fn min_max_and_both_count_failures_on_either_side() {
     assert_eq!(got(&div), vec![3, 2, 4, 1, 8]);
 
     // summary.json carries both bounds, absent where a spec has none.
-    let j = serde_json::to_value(&afsmc::mc::summarize(&s, &run).controllers[0].specs).unwrap();
+    let j =
+        serde_json::to_value(&afsmc::results::summary::summarize(&s, &run).controllers[0].specs)
+            .unwrap();
     assert_eq!(j[0]["min"].as_f64(), Some(lo));
     assert!(j[0].get("max").is_none());
     assert!(j[1].get("min").is_none());

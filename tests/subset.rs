@@ -1,4 +1,4 @@
-//! Subset simulation (issue 15): the estimator of `stats::subset` on limit states with a
+//! Subset simulation: the estimator of `stats::subset` on limit states with a
 //! known answer (a cheap function in place of the plant), the plant driver of
 //! `mc::subset` against plain Monte Carlo, reproducibility across backends and batch
 //! splits, and the study-file errors of a subset spec.
@@ -225,7 +225,7 @@ fn plant_subset_agrees_with_plain_monte_carlo_near_one_percent() {
     let be = CpuBackend::new(Precision::F32x8);
     // Plain Monte Carlo of the same spec.
     let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
-    let summary = afsmc::mc::summarize(&study, &run);
+    let summary = afsmc::results::summary::summarize(&study, &run);
     let mc = summary.controllers[0].specs[0].probability.clone().unwrap();
     let sub = run_subset(&study, 0, 0, &be, 4096).unwrap();
     let [lo, hi] = sub.estimate.interval.unwrap();
@@ -336,7 +336,7 @@ fn subset_spec_errors_are_one_line_and_name_the_field() {
     };
     for (extra, field, want) in [
         ("p0 = 0.0", "spec[0].p0", "(0, 0.5]"),
-        // issue 10: the limit state is defined on `max` only.
+        // The limit state is defined on `max` only.
         ("min = 1e-4", "spec[0].min", "upper bound"),
         ("p0 = 0.7", "spec[0].p0", "(0, 0.5]"),
         ("p0 = -0.1", "spec[0].p0", "(0, 0.5]"),
@@ -391,12 +391,12 @@ fn subset_estimate_reaches_summary_json_and_the_report() {
     study.samples = 20;
     let be = CpuBackend::new(Precision::F32x8);
     let run = afsmc::mc::run_study(&study, study.samples, &be, &|_, _| {}).unwrap();
-    let mut summary = afsmc::mc::summarize(&study, &run);
+    let mut summary = afsmc::results::summary::summarize(&study, &run);
     summary.subset = afsmc::mc::subset::run_all(&study, &be, 4096, &|_| {}).unwrap();
     assert_eq!(summary.subset.len(), 1);
     let r = &summary.subset[0];
     let dir = std::env::temp_dir().join(format!("afsmc-subset-report-{}", std::process::id()));
-    afsmc::report::study::write_all(&study, &run, &summary, &dir, &|_| {}).unwrap();
+    afsmc::run::study_out::write_all(&study, &run, &summary, &dir, &|_| {}).unwrap();
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let s = &json["summary"]["subset"][0];

@@ -1,5 +1,6 @@
 //! Subset simulation on the plant: the batch driver between a study's subset spec
-//! (`[[spec]] … estimate = "subset"`) and the estimator of [`crate::stats::subset`].
+//! (`[[spec]] … estimate = "subset"`, a [`SubsetSpec`]) and the estimator of
+//! [`crate::stats::subset`] (which takes the plain [`SubsetConfig`] built from it).
 //!
 //! The estimator works in standard-normal space; a point `u` (one coordinate per varying
 //! plant parameter, in [`PARAMS`] order) becomes the plant whose parameter `j` is
@@ -88,10 +89,10 @@ pub fn run_subset(
 ) -> Result<SubsetResult, SimError> {
     let t0 = std::time::Instant::now();
     let spec = &study.specs[si];
-    let cfg = spec.subset.ok_or_else(|| {
+    let cfg = spec.subset.map(|s| s.config()).ok_or_else(|| {
         SimError::Invalid(format!("spec[{si}]: not a subset spec (estimate = \"mc\")"))
     })?;
-    // Validation refuses `min` and requires `max` on a subset spec (issue 10).
+    // Validation refuses `min` and requires `max` on a subset spec.
     let max = match (spec.min, spec.max) {
         (None, Some(m)) => m,
         _ => {
