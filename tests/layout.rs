@@ -5,14 +5,14 @@
 use afsmc::control::Gains;
 use afsmc::model::kinematics::RefSample;
 use afsmc::model::{Dyn, Plant};
-use afsmc::sim::gpu::{layout::Params, validate_shader, SHADER_SOURCE};
+use afsmc::sim::gpu::{layout::Params, shader_source, validate_shader};
 use afsmc::sim::State;
 use std::mem::{offset_of, size_of};
 use wgpu::naga;
 
 /// `(size, [(field, offset)])` of the WGSL struct `name`.
 fn wgsl_layout(name: &str) -> (u32, Vec<(String, u32)>) {
-    let module = validate_shader(SHADER_SOURCE).expect("shader validates");
+    let module = validate_shader(shader_source()).expect("shader validates");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).expect("layouts");
     for (h, ty) in module.types.iter() {
@@ -139,7 +139,7 @@ fn workgroup_size_is_substituted_and_validates() {
 #[test]
 fn shader_constants_match() {
     // The constants the kernel hard-codes are the library's.
-    let src = SHADER_SOURCE;
+    let src = shader_source();
     let has = |s: &str| assert!(src.contains(s), "shader lacks `{s}`");
     has(&format!("const NSETS: u32 = {}u;", afsmc::control::NSETS));
     has(&format!("const NY: u32 = {}u;", afsmc::sim::NY));

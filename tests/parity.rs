@@ -328,7 +328,7 @@ fn shader_errors_are_typed() {
         Err(GpuError::ShaderParse(_)) | Err(GpuError::ShaderValidation(_)) => {}
         other => panic!("expected a validation error, got {other:?}"),
     }
-    afsmc::sim::gpu::validate_shader(afsmc::sim::gpu::SHADER_SOURCE).expect("kernel validates");
+    afsmc::sim::gpu::validate_shader(afsmc::sim::gpu::shader_source()).expect("kernel validates");
 }
 
 // ---------------------------------------------------------------------------------------

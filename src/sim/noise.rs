@@ -106,6 +106,29 @@ pub fn normal(base: u32, ch: u32) -> f32 {
     normal_word(u)
 }
 
+/// The marker in `shaders/noise.wgsl` after which [`wgsl_table`] goes.
+pub const WGSL_TABLE_MARK: &str = "// NORMAL TABLE BEGIN\n";
+
+/// `NORMAL_TABLE` as the WGSL declaration `const NOISE_NORMAL_TABLE = array<i32, 2049>(…);`
+/// (eight numbers a row), written into the kernel source by `sim::gpu::shader_source`.
+pub fn wgsl_table() -> String {
+    format!(
+        "const NOISE_NORMAL_TABLE = array<i32, {}>(\n{});\n",
+        NORMAL_TABLE.len(),
+        table_rows(&NORMAL_TABLE)
+    )
+}
+
+/// A table's numbers as source rows, eight a row (the Rust file's and the shader's layout).
+fn table_rows(t: &[i32]) -> String {
+    t.chunks(8)
+        .map(|c| {
+            let row: Vec<String> = c.iter().map(|v| v.to_string()).collect();
+            format!("    {},\n", row.join(", "))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,22 +184,13 @@ mod tests {
         t
     }
 
-    fn table_rows(t: &[i32]) -> String {
-        t.chunks(8)
-            .map(|c| {
-                let row: Vec<String> = c.iter().map(|v| v.to_string()).collect();
-                format!("    {},\n", row.join(", "))
-            })
-            .collect()
-    }
-
     const WGSL_BEGIN: &str = "const NOISE_NORMAL_TABLE = array<i32, 2049>(\n";
     const WGSL_END: &str = ");\n// NORMAL TABLE END";
     const RUST_BEGIN: &str = "pub const NORMAL_TABLE: [i32; 2049] = [\n";
 
     /// The numbers of the shader's `NOISE_NORMAL_TABLE`.
-    fn wgsl_table() -> Vec<i32> {
-        let src = crate::sim::gpu::SHADER_SOURCE;
+    fn shader_table() -> Vec<i32> {
+        let src = crate::sim::gpu::shader_source();
         let a = src.find(WGSL_BEGIN).expect("the shader declares the table") + WGSL_BEGIN.len();
         let b = a + src[a..].find(WGSL_END).expect("the table section ends");
         src[a..b]
@@ -187,7 +201,8 @@ mod tests {
             .collect()
     }
 
-    /// Writes `src/sim/normal_table.rs` and the shader's table from the f64 inverse CDF.
+    /// Writes `src/sim/normal_table.rs` from the f64 inverse CDF (the shader's table is
+    /// written from it when the kernel source is built).
     #[test]
     #[ignore = "generator: run with --ignored to rewrite the table files"]
     fn regenerate_normal_table() {
@@ -202,7 +217,6 @@ mod tests {
             std::fs::write(&path, out).unwrap();
         };
         splice("src/sim/normal_table.rs", RUST_BEGIN, "];\n");
-        splice("shaders/noise.wgsl", WGSL_BEGIN, WGSL_END);
     }
 
     #[test]
@@ -224,7 +238,7 @@ mod tests {
             .windows(2)
             .all(|p| p[0] > p[1] && p[0] - p[1] < 1 << 15));
         assert_eq!(
-            wgsl_table(),
+            shader_table(),
             NORMAL_TABLE.to_vec(),
             "shader table != Rust table"
         );

@@ -5,9 +5,9 @@
 //! to 0; every entry is below 2²⁴ and every difference of neighbours below 2¹⁵.
 //!
 //! Generated, do not edit: `cargo test --lib sim::noise::tests::regenerate_normal_table --
-//! --ignored` writes this file and the identical `NOISE_NORMAL_TABLE` in
-//! `shaders/noise.wgsl` from an f64 inverse normal CDF; `sim::noise`'s tests check both
-//! against it and against each other.
+//! --ignored` writes this file from an f64 inverse normal CDF, and `sim::noise`'s tests check
+//! it against that CDF. The kernel's `NOISE_NORMAL_TABLE` is written from this table when the
+//! shader source is built (`sim::gpu::shader_source`), so there is one table.
 
 /// See the module doc.
 #[rustfmt::skip]

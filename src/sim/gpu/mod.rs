@@ -27,12 +27,26 @@ use crate::model::Plant;
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// The kernel source, compiled into the binary: `afsmc.wgsl` (the model, the laws, the step)
-/// and `noise.wgsl` (the noise generator), one module.
-pub const SHADER_SOURCE: &str = concat!(
-    include_str!("../../../shaders/afsmc.wgsl"),
-    include_str!("../../../shaders/noise.wgsl")
-);
+/// The kernel source: `afsmc.wgsl` (the model, the laws, the step) and `noise.wgsl` (the
+/// noise generator) as one module, with the noise generator's table written in from
+/// [`crate::sim::normal_table::NORMAL_TABLE`] (one table for both twins). Built once.
+pub fn shader_source() -> &'static str {
+    static SOURCE: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    SOURCE.get_or_init(|| {
+        use crate::sim::noise::{wgsl_table, WGSL_TABLE_MARK};
+        let noise = include_str!("../../../shaders/noise.wgsl");
+        assert!(
+            noise.contains(WGSL_TABLE_MARK),
+            "shaders/noise.wgsl marks where its table goes"
+        );
+        let noise = noise.replacen(
+            WGSL_TABLE_MARK,
+            &format!("{WGSL_TABLE_MARK}{}", wgsl_table()),
+            1,
+        );
+        format!("{}{noise}", include_str!("../../../shaders/afsmc.wgsl"))
+    })
+}
 /// Default invocations per workgroup: `WORKGROUP_SIZE` in the shader (the shader
 /// bounds-checks). [`GpuContext::with_workgroup_size`] builds the pipeline with another
 /// (`afsmc bench --backends gpu@128,…` measures them).
@@ -46,10 +60,10 @@ pub fn shader_with_workgroup_size(n: u32) -> String {
     let line = |n: u32| format!("const WORKGROUP_SIZE: u32 = {n}u;");
     let default = line(WORKGROUP_SIZE);
     assert!(
-        SHADER_SOURCE.contains(&default),
+        shader_source().contains(&default),
         "shaders/afsmc.wgsl must declare `{default}`"
     );
-    SHADER_SOURCE.replace(&default, &line(n))
+    shader_source().replace(&default, &line(n))
 }
 /// Default steps per dispatch: keeps a dispatch well under a second on a real GPU.
 pub const DEFAULT_CHUNK_STEPS: u32 = 2048;

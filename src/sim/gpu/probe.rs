@@ -2,7 +2,7 @@
 //! `shaders/noise.wgsl` compiled with a probe entry point, so a test can compare its draws
 //! with `sim::noise` bit for bit (the step's use of them is covered by the parity tests).
 
-use super::{GpuContext, GpuError, SHADER_SOURCE};
+use super::{shader_source, GpuContext, GpuError};
 use std::time::Duration;
 
 const PROBE_ENTRY: &str = r#"
@@ -28,13 +28,14 @@ fn noise_probe(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 /// The noise section of the kernel with the probe entry point.
 pub fn noise_probe_source() -> String {
-    let a = SHADER_SOURCE
+    let src = shader_source();
+    let a = src
         .find("// NOISE BEGIN")
         .expect("shaders/noise.wgsl marks its noise section");
-    let b = SHADER_SOURCE
+    let b = src
         .find("// NOISE END")
         .expect("shaders/noise.wgsl marks its noise section");
-    format!("{}{PROBE_ENTRY}", &SHADER_SOURCE[a..b])
+    format!("{}{PROBE_ENTRY}", &src[a..b])
 }
 
 impl GpuContext {
