@@ -58,6 +58,18 @@ pub fn key(seed: u64, sample: u64) -> u32 {
     mix(h ^ mix((sample >> 32) as u32 ^ 0x1b87_3593))
 }
 
+/// The key of replicate `r` of a sample (`[monte_carlo] noise_replicates`): replicate 0's is
+/// [`key`]`(seed, sample)`, so a study without replicates keeps its noise; every other
+/// replicate's is that key mixed with `r`.
+pub fn replicate_key(seed: u64, sample: u64, r: u64) -> u32 {
+    let k = key(seed, sample);
+    if r == 0 {
+        return k;
+    }
+    let h = mix(k ^ mix(r as u32 ^ 0x3c6e_f372));
+    mix(h ^ mix((r >> 32) as u32 ^ 0xa54f_f53a))
+}
+
 /// The key back from its halves (lane values of the plant's `noise_key`).
 #[inline(always)]
 pub fn key_from_halves(lo: f64, hi: f64) -> u32 {
@@ -393,6 +405,17 @@ mod tests {
             assert_eq!(scaled, scaled.round());
             assert!(scaled.abs() <= NORMAL_TABLE[0] as f64);
             assert_eq!((z as f64) as f32, z);
+        }
+    }
+
+    #[test]
+    fn replicate_keys_differ_and_replicate_zero_is_the_sample_key() {
+        let mut seen = std::collections::HashSet::new();
+        for sample in 0..64u64 {
+            assert_eq!(replicate_key(5, sample, 0), key(5, sample));
+            for r in 0..16u64 {
+                assert!(seen.insert(replicate_key(5, sample, r)), "{sample} {r}");
+            }
         }
     }
 

@@ -18,6 +18,9 @@
 //! - [`ecdf`] and [`histogram`]: data for figures ([`Histogram`]);
 //! - [`sobol::sobol_indices`]: first-order and total Sobol indices of a Saltelli design
 //!   with percentile-bootstrap intervals.
+//! - [`replicates`]: plants run several times with independent measurement noise: the
+//!   variance split between parameters and noise, and intervals that count a plant, not a
+//!   run, as the independent unit.
 //! - [`subset`]: subset simulation of a rare failure probability (Au & Beck 2001) over a
 //!   batched limit-state function.
 //!
@@ -42,6 +45,8 @@ mod descriptive;
 mod paired;
 mod proportion;
 mod rank;
+// Replicated runs: the variance split, clustered intervals.
+pub mod replicates;
 // Sobol indices and their bootstrap intervals.
 pub mod sobol;
 // Subset simulation (rare failure probabilities).

@@ -25,19 +25,36 @@ pub struct Proportion {
 ///
 /// `None` when `n = 0`, `k > n`, or `confidence` is not strictly inside `(0, 1)`.
 pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Option<Proportion> {
-    if n == 0 || k > n || !(confidence > 0.0 && confidence < 1.0) {
+    if n == 0 || k > n {
+        return None;
+    }
+    let (lo, hi) = clopper_pearson_real(k as f64, n as f64, confidence)?;
+    Some(Proportion {
+        k,
+        n,
+        p_hat: k as f64 / n as f64,
+        lo,
+        hi,
+    })
+}
+
+/// The Clopper–Pearson bounds of [`clopper_pearson`] for a real-valued count `k` in a
+/// real-valued `n` (an effective sample size, as the Korn–Graubard interval of clustered
+/// runs uses); `k = 0` and `k = n` have the closed ends. `None` unless `0 ≤ k ≤ n`, `n > 0`
+/// and `confidence` is strictly inside `(0, 1)`.
+pub(crate) fn clopper_pearson_real(kf: f64, nf: f64, confidence: f64) -> Option<(f64, f64)> {
+    if !(nf > 0.0 && kf >= 0.0 && kf <= nf) || !(confidence > 0.0 && confidence < 1.0) {
         return None;
     }
     let half_alpha = (1.0 - confidence) / 2.0;
-    let (kf, nf) = (k as f64, n as f64);
-    let lo = if k == 0 {
+    let lo = if kf == 0.0 {
         0.0
     } else {
         Beta::new(kf, nf - kf + 1.0).ok()?.inverse_cdf(half_alpha)
     };
     // Upper bound through the symmetry B⁻¹(1 − q; a, b) = 1 − B⁻¹(q; b, a), which keeps
     // the small tail probability α/2 exact instead of rounding 1 − α/2.
-    let hi = if k == n {
+    let hi = if kf == nf {
         1.0
     } else {
         1.0 - Beta::new(nf - kf, kf + 1.0).ok()?.inverse_cdf(half_alpha)
@@ -45,13 +62,7 @@ pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Option<Proportion> {
     if !(lo.is_finite() && hi.is_finite()) {
         return None;
     }
-    Some(Proportion {
-        k,
-        n,
-        p_hat: kf / nf,
-        lo: lo.clamp(0.0, 1.0),
-        hi: hi.clamp(0.0, 1.0),
-    })
+    Some((lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0)))
 }
 
 #[cfg(test)]

@@ -254,6 +254,9 @@ pub struct Study {
     pub samples: usize,
     pub seed: u64,
     pub method: Method,
+    /// Noise realizations per plant (`[monte_carlo] noise_replicates`, ≥ 1): each plant runs
+    /// this many times, with the same parameters and independent measurement-noise streams.
+    pub replicates: usize,
     pub specs: Vec<SpecLine>,
     pub headline: String,
     pub worst: usize,
@@ -270,10 +273,24 @@ pub struct Study {
 /// Largest number of RK4 steps a study may ask for (the shared reference table holds
 /// `2·steps + 1` samples).
 pub const MAX_STEPS: u64 = 20_000_000;
-/// Largest sample count.
+/// Largest sample count (and largest number of runs per controller, samples × replicates).
 pub const MAX_SAMPLES: usize = 10_000_000;
+/// Largest `noise_replicates`.
+pub const MAX_REPLICATES: usize = 1024;
 
 impl Study {
+    /// True when some plant's measurement noise can be non-zero (a noise distribution of
+    /// `plant.noise_q1..noise_qd2` is not fixed at 0): only then do replicates differ.
+    pub fn has_noise(&self) -> bool {
+        ["noise_q1", "noise_q2", "noise_qd1", "noise_qd2"].iter().any(|name| {
+            let j = PARAMS
+                .iter()
+                .position(|p| p.0 == *name)
+                .expect("known param");
+            !matches!(self.dists[j], Dist::Fixed(x) if x == 0.0)
+        })
+    }
+
     /// The step check for one controller on one arm (warnings are for the caller to show).
     pub fn step_check(&self, c: &NamedController, arm: &ArmParams) -> StepCheck {
         let fm = fast_mode(c.kind, &c.gains, arm);
@@ -324,8 +341,22 @@ impl Study {
     }
 
     /// The plant of sample `i` (its global index: the multi-tone phases are a function of
-    /// the seed and `i`) from its row of the sample matrix.
+    /// the seed and `i`) from its row of the sample matrix, with the noise streams of its
+    /// replicate 0.
     pub fn plant(&self, i: usize, row: &[f64]) -> PlantSpec {
+        self.plant_replicate(i, 0, row)
+    }
+
+    /// The plant of sample `i`, replicate `r`: the same parameters as every other replicate
+    /// of the sample, its own measurement-noise key ([`crate::sim::noise::replicate_key`]).
+    pub fn plant_replicate(&self, i: usize, r: usize, row: &[f64]) -> PlantSpec {
+        let key = crate::sim::noise::replicate_key(self.seed, i as u64, r as u64);
+        self.plant_with_noise_key(i, row, key)
+    }
+
+    /// The plant of sample `i` from its row, with the measurement-noise key `noise_key`
+    /// (subset simulation keys each chain state's noise by the state).
+    pub fn plant_with_noise_key(&self, i: usize, row: &[f64], noise_key: u32) -> PlantSpec {
         let v = |name: &str| {
             row[PARAMS
                 .iter()
@@ -363,7 +394,7 @@ impl Study {
                 velocity: self.velocity,
                 vel_cutoff: v("vel_cutoff"),
                 delay: v("delay").round().clamp(0.0, MAX_DELAY as f64) as u32,
-                noise_key: crate::sim::noise::key(self.seed, i as u64),
+                noise_key,
             },
             loads: Loads {
                 bias: [v("bias1"), v("bias2")],

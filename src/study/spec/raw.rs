@@ -95,6 +95,7 @@ pub(super) struct RawMc {
     pub(super) samples: Option<i64>,
     pub(super) seed: Option<i64>,
     pub(super) method: Option<String>,
+    pub(super) noise_replicates: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -121,12 +121,20 @@ impl Study {
             None => {
                 let _ = writeln!(
                     s,
-                    "[monte_carlo]\nsamples = {}\nseed = {}\nmethod = \"{method}\"\n",
-                    self.samples, self.seed
+                    "[monte_carlo]\nsamples = {}\nseed = {}\nmethod = \"{method}\"{}\n",
+                    self.samples,
+                    self.seed,
+                    self.replicates_line()
                 );
             }
             Some(sp) => {
-                let _ = writeln!(s, "[monte_carlo]\nseed = {}\n\n{}", self.seed, sp.to_toml());
+                let _ = writeln!(
+                    s,
+                    "[monte_carlo]\nseed = {}{}\n\n{}",
+                    self.seed,
+                    self.replicates_line(),
+                    sp.to_toml()
+                );
             }
         }
         for sp in &self.specs {
@@ -153,6 +161,16 @@ impl Study {
             self.headline, self.worst, self.trace_every
         );
         s
+    }
+
+    /// `\nnoise_replicates = R` when the study has replicates (nothing otherwise, so a study
+    /// without them resolves as before).
+    fn replicates_line(&self) -> String {
+        if self.replicates > 1 {
+            format!("\nnoise_replicates = {}", self.replicates)
+        } else {
+            String::new()
+        }
     }
 }
 

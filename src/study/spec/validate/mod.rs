@@ -95,6 +95,7 @@ impl Study {
             samples,
             seed: mc.seed,
             method,
+            replicates: mc.replicates,
             specs,
             headline: report.headline,
             worst: report.worst as usize,
@@ -122,6 +123,16 @@ fn check_whole_study(study: &Study, sim_line: Option<usize>) -> Result<(), Study
                 "needs a spectrum: [plant] tones = { count = …, band = [lo, hi] }",
             ));
         }
+    }
+    // Replicates only differ by their measurement noise.
+    if study.replicates > 1 && !study.has_noise() {
+        return Err(StudyError::new(
+            "monte_carlo.noise_replicates",
+            format!(
+                "= {}, but the study has no measurement noise (plant.noise_q1..noise_qd2 are all 0): every replicate would be the same run; remove it or add noise",
+                study.replicates
+            ),
+        ));
     }
     // Step-size safety, with the study's own gains, on the model plant.
     for c in &study.controllers {
