@@ -111,6 +111,80 @@ fn nonlinear_limit_state_parabola() {
     });
 }
 
+/// A limit state with noise: `y = cos φ · Σ u_i/√10 + sin φ · ε`, where `ε` is a standard
+/// normal drawn for each evaluation (the measurement noise of a chain state), so `y` is
+/// standard normal over both and `P(y > b) = Φ(−b)`.
+fn noisy_state(
+    seed: u64,
+    phi: f64,
+    fresh: bool,
+) -> impl FnMut(&[Vec<f64>]) -> Result<Vec<f64>, ()> {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let mut count = 0u64;
+    move |u: &[Vec<f64>]| {
+        Ok(u.iter()
+            .map(|x| {
+                let v1 = x.iter().sum::<f64>() / (x.len() as f64).sqrt();
+                // Fresh: keyed by the evaluation; frozen: one realization for every state
+                // (what keying every state by sample 0 did).
+                let k = if fresh { count } else { 0 };
+                count += 1;
+                let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ (k << 20) ^ 0x9e37);
+                let e: f64 = rand_distr::StandardNormal.sample(&mut rng);
+                phi.cos() * v1 + phi.sin() * e
+            })
+            .collect())
+    }
+}
+
+#[test]
+fn noise_drawn_afresh_per_chain_state_gives_the_probability_over_parameters_and_noise() {
+    // Noise carries a quarter of y's variance (sin φ = 1/2); P(y > 4) = Φ(−4) = 3.17e-5.
+    let (phi, b) = (std::f64::consts::FRAC_PI_6, 4.0);
+    let truth = phi_minus(b);
+    let est: Vec<SubsetEstimate> = (0..20)
+        .map(|s| {
+            subset_simulation(10, b, &cfg(1000 + s), noisy_state(1000 + s, phi, true)).unwrap()
+        })
+        .collect();
+    let p: Vec<f64> = est.iter().map(|e| e.probability).collect();
+    let mean = p.iter().sum::<f64>() / 20.0;
+    let sd = (p.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 19.0).sqrt();
+    let reported = est.iter().map(|e| e.cov.unwrap()).sum::<f64>() / 20.0;
+    let acc: Vec<f64> = est[0].levels.iter().filter_map(|l| l.acceptance).collect();
+    eprintln!(
+        "fresh noise: truth {truth:.4e}, mean {mean:.4e} ± {:.2e} (se), CoV reported {reported:.3} observed {:.3}, acceptance {acc:.2?}",
+        sd / 20f64.sqrt(),
+        sd / mean
+    );
+    // Unbiased for the probability over parameters and noise. (The chains mix more slowly
+    // as the noise, redrawn whole at each proposal, must land in its tail too: acceptance
+    // falls level by level, and the estimator's CoV, which assumes independent levels,
+    // understates the observed spread, 1.7× here.)
+    assert!(est.iter().all(|e| e.reached));
+    assert!(
+        (mean - truth).abs() <= 2.0 * sd / 20f64.sqrt(),
+        "{mean:e} vs {truth:e}"
+    );
+    // One frozen realization ε₀ instead answers P(cos φ·v₁ > b − sin φ·ε₀), which is
+    // another number for every ε₀: averaged over seeds it is far from Φ(−4) (the mean of
+    // Φ(−(b − ε/2)/cos φ) over ε is Φ(−4) only by Jensen's luck, and the spread is huge).
+    let frozen: Vec<f64> = (0..20)
+        .map(|s| {
+            subset_simulation(10, b, &cfg(1000 + s), noisy_state(1000 + s, phi, false))
+                .unwrap()
+                .probability
+        })
+        .collect();
+    let (lo, hi) = frozen
+        .iter()
+        .fold((f64::INFINITY, 0f64), |(a, c), &p| (a.min(p), c.max(p)));
+    eprintln!("frozen noise: estimates from {lo:.2e} to {hi:.2e} (truth {truth:.2e})");
+    // Conditional answers spread over orders of magnitude, the joint one does not.
+    assert!(hi / lo > 30.0, "frozen noise spread {lo:e}..{hi:e}");
+}
+
 #[test]
 fn estimator_reproducible_from_seed_and_reports_levels() {
     let run = |seed| {

@@ -23,15 +23,79 @@ pub mod sobol;
 // Subset simulation of rare failures (`[[spec]] estimate = "subset"`).
 pub mod subset;
 
-/// The raw outcome of a study: the sample matrix and, per controller, one record per plant.
+/// The raw outcome of a study: the sample matrix and, per controller, one record per run.
+///
+/// A *run* is one (sample, replicate): with `[monte_carlo] noise_replicates = R` every sample
+/// runs `R` times with the same parameters and independent measurement noise. Runs are
+/// sample-major: run `k` is sample `k / R`, replicate `k % R` (without replicates, run `k`
+/// is sample `k`).
 #[derive(Debug, Clone)]
 pub struct StudyRun {
+    /// One row of the sample matrix per sample.
     pub rows: Vec<Vec<f64>>,
+    /// Runs per sample (≥ 1).
+    pub replicates: usize,
+    /// One plant per run (the replicates of a sample differ only by their noise key).
     pub plants: Vec<PlantSpec>,
-    /// `records[c][i]`: controller `c`, sample `i`.
+    /// `records[c][k]`: controller `c`, run `k`.
     pub records: Vec<Vec<Metrics>>,
     pub backend: String,
     pub seconds: f64,
+}
+
+impl StudyRun {
+    /// Samples (rows of the design).
+    pub fn samples(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Runs per controller: samples × replicates.
+    pub fn runs(&self) -> usize {
+        self.rows.len() * self.replicates
+    }
+
+    /// The sample of run `k`.
+    pub fn sample_of(&self, k: usize) -> usize {
+        k / self.replicates
+    }
+
+    /// The replicate of run `k`.
+    pub fn replicate_of(&self, k: usize) -> usize {
+        k % self.replicates
+    }
+
+    /// The runs of sample `i`.
+    pub fn runs_of(&self, i: usize) -> Range<usize> {
+        i * self.replicates..(i + 1) * self.replicates
+    }
+
+    /// The sampled parameters of run `k`.
+    pub fn row_of_run(&self, k: usize) -> &[f64] {
+        &self.rows[self.sample_of(k)]
+    }
+
+    /// Controller `ci`'s values of `metric` on sample `i`, one per replicate that did not
+    /// diverge and has a finite value.
+    pub fn replicate_values(&self, ci: usize, i: usize, metric: &str) -> Vec<f64> {
+        self.runs_of(i)
+            .map(|k| &self.records[ci][k])
+            .filter(|r| !r.diverged)
+            .filter_map(|r| r.get(metric).filter(|v| v.is_finite()))
+            .collect()
+    }
+
+    /// The plant mean of `metric` under controller `ci` on sample `i`: the mean over its
+    /// replicates that did not diverge (the value itself without replicates); `None` when
+    /// every replicate diverged or lacks the metric.
+    pub fn plant_mean(&self, ci: usize, i: usize, metric: &str) -> Option<f64> {
+        let v = self.replicate_values(ci, i, metric);
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    }
+
+    /// True when some replicate of sample `i` diverged under controller `ci`.
+    pub fn sample_diverged(&self, ci: usize, i: usize) -> bool {
+        self.runs_of(i).any(|k| self.records[ci][k].diverged)
+    }
 }
 
 /// Progress of a run: plant-steps done out of a total.
@@ -70,22 +134,24 @@ pub fn run_range(
     }
     let first = range.start;
     let rows = rows_in(study, n, range);
+    let reps = study.replicates.max(1);
     // Sample ids are global (first + i), so keyed noise does not depend on the split.
-    let plants: Vec<PlantSpec> = rows
-        .iter()
-        .enumerate()
-        .map(|(i, r)| study.plant(first + i, r))
-        .collect();
-    for (i, p) in plants.iter().enumerate() {
+    let mut plants: Vec<PlantSpec> = Vec::with_capacity(rows.len() * reps);
+    for (i, r) in rows.iter().enumerate() {
+        let p = study.plant(first + i, r);
         p.validate(&format!("sample {}", first + i))
             .map_err(SimError::Invalid)?;
+        plants.push(p);
+        for rep in 1..reps {
+            plants.push(study.plant_replicate(first + i, rep, r));
+        }
     }
     let reference = Arc::new(
         study
             .reference()
             .map_err(|e| SimError::Invalid(e.to_string()))?,
     );
-    let per = rows.len() as u64 * study.sim.steps;
+    let per = plants.len() as u64 * study.sim.steps;
     let total = per * study.controllers.len() as u64;
     let mut records = Vec::new();
     for (ci, c) in study.controllers.iter().enumerate() {
@@ -96,6 +162,7 @@ pub fn run_range(
     }
     Ok(StudyRun {
         rows,
+        replicates: reps,
         plants,
         records,
         backend: backend.name(),

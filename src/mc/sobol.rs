@@ -8,6 +8,10 @@
 //! A base row with a diverged plant in any of its `d + 2` matrices has no value for the
 //! estimators: the whole base row is left out, counted and reported
 //! ([`ControllerSobol::excluded`]), never averaged in.
+//!
+//! With noise replicates, a design row's value is its plant mean over the replicates, so
+//! the indices are those of the parameters on the noise-averaged metric; the noise's own
+//! share of a run's variance is the summary's variance split.
 
 use super::{key_metrics, StudyRun};
 use crate::rng::key;
@@ -68,11 +72,10 @@ pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
         .iter()
         .enumerate()
         .map(|(ci, c)| {
-            let recs = &run.records[ci];
             // The d + 2 design rows of base row k are contiguous (A first, B last).
             let rows_of = |k: usize| design_index(Matrix::A, k, d)..=design_index(Matrix::B, k, d);
             let kept: Vec<usize> = (0..n)
-                .filter(|&k| rows_of(k).all(|r| !recs[r].diverged))
+                .filter(|&k| rows_of(k).all(|r| !run.sample_diverged(ci, r)))
                 .collect();
             let metrics = keys
                 .iter()
@@ -80,7 +83,10 @@ pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
                 .map(|(mi, m)| {
                     let col = |mat: Matrix| -> Vec<f64> {
                         kept.iter()
-                            .map(|&k| recs[design_index(mat, k, d)].get(m).unwrap_or(f64::NAN))
+                            .map(|&k| {
+                                run.plant_mean(ci, design_index(mat, k, d), m)
+                                    .unwrap_or(f64::NAN)
+                            })
                             .collect()
                     };
                     let fab: Vec<Vec<f64>> = (0..d).map(|i| col(Matrix::AB(i))).collect();

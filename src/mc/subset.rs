@@ -11,6 +11,11 @@
 //! metric; a diverged plant (or a missing metric) is `+∞`, so it fails every threshold,
 //! as in plain Monte Carlo.
 //!
+//! With measurement noise, every chain state draws its noise afresh (keyed by the state's
+//! evaluation index, see [`run_subset`]): the estimate is the probability over the
+//! parameters and the noise together, the same quantity plain Monte Carlo with noise
+//! estimates.
+//!
 //! After the estimate, the design point found (the failing plant of the last level with
 //! the largest prior density) is replayed in f64 on the CPU, like the worst cases.
 
@@ -20,7 +25,11 @@ use crate::stats::subset::{subset_simulation, SubsetConfig, SubsetError, SubsetE
 use crate::stats::{quantile_sorted, summarize};
 use crate::study::{Study, PARAMS};
 use serde::Serialize;
+use std::collections::HashMap;
 use std::sync::Arc;
+
+/// Domain tag of the subset chains' noise seeds.
+const TAG_SUBSET_NOISE: u64 = 11;
 
 /// A parameter among the failing plants of the last level, beside its prior.
 #[derive(Debug, Clone, Serialize)]
@@ -109,16 +118,26 @@ pub fn run_subset(
             .map_err(|e| SimError::Invalid(e.to_string()))?,
     );
     let max_batch = max_batch.max(1);
-    let eval = |u: &[Vec<f64>]| -> Result<Vec<f64>, SimError> {
-        let plants: Vec<PlantSpec> = u
-            .iter()
-            // The chains move the sampled parameters only; the per-sample streams that are
-            // not parameters (measurement noise, multi-tone phases) are those of sample 0
-            // for every chain state, so the limit state is a deterministic function of u.
-            .map(|p| study.plant(0, &row_of(study, &varying, p)))
-            .collect();
-        for p in &plants {
-            p.validate("subset sample").map_err(SimError::Invalid)?;
+    // The chains move the sampled parameters; the measurement noise of every chain state is
+    // drawn afresh, keyed by the state's evaluation index: an independence proposal from
+    // the noise's prior, whose Metropolis–Hastings ratio is 1, so the chains sample the
+    // parameters and the noise jointly given failure, and the estimate is the failure
+    // probability over both (not conditional on one noise realization). The multi-tone
+    // phases, a load scenario, stay those of sample 0.
+    let noise_seed = crate::rng::key(&[TAG_SUBSET_NOISE, study.seed, si as u64]);
+    let mut keys: HashMap<Vec<u64>, u32> = HashMap::new();
+    let mut evaluated: u64 = 0;
+    let mut eval = |u: &[Vec<f64>]| -> Result<Vec<f64>, SimError> {
+        let mut plants: Vec<PlantSpec> = Vec::with_capacity(u.len());
+        for p in u {
+            let key = crate::sim::noise::key(noise_seed, evaluated);
+            evaluated += 1;
+            if study.has_noise() {
+                keys.insert(p.iter().map(|x| x.to_bits()).collect(), key);
+            }
+            let plant = study.plant_with_noise_key(0, &row_of(study, &varying, p), key);
+            plant.validate("subset sample").map_err(SimError::Invalid)?;
+            plants.push(plant);
         }
         let mut y = Vec::with_capacity(plants.len());
         for chunk in plants.chunks(max_batch) {
@@ -134,7 +153,7 @@ pub fn run_subset(
         Ok(y)
     };
     let est: SubsetEstimate =
-        subset_simulation(varying.len(), max, &cfg, eval).map_err(|e| match e {
+        subset_simulation(varying.len(), max, &cfg, &mut eval).map_err(|e| match e {
             SubsetError::Config(m) => SimError::Invalid(format!("spec[{si}]: {m}")),
             SubsetError::Eval(e) => e,
         })?;
@@ -165,10 +184,15 @@ pub fn run_subset(
         })
         .collect();
 
-    // The design point, replayed in f64 on the CPU.
+    // The design point, replayed in f64 on the CPU with the noise it was evaluated with.
     let design_point = est.design_point.as_ref().map(|(u, y)| {
         let row = row_of(study, &varying, u);
-        let plant = study.plant(0, &row);
+        let bits: Vec<u64> = u.iter().map(|x| x.to_bits()).collect();
+        let key = keys
+            .get(&bits)
+            .copied()
+            .unwrap_or_else(|| crate::sim::noise::key(study.seed, 0));
+        let plant = study.plant_with_noise_key(0, &row, key);
         let batch = study.batch(c, vec![plant], reference.clone());
         let (m, _) = run_single::<f64>(&batch, 0, None);
         DesignPoint {

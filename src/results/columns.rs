@@ -60,6 +60,9 @@ pub fn samples_columns(study: &Study) -> Vec<CsvColumn> {
                         "controller name ([controller] or [[compare]] name; ',' written as ';')"
                     }
                     "sample" => "sample id, 0-based, in the whole study",
+                    "replicate" => {
+                        "noise replicate of the sample, 0-based ([monte_carlo] noise_replicates: same parameters, independent measurement noise; always 0 without replicates)"
+                    }
                     "diverged" => {
                         "1 when the plant diverged (its metric cells are then empty), else 0"
                     }

@@ -1,4 +1,4 @@
-//! `samples.csv`: one row per (controller, sample) with the sampled parameters, the
+//! `samples.csv`: one row per (controller, sample, replicate) with the sampled parameters, the
 //! divergence and every metric (SI units; `samples.columns.json` describes each column, see
 //! [`super::columns`]). Written whole ([`samples_csv`]), streamed ([`write_samples_csv`]),
 //! or a shard's rows with their ids in the whole study ([`samples_csv_rows`]).
@@ -17,7 +17,7 @@ pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
 pub fn samples_csv_header(study: &Study) -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    let _ = write!(s, "controller,sample");
+    let _ = write!(s, "controller,sample,replicate");
     for p in PARAMS {
         let _ = write!(s, ",{}", p.0);
     }
@@ -37,8 +37,8 @@ pub fn samples_csv_header(study: &Study) -> String {
 /// The `samples.csv` rows of controller `ci`, sample ids counted from `first` (a shard
 /// writes its rows with their ids in the whole study).
 pub fn samples_csv_rows(study: &Study, run: &StudyRun, ci: usize, first: usize, s: &mut String) {
-    for i in 0..run.rows.len() {
-        samples_csv_row(study, run, ci, i, first, s);
+    for k in 0..run.runs() {
+        samples_csv_row(study, run, ci, k, first, s);
     }
 }
 
@@ -50,8 +50,8 @@ pub fn write_samples_csv(
 ) -> std::io::Result<()> {
     let mut s = samples_csv_header(study);
     for ci in 0..study.controllers.len() {
-        for i in 0..run.rows.len() {
-            samples_csv_row(study, run, ci, i, 0, &mut s);
+        for k in 0..run.runs() {
+            samples_csv_row(study, run, ci, k, 0, &mut s);
             if s.len() > 1 << 22 {
                 w.write_all(s.as_bytes())?;
                 s.clear();
@@ -61,21 +61,28 @@ pub fn write_samples_csv(
     w.write_all(s.as_bytes())
 }
 
-/// Row `i` (sample `first + i`) of controller `ci`.
+/// Run `k` (sample `first + k / R`, replicate `k % R`) of controller `ci`.
 fn samples_csv_row(
     study: &Study,
     run: &StudyRun,
     ci: usize,
-    i: usize,
+    k: usize,
     first: usize,
     s: &mut String,
 ) {
     use std::fmt::Write;
     let names = crate::sim::metrics::METRIC_NAMES;
     let c = &study.controllers[ci];
+    let i = run.sample_of(k);
     let row = &run.rows[i];
-    let r = &run.records[ci][i];
-    let _ = write!(s, "{},{}", c.name.replace(',', ";"), first + i);
+    let r = &run.records[ci][k];
+    let _ = write!(
+        s,
+        "{},{},{}",
+        c.name.replace(',', ";"),
+        first + i,
+        run.replicate_of(k)
+    );
     for v in row {
         let _ = write!(s, ",{v:e}");
     }

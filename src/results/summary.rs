@@ -29,9 +29,44 @@ pub struct SpecResult {
     /// Upper bound; absent from summary.json when the spec has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max: Option<f64>,
+    /// Failed runs (plants × replicates).
     pub failures: u64,
+    /// `failures` out of every run. With noise replicates the interval is Korn–Graubard's
+    /// (a plant, not a run, is the independent unit; see [`SpecPlants`]).
     pub probability: Option<Proportion>,
+    /// How the failures fall on the plants (studies with noise replicates only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plants: Option<SpecPlants>,
 }
+
+/// A spec's failures per plant, with noise replicates: each plant's failure probability is
+/// the fraction of its replicates that fail.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpecPlants {
+    pub plants: u64,
+    /// Plants that meet the spec in every replicate.
+    pub never: u64,
+    /// Plants that fail it in every replicate.
+    pub always: u64,
+    /// Plants that fail it in some replicates only: the noise decides.
+    pub sometimes: u64,
+    /// The effective sample size of the interval (between the plants and the runs).
+    pub effective_n: f64,
+    /// The plants with the highest failure fraction (sample, failed replicates, replicates),
+    /// at most `report.worst`, ties by sample id.
+    pub worst: Vec<(usize, u64, u64)>,
+}
+
+/// A key metric's variance split between the plants' parameters and the measurement noise
+/// (studies with noise replicates only; see [`crate::stats::replicates::variance_split`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct NoiseSplit {
+    pub metric: String,
+    pub split: Option<stats::replicates::VarianceSplit>,
+}
+
+/// Bootstrap resamples of a noise share's interval.
+pub const NOISE_RESAMPLES: usize = 1000;
 
 /// The correlation of one sampled parameter with one metric: Spearman's ρ for a linear
 /// parameter, Mardia's circular–linear R (unsigned, in [0, 1]) for a cyclic one (a phase).
@@ -59,6 +94,8 @@ pub fn param_period(j: usize) -> Option<f64> {
 #[derive(Debug, Clone, Serialize)]
 pub struct WorstCase {
     pub sample: usize,
+    /// The noise replicate of the sample (0 without replicates).
+    pub replicate: usize,
     pub value: f64,
     pub parameters: Vec<(String, f64)>,
 }
@@ -69,9 +106,18 @@ pub struct ControllerSummary {
     pub name: String,
     pub kind: String,
     pub samples: usize,
+    /// Noise replicates per sample (1 without).
+    pub replicates: usize,
+    /// Diverged runs (samples × replicates).
     pub diverged: usize,
+    /// The samples with a diverged run, ascending.
     pub diverged_ids: Vec<usize>,
+    /// Statistics over every run that did not diverge. With noise replicates each
+    /// `mean_ci95` counts a plant, not a run, as the independent unit
+    /// ([`crate::stats::replicates::clustered_mean_ci`]).
     pub metrics: Vec<MetricStats>,
+    /// The noise share of each key metric's variance (empty without noise replicates).
+    pub noise: Vec<NoiseSplit>,
     pub specs: Vec<SpecResult>,
     pub sensitivities: Vec<Sensitivity>,
     pub worst: Vec<WorstCase>,
@@ -94,6 +140,8 @@ pub struct SpecWorst {
     pub label: String,
     pub metric: String,
     pub sample: usize,
+    /// The noise replicate of the sample (0 without replicates).
+    pub replicate: usize,
     /// The plant's value of `metric`, SI units.
     pub value: f64,
     /// [`crate::study::SpecLine::excess`]: how far past the nearer bound, relative to it
@@ -107,6 +155,8 @@ pub struct SpecWorst {
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ReplayPick {
     pub sample: usize,
+    /// The noise replicate of the sample (0 without replicates).
+    pub replicate: usize,
     /// [`HEADLINE_LABEL`], [`spec_label`]`(spec)` for each spec it is worst of, and/or
     /// [`DIVERGED_LABEL`].
     pub labels: Vec<String>,
@@ -126,40 +176,49 @@ pub fn spec_label(label: &str) -> String {
     format!("spec: {label}")
 }
 
-/// The plants to replay, in order, each once with all its labels (see
-/// [`ControllerSummary::replay`]).
+/// The runs to replay, in order, each once with all its labels (see
+/// [`ControllerSummary::replay`]). Cases are keyed by run (sample, replicate).
 fn replay_picks(
+    run: &StudyRun,
     headline: &[WorstCase],
     specs: &[SpecWorst],
     diverged: &[usize],
     k: usize,
     describe: &dyn Fn(usize) -> (Option<f64>, Vec<(String, f64)>),
 ) -> Vec<ReplayPick> {
+    let reps = run.replicates;
     let mut out: Vec<ReplayPick> = Vec::new();
-    let mut add = |sample: usize, label: String| match out.iter_mut().find(|p| p.sample == sample) {
-        Some(p) => {
-            if !p.labels.contains(&label) {
-                p.labels.push(label)
+    let mut add = |kr: usize, label: String| {
+        let (sample, replicate) = (kr / reps, kr % reps);
+        match out
+            .iter_mut()
+            .find(|p| p.sample == sample && p.replicate == replicate)
+        {
+            Some(p) => {
+                if !p.labels.contains(&label) {
+                    p.labels.push(label)
+                }
             }
-        }
-        None => {
-            let (diverged_at, parameters) = describe(sample);
-            out.push(ReplayPick {
-                sample,
-                labels: vec![label],
-                diverged_at,
-                parameters,
-            })
+            None => {
+                let (diverged_at, parameters) = describe(kr);
+                out.push(ReplayPick {
+                    sample,
+                    replicate,
+                    labels: vec![label],
+                    diverged_at,
+                    parameters,
+                })
+            }
         }
     };
     for w in headline {
-        add(w.sample, HEADLINE_LABEL.to_string());
+        add(w.sample * reps + w.replicate, HEADLINE_LABEL.to_string());
     }
     for w in specs {
-        add(w.sample, spec_label(&w.label));
+        add(w.sample * reps + w.replicate, spec_label(&w.label));
     }
-    for &i in diverged.iter().take(k) {
-        add(i, DIVERGED_LABEL.to_string());
+    for &kr in diverged.iter().take(k) {
+        add(kr, DIVERGED_LABEL.to_string());
     }
     out
 }
@@ -180,6 +239,8 @@ pub struct StudySummary {
     pub schema: &'static str,
     pub study: String,
     pub samples: usize,
+    /// Noise replicates per sample (`[monte_carlo] noise_replicates`, 1 without).
+    pub replicates: usize,
     pub seed: u64,
     pub method: String,
     pub backend: String,
@@ -205,7 +266,7 @@ pub const SUMMARY_SCHEMA: &str = "afsmc.summary/1";
 
 /// Reduce a run to its summary.
 pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
-    let n = run.rows.len();
+    let n = run.samples();
     let varying = study.varying();
     let keys = key_metrics(&study.headline);
     let mut controllers = Vec::new();
@@ -217,6 +278,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         schema: SUMMARY_SCHEMA,
         study: study.name.clone(),
         samples: n,
+        replicates: run.replicates,
         seed: study.seed,
         method: format!("{}", study.method),
         backend: run.backend.clone(),
@@ -232,7 +294,8 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
 }
 
 /// The summary of controller `ci`: its metric statistics, specs, sensitivities, worst
-/// cases, each spec's worst plant and the plants to replay.
+/// cases, each spec's worst plant and the plants to replay. Statistics of a metric are over
+/// every run (sample × replicate); sensitivities are over the plant means.
 fn controller_summary(
     study: &Study,
     run: &StudyRun,
@@ -240,25 +303,35 @@ fn controller_summary(
     varying: &[usize],
     keys: &[String],
 ) -> ControllerSummary {
-    let n = run.rows.len();
     let c = &study.controllers[ci];
     let recs = &run.records[ci];
-    let alive: Vec<usize> = (0..n).filter(|&i| !recs[i].diverged).collect();
-    let diverged_ids: Vec<usize> = (0..n).filter(|&i| recs[i].diverged).collect();
-    let metrics = metric_stats(recs, &alive);
-    let specs = spec_results(study, recs, n);
-    let sensitivities = sensitivities(run, recs, &alive, varying, keys);
+    let alive: Vec<usize> = (0..run.runs()).filter(|&k| !recs[k].diverged).collect();
+    let diverged_runs: Vec<usize> = (0..run.runs()).filter(|&k| recs[k].diverged).collect();
+    let mut diverged_ids: Vec<usize> = diverged_runs.iter().map(|&k| run.sample_of(k)).collect();
+    diverged_ids.dedup();
+    let metrics = metric_stats(run, ci, &alive);
+    let specs = spec_results(study, run, ci);
+    let sensitivities = sensitivities(run, ci, varying, keys);
     let worst = headline_worst(study, run, recs, &alive, varying);
     let spec_worst = spec_worst(study, run, recs, &alive, varying);
-    let describe = |i: usize| (recs[i].diverged_at, parameters(run, varying, i));
-    let replay = replay_picks(&worst, &spec_worst, &diverged_ids, study.worst, &describe);
+    let describe = |k: usize| (recs[k].diverged_at, parameters(run, varying, k));
+    let replay = replay_picks(
+        run,
+        &worst,
+        &spec_worst,
+        &diverged_runs,
+        study.worst,
+        &describe,
+    );
     ControllerSummary {
         name: c.name.clone(),
         kind: c.kind.name().to_string(),
-        samples: n,
-        diverged: diverged_ids.len(),
+        samples: run.samples(),
+        replicates: run.replicates,
+        diverged: diverged_runs.len(),
         diverged_ids,
         metrics,
+        noise: noise_splits(study, run, ci, keys),
         specs,
         sensitivities,
         worst,
@@ -267,68 +340,150 @@ fn controller_summary(
     }
 }
 
-/// The values of metric `name` over the plants `alive` (NaN where a record lacks it).
+/// The values of metric `name` over the runs `alive` (NaN where a record lacks it).
 fn column(recs: &[Metrics], alive: &[usize], name: &str) -> Vec<f64> {
     alive
         .iter()
-        .map(|&i| recs[i].get(name).unwrap_or(f64::NAN))
+        .map(|&k| recs[k].get(name).unwrap_or(f64::NAN))
         .collect()
 }
 
-/// The varying parameters of sample `i`, by name.
-fn parameters(run: &StudyRun, varying: &[usize], i: usize) -> Vec<(String, f64)> {
+/// The varying parameters of run `k`, by name.
+fn parameters(run: &StudyRun, varying: &[usize], k: usize) -> Vec<(String, f64)> {
+    let row = run.row_of_run(k);
     varying
         .iter()
-        .map(|&j| (PARAMS[j].0.to_string(), run.rows[i][j]))
+        .map(|&j| (PARAMS[j].0.to_string(), row[j]))
         .collect()
 }
 
-/// Statistics of every metric over the non-diverged plants.
-fn metric_stats(recs: &[Metrics], alive: &[usize]) -> Vec<MetricStats> {
+/// Controller `ci`'s values of `metric` grouped by sample (the non-diverged replicates).
+fn groups(run: &StudyRun, ci: usize, metric: &str) -> Vec<Vec<f64>> {
+    (0..run.samples())
+        .map(|i| run.replicate_values(ci, i, metric))
+        .collect()
+}
+
+/// Statistics of every metric over the non-diverged runs; with replicates, each mean's
+/// interval counts a plant as the unit.
+fn metric_stats(run: &StudyRun, ci: usize, alive: &[usize]) -> Vec<MetricStats> {
+    let recs = &run.records[ci];
     crate::sim::metrics::METRIC_NAMES
         .iter()
-        .map(|m| MetricStats {
-            metric: m.to_string(),
-            summary: stats::summarize(&column(recs, alive, m)),
+        .map(|m| {
+            let mut summary = stats::summarize(&column(recs, alive, m));
+            if let Some(s) = summary.as_mut().filter(|_| run.replicates > 1) {
+                s.mean_ci95 = stats::replicates::clustered_mean_ci(&groups(run, ci, m));
+                s.mean_ci95_note = s.mean_ci95.is_none().then_some(NO_INTERVAL_ONE_PLANT);
+            }
+            MetricStats {
+                metric: m.to_string(),
+                summary,
+            }
         })
         .collect()
 }
 
-/// Each spec's failures over all `n` plants (a diverged plant fails) and their probability.
-fn spec_results(study: &Study, recs: &[Metrics], n: usize) -> Vec<SpecResult> {
+/// Why a replicated metric has no `mean_ci95`.
+pub const NO_INTERVAL_ONE_PLANT: &str =
+    "one plant: with the plant as the independent unit, no confidence interval exists";
+
+/// The noise share of every key metric's variance (none without replicates).
+fn noise_splits(study: &Study, run: &StudyRun, ci: usize, keys: &[String]) -> Vec<NoiseSplit> {
+    if run.replicates < 2 {
+        return Vec::new();
+    }
+    keys.iter()
+        .enumerate()
+        .map(|(mi, m)| NoiseSplit {
+            metric: m.clone(),
+            split: stats::replicates::variance_split(
+                &groups(run, ci, m),
+                NOISE_RESAMPLES,
+                crate::rng::key(&[TAG_NOISE_BOOT, study.seed, ci as u64, mi as u64]),
+            ),
+        })
+        .collect()
+}
+
+/// Domain tag of the noise shares' bootstrap seeds.
+const TAG_NOISE_BOOT: u64 = 9;
+
+/// Each spec's failures over all runs (a diverged run fails) and their probability; with
+/// replicates, per plant and with the clustered interval.
+fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
+    let recs = &run.records[ci];
+    let fails =
+        |s: &crate::study::SpecLine, k: usize| recs[k].diverged || s.fails(recs[k].get(&s.metric));
     study
         .specs
         .iter()
         .map(|s| {
-            let fails = (0..n)
-                .filter(|&i| recs[i].diverged || s.fails(recs[i].get(&s.metric)))
-                .count() as u64;
+            let n = run.runs() as u64;
+            let failures = (0..run.runs()).filter(|&k| fails(s, k)).count() as u64;
+            let (probability, plants) = if run.replicates < 2 {
+                (stats::clopper_pearson(failures, n, 0.95), None)
+            } else {
+                let per: Vec<(u64, u64)> = (0..run.samples())
+                    .map(|i| {
+                        let f = run.runs_of(i).filter(|&k| fails(s, k)).count() as u64;
+                        (f, run.replicates as u64)
+                    })
+                    .collect();
+                match stats::replicates::clustered_proportion(&per, 0.95) {
+                    None => (None, None),
+                    Some(c) => {
+                        let mut order: Vec<usize> =
+                            (0..per.len()).filter(|&i| per[i].0 > 0).collect();
+                        order.sort_by(|&a, &b| per[b].0.cmp(&per[a].0).then(a.cmp(&b)));
+                        let worst = order
+                            .iter()
+                            .take(study.worst)
+                            .map(|&i| (i, per[i].0, per[i].1))
+                            .collect();
+                        let plants = SpecPlants {
+                            plants: c.plants,
+                            never: c.never,
+                            always: c.always,
+                            sometimes: c.plants - c.never - c.always,
+                            effective_n: c.effective_n,
+                            worst,
+                        };
+                        (Some(c.overall), Some(plants))
+                    }
+                }
+            };
             SpecResult {
                 label: s.label.clone(),
                 metric: s.metric.clone(),
                 min: s.min,
                 max: s.max,
-                failures: fails,
-                probability: stats::clopper_pearson(fails, n as u64, 0.95),
+                failures,
+                probability,
+                plants,
             }
         })
         .collect()
 }
 
 /// The correlation of every varying parameter with every key metric (Spearman's ρ, or the
-/// circular–linear R of a phase).
+/// circular–linear R of a phase), over the plants: with replicates, each plant's mean over
+/// its non-diverged replicates.
 fn sensitivities(
     run: &StudyRun,
-    recs: &[Metrics],
-    alive: &[usize],
+    ci: usize,
     varying: &[usize],
     keys: &[String],
 ) -> Vec<Sensitivity> {
     let mut sensitivities = Vec::new();
     for m in keys {
-        let y = column(recs, alive, m);
+        let means: Vec<(usize, f64)> = (0..run.samples())
+            .filter(|&i| run.runs_of(i).any(|k| !run.records[ci][k].diverged))
+            .map(|i| (i, run.plant_mean(ci, i, m).unwrap_or(f64::NAN)))
+            .collect();
+        let y: Vec<f64> = means.iter().map(|p| p.1).collect();
         for &j in varying {
-            let x: Vec<f64> = alive.iter().map(|&i| run.rows[i][j]).collect();
+            let x: Vec<f64> = means.iter().map(|&(i, _)| run.rows[i][j]).collect();
             let (correlation, measure) = match param_period(j) {
                 Some(p) => {
                     let theta: Vec<f64> = x.iter().map(|v| std::f64::consts::TAU * v / p).collect();
@@ -347,8 +502,8 @@ fn sensitivities(
     sensitivities
 }
 
-/// The `study.worst` non-diverged plants with the largest headline metric (ties: the
-/// smallest sample id).
+/// The `study.worst` non-diverged runs with the largest headline metric (ties: the
+/// smallest run id).
 fn headline_worst(
     study: &Study,
     run: &StudyRun,
@@ -357,20 +512,21 @@ fn headline_worst(
     varying: &[usize],
 ) -> Vec<WorstCase> {
     let mut order: Vec<usize> = alive.to_vec();
-    let hv = |i: usize| recs[i].get(&study.headline).unwrap_or(f64::NAN);
+    let hv = |k: usize| recs[k].get(&study.headline).unwrap_or(f64::NAN);
     order.sort_by(|&a, &b| hv(b).total_cmp(&hv(a)).then(a.cmp(&b)));
     order
         .iter()
         .take(study.worst)
-        .map(|&i| WorstCase {
-            sample: i,
-            value: hv(i),
-            parameters: parameters(run, varying, i),
+        .map(|&k| WorstCase {
+            sample: run.sample_of(k),
+            replicate: run.replicate_of(k),
+            value: hv(k),
+            parameters: parameters(run, varying, k),
         })
         .collect()
 }
 
-/// Each spec's worst plant (ties: the smallest sample id).
+/// Each spec's worst run (ties: the smallest run id).
 fn spec_worst(
     study: &Study,
     run: &StudyRun,
@@ -397,7 +553,8 @@ fn spec_worst(
             Some(SpecWorst {
                 label: s.label.clone(),
                 metric: s.metric.clone(),
-                sample: i,
+                sample: run.sample_of(i),
+                replicate: run.replicate_of(i),
                 value,
                 excess: s.excess(value),
                 fails: s.fails(Some(value)),
@@ -407,25 +564,31 @@ fn spec_worst(
         .collect()
 }
 
-/// Paired comparisons of the first controller with each other one on every key metric.
+/// Paired comparisons of the first controller with each other one on every key metric, over
+/// the plants: with replicates, each plant's mean over the replicates where neither diverged
+/// (the same noise streams under both controllers).
 fn comparisons(study: &Study, run: &StudyRun, keys: &[String]) -> Vec<Comparison> {
-    let n = run.rows.len();
     let mut comparisons = Vec::new();
     if study.controllers.len() > 1 {
         let a = 0;
+        let value = |c: usize, k: usize, m: &str| run.records[c][k].get(m).unwrap_or(f64::NAN);
         for b in 1..study.controllers.len() {
             for m in keys {
-                let both: Vec<usize> = (0..n)
-                    .filter(|&i| !run.records[a][i].diverged && !run.records[b][i].diverged)
-                    .collect();
-                let xa: Vec<f64> = both
-                    .iter()
-                    .map(|&i| run.records[a][i].get(m).unwrap_or(f64::NAN))
-                    .collect();
-                let xb: Vec<f64> = both
-                    .iter()
-                    .map(|&i| run.records[b][i].get(m).unwrap_or(f64::NAN))
-                    .collect();
+                let (mut xa, mut xb) = (Vec::new(), Vec::new());
+                for i in 0..run.samples() {
+                    let both: Vec<usize> = run
+                        .runs_of(i)
+                        .filter(|&k| !run.records[a][k].diverged && !run.records[b][k].diverged)
+                        .collect();
+                    if both.is_empty() {
+                        continue;
+                    }
+                    let mean = |c: usize| {
+                        both.iter().map(|&k| value(c, k, m)).sum::<f64>() / both.len() as f64
+                    };
+                    xa.push(mean(a));
+                    xb.push(mean(b));
+                }
                 comparisons.push(Comparison {
                     metric: m.clone(),
                     a: study.controllers[a].name.clone(),

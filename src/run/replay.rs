@@ -1,16 +1,18 @@
-//! The f64 replays of a run's picked plants: the median plant and every controller's picks
-//! (the headline's worst cases, each spec's worst plant, the first diverged plants) rerun on
-//! the CPU with traces, a diverged replay located. They feed summary.json's `worst_replay`
-//! and the report's worst-case tables and figures.
+//! The replays of a run's picked plants: the median plant and every controller's picks (the
+//! headline's worst cases, each spec's worst plant, the first diverged plants) rerun on the
+//! CPU with traces, in the batch's own arithmetic, so that a trace is the run that was
+//! counted, and checked against an f64 replay metric by metric (a diverged replay located).
+//! They feed summary.json's `worst_replay` and the report's worst-case tables and figures.
 
-use crate::mc::StudyRun;
-use crate::results::replay::{CaseReplay, ControllerReplay};
+use crate::mc::{key_metrics, StudyRun};
+use crate::results::replay::{CaseReplay, ControllerReplay, MetricCheck, ROUND_OFF_SENSITIVE};
 use crate::results::summary::StudySummary;
-use crate::sim::{run_single, TracePoint};
+use crate::sim::{run_single, Batch, Metrics, TracePoint};
 use crate::study::Study;
 use anyhow::Context;
 use rayon::prelude::*;
 use std::sync::Arc;
+use wide::{f32x16, f32x8};
 
 /// Largest number of points kept in one replay trace (the trace step is raised to fit).
 pub const MAX_TRACE_POINTS: u64 = 50_000;
@@ -19,12 +21,90 @@ fn finite_opt(x: Option<f64>) -> Option<f64> {
     x.filter(|v| v.is_finite())
 }
 
+/// The arithmetic a replay runs in: the batch's precision on the CPU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Arithmetic {
+    F64,
+    F32,
+    F32x8,
+    F32x16,
+}
+
+impl Arithmetic {
+    /// The CPU arithmetic of a run's backend, and whether it is the backend's own: a
+    /// `cpu-*` backend is its own twin; a GPU (or a merge of several backends) replays in
+    /// scalar f32, which differs from the GPU's rounding by ulps.
+    pub fn of_backend(backend: &str) -> (Arithmetic, bool) {
+        match backend {
+            "cpu-f64" => (Arithmetic::F64, true),
+            "cpu-f32" => (Arithmetic::F32, true),
+            "cpu-f32x8" => (Arithmetic::F32x8, true),
+            "cpu-f32x16" => (Arithmetic::F32x16, true),
+            _ => (Arithmetic::F32, false),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Arithmetic::F64 => "f64",
+            Arithmetic::F32 => "f32",
+            Arithmetic::F32x8 => "f32x8",
+            Arithmetic::F32x16 => "f32x16",
+        }
+    }
+
+    /// Plant `i` of `batch` alone, in this arithmetic (SIMD: every lane the same plant, lane
+    /// 0 read), with a trace every `every` steps.
+    pub fn run(self, batch: &Batch, i: usize, every: Option<u64>) -> (Metrics, Vec<TracePoint>) {
+        match self {
+            Arithmetic::F64 => run_single::<f64>(batch, i, every),
+            Arithmetic::F32 => run_single::<f32>(batch, i, every),
+            Arithmetic::F32x8 => run_single::<f32x8>(batch, i, every),
+            Arithmetic::F32x16 => run_single::<f32x16>(batch, i, every),
+        }
+    }
+
+    fn divergence(self, batch: &Batch, i: usize) -> Option<crate::sim::diverge::Divergence> {
+        use crate::sim::diverge::divergence;
+        match self {
+            Arithmetic::F64 => divergence::<f64>(batch, i),
+            Arithmetic::F32 => divergence::<f32>(batch, i),
+            Arithmetic::F32x8 => divergence::<f32x8>(batch, i),
+            Arithmetic::F32x16 => divergence::<f32x16>(batch, i),
+        }
+    }
+}
+
+/// `|a − b| / max(|a|, |b|)` (0 when both are 0), finite or `None`.
+fn rel(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (finite_opt(a), finite_opt(b)) {
+        (Some(a), Some(b)) => {
+            let d = (a - b).abs();
+            finite_opt(Some(if d == 0.0 {
+                0.0
+            } else {
+                d / a.abs().max(b.abs())
+            }))
+        }
+        _ => None,
+    }
+}
+
+fn value(m: &Metrics, name: &str) -> Option<f64> {
+    if m.diverged {
+        None
+    } else {
+        finite_opt(m.get(name))
+    }
+}
+
 /// Replay the median plant and the summary's picks of every controller
 /// ([`ControllerSummary::replay`](crate::results::summary::ControllerSummary::replay): the
-/// headline's worst cases, each spec's worst plant, the first diverged plants) in f64 on the
-/// CPU, with traces (in parallel over the cases). A replay that diverges is located
-/// ([`crate::sim::diverge::divergence`], one more run up to the divergence) and its trace
-/// ends before its first non-finite point.
+/// headline's worst cases, each spec's worst plant, the first diverged plants) on the CPU in
+/// the batch's arithmetic ([`Arithmetic::of_backend`]), with traces, and each pick once more
+/// in f64 as a check of every metric (in parallel over the cases). A replay that diverges is
+/// located ([`crate::sim::diverge::divergence`], one more run up to the divergence) and its
+/// trace ends before its first non-finite point.
 pub fn replay_worst(
     study: &Study,
     run: &StudyRun,
@@ -39,55 +119,87 @@ pub fn replay_worst(
         .trace_every
         .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS))
         .max(1);
-    let headline = study.headline.as_str();
-    // (controller, sample or None for the median plant, batch value, labels)
-    type Job<'a> = (usize, Option<usize>, Option<f64>, &'a [String]);
+    let (arith, exact) = Arithmetic::of_backend(&run.backend);
+    let mut checked = key_metrics(&study.headline);
+    for s in &study.specs {
+        if !checked.contains(&s.metric) {
+            checked.push(s.metric.clone());
+        }
+    }
+    // (controller, run or None for the median plant, labels)
+    type Job<'a> = (usize, Option<usize>, &'a [String]);
     let mut jobs: Vec<Job> = Vec::new();
     for (ci, cs) in summary.controllers.iter().enumerate() {
-        jobs.push((ci, None, None, &[]));
+        jobs.push((ci, None, &[]));
         for p in &cs.replay {
-            let r = &run.records[ci][p.sample];
-            let batch_value = if r.diverged { None } else { r.get(headline) };
-            jobs.push((ci, Some(p.sample), batch_value, &p.labels));
+            jobs.push((ci, Some(p.sample * run.replicates + p.replicate), &p.labels));
         }
     }
     let nominal = study.nominal_plant();
     let results: Vec<CaseReplay> = jobs
         .par_iter()
-        .map(|&(ci, sample, batch_value, labels)| {
-            let plant = match sample {
-                Some(i) => run.plants[i],
+        .map(|&(ci, k, labels)| {
+            let plant = match k {
+                Some(k) => run.plants[k],
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
-            let (m, mut trace) = run_single::<f64>(&batch, 0, Some(every));
+            let (m, mut trace) = arith.run(&batch, 0, Some(every));
             trace.truncate(finite_prefix(&trace));
             let divergence = if m.diverged {
-                crate::sim::diverge::divergence::<f64>(&batch, 0)
+                arith.divergence(&batch, 0)
             } else {
                 None
             };
-            let replay_value = if m.diverged {
-                None
-            } else {
-                finite_opt(m.get(headline))
+            let record = k.map(|k| &run.records[ci][k]);
+            // The f64 check of a pick (an f64 replay is its own check).
+            let check = match (record, arith) {
+                (None, _) => None,
+                (Some(_), Arithmetic::F64) => Some(m.clone()),
+                (Some(_), _) => Some(run_single::<f64>(&batch, 0, None).0),
             };
-            let rel_diff = match (replay_value, finite_opt(batch_value)) {
-                (Some(r), Some(b)) => {
-                    let d = (r - b).abs();
-                    finite_opt(Some(if d == 0.0 {
-                        0.0
-                    } else {
-                        d / r.abs().max(b.abs())
-                    }))
-                }
-                _ => None,
+            let batch_of = |name: &str| record.and_then(|r| value(r, name));
+            let checks: Vec<MetricCheck> = match (&check, record) {
+                (Some(c), Some(_)) => checked
+                    .iter()
+                    .map(|name| MetricCheck {
+                        metric: name.clone(),
+                        batch: batch_of(name),
+                        replay: value(&m, name),
+                        f64: value(c, name),
+                        replay_rel: rel(value(&m, name), batch_of(name)),
+                        f64_rel: rel(value(c, name), batch_of(name)),
+                    })
+                    .collect(),
+                _ => Vec::new(),
             };
+            let f64_worst = check.as_ref().and_then(|c| {
+                crate::sim::metrics::METRIC_NAMES
+                    .iter()
+                    .filter_map(|name| {
+                        Some((name.to_string(), rel(value(c, name), batch_of(name))?))
+                    })
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+            });
+            let round_off_sensitive = checks
+                .iter()
+                .any(|c| c.f64_rel.is_some_and(|r| r > ROUND_OFF_SENSITIVE));
+            let headline = study.headline.as_str();
             CaseReplay {
-                sample,
-                batch_value: finite_opt(batch_value),
-                replay_value,
-                rel_diff,
+                sample: k.map(|k| run.sample_of(k)),
+                replicate: k.map_or(0, |k| run.replicate_of(k)),
+                arithmetic: arith.name().to_string(),
+                exact,
+                batch_value: batch_of(headline),
+                replay_value: value(&m, headline),
+                rel_diff: rel(value(&m, headline), batch_of(headline)),
+                f64_value: check.as_ref().and_then(|c| value(c, headline)),
+                f64_rel_diff: check
+                    .as_ref()
+                    .and_then(|c| rel(value(c, headline), batch_of(headline))),
+                checks,
+                f64_worst,
+                round_off_sensitive,
                 diverged: m.diverged,
                 diverged_at: finite_opt(m.diverged_at),
                 trace,
@@ -97,8 +209,8 @@ pub fn replay_worst(
         })
         .collect();
     let mut out: Vec<ControllerReplay> = Vec::new();
-    for ((ci, sample, _, _), r) in jobs.iter().zip(results) {
-        if sample.is_none() {
+    for ((ci, k, _), r) in jobs.iter().zip(results) {
+        if k.is_none() {
             out.push(ControllerReplay {
                 controller: study.controllers[*ci].name.clone(),
                 median_plant: r,

@@ -341,6 +341,7 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
     let nc = study.controllers.len();
     let mut run = StudyRun {
         rows: Vec::with_capacity(expect.len()),
+        replicates: study.replicates.max(1),
         plants: Vec::with_capacity(expect.len()),
         records: vec![Vec::with_capacity(expect.len()); nc],
         backend: String::new(),
@@ -356,11 +357,12 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
         }
     }
     // Global sample ids, as in the run that wrote the shards (keyed noise depends on them).
+    let (st, reps) = (&study, run.replicates);
     run.plants = run
         .rows
         .iter()
         .enumerate()
-        .map(|(i, r)| study.plant(expect.start + i, r))
+        .flat_map(|(i, r)| (0..reps).map(move |rep| st.plant_replicate(expect.start + i, rep, r)))
         .collect();
     run.backend = if where_.len() == 1 {
         where_[0].0.clone()
@@ -412,46 +414,43 @@ fn read_rows(
         }
     }
     let np = PARAMS.len();
+    let reps = run.replicates;
     let len = m.range[1] - m.range[0];
     let first_row = run.rows.len();
+    let fields = 5 + np + METRIC_NAMES.len();
     for (ci, c) in study.controllers.iter().enumerate() {
         let name = c.name.replace(',', ";");
-        for k in 0..len {
+        for kr in 0..len * reps {
+            let (k, rep) = (kr / reps, kr % reps);
             let (ln, line) = lines.next().ok_or_else(|| {
                 bad(
                     0,
                     format!(
-                        "fewer rows than the {} × {len} expected",
+                        "fewer rows than the {} × {len} × {reps} expected",
                         study.controllers.len()
                     ),
                 )
             })?;
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 4 + np + METRIC_NAMES.len() {
-                return Err(bad(
-                    ln,
-                    format!(
-                        "{} fields, expected {}",
-                        f.len(),
-                        4 + np + METRIC_NAMES.len()
-                    ),
-                ));
+            if f.len() != fields {
+                return Err(bad(ln, format!("{} fields, expected {fields}", f.len())));
             }
             let id = m.range[0] + k;
-            if f[0] != name || f[1] != id.to_string() {
+            if f[0] != name || f[1] != id.to_string() || f[2] != rep.to_string() {
                 return Err(bad(
                     ln,
                     format!(
-                        "expected controller '{name}' sample {id}, found '{}' {}",
-                        f[0], f[1]
+                        "expected controller '{name}' sample {id} replicate {rep}, found '{}' {} {}",
+                        f[0], f[1], f[2]
                     ),
                 ));
             }
+            let f = &f[1..];
             let num = |s: &str| {
                 s.parse::<f64>()
                     .map_err(|_| bad(ln, format!("'{s}' is not a number")))
             };
-            if ci == 0 {
+            if ci == 0 && rep == 0 {
                 let row = f[2..2 + np]
                     .iter()
                     .map(|s| num(s))
@@ -463,7 +462,9 @@ fn read_rows(
                     if num(s)?.to_bits() != row[j].to_bits() {
                         return Err(bad(
                             ln,
-                            format!("parameters differ from controller 0's row of sample {id}"),
+                            format!(
+                                "parameters differ from controller 0's first row of sample {id}"
+                            ),
                         ));
                     }
                 }

@@ -195,7 +195,10 @@ pub struct ClusteredProportion {
 /// The failure probability of `failures[i] = (kᵢ, mᵢ)` (plant `i`: `kᵢ` of its `mᵢ`
 /// replicates fail) with the Korn–Graubard interval at `confidence` (see the module docs).
 /// `None` with no run, a `kᵢ > mᵢ`, or a `confidence` outside `(0, 1)`.
-pub fn clustered_proportion(failures: &[(u64, u64)], confidence: f64) -> Option<ClusteredProportion> {
+pub fn clustered_proportion(
+    failures: &[(u64, u64)],
+    confidence: f64,
+) -> Option<ClusteredProportion> {
     let k: u64 = failures.iter().map(|f| f.0).sum();
     let n: u64 = failures.iter().map(|f| f.1).sum();
     if n == 0 || failures.iter().any(|f| f.0 > f.1) || !(confidence > 0.0 && confidence < 1.0) {
@@ -310,11 +313,17 @@ mod tests {
         assert!((a.between - b.between).abs() < 1e-8 * a.between);
         assert_eq!(a.noise_share_ci95.is_some(), b.noise_share_ci95.is_some());
         // One value per plant: no within-plant variance.
-        assert_eq!(variance_split(&[vec![1.0], vec![2.0], vec![3.0]], 10, 0), None);
+        assert_eq!(
+            variance_split(&[vec![1.0], vec![2.0], vec![3.0]], 10, 0),
+            None
+        );
         // One plant.
         assert_eq!(variance_split(&[vec![1.0, 2.0]], 10, 0), None);
         // Non-finite values are refused; empty plants are skipped.
-        assert_eq!(variance_split(&[vec![1.0, f64::NAN], vec![2.0, 3.0]], 10, 0), None);
+        assert_eq!(
+            variance_split(&[vec![1.0, f64::NAN], vec![2.0, 3.0]], 10, 0),
+            None
+        );
         let s = variance_split(&[vec![1.0, 2.0], vec![], vec![4.0, 6.0]], 0, 0).unwrap();
         assert_eq!(s.plants, 2);
         // A constant metric has no share.
@@ -324,7 +333,9 @@ mod tests {
 
     #[test]
     fn with_one_value_per_plant_the_mean_interval_is_students_t() {
-        let xs: Vec<f64> = (0..30).map(|i| ((i * 37) % 11) as f64 * 0.3 - 1.0).collect();
+        let xs: Vec<f64> = (0..30)
+            .map(|i| ((i * 37) % 11) as f64 * 0.3 - 1.0)
+            .collect();
         let g: Vec<Vec<f64>> = xs.iter().map(|&x| vec![x]).collect();
         let t = summarize(&xs).unwrap().mean_ci95.unwrap();
         let c = clustered_mean_ci(&g).unwrap();
@@ -337,7 +348,10 @@ mod tests {
         // interval of 5 copies is that of the plant values, not √5 narrower.
         let g = groups(40, 1, 1.0, 0.0, 11);
         let copies: Vec<Vec<f64>> = g.iter().map(|v| vec![v[0]; 5]).collect();
-        let (a, b) = (clustered_mean_ci(&g).unwrap(), clustered_mean_ci(&copies).unwrap());
+        let (a, b) = (
+            clustered_mean_ci(&g).unwrap(),
+            clustered_mean_ci(&copies).unwrap(),
+        );
         assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12);
         // Coverage of the true mean 3 with a strong plant effect.
         let covered = (0..200)
@@ -369,11 +383,18 @@ mod tests {
         let cp = clopper_pearson(6, 30, 0.95).unwrap();
         assert!((c.effective_n - 30.0).abs() < 1e-9);
         assert!((c.overall.lo - cp.lo).abs() < 1e-9 && (c.overall.hi - cp.hi).abs() < 1e-9);
-        assert_eq!((c.overall.k, c.overall.n, c.never, c.always), (48, 240, 24, 6));
+        assert_eq!(
+            (c.overall.k, c.overall.n, c.never, c.always),
+            (48, 240, 24, 6)
+        );
         // Independent replicates (one failure per plant in 4 of 30): near the 240 runs.
         let f: Vec<(u64, u64)> = (0..30).map(|i| ((i % 4 == 0) as u64, 8)).collect();
         let c = clustered_proportion(&f, 0.95).unwrap();
-        assert!(c.effective_n > 200.0 && c.effective_n <= 240.0, "{}", c.effective_n);
+        assert!(
+            c.effective_n > 200.0 && c.effective_n <= 240.0,
+            "{}",
+            c.effective_n
+        );
         // No failure: the plants count, conservatively.
         let c = clustered_proportion(&[(0, 8); 30], 0.95).unwrap();
         assert_eq!(c.effective_n, 30.0);

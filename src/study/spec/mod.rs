@@ -282,13 +282,15 @@ impl Study {
     /// True when some plant's measurement noise can be non-zero (a noise distribution of
     /// `plant.noise_q1..noise_qd2` is not fixed at 0): only then do replicates differ.
     pub fn has_noise(&self) -> bool {
-        ["noise_q1", "noise_q2", "noise_qd1", "noise_qd2"].iter().any(|name| {
-            let j = PARAMS
-                .iter()
-                .position(|p| p.0 == *name)
-                .expect("known param");
-            !matches!(self.dists[j], Dist::Fixed(x) if x == 0.0)
-        })
+        ["noise_q1", "noise_q2", "noise_qd1", "noise_qd2"]
+            .iter()
+            .any(|name| {
+                let j = PARAMS
+                    .iter()
+                    .position(|p| p.0 == *name)
+                    .expect("known param");
+                !matches!(self.dists[j], Dist::Fixed(x) if x == 0.0)
+            })
     }
 
     /// The step check for one controller on one arm (warnings are for the caller to show).
