@@ -186,6 +186,63 @@ fn merged_shards_equal_the_unsharded_run_for_random_lhs_and_compare() {
 }
 
 #[test]
+fn shards_and_checkpoint_chunks_of_a_replicated_study_equal_the_whole_run() {
+    // digital.toml, short, with three noise replicates per plant.
+    let d = tmp("replicates");
+    let src = include_str!("../studies/digital.toml")
+        .replace("horizon = 2.0 ", "horizon = 0.05 ")
+        .replace("samples = 200", "samples = 9")
+        .replace("noise_replicates = 8", "noise_replicates = 3");
+    let s = d.join("rep.toml");
+    std::fs::write(&s, src).unwrap();
+    let full = d.join("full");
+    ok(run(&s, &full, &["--step-check", "0"]));
+    let csv = std::fs::read_to_string(full.join("samples.csv")).unwrap();
+    // Two controllers × 9 samples × 3 replicates, after the header.
+    assert_eq!(csv.lines().count(), 1 + 2 * 9 * 3);
+    assert!(
+        csv.lines().nth(2).unwrap().starts_with("afsmc,0,1,"),
+        "{csv}"
+    );
+    let mut dirs = Vec::new();
+    for k in 0..2 {
+        let sd = d.join(format!("shard-{k}"));
+        ok(run(
+            &s,
+            &sd,
+            &["--shard", &format!("{k}/2"), "--step-check", "0"],
+        ));
+        dirs.push(sd);
+    }
+    let merged = d.join("merged");
+    ok(merge(&dirs, &merged));
+    assert_eq!(
+        csv.as_bytes(),
+        &std::fs::read(merged.join("samples.csv")).unwrap()[..],
+        "merged samples.csv"
+    );
+    assert_eq!(summary_but_where(&full), summary_but_where(&merged));
+    let chunked = d.join("chunked");
+    ok(run(
+        &s,
+        &chunked,
+        &["--checkpoint-every", "4", "--step-check", "0"],
+    ));
+    assert_eq!(
+        csv.as_bytes(),
+        &std::fs::read(chunked.join("samples.csv")).unwrap()[..],
+        "checkpointed samples.csv"
+    );
+    // The report has the noise section.
+    let md = std::fs::read_to_string(full.join("report.md")).unwrap();
+    assert!(
+        md.contains("Sensor noise: how much of the spread is noise"),
+        "{md}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn merge_refuses_bad_shard_sets_with_one_line_naming_the_problem() {
     let d = tmp("refuse");
     let s = study(&d, "s", 12, 0.05, false, false);

@@ -113,7 +113,7 @@ pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
         .collect();
     Some(SobolSummary {
         base: n,
-        plants: run.rows.len(),
+        plants: run.runs(),
         resamples: spec.resamples,
         level: LEVEL,
         interval: "percentile bootstrap over the base rows",

@@ -140,3 +140,13 @@ pub fn pass_when(metric: &str, min: Option<f64>, max: Option<f64>) -> String {
         (None, None) => format!("`{metric}` (no bound)"),
     }
 }
+
+/// A run's id in a table: the sample id, with its noise replicate when the study has
+/// replicates (`12 · r3`).
+pub fn run_id(sample: usize, replicate: usize, replicates: usize) -> String {
+    if replicates > 1 {
+        format!("{sample} · r{replicate}")
+    } else {
+        sample.to_string()
+    }
+}

@@ -5,7 +5,7 @@
 //! or from the f64 replay (`worst_replay[].worst[]`: its `labels` and `divergence`), and
 //! the median plant's parameters from the study's distributions.
 
-use super::format::{mval_u, num, pass_when, threshold};
+use super::format::{mval_u, num, pass_when, run_id, threshold};
 pub use crate::render::doc::Piece;
 use crate::results::replay::{CaseReplay, ControllerReplay};
 use crate::results::summary::{ControllerSummary, ReplayPick, DIVERGED_LABEL};
@@ -92,9 +92,14 @@ pub fn section(
     sl: &str,
 ) -> Vec<Piece> {
     let mut out = Vec::new();
-    let find = |i: usize| -> Option<&CaseReplay> {
-        replay.and_then(|rp| rp.worst.iter().find(|w| w.sample == Some(i)))
+    let find = |i: usize, r: usize| -> Option<&CaseReplay> {
+        replay.and_then(|rp| {
+            rp.worst
+                .iter()
+                .find(|w| w.sample == Some(i) && w.replicate == r)
+        })
     };
+    let id = |i: usize, r: usize| run_id(i, r, cs.replicates);
     // The plants whose parameters are shown: each spec's worst, then the diverged ones.
     let mut shown: Vec<(usize, String)> = Vec::new();
 
@@ -116,8 +121,8 @@ pub fn section(
                 .map(|w| {
                     let spec = study.specs.iter().find(|s| s.label == w.label);
                     let bound = spec.map_or("n/a".into(), |s| pass_when(&s.metric, s.min, s.max));
-                    let replayed = match find(w.sample) {
-                        Some(r) if r.diverged => "diverged in the f64 replay".into(),
+                    let replayed = match find(w.sample, w.replicate) {
+                        Some(r) if r.diverged => "diverged in the replay".into(),
                         Some(_) => "yes".into(),
                         None => "no".into(),
                     };
@@ -127,7 +132,7 @@ pub fn section(
                     vec![
                         w.label.clone(),
                         bound,
-                        w.sample.to_string(),
+                        id(w.sample, w.replicate),
                         mval_u(&w.metric, w.value),
                         format!("{:+.3}", w.excess),
                         if w.fails { "fails" } else { "passes" }.into(),
@@ -146,7 +151,7 @@ pub fn section(
                     "value (batch)".into(),
                     "excess".into(),
                     "verdict".into(),
-                    "f64 replay".into(),
+                    "replayed".into(),
                 ],
                 rows,
             });
@@ -163,7 +168,7 @@ pub fn section(
         .replay
         .iter()
         .filter(|p| p.labels.iter().any(|l| l == DIVERGED_LABEL))
-        .map(|p| (p, find(p.sample)))
+        .map(|p| (p, find(p.sample, p.replicate)))
         .collect();
     if cs.diverged == 0 {
         out.push(Piece::Para(format!(
@@ -174,15 +179,16 @@ pub fn section(
         )));
     } else {
         out.push(Piece::Para(format!(
-            "{} of {} plants diverged under {} (all their ids: `diverged_ids` in summary.json). {}",
+            "{} of {} {} diverged under {} (all their sample ids: `diverged_ids` in summary.json). {}",
             cs.diverged,
-            cs.samples,
+            cs.samples * cs.replicates,
+            if cs.replicates > 1 { "runs" } else { "plants" },
             cs.name,
             if div.is_empty() {
                 "None is replayed (the study's `report.worst` is 0).".to_string()
             } else {
                 format!(
-                    "The first {} by sample id, replayed in f64 up to their divergence (the traces end at the last finite sample before it):",
+                    "The first {} by sample id, replayed up to their divergence (the traces end at the last finite sample before it):",
                     div.len()
                 )
             }
@@ -205,23 +211,21 @@ pub fn section(
                             "n/a".into(),
                             "n/a".into(),
                             match r {
-                                Some(_) => {
-                                    "the f64 replay did not diverge (the batch run did)".into()
-                                }
+                                Some(_) => "the replay did not diverge (the batch run did)".into(),
                                 None => "not replayed".into(),
                             },
                         ),
                     };
-                    vec![p.sample.to_string(), batch_t, step, t, what]
+                    vec![id(p.sample, p.replicate), batch_t, step, t, what]
                 })
                 .collect();
             out.push(Piece::Table {
                 head: vec![
                     "sample".into(),
                     "diverged at (batch)".into(),
-                    "step (f64 replay)".into(),
-                    "t (f64 replay)".into(),
-                    "what left its bound (f64 replay)".into(),
+                    "step (replay)".into(),
+                    "t (replay)".into(),
+                    "what left its bound (replay)".into(),
                 ],
                 rows,
             });

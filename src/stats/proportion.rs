@@ -43,7 +43,7 @@ pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Option<Proportion> {
 /// runs uses); `k = 0` and `k = n` have the closed ends. `None` unless `0 ≤ k ≤ n`, `n > 0`
 /// and `confidence` is strictly inside `(0, 1)`.
 pub(crate) fn clopper_pearson_real(kf: f64, nf: f64, confidence: f64) -> Option<(f64, f64)> {
-    if !(nf > 0.0 && kf >= 0.0 && kf <= nf) || !(confidence > 0.0 && confidence < 1.0) {
+    if !(nf > 0.0 && kf >= 0.0 && kf <= nf && confidence > 0.0 && confidence < 1.0) {
         return None;
     }
     let half_alpha = (1.0 - confidence) / 2.0;

@@ -85,9 +85,14 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
     let h = &study.headline;
     let _ = writeln!(
         s,
-        "{}: {} samples, {} controller(s), {} in {:.1} s",
+        "{}: {} samples{}, {} controller(s), {} in {:.1} s",
         summary.study,
         summary.samples,
+        if summary.replicates > 1 {
+            format!(" × {} noise replicates", summary.replicates)
+        } else {
+            String::new()
+        },
         summary.controllers.len(),
         summary.backend,
         summary.seconds
@@ -111,8 +116,19 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
         let _ = writeln!(
             s,
             "  {} [{}]: {stats}; diverged {}/{}",
-            cs.name, cs.kind, cs.diverged, cs.samples
+            cs.name,
+            cs.kind,
+            cs.diverged,
+            cs.samples * cs.replicates
         );
+        let shares: Vec<String> = cs
+            .noise
+            .iter()
+            .filter_map(|n| Some(format!("{} {}", n.metric, super::noise::share_text(n)?)))
+            .collect();
+        if !shares.is_empty() {
+            let _ = writeln!(s, "    noise share of variance: {}", shares.join(", "));
+        }
         for sp in &cs.specs {
             let p = match &sp.probability {
                 Some(p) => format!("P(fail) = {} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi)),
@@ -120,8 +136,17 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
             };
             let _ = writeln!(
                 s,
-                "    {}: {p} ({}/{} failed)",
-                sp.label, sp.failures, cs.samples
+                "    {}: {p} ({}/{} failed{})",
+                sp.label,
+                sp.failures,
+                cs.samples * cs.replicates,
+                match &sp.plants {
+                    Some(pl) => format!(
+                        "; plants: {} never, {} sometimes, {} always",
+                        pl.never, pl.sometimes, pl.always
+                    ),
+                    None => String::new(),
+                }
             );
         }
     }

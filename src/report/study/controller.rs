@@ -6,8 +6,8 @@
 use super::figures::slug;
 use crate::mc::KEY_METRICS;
 use crate::render::doc::{push_pieces, Block};
-use crate::report::format::{mval, mval_u, num, p_is, pass_when, pct, pval};
-use crate::results::replay::ControllerReplay;
+use crate::report::format::{mval, mval_u, num, p_is, pass_when, pct, pval, run_id};
+use crate::results::replay::{CaseReplay, ControllerReplay};
 use crate::results::summary::{ControllerSummary, Sensitivity, StudySummary, CIRCULAR_LINEAR};
 use crate::results::units::{metric_description, metric_unit, param_unit};
 use crate::stats::Correlation;
@@ -51,7 +51,7 @@ pub(crate) fn controller_section(
 ) {
     let h = summary.headline.as_str();
     let sl = slug(ci, &cs.name);
-    let n = cs.samples;
+    let n = cs.samples * cs.replicates;
     d.push(Block::H(
         2,
         format!("Controller {} ({})", cs.name, cs.kind),
@@ -63,13 +63,14 @@ pub(crate) fn controller_section(
     // Key metrics.
     if !all_diverged {
         push_key_metrics(d, study, cs, &sl);
+        super::noise::push_noise(d, cs, &sl);
     }
 
     push_specs(d, cs, &sl);
     if all_diverged {
         if let Some(t) = replay.and_then(|r| r.median_plant.diverged_at) {
             d.push(Block::P(format!(
-                "The median plant (every distribution at its median) diverges too under {}, at t = {} s (f64 replay).",
+                "The median plant (every distribution at its median) diverges too under {}, at t = {} s (replay).",
                 cs.name,
                 num(t)
             )));
@@ -84,6 +85,7 @@ pub(crate) fn controller_section(
     // Sobol indices beside the Spearman table.
     if let Some(sb) = &summary.sobol {
         push_pieces(d, crate::report::sobol::section(sb, ci, &sl), fig);
+        super::noise::push_sobol_noise(d, cs);
     }
 
     push_worst_cases(d, study, summary, cs, replay, &sl, fig);
@@ -91,10 +93,12 @@ pub(crate) fn controller_section(
 
 /// How many plants diverged (and which), or that none did.
 fn push_divergence_note(d: &mut Vec<Block>, cs: &ControllerSummary, all_diverged: bool) {
-    let n = cs.samples;
+    let n = cs.samples * cs.replicates;
+    let what = if cs.replicates > 1 { "runs" } else { "plants" };
     if all_diverged {
         d.push(Block::Note(format!(
-            "Every plant diverged ({} of {n}): there are no statistics to show, and every spec failed on every plant.",
+            "Every {} diverged ({} of {n}): there are no statistics to show, and every spec failed on every plant.",
+            if cs.replicates > 1 { "run" } else { "plant" },
             cs.diverged
         )));
     } else if cs.diverged > 0 {
@@ -110,13 +114,15 @@ fn push_divergence_note(d: &mut Vec<Block>, cs: &ControllerSummary, all_diverged
             ""
         };
         d.push(Block::Note(format!(
-            "{} of {n} plants diverged (samples {}{more}). Diverged plants are excluded from the statistics below and counted as failures of every spec.",
+            "{} of {n} {what} diverged (samples {}{more}). Diverged {what} are excluded from the statistics below and counted as failures of every spec.",
             cs.diverged,
             shown.join(", ")
         )));
     } else {
         d.push(Block::P(format!(
-            "No plant diverged (0 of {n}). (A diverged plant would be excluded from the statistics and counted as a failure of every spec.)"
+            "No {} diverged (0 of {n}). (A diverged {} would be excluded from the statistics and counted as a failure of every spec.)",
+            &what[..what.len() - 1],
+            &what[..what.len() - 1]
         )));
     }
 }
@@ -182,7 +188,8 @@ fn push_key_metrics(d: &mut Vec<Block>, study: &Study, cs: &ControllerSummary, s
 
 /// Each spec's failures and failure probability with its interval.
 fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
-    let n = cs.samples;
+    let n = cs.samples * cs.replicates;
+    let reps = cs.replicates > 1;
     d.push(Block::H(3, "Specs".into(), format!("{sl}-specs")));
     if cs.specs.is_empty() {
         d.push(Block::P("The study defines no spec.".into()));
@@ -208,17 +215,29 @@ fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
             head: vec![
                 "spec".into(),
                 "pass when".into(),
-                "failures / samples".into(),
+                if reps {
+                    "failures / runs"
+                } else {
+                    "failures / samples"
+                }
+                .into(),
                 "failure probability".into(),
-                "95 % CI (Clopper–Pearson)".into(),
+                if reps {
+                    "95 % CI (Korn–Graubard, plants as clusters)"
+                } else {
+                    "95 % CI (Clopper–Pearson)"
+                }
+                .into(),
             ],
             rows,
         });
+        super::noise::push_spec_plants(d, cs);
         for sp in &cs.specs {
             if let (0, Some(p)) = (sp.failures, &sp.probability) {
                 d.push(Block::P(format!(
-                    "No failure of \"{}\" in {n} plants: its failure probability is below {} with 95 % confidence.",
+                    "No failure of \"{}\" in {n} {}: its failure probability is below {} with 95 % confidence.",
                     sp.label,
+                    if reps { "runs" } else { "plants" },
                     pct(p.hi)
                 )));
             }
@@ -249,9 +268,13 @@ fn push_sensitivity(
         let key = |s: &Sensitivity| s.correlation.as_ref().map_or(-1.0, |c| c.rho.abs());
         sens.sort_by(|a, b| key(b).total_cmp(&key(a)));
         d.push(Block::P(format!(
-            "Spearman rank correlation ρ of each varying parameter with `{h}`, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign):"
+            "Spearman rank correlation ρ of each varying parameter with `{h}`{}, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign){}:",
+            if cs.replicates > 1 { " (each plant's mean over its replicates)" } else { "" },
+            if cs.replicates > 1 { "; the last row is the sensor noise's share of a run's variance" } else { "" }
         )));
-        d.push(ranked_sensitivity_table(&sens));
+        let mut table = ranked_sensitivity_table(&sens);
+        push_noise_row(&mut table, cs, h);
+        d.push(table);
         d.push(Block::P(strongest_driver(&sens, h)));
         d.push(Block::P(
             "ρ against every key metric (R for a phase; * : p < 0.05):".into(),
@@ -384,8 +407,11 @@ fn push_worst_cases(
         return;
     }
     d.push(Block::P(format!(
-        "The {} plants with the largest `{h}` (sample ids are the `sample` column of samples.csv), replayed in f64 on the CPU:",
-        cs.worst.len()
+        "The {} {} with the largest `{h}` (sample ids are the `sample` column of samples.csv{}), replayed on the CPU in {} and checked in f64:",
+        cs.worst.len(),
+        if cs.replicates > 1 { "runs" } else { "plants" },
+        if cs.replicates > 1 { ", r the `replicate` column" } else { "" },
+        replay.map_or("the batch's arithmetic".into(), |r| replay_arithmetic(&r.median_plant))
     )));
     d.push(worst_cases_table(cs, replay, h));
     if let Some(rp) = replay {
@@ -409,8 +435,9 @@ fn worst_cases_table(cs: &ControllerSummary, replay: Option<&ControllerReplay>, 
         "" => format!("`{p}`"),
         u => format!("`{p}` ({u})"),
     }));
-    head.push(format!("{h} (f64 replay)"));
-    head.push("relative difference".into());
+    head.push(format!("{h} (replay)"));
+    head.push("replay − batch".into());
+    head.push("f64 check − batch".into());
     let rows = cs
         .worst
         .iter()
@@ -418,11 +445,15 @@ fn worst_cases_table(cs: &ControllerSummary, replay: Option<&ControllerReplay>, 
         .map(|(r, w)| {
             let mut row = vec![
                 (r + 1).to_string(),
-                w.sample.to_string(),
+                run_id(w.sample, w.replicate, cs.replicates),
                 mval_u(h, w.value),
             ];
             row.extend(w.parameters.iter().map(|(_, v)| num(*v)));
-            let rp = replay.and_then(|rp| rp.worst.iter().find(|x| x.sample == Some(w.sample)));
+            let rp = replay.and_then(|rp| {
+                rp.worst
+                    .iter()
+                    .find(|x| x.sample == Some(w.sample) && x.replicate == w.replicate)
+            });
             match rp {
                 Some(x) => {
                     row.push(match (x.replay_value, x.diverged) {
@@ -431,9 +462,11 @@ fn worst_cases_table(cs: &ControllerSummary, replay: Option<&ControllerReplay>, 
                         (None, false) => "n/a".into(),
                     });
                     row.push(x.rel_diff.map_or("n/a".into(), |v| format!("{v:.1e}")));
+                    row.push(x.f64_rel_diff.map_or("n/a".into(), |v| format!("{v:.1e}")));
                 }
                 None => {
                     row.push("not replayed".into());
+                    row.push("n/a".into());
                     row.push("n/a".into());
                 }
             }
@@ -453,17 +486,26 @@ fn push_replay_check(
 ) {
     let diffs: Vec<f64> = rp.worst.iter().filter_map(|w| w.rel_diff).collect();
     let max = diffs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let exact = rp.median_plant.exact;
     if diffs.is_empty() {
         d.push(Block::Note(
-            "The replay check has no value: the f64 replays diverged.".into(),
+            "The replay check has no value: the replays diverged.".into(),
         ));
     } else {
         d.push(Block::P(format!(
-            "Replay check: the largest relative difference between the batch value ({}) and the f64 CPU replay is {max:.1e} over {} case(s).",
+            "Replay check: each case is replayed alone on the CPU in {}, {}; the largest relative difference from its batch value ({}) is {max:.1e} over {} case(s){}.",
+            rp.median_plant.arithmetic,
+            if exact {
+                "the batch's own arithmetic, so its trace is the run that was counted"
+            } else {
+                "the CPU twin of the batch's f32 arithmetic (the GPU rounds some operations differently, so a sensitive loop can part from it)"
+            },
             summary.backend,
-            diffs.len()
+            diffs.len(),
+            if exact && max == 0.0 { " (bit for bit)" } else { "" }
         )));
     }
+    push_f64_check(d, cs, rp);
     let nom = &rp.median_plant;
     d.push(Block::P(match (nom.replay_value, nom.diverged_at) {
         (Some(v), _) => format!(
@@ -478,4 +520,74 @@ fn push_replay_check(
         ),
         (None, None) => format!("The median plant gives no `{h}` under {}.", cs.name),
     }));
+}
+
+/// The replay's arithmetic in words.
+fn replay_arithmetic(r: &CaseReplay) -> String {
+    format!(
+        "{} ({})",
+        r.arithmetic,
+        if r.exact {
+            "the batch's own"
+        } else {
+            "the CPU twin"
+        }
+    )
+}
+
+/// The f64 check of every replayed run: its largest difference over the key and spec
+/// metrics and over every metric, and what it means when the loop amplifies round-off.
+fn push_f64_check(d: &mut Vec<Block>, cs: &ControllerSummary, rp: &ControllerReplay) {
+    let checked: Vec<&CaseReplay> = rp.worst.iter().filter(|w| !w.checks.is_empty()).collect();
+    if checked.is_empty() || rp.median_plant.arithmetic == "f64" {
+        return;
+    }
+    let key = checked
+        .iter()
+        .flat_map(|w| w.checks.iter())
+        .filter_map(|c| c.f64_rel.map(|r| (r, c.metric.as_str())))
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    let all = checked
+        .iter()
+        .filter_map(|w| w.f64_worst.as_ref())
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    if let (Some((kr, km)), Some((am, ar))) = (key, all) {
+        d.push(Block::P(format!(
+            "f64 check: the same runs in f64 differ from the batch by up to {kr:.1e} on the key and spec metrics (`{km}`), and by up to {ar:.1e} over every metric (`{am}`); per case and metric in summary.json (`worst_replay[].worst[].checks`)."
+        )));
+    }
+    let sensitive = checked.iter().filter(|w| w.round_off_sensitive).count();
+    if sensitive > 0 {
+        d.push(Block::Note(format!(
+            "This loop is sensitive to round-off: {sensitive} of {} replayed runs part from their f64 check by more than {:.0e} on a key or spec metric (f32 rounding alone moves a smooth loop by about 1e-6). An ulp can flip an encoder count or a switching sign, and the loop amplifies it, as on hardware. Per-plant values under {} are therefore realizations of the arithmetic and the noise, not functions of the plant's parameters: read the distributions{}, not a single plant's number.",
+            checked.len(),
+            crate::results::replay::ROUND_OFF_SENSITIVE,
+            cs.name,
+            if cs.replicates > 1 { " and the noise shares above" } else { "" }
+        )));
+    }
+}
+
+/// The "sensor noise" row of the ranked sensitivity table: the noise's share of the
+/// headline's variance (a share of variance, not a correlation), with replicates only.
+fn push_noise_row(table: &mut Block, cs: &ControllerSummary, h: &str) {
+    let Block::Table { rows, .. } = table else {
+        return;
+    };
+    let Some(n) = cs.noise.iter().find(|n| n.metric == h) else {
+        return;
+    };
+    let text = super::noise::share_text(n).unwrap_or_else(|| "n/a".into());
+    let significant = n
+        .split
+        .as_ref()
+        .and_then(|s| s.noise_share_ci95)
+        .map_or("n/a", |[lo, _]| if lo > 0.0 { "yes" } else { "no" });
+    rows.push(vec![
+        "—".into(),
+        "sensor noise".into(),
+        format!("share of variance {text}"),
+        "n/a".into(),
+        significant.into(),
+    ]);
 }

@@ -36,7 +36,7 @@ pub(crate) fn slug(ci: usize, name: &str) -> String {
     s.trim_end_matches('-').to_string()
 }
 
-/// Non-diverged sample ids of controller `ci` and their values of `metric` (SI).
+/// Non-diverged run ids of controller `ci` and their values of `metric` (SI).
 fn alive_values(run: &StudyRun, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64>) {
     let mut ids = Vec::new();
     let mut vals = Vec::new();
@@ -253,7 +253,7 @@ fn sensitivity_figures(
             .take(2)
             .map(|(p, rho)| {
                 let j = PARAMS.iter().position(|q| q.0 == p).unwrap_or(0);
-                let xs: Vec<f64> = ids.iter().map(|&i| run.rows[i][j]).collect();
+                let xs: Vec<f64> = ids.iter().map(|&k| run.row_of_run(k)[j]).collect();
                 let unit = param_unit(p);
                 scatter_panel_titled(
                     &format!("{p} (ρ = {})", num(*rho)),
@@ -278,7 +278,7 @@ fn sensitivity_figures(
         f.height = 560;
         plans.push(FigPlan {
             stem: format!("{sl}-scatter"),
-            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|, one point per non-diverged plant.", cs.name),
+            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|, one point per non-diverged {}.", cs.name, if run.replicates > 1 { "run (a plant's replicates share its x)" } else { "plant" }),
             figure: f,
         });
     }
@@ -301,7 +301,7 @@ fn replay_figures(
         plans.push(FigPlan {
             stem: format!("{sl}-worst"),
             caption: format!(
-                "{}: f64 replays of {} plants, the worst by {h} and each spec's worst (solid), and the median plant (every distribution at its median; dashed).",
+                "{}: replays of {} plants, the worst by {h} and each spec's worst (solid), and the median plant (every distribution at its median; dashed).",
                 cs.name,
                 ok.len()
             ),
@@ -316,7 +316,7 @@ fn replay_figures(
         plans.push(FigPlan {
             stem: format!("{sl}-diverged"),
             caption: format!(
-                "{}: f64 replays of {} diverged plants up to their divergence (solid; each trace ends at its last finite sample before the step that left the bounds) and the median plant (dashed).",
+                "{}: replays of {} diverged plants up to their divergence (solid; each trace ends at its last finite sample before the step that left the bounds) and the median plant (dashed).",
                 cs.name,
                 div.len()
             ),
@@ -426,8 +426,8 @@ fn paired_figure(run: &StudyRun, summary: &StudySummary, h: &str) -> Option<FigP
 fn paired_values(run: &StudyRun, a: usize, b: usize, h: &str) -> (Vec<f64>, Vec<f64>) {
     let mut xa = Vec::new();
     let mut xb = Vec::new();
-    for i in 0..run.rows.len() {
-        let (ra, rb) = (&run.records[a][i], &run.records[b][i]);
+    for k in 0..run.runs() {
+        let (ra, rb) = (&run.records[a][k], &run.records[b][k]);
         if ra.diverged || rb.diverged {
             continue;
         }
@@ -462,6 +462,7 @@ fn case_label(w: &CaseReplay) -> String {
         tags.push("diverged".into());
     }
     let name = match w.sample {
+        Some(i) if w.replicate > 0 => format!("sample {i} · r{}", w.replicate),
         Some(i) => format!("sample {i}"),
         None => "median plant".into(),
     };

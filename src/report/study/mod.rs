@@ -16,6 +16,8 @@
 pub mod console;
 pub mod controller;
 pub mod figures;
+// Studies with noise replicates: the variance split and the per-plant failures.
+pub mod noise;
 #[cfg(test)]
 pub(crate) mod tests;
 
@@ -38,7 +40,7 @@ fn how_to_read() -> Vec<String> {
         "Metric tables: the mean with its 95 % confidence interval (Student t), the standard deviation and percentiles over the non-diverged plants, in mm, mm/s, mrad, N·m and N·m/s. With a single non-diverged plant no interval exists (one value has no variance estimate): the table says \"no interval: n = 1\" and summary.json has null with a note.".into(),
         "Specs: a plant fails a spec when its metric exceeds the threshold (or it diverged). The failure probability is failures / samples with its exact 95 % Clopper–Pearson interval, which stays valid with zero failures (the upper bound is then what the sample size can vouch for).".into(),
         "Sensitivity: Spearman's rank correlation ρ of each varying parameter with a metric, in [−1, 1]; ρ > 0 means plants with a larger parameter tend to have a larger metric. A disturbance phase is cyclic (phase 0.99 lies next to 0.01), so it gets Mardia's circular–linear correlation R in [0, 1] instead (written R = …; no sign, p-value from n·R² ~ χ²₂). \"Significant\" is p < 0.05, not corrected for the number of parameters tested.".into(),
-        "Worst cases: the plants with the largest headline metric, replayed in f64 on the CPU with full traces; the relative difference to the batch value checks the batch backend (f32 batches agree to about 1e-5). Each spec's worst plant (closest to failing it, or failing it by the most) and the first diverged plants are replayed too; a diverged plant's trace ends at its last finite sample, and the report says at which step, and which joint left its bound.".into(),
+        "Worst cases: the plants with the largest headline metric, replayed alone on the CPU in the batch's own arithmetic with full traces (so a trace is the run that was counted), and once more in f64 as a check of every metric (f32 batches of a smooth loop agree to about 1e-5; a loop that amplifies round-off is flagged). Each spec's worst plant (closest to failing it, or failing it by the most) and the first diverged plants are replayed too; a diverged plant's trace ends at its last finite sample, and the report says at which step, and which joint left its bound.".into(),
         "Paired comparison: the difference first − other on each plant where neither diverged; a negative mean difference and a fraction above 50 % favour the first controller.".into(),
     ]
 }
