@@ -493,3 +493,46 @@ fn digital_study_fields_are_validated_with_one_line_errors() {
         p.digital
     );
 }
+
+/// Every effect on, with noise: 2¹⁶-count encoders, one-quantum noise on q and a little on
+/// q̇, the differenced velocity through a 500 Hz low-pass, one period of delay, the torque
+/// and slew limits; each plant its own noise key (seed 11, its index).
+fn noisy_as_built(every: u32) -> Batch {
+    with(soft(every, 0.2), |i, d| {
+        d.tau_max = [30.0, 30.0];
+        d.rate_max = [1e5, 1e5];
+        d.counts = [65536.0, 65536.0];
+        d.noise_q = [9.59e-5, 9.59e-5];
+        d.noise_qd = [1e-3, 1e-3];
+        d.velocity = VelocityEstimate::Difference;
+        d.vel_cutoff = 500.0;
+        d.delay = 1;
+        d.noise_key = afsmc::sim::noise::replicate_key(11, i as u64, (i % 2) as u64);
+    })
+}
+
+#[test]
+fn a_noisy_as_built_run_is_pinned_on_every_cpu_path() {
+    // Fingerprints (every bit of the pre-existing metrics, θ, flags and steps) of a batch
+    // with every effect and the noise on, minted with the true-normal noise, the
+    // deviation-form sensor and the replicate keys: a change to the noise generator, its
+    // keys, the sensor stage or their order of operations moves them. Control every step
+    // and every second step.
+    let mut got = Vec::new();
+    for every in [1, 2] {
+        for prec in [Precision::F64, Precision::F32, Precision::F32x8] {
+            got.push(fingerprint(&run(&noisy_as_built(every), prec)));
+        }
+    }
+    let want = NOISY_GOLDEN;
+    assert_eq!(got, want, "noisy fingerprints: got {got:#018x?}");
+}
+
+const NOISY_GOLDEN: [u64; 6] = [
+    0xcb18e4691d39c63f,
+    0x2f5018bb791df790,
+    0x5bccbebd9b43376c,
+    0x891becde1b78c69e,
+    0x17cf60f79600da45,
+    0xb94025a336d9f590,
+];

@@ -17,9 +17,11 @@ fn with(src: &str, from: &str, to: &str) -> String {
     src.replace(from, to)
 }
 
-/// The 1 kHz study over a short horizon (the loop saturates or diverges within 0.05 s).
+/// The 1 kHz study over a short horizon (the loop saturates or diverges within 0.05 s), one
+/// run per plant (the study's noise replicates off: the counts below are per plant).
 fn short(src: &str) -> Study {
-    Study::from_toml(&with(src, "horizon = 2.0", "horizon = 0.3")).unwrap()
+    let src = with(src, "noise_replicates = 8", "noise_replicates = 1");
+    Study::from_toml(&with(&src, "horizon = 2.0", "horizon = 0.3")).unwrap()
 }
 
 #[test]

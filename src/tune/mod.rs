@@ -133,7 +133,8 @@ impl TuneResult {
     }
 }
 
-/// Sampled, validated plants of `study` for `n` samples with `seed`.
+/// Sampled, validated plants of `study` for `n` samples with `seed`: `n × R` runs with
+/// `[monte_carlo] noise_replicates = R` (sample-major, each replicate its own noise).
 pub fn plants_of(
     study: &crate::study::Study,
     n: usize,
@@ -143,13 +144,16 @@ pub fn plants_of(
     s.seed = seed;
     s.samples = n;
     let rows = s.sample_matrix(n);
+    // With noise replicates each sample is R runs (same parameters, own noise), so the
+    // objective and the constraints are statistics over plants and noise together.
     let plants: Vec<PlantSpec> = rows
         .iter()
         .enumerate()
-        .map(|(i, r)| s.plant(i, r))
+        .flat_map(|(i, r)| (0..s.replicates.max(1)).map(move |k| (i, k, r)))
+        .map(|(i, k, r)| s.plant_replicate(i, k, r))
         .collect();
-    for (i, p) in plants.iter().enumerate() {
-        p.validate(&format!("sample {i} (seed {seed})"))
+    for (k, p) in plants.iter().enumerate() {
+        p.validate(&format!("sample {} (seed {seed})", k / s.replicates.max(1)))
             .map_err(anyhow::Error::msg)?;
     }
     Ok(plants)
