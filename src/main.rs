@@ -527,10 +527,22 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
     let r = afsmc::run::tune::tune(&ts, be.as_ref(), &out, &|d, t| bar.update(d, t), &log)
         .context("tuning failed")?;
     bar.finish();
-    let _ = r;
     if !quiet {
         println!("report: {}", out.join("report.html").display());
-        println!("tuned study: {}", out.join("tuned.toml").display());
+    }
+    if !r.winner_feasible {
+        // Said even under --quiet: the run did not find what was asked for.
+        eprintln!(
+            "afsmc: tune: no candidate meets every constraint ({} evaluated): wrote the least-violating one as {}, not {} (exit {})",
+            r.evaluated,
+            out.join(r.study_file()).display(),
+            afsmc::tune::TUNED_FILE,
+            afsmc::tune::EXIT_INFEASIBLE
+        );
+        std::process::exit(afsmc::tune::EXIT_INFEASIBLE);
+    }
+    if !quiet {
+        println!("tuned study: {}", out.join(r.study_file()).display());
     }
     Ok(())
 }

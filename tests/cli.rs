@@ -366,3 +366,53 @@ fn a_closed_stdout_ends_the_program_quietly() {
 fn libc_sigpipe() -> i32 {
     13
 }
+
+#[test]
+fn tune_without_a_feasible_candidate_exits_3_and_says_so_under_quiet() {
+    let d = tmp("infeasible");
+    let study = d.join("t.toml");
+    std::fs::write(
+        &study,
+        r#"
+name = "infeasible"
+[sim]
+horizon = 0.05
+dt = 1e-4
+[plant]
+m1 = { pct = 20 }
+[controller]
+kind = "afsmc"
+[monte_carlo]
+samples = 3
+seed = 5
+[tune]
+rounds = 1
+candidates = 4
+validation_samples = 3
+objective = { metric = "task.pos.max", statistic = "p95" }
+[[tune.constraint]]
+metric = "tv"
+statistic = "p95"
+max = 1e-9
+[tune.space]
+A = { min = 20, max = 200 }
+"#,
+    )
+    .unwrap();
+    let out = d.join("out");
+    let o = afsmc()
+        .args(["tune", study.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--backend", "cpu", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("no candidate meets every constraint") && err.contains("best-infeasible.toml"),
+        "{err}"
+    );
+    assert!(out.join("best-infeasible.toml").is_file());
+    assert!(!out.join("tuned.toml").exists());
+    assert!(String::from_utf8_lossy(&o.stdout).is_empty());
+    let _ = std::fs::remove_dir_all(&d);
+}

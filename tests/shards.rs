@@ -196,7 +196,7 @@ fn shards_and_checkpoint_chunks_of_a_replicated_study_equal_the_whole_run() {
     let s = d.join("rep.toml");
     std::fs::write(&s, src).unwrap();
     let full = d.join("full");
-    ok(run(&s, &full, &["--step-check", "0"]));
+    ok(run(&s, &full, &[]));
     let csv = std::fs::read_to_string(full.join("samples.csv")).unwrap();
     // Two controllers × 9 samples × 3 replicates, after the header.
     assert_eq!(csv.lines().count(), 1 + 2 * 9 * 3);

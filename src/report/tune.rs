@@ -170,7 +170,11 @@ fn ranked_table(study: &TuneStudy, r: &TuneResult) -> Table {
     );
     head.push(t.objective.label());
     head.extend(t.constraints.iter().map(|c| c.label()));
-    head.extend(["feasible".into(), "dt·λ_fast".into(), "Pareto".into()]);
+    head.extend([
+        "feasible".into(),
+        crate::tune::search::step_rule(&study.study).0.into(),
+        "Pareto".into(),
+    ]);
     let searched = t.space.searched();
     let rows = r
         .ranking
@@ -294,7 +298,10 @@ fn validation_table(study: &TuneStudy, r: &TuneResult) -> Table {
         ]);
     }
     rows.push(vec![
-        "dt·λ_fast (worst plant)".into(),
+        format!(
+            "{} (worst plant)",
+            crate::tune::search::step_rule(&study.study).0
+        ),
         format!("{:.2}", v.tuned.step_h),
         format!("{:.2}", v.base.step_h),
     ]);
@@ -424,10 +431,15 @@ fn search_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
     para(
         o,
         &format!(
-            "{} candidates drawn; {} excluded before running by the step bound (dt·λ_fast > {} on the worst sampled plant, λ_min(M) smallest); {} evaluated; {} excluded by the constraints ({}); {} feasible.",
+            "{} candidates drawn; {} excluded before running by the step bound ({} > {} on the worst sampled plant, λ_min(M) smallest; {}); {} evaluated; {} excluded by the constraints ({}); {} feasible.",
             r.candidates.len(),
             r.step_excluded,
-            crate::tune::search::STEP_LIMIT,
+            crate::tune::search::step_rule(&study.study).0,
+            crate::tune::search::step_rule(&study.study).1,
+            match study.study.sim.mode {
+                crate::sim::Mode::Continuous => "continuous mode: the law in every RK4 stage, an accuracy bound",
+                crate::sim::Mode::Sampled { .. } => "sampled mode: the control period's bound, above which the digital loop is likely unstable",
+            },
             r.evaluated,
             r.constraint_excluded,
             if misses.is_empty() { "none".into() } else { misses.join(", ") },
@@ -498,7 +510,18 @@ fn gains_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
     tab(o, gains_table(study, r));
     para(
         o,
-        "Written as a ready-to-run study: tuned.toml (run it with `afsmc run tuned.toml`).",
+        &if r.winner_feasible {
+            format!(
+                "Written as a ready-to-run study: {f} (run it with `afsmc run {f}`).",
+                f = r.study_file()
+            )
+        } else {
+            format!(
+                "No candidate met every constraint: the least-violating one is written as {} (not tuned.toml), and `afsmc tune` exits with code {}.",
+                r.study_file(),
+                crate::tune::EXIT_INFEASIBLE
+            )
+        },
     );
 }
 

@@ -131,7 +131,25 @@ impl TuneResult {
     pub fn winner(&self) -> &Candidate {
         &self.candidates[self.winner]
     }
+
+    /// The study file the run writes with the winner's gains: `tuned.toml` when the winner
+    /// meets every constraint, `best-infeasible.toml` when no candidate does (the
+    /// least-violating one, not a design to use).
+    pub fn study_file(&self) -> &'static str {
+        if self.winner_feasible {
+            TUNED_FILE
+        } else {
+            INFEASIBLE_FILE
+        }
+    }
 }
+
+/// The winner's study file when it is feasible.
+pub const TUNED_FILE: &str = "tuned.toml";
+/// The least-violating candidate's study file when no candidate is feasible.
+pub const INFEASIBLE_FILE: &str = "best-infeasible.toml";
+/// `afsmc tune`'s exit code when no candidate meets every constraint.
+pub const EXIT_INFEASIBLE: i32 = 3;
 
 /// Sampled, validated plants of `study` for `n` samples with `seed`: `n × R` runs with
 /// `[monte_carlo] noise_replicates = R` (sample-major, each replicate its own noise).

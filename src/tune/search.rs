@@ -358,19 +358,29 @@ pub fn make_candidates(
 /// grows like (dt·λ)⁴: at 1.5 it is about a third of the 1.92 case.
 pub const STEP_LIMIT: f64 = 1.5;
 
-/// `h · λ_fast` for these gains on `arm` and whether it excludes the candidate: in
-/// continuous mode `h = dt` and `h·λ_fast > STEP_LIMIT` excludes; in sampled mode `h` is the
-/// control period and nothing is excluded (a digital loop that goes unstable shows up as
-/// divergence, which the constraints see).
+/// The step bound that applies to a study's candidates: `(what, limit)`. Continuous mode
+/// (the law in every RK4 stage): `dt·λ_fast ≤` [`STEP_LIMIT`]. Sampled mode (the torque
+/// held over a control period `T_c`): the digital loop's own bound `T_c·λ_fast ≤`
+/// [`STABLE`](crate::sim::stability::STABLE), above which the sampled loop is likely
+/// unstable; the plant's RK4 step then integrates a held torque and has no law-dependent
+/// bound.
+pub fn step_rule(study: &Study) -> (&'static str, f64) {
+    match study.sim.mode {
+        Mode::Continuous => ("dt·λ_fast", STEP_LIMIT),
+        Mode::Sampled { .. } => ("T_c·λ_fast", crate::sim::stability::STABLE),
+    }
+}
+
+/// `h · λ_fast` for these gains on `arm` and whether it excludes the candidate, by the
+/// study's [`step_rule`]: `h = dt` in continuous mode, the control period in sampled mode.
 pub fn step_bound(study: &Study, gains: &GainSpec, arm: &ArmParams) -> (f64, bool) {
     let fm = fast_mode(study.controllers[0].kind, gains, arm);
-    match study.sim.mode {
-        Mode::Continuous => {
-            let h = study.sim.dt * fm.rate;
-            (h, h.is_nan() || h > STEP_LIMIT)
-        }
-        Mode::Sampled { every } => (every as f64 * study.sim.dt * fm.rate, false),
-    }
+    let h = match study.sim.mode {
+        Mode::Continuous => study.sim.dt,
+        Mode::Sampled { every } => every as f64 * study.sim.dt,
+    } * fm.rate;
+    let (_, limit) = step_rule(study);
+    (h, h.is_nan() || h > limit)
 }
 
 /// The arm with the smallest `λ_min(M)` among the plants and the controller's model.

@@ -29,7 +29,11 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
     let st = TuneStudy::from_file(std::path::Path::new("studies/tune-afsmc.toml")).unwrap();
     let t = &st.tune;
     assert!(t.candidates >= 256);
-    assert_eq!(t.space.searched().len(), DIMS.len());
+    let afsmc_dims = DIMS
+        .iter()
+        .filter(|d| spec::law_uses(crate::control::ControllerKind::Afsmc, d.0))
+        .count();
+    assert_eq!(t.space.searched().len(), afsmc_dims);
     assert_ne!(t.validation_seed, st.study.seed);
     assert_eq!(t.constraints.len(), 3);
     // The step bound (no simulation): the share of round 1 it excludes.
@@ -51,4 +55,39 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
     );
     // The base gains themselves pass the bound on these plants.
     assert!(!search::step_bound(&st.study, &st.study.controllers[0].gains, &worst).1);
+}
+
+#[test]
+fn sampled_mode_excludes_by_the_control_periods_bound() {
+    let src = |mode: &str| {
+        format!(
+            "name = \"t\"\n[sim]\nhorizon = 0.1\ndt = 1e-4\n{mode}\n[plant]\nm1 = {{ pct = 20 }}\n[controller]\nkind = \"afsmc\"\n[monte_carlo]\nsamples = 4\nseed = 3\n[tune]\nobjective = {{ metric = \"task.pos.max\", statistic = \"p95\" }}\n[tune.space]\nA = {{ min = 20, max = 2000 }}\n"
+        )
+    };
+    let cont = TuneStudy::from_toml(&src("")).unwrap();
+    let samp = TuneStudy::from_toml(&src("mode = \"sampled\"\ncontrol_rate = 1000.0")).unwrap();
+    assert_eq!(
+        search::step_rule(&cont.study),
+        ("dt·λ_fast", search::STEP_LIMIT)
+    );
+    assert_eq!(
+        search::step_rule(&samp.study),
+        ("T_c·λ_fast", crate::sim::stability::STABLE)
+    );
+    let arm = cont.study.model;
+    let mut g = cont.study.controllers[0].gains;
+    // The paper's gains at 1 kHz: T_c·λ ≈ 9 (unstable), dt·λ ≈ 0.9 at 10 kHz.
+    let (hc, xc) = search::step_bound(&cont.study, &g, &arm);
+    let (hs, xs) = search::step_bound(&samp.study, &g, &arm);
+    assert!((hs / hc - 10.0).abs() < 1e-9, "{hs} vs {hc}");
+    assert!(
+        !xc && hs > 2.0 && xs,
+        "continuous {hc} {xc}, sampled {hs} {xs}"
+    );
+    // Softer gains pass both.
+    g.a = [20.0, 20.0];
+    g.theta0 = g.theta0.map(|r| r.map(|x| 0.1 * x));
+    g.mu0 = 0.05;
+    let (hs, xs) = search::step_bound(&samp.study, &g, &arm);
+    assert!(hs < 2.0 && !xs, "{hs}");
 }

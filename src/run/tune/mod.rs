@@ -74,13 +74,13 @@ pub fn search(
         let excluded = new.len() - run_idx.len();
         done += excluded as u64 * per_cand;
         progress(done, total);
+        let (rule, limit) = search::step_rule(s);
         log(&format!(
-            "round {r}/{}: {} candidates × {} plants ({} excluded by the step bound dt·λ_fast > {})",
+            "round {r}/{}: {} candidates × {} runs ({} excluded by the step bound {rule} > {limit})",
             t.rounds,
             run_idx.len(),
             plants.len(),
             excluded,
-            crate::tune::search::STEP_LIMIT
         ));
         let gains: Vec<GainSpec> = run_idx.iter().map(|&i| new[i].gains).collect();
         let base_done = done;
@@ -138,9 +138,10 @@ pub fn validate(
     let (hb, xb) = search::step_bound(s, &base, &worst);
     let mut warnings = vec![];
     if xb {
+        let (rule, limit) = search::step_rule(s);
         warnings.push(format!(
-            "the base gains have dt·λ_fast = {hb:.2} > {} on the worst validation plant: their results there are not converged",
-            crate::tune::search::STEP_LIMIT
+            "the base gains have {rule} = {hb:.2} > {limit} on the worst validation plant: their results there are not converged{}",
+            if rule == "T_c·λ_fast" { " (the sampled loop is likely unstable)" } else { "" }
         ));
     }
     let metric = &study.tune.objective.metric;
@@ -239,11 +240,12 @@ pub fn tune(
     let ranking = rank_order(&candidates);
     let evaluated = candidates.iter().filter(|c| c.eval.is_some()).count();
     let step_excluded = candidates.iter().filter(|c| c.step_excluded).count();
+    let (rule, limit) = search::step_rule(s);
     anyhow::ensure!(
         evaluated > 0,
-        "no candidate could be run: all {} exceed the step bound dt·λ_fast ≤ {} on the worst plant (narrow the space or lower sim.dt)",
+        "no candidate could be run: all {} exceed the step bound {rule} ≤ {limit} on the worst plant (narrow the space, or lower {})",
         candidates.len(),
-        crate::tune::search::STEP_LIMIT
+        if rule == "dt·λ_fast" { "sim.dt" } else { "the control period (raise sim.control_rate)" }
     );
     let constraint_excluded = candidates
         .iter()
@@ -270,8 +272,11 @@ pub fn tune(
     let mut validation = validate(study, candidates[winner].gains, &vplants, backend, &|d| {
         progress(search_total + d, total)
     })?;
+    validation
+        .warnings
+        .extend(t.space.edge_warnings(&candidates[winner].x));
     let wh = candidates[winner].step_h;
-    if wh > crate::sim::stability::ACCURATE {
+    if s.sim.mode == crate::sim::Mode::Continuous && wh > crate::sim::stability::ACCURATE {
         validation.warnings.push(format!(
             "the winner's dt·λ_fast = {wh:.2} on the worst search plant is above {} (stable, not converged): \
              check tuned.toml at dt/2 (`afsmc check-step`) before trusting its numbers",
@@ -367,8 +372,8 @@ pub fn write_all(study: &TuneStudy, r: &TuneResult, out: &Path) -> anyhow::Resul
 
     let tuned = tuned_toml(study, r);
     Study::from_toml(&tuned)
-        .map_err(|e| anyhow::anyhow!("internal error: tuned.toml does not parse: {e}"))?;
-    w("tuned.toml", &tuned)?;
+        .map_err(|e| anyhow::anyhow!("internal error: {} does not parse: {e}", r.study_file()))?;
+    w(r.study_file(), &tuned)?;
     w("candidates.csv", &candidates_csv(study, r))?;
     let fig_dir = out.join("figures");
     std::fs::create_dir_all(&fig_dir)

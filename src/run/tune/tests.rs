@@ -144,7 +144,23 @@ fn finds_the_top_of_the_a_range_and_writes_a_runnable_study() {
         r.rounds[1].box_lo
     );
 
+    // A winner within 2 % of a search bound is warned about, naming the bound.
+    let near_top = (200.0 - a_of(w)) / 180.0 <= crate::tune::spec::EDGE;
+    let warned = r
+        .validation
+        .warnings
+        .iter()
+        .any(|x| x.contains("search bound max = 200") && x.contains("tune.space.A"));
+    assert_eq!(
+        near_top,
+        warned,
+        "A = {}: {:?}",
+        a_of(w),
+        r.validation.warnings
+    );
+
     // tuned.toml: the base study with the winner's gains, no [tune]; it parses.
+    assert!(r.winner_feasible && !out.join("best-infeasible.toml").exists());
     let text = std::fs::read_to_string(out.join("tuned.toml")).unwrap();
     assert!(!text.lines().any(|l| l.trim_start().starts_with("[tune")));
     let tuned = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
@@ -426,4 +442,44 @@ A = { min = 20, max = 20000, scale = "log" }
         "{md}"
     );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn no_feasible_candidate_writes_best_infeasible_not_tuned() {
+    // A chattering bound no gain can meet.
+    let st = study(&format!(
+        "{A_ONLY}[[tune.constraint]]\nmetric = \"tv\"\nstatistic = \"p95\"\nmax = 1e-9\n"
+    ));
+    let out = temp_out("infeasible");
+    let r = tune(
+        &st,
+        &CpuBackend::new(Precision::F32),
+        &out,
+        &|_, _| {},
+        &quiet,
+    )
+    .unwrap();
+    assert!(!r.winner_feasible);
+    assert_eq!(r.study_file(), "best-infeasible.toml");
+    assert!(out.join("best-infeasible.toml").is_file());
+    assert!(!out.join("tuned.toml").exists());
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("No candidate met every constraint"), "{md}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn an_edge_warning_names_the_dimension_and_the_bound() {
+    let st = study(A_ONLY);
+    let sp = &st.tune.space;
+    assert!(sp.edge_warnings(&[100.0]).is_empty());
+    let lo = sp.edge_warnings(&[21.0]);
+    assert!(
+        lo.len() == 1 && lo[0].contains("min = 20") && lo[0].contains("tune.space.A"),
+        "{lo:?}"
+    );
+    let hi = sp.edge_warnings(&[199.0]);
+    assert!(hi.len() == 1 && hi[0].contains("max = 200"), "{hi:?}");
+    // 2 % of the range on its own scale: 196.4 is the edge of [20, 200].
+    assert!(sp.edge_warnings(&[196.0]).is_empty());
 }

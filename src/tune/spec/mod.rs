@@ -63,7 +63,19 @@ pub const DIMS: &[(&str, &str, &str)] = &[
         "initial consequent magnitude: θ0·[−1, −½, 0, ½, 1]",
         "N·m",
     ),
+    ("K", "switching gain K of smc-fixed, both joints", "N·m"),
 ];
+
+/// Whether the law `kind` uses the gain of dimension `name` (a searched gain the law
+/// ignores would spend the search on nothing).
+pub fn law_uses(kind: crate::control::ControllerKind, name: &str) -> bool {
+    match name {
+        "lambda" | "A" => true,
+        "K" => kind == crate::control::ControllerKind::SmcFixed,
+        "gamma" | "eps" | "mu0" => kind.uses_robust(),
+        _ => kind.uses_fuzzy(),
+    }
+}
 
 /// The antisymmetric pattern of the initial consequents NM..PM.
 pub const THETA_PATTERN: [f64; 5] = [-1.0, -0.5, 0.0, 0.5, 1.0];
@@ -85,6 +97,18 @@ pub enum Axis {
 }
 
 impl Axis {
+    /// Where `v` lies in a range, in `[0, 1]` on the axis' own scale (`None` for a fixed
+    /// axis).
+    pub fn unit_of(&self, v: f64) -> Option<f64> {
+        match *self {
+            Axis::Fixed { .. } => None,
+            Axis::Range { min, max, scale } => Some(match scale {
+                Scale::Linear => (v - min) / (max - min),
+                Scale::Log => (v.ln() - min.ln()) / (max.ln() - min.ln()),
+            }),
+        }
+    }
+
     /// The value at `u ∈ [0, 1]` (a fixed axis ignores `u`).
     pub fn at(&self, u: f64) -> f64 {
         match *self {
@@ -128,7 +152,39 @@ pub struct Space {
     pub dims: Vec<Dim>,
 }
 
+/// How close to a search bound, as a fraction of the range on its scale, a winner gets a
+/// warning that the optimum may lie beyond the bound.
+pub const EDGE: f64 = 0.02;
+
 impl Space {
+    /// The searched dimensions in which the point `x` lies within [`EDGE`] of a bound, each
+    /// as a warning that names the dimension and the bound.
+    pub fn edge_warnings(&self, x: &[f64]) -> Vec<String> {
+        self.dims
+            .iter()
+            .zip(x)
+            .filter_map(|(d, &v)| {
+                let u = d.axis.unit_of(v)?;
+                let Axis::Range { min, max, .. } = d.axis else {
+                    return None;
+                };
+                let (side, bound) = if u <= EDGE {
+                    ("min", min)
+                } else if u >= 1.0 - EDGE {
+                    ("max", max)
+                } else {
+                    return None;
+                };
+                Some(format!(
+                    "the winner's {} = {v:.4} lies within {:.0} % of the search bound {side} = {bound}: the optimum may lie beyond it; widen tune.space.{}",
+                    d.name,
+                    EDGE * 100.0,
+                    d.name
+                ))
+            })
+            .collect()
+    }
+
     /// Indices of the searched (range) dimensions.
     pub fn searched(&self) -> Vec<usize> {
         (0..self.dims.len())
@@ -150,6 +206,7 @@ impl Space {
                 "centre_scale" => g.centres = base.centres.map(|c| c * v),
                 "sigma" => g.sigma = v,
                 "theta0" => g.theta0 = [THETA_PATTERN.map(|p| p * v); 2],
+                "K" => g.k = [v, v],
                 other => unreachable!("unknown dimension {other}"),
             }
         }
@@ -175,6 +232,7 @@ impl Space {
                     .iter()
                     .flatten()
                     .fold(0.0f64, |m, x| m.max(x.abs())),
+                "K" => base.k[0],
                 _ => f64::NAN,
             })
             .collect()

@@ -382,9 +382,25 @@ pub(super) fn space(
 ) -> Result<Space, StudyError> {
     let mut space_raw = space.unwrap_or_default();
     let mut dims = vec![];
-    for (name, _, _) in DIMS {
+    let kind = study.controllers[0].kind;
+    for (name, what, _) in DIMS {
         if let Some(v) = space_raw.remove(*name) {
             let line = Some(line_of(src, v.span().start));
+            if !super::law_uses(kind, name) {
+                let used: Vec<&str> = DIMS
+                    .iter()
+                    .map(|d| d.0)
+                    .filter(|d| super::law_uses(kind, d))
+                    .collect();
+                return Err(err(
+                    format!("tune.space.{name}"),
+                    format!(
+                        "the [controller] law '{kind}' does not use {what}: remove it (this law's gains: {})",
+                        used.join(", ")
+                    ),
+                    line,
+                ));
+            }
             dims.push(Dim {
                 name,
                 axis: parse_axis(name, v.get_ref(), line)?,

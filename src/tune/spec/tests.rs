@@ -148,3 +148,52 @@ fn failure_threshold_defaults_to_the_spec() {
     let t = parse("[tune]\nobjective = { metric = \"task.pos.max\", statistic = \"failure\" }\n[tune.space]\nA = { min = 20, max = 300 }\n").unwrap();
     assert_eq!(t.tune.objective.threshold, Some(5e-4));
 }
+
+#[test]
+fn a_searched_gain_the_law_does_not_use_is_a_one_line_error_and_k_is_searchable() {
+    let obj =
+        "[tune]\nobjective = { metric = \"task.pos.max\", statistic = \"p95\" }\n[tune.space]\n";
+    // afsmc has no K.
+    let e = parse(&format!("{obj}K = {{ min = 1, max = 50 }}\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tune.space.K") && e.contains("does not use") && e.contains("'afsmc'"),
+        "{e}"
+    );
+    assert_eq!(e.lines().count(), 1);
+    // smc-fixed has neither the robust term nor the fuzzy sets.
+    let fixed = |tune: &str| {
+        TuneStudy::from_toml(&format!(
+            "{}{tune}",
+            BASE.replace("kind = \"afsmc\"", "kind = \"smc-fixed\"\nK = [15.0, 15.0]")
+        ))
+    };
+    for g in [
+        "gamma",
+        "eps",
+        "mu0",
+        "eta",
+        "sigma",
+        "centre_scale",
+        "theta0",
+    ] {
+        let e = fixed(&format!("{obj}{g} = {{ min = 0.1, max = 1 }}\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("tune.space.{g}")) && e.contains("'smc-fixed'"),
+            "{g}: {e}"
+        );
+        assert!(e.contains("lambda, A, K"), "{e}");
+    }
+    // K, Λ and A are its gains; a candidate's K is set on both joints.
+    let st = fixed(&format!(
+        "{obj}K = {{ min = 1, max = 50, scale = \"log\" }}\nA = {{ min = 10, max = 100 }}\n"
+    ))
+    .unwrap();
+    let base = st.study.controllers[0].gains;
+    assert_eq!(st.tune.space.base_point(&base)[1], 15.0);
+    let g = st.tune.space.gains(&base, &[40.0, 7.0]);
+    assert_eq!((g.a, g.k), ([40.0, 40.0], [7.0, 7.0]));
+}
