@@ -125,6 +125,11 @@ struct Gains {
     fz_rate: f32, // 2h/σ² · log₂e: a = exp2(−fz_rate |s − α_ZO|)
     fz_c1: f32,
     fz_c2: f32,
+    // Adaptation options (twin: the last block of `control::Gains`): each 0 = off.
+    dead_zone: f32,
+    leakage: f32,
+    mu_max: f32,
+    theta_max: f32,
 }
 
 // Twin: `sim::State<f32>`.
@@ -524,6 +529,16 @@ fn fuzzy_terms(s: f32, g: Gains) -> FuzzyTerms {
     return fuzzy_basis(s, g.centres, g.inv_sigma);
 }
 
+// The robust-adaptive modifications of an adaptation rate `d` of a state `x` (start `x0`,
+// bound `x_max`): a dead zone on ‖s‖, σ-modification, projection; each off leaves `d`.
+// Twin: `control::adapt_rate`.
+fn adapt_rate(g: Gains, sn: f32, x: f32, x0: f32, x_max: f32, d0: f32) -> f32 {
+    let d1 = select(d0, 0.0, sn < g.dead_zone);
+    let leaked = fma(-g.leakage, x - x0, d1);
+    let d2 = select(d1, leaked, g.leakage > 0.0);
+    return select(d2, 0.0, x_max > 0.0 && abs(x) >= x_max && x * d2 > 0.0);
+}
+
 // Twin: `control::control_law` (kind codes from `ControllerKind::code`).
 fn control_law(
     kind: u32,
@@ -548,23 +563,23 @@ fn control_law(
     if (kind == KIND_SMC_FIXED) {
         k = array<f32, 2>(g.k[0] * sgn(s[0]), g.k[1] * sgn(s[1]));
     } else {
+        let sn = sqrt(fma(s[0], s[0], s[1] * s[1]));
         for (var i = 0u; i < 2u; i = i + 1u) {
             let f = fuzzy_terms(s[i], g);
             let w = fz_order(f, f.w);
             k[i] = fz_gain(f, w, ad.theta[i]);
             let rate = g.eta * s[i] * f.inv;
             for (var l = 0u; l < NSETS; l = l + 1u) {
-                dtheta[i][l] = rate * w[l];
+                dtheta[i][l] = adapt_rate(g, sn, ad.theta[i][l], g.theta0[i][l], g.theta_max, rate * w[l]);
             }
         }
         if (kind == KIND_AFSMC) {
             // ρ = max(1, ‖e‖, ‖e‖²) = max(1, ‖e‖²): no square root needed.
             let rho = rmax(1.0, fma(e[0], e[0], e[1] * e[1]));
-            let sn = sqrt(fma(s[0], s[0], s[1] * s[1]));
             let beta = rho * ad.mu;
             let f = -(beta * beta) / fma(beta, sn, g.eps);
             tau_r = array<f32, 2>(f * s[0], f * s[1]);
-            dmu = g.gamma * rho * sn;
+            dmu = adapt_rate(g, sn, ad.mu, g.mu0, g.mu_max, g.gamma * rho * sn);
         }
     }
     tau[0] = (tau[0] + tau_r[0]) - k[0];

@@ -401,7 +401,12 @@ A = { min = 20, max = 200 }
     .unwrap();
     let out = d.join("out");
     let o = afsmc()
-        .args(["tune", study.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "tune",
+            study.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .args(["--backend", "cpu", "--quiet"])
         .output()
         .unwrap();

@@ -87,7 +87,9 @@ fn gains_layout() {
         fields!(Gains<f32>; model, lambda, a, k, centres, inv_sigma, theta0, eta, gamma, eps,
             mu0,
             // Equally spaced sets
-            fz_fast, fz_rate, fz_c1, fz_c2),
+            fz_fast, fz_rate, fz_c1, fz_c2,
+            // Adaptation options
+            dead_zone, leakage, mu_max, theta_max),
     );
 }
 

@@ -105,6 +105,16 @@ pub struct GainSpec {
     pub eps: f64,
     /// Initial robust estimate μ̂(0) ≥ 0.
     pub mu0: f64,
+    // --- Adaptation that survives noise (each 0 = off, and then bit-identical to the law
+    // without it; see [`adaptation_options`]).
+    /// Dead zone s₀ ≥ 0 on ‖s‖, rad/s: no adaptation (θ nor μ̂) while ‖s‖ < s₀.
+    pub dead_zone: f64,
+    /// σ-modification σ ≥ 0, 1/s: the leakage `−σ(μ̂ − μ0)` on μ̂ and `−σ(θ − θ0)` on θ.
+    pub leakage: f64,
+    /// Projection: μ̂ stops growing at `mu_max` (0 = no bound).
+    pub mu_max: f64,
+    /// Projection: each |θ| stops growing at `theta_max`, N·m (0 = no bound).
+    pub theta_max: f64,
 }
 
 impl GainSpec {
@@ -122,6 +132,10 @@ impl GainSpec {
             gamma: 2.0,
             eps: 0.01,
             mu0: 0.5,
+            dead_zone: 0.0,
+            leakage: 0.0,
+            mu_max: 0.0,
+            theta_max: 0.0,
         }
     }
 
@@ -154,6 +168,10 @@ impl GainSpec {
             fz_rate: T::c(rate),
             fz_c1: T::c((3.0 * d2).exp()),
             fz_c2: T::c((4.0 * d2).exp()),
+            dead_zone: T::c(self.dead_zone),
+            leakage: T::c(self.leakage),
+            mu_max: T::c(self.mu_max),
+            theta_max: T::c(self.theta_max),
         }
     }
 
@@ -213,7 +231,15 @@ impl GainSpec {
                 }
             }
         }
-        let nonneg = [("eta", self.eta), ("gamma", self.gamma), ("mu0", self.mu0)];
+        let nonneg = [
+            ("eta", self.eta),
+            ("gamma", self.gamma),
+            ("mu0", self.mu0),
+            ("dead_zone", self.dead_zone),
+            ("leakage", self.leakage),
+            ("mu_max", self.mu_max),
+            ("theta_max", self.theta_max),
+        ];
         for (name, x) in nonneg {
             if !x.is_finite() || x < 0.0 {
                 return Err(format!(
@@ -226,6 +252,26 @@ impl GainSpec {
                 "{prefix}.eps: must be a finite number > 0 (got {})",
                 self.eps
             ));
+        }
+        if self.mu_max > 0.0 && self.mu0 > self.mu_max {
+            return Err(format!(
+                "{prefix}.mu_max: the projection bound {} is below mu0 = {} (μ̂ starts outside it)",
+                self.mu_max, self.mu0
+            ));
+        }
+        if self.theta_max > 0.0 {
+            if let Some(x) = self
+                .theta0
+                .iter()
+                .flatten()
+                .find(|x| x.abs() > self.theta_max)
+            {
+                return Err(format!(
+                    "{prefix}.theta_max: the projection bound {} is below |theta0| = {} (θ starts outside it)",
+                    self.theta_max,
+                    x.abs()
+                ));
+            }
         }
         Ok(())
     }
@@ -289,6 +335,35 @@ pub struct Gains<T> {
     /// `e^{3δ²}` and `e^{4δ²}`, `δ = h/σ`.
     pub fz_c1: T,
     pub fz_c2: T,
+    // --- Adaptation options ([`adaptation_options`]); twin: the last block of the shader's
+    // `struct Gains`.
+    /// s₀: no adaptation while ‖s‖ < s₀ (0: off).
+    pub dead_zone: T,
+    /// σ of the σ-modification (0: off).
+    pub leakage: T,
+    /// μ̂'s projection bound (0: off; no infinity, which a GPU compiler may assume away).
+    pub mu_max: T,
+    /// |θ|'s projection bound (0: off).
+    pub theta_max: T,
+}
+
+/// The robust-adaptive modifications of an adaptation rate `d` of a state `x` that starts at
+/// `x0` (each off by default, and then `d` itself, bit for bit; the standard ones of robust
+/// adaptive control, Ioannou & Sun, ch. 8):
+/// - the **dead zone**: no adaptation while `‖s‖ = sn < s₀` (noise alone never reaches it);
+/// - **σ-modification**: `d − σ (x − x0)`, a leakage that bounds the state when `s` never
+///   reaches 0 (under noise the paper's μ̂ grows without bound);
+/// - **projection**: a state at its bound `|x| ≥ x_max` stops growing in magnitude.
+///
+/// Twin: `fn adapt_rate` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+pub fn adapt_rate<T: Real>(g: &Gains<T>, sn: T, x: T, x0: T, x_max: T, d: T) -> T {
+    let z = T::c(0.0);
+    let d = T::select(sn.lt(g.dead_zone), z, d);
+    let leaked = (-g.leakage).mul_add(x - x0, d);
+    let d = T::select(g.leakage.gt(z), leaked, d);
+    let at_bound = T::and(x_max.gt(z), T::and(x.abs().ge(x_max), (x * d).gt(z)));
+    T::select(at_bound, z, d)
 }
 
 /// The adaptive states: fuzzy consequents θ per joint and the robust estimate μ̂.
@@ -552,22 +627,25 @@ pub fn control_law<T: Real>(
             k = [g.k[0] * s[0].sgn(), g.k[1] * s[1].sgn()];
         }
         ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
+            let sn = s[0].mul_add(s[0], s[1] * s[1]).sqrt();
             for i in 0..2 {
                 let f = fuzzy_terms(s[i], g);
                 let w = f.weights();
                 k[i] = f.gain(&w, &ad.theta[i]);
                 let rate = g.eta * s[i] * f.inv;
-                dtheta[i] = w.map(|x| rate * x);
+                for l in 0..NSETS {
+                    let th = ad.theta[i][l];
+                    dtheta[i][l] = adapt_rate(g, sn, th, g.theta0[i][l], g.theta_max, rate * w[l]);
+                }
             }
             if kind == ControllerKind::Afsmc {
                 // ρ = max(1, ‖e‖, ‖e‖²) = max(1, ‖e‖²): ‖e‖² ≥ ‖e‖ exactly when ‖e‖ ≥ 1, so
                 // the norm itself (a square root) is never needed.
                 let rho = T::c(1.0).max(e[0].mul_add(e[0], e[1] * e[1]));
-                let sn = s[0].mul_add(s[0], s[1] * s[1]).sqrt();
                 let beta = rho * ad.mu;
                 let f = -(beta * beta) / beta.mul_add(sn, g.eps);
                 tau_r = [f * s[0], f * s[1]];
-                dmu = g.gamma * rho * sn;
+                dmu = adapt_rate(g, sn, ad.mu, g.mu0, g.mu_max, g.gamma * rho * sn);
             }
         }
     }

@@ -87,6 +87,10 @@ pub(super) struct RawController {
     pub(super) gamma: Option<f64>,
     pub(super) eps: Option<f64>,
     pub(super) mu0: Option<f64>,
+    pub(super) dead_zone: Option<f64>,
+    pub(super) leakage: Option<f64>,
+    pub(super) mu_max: Option<f64>,
+    pub(super) theta_max: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]

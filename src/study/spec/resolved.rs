@@ -107,6 +107,19 @@ impl Study {
                 g.eps,
                 g.mu0
             );
+            // The adaptation options, only when set (a study without them resolves as
+            // before).
+            for (k, v) in [
+                ("dead_zone", g.dead_zone),
+                ("leakage", g.leakage),
+                ("mu_max", g.mu_max),
+                ("theta_max", g.theta_max),
+            ] {
+                if v != 0.0 {
+                    s.pop();
+                    let _ = writeln!(s, "{k} = {v:?}\n");
+                }
+            }
         };
         let _ = writeln!(s, "[controller]");
         write_ctrl(&mut s, &self.controllers[0]);

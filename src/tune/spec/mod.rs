@@ -64,6 +64,10 @@ pub const DIMS: &[(&str, &str, &str)] = &[
         "N·m",
     ),
     ("K", "switching gain K of smc-fixed, both joints", "N·m"),
+    ("dead_zone", "adaptation dead zone s₀ on ‖s‖", "rad/s"),
+    ("leakage", "σ-modification leakage σ", "1/s"),
+    ("mu_max", "projection bound of μ̂", ""),
+    ("theta_max", "projection bound of |θ|", "N·m"),
 ];
 
 /// Whether the law `kind` uses the gain of dimension `name` (a searched gain the law
@@ -72,7 +76,7 @@ pub fn law_uses(kind: crate::control::ControllerKind, name: &str) -> bool {
     match name {
         "lambda" | "A" => true,
         "K" => kind == crate::control::ControllerKind::SmcFixed,
-        "gamma" | "eps" | "mu0" => kind.uses_robust(),
+        "gamma" | "eps" | "mu0" | "mu_max" => kind.uses_robust(),
         _ => kind.uses_fuzzy(),
     }
 }
@@ -207,6 +211,10 @@ impl Space {
                 "sigma" => g.sigma = v,
                 "theta0" => g.theta0 = [THETA_PATTERN.map(|p| p * v); 2],
                 "K" => g.k = [v, v],
+                "dead_zone" => g.dead_zone = v,
+                "leakage" => g.leakage = v,
+                "mu_max" => g.mu_max = v,
+                "theta_max" => g.theta_max = v,
                 other => unreachable!("unknown dimension {other}"),
             }
         }
@@ -233,6 +241,10 @@ impl Space {
                     .flatten()
                     .fold(0.0f64, |m, x| m.max(x.abs())),
                 "K" => base.k[0],
+                "dead_zone" => base.dead_zone,
+                "leakage" => base.leakage,
+                "mu_max" => base.mu_max,
+                "theta_max" => base.theta_max,
                 _ => f64::NAN,
             })
             .collect()

@@ -110,7 +110,9 @@ fn num_field(field: &str, v: &toml::Value, line: Option<usize>) -> Result<f64, S
 /// The lowest value each dimension may take: (bound, inclusive).
 fn dim_floor(name: &str) -> (f64, bool) {
     match name {
-        "gamma" | "eta" | "mu0" | "theta0" => (0.0, true),
+        "gamma" | "eta" | "mu0" | "theta0" | "dead_zone" | "leakage" | "mu_max" | "theta_max" => {
+            (0.0, true)
+        }
         _ => (0.0, false),
     }
 }

@@ -89,6 +89,10 @@ fn build_controller(
         gamma: pick(&|r| r.gamma).unwrap_or(d.gamma),
         eps: pick(&|r| r.eps).unwrap_or(d.eps),
         mu0: pick(&|r| r.mu0).unwrap_or(d.mu0),
+        dead_zone: pick(&|r| r.dead_zone).unwrap_or(d.dead_zone),
+        leakage: pick(&|r| r.leakage).unwrap_or(d.leakage),
+        mu_max: pick(&|r| r.mu_max).unwrap_or(d.mu_max),
+        theta_max: pick(&|r| r.theta_max).unwrap_or(d.theta_max),
     };
     gains
         .validate(prefix)
