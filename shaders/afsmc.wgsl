@@ -564,13 +564,17 @@ fn control_law(
         k = array<f32, 2>(g.k[0] * sgn(s[0]), g.k[1] * sgn(s[1]));
     } else {
         let sn = sqrt(fma(s[0], s[0], s[1] * s[1]));
+        let opts = g.dead_zone > 0.0 || g.leakage > 0.0 || g.mu_max > 0.0 || g.theta_max > 0.0;
         for (var i = 0u; i < 2u; i = i + 1u) {
             let f = fuzzy_terms(s[i], g);
             let w = fz_order(f, f.w);
             k[i] = fz_gain(f, w, ad.theta[i]);
             let rate = g.eta * s[i] * f.inv;
             for (var l = 0u; l < NSETS; l = l + 1u) {
-                dtheta[i][l] = adapt_rate(g, sn, ad.theta[i][l], g.theta0[i][l], g.theta_max, rate * w[l]);
+                dtheta[i][l] = rate * w[l];
+                if (opts) {
+                    dtheta[i][l] = adapt_rate(g, sn, ad.theta[i][l], g.theta0[i][l], g.theta_max, dtheta[i][l]);
+                }
             }
         }
         if (kind == KIND_AFSMC) {
@@ -579,7 +583,10 @@ fn control_law(
             let beta = rho * ad.mu;
             let f = -(beta * beta) / fma(beta, sn, g.eps);
             tau_r = array<f32, 2>(f * s[0], f * s[1]);
-            dmu = adapt_rate(g, sn, ad.mu, g.mu0, g.mu_max, g.gamma * rho * sn);
+            dmu = g.gamma * rho * sn;
+            if (opts) {
+                dmu = adapt_rate(g, sn, ad.mu, g.mu0, g.mu_max, dmu);
+            }
         }
     }
     tau[0] = (tau[0] + tau_r[0]) - k[0];

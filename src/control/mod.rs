@@ -628,14 +628,22 @@ pub fn control_law<T: Real>(
         }
         ControllerKind::SmcFuzzy | ControllerKind::Afsmc => {
             let sn = s[0].mul_add(s[0], s[1] * s[1]).sqrt();
+            // The modifications cost ~13 operations per state: only when some lane has one.
+            let opts = T::any(T::or(
+                T::or(g.dead_zone.gt(z), g.leakage.gt(z)),
+                T::or(g.mu_max.gt(z), g.theta_max.gt(z)),
+            ));
             for i in 0..2 {
                 let f = fuzzy_terms(s[i], g);
                 let w = f.weights();
                 k[i] = f.gain(&w, &ad.theta[i]);
                 let rate = g.eta * s[i] * f.inv;
-                for l in 0..NSETS {
-                    let th = ad.theta[i][l];
-                    dtheta[i][l] = adapt_rate(g, sn, th, g.theta0[i][l], g.theta_max, rate * w[l]);
+                dtheta[i] = w.map(|x| rate * x);
+                if opts {
+                    for l in 0..NSETS {
+                        let (th, d) = (ad.theta[i][l], dtheta[i][l]);
+                        dtheta[i][l] = adapt_rate(g, sn, th, g.theta0[i][l], g.theta_max, d);
+                    }
                 }
             }
             if kind == ControllerKind::Afsmc {
@@ -645,7 +653,10 @@ pub fn control_law<T: Real>(
                 let beta = rho * ad.mu;
                 let f = -(beta * beta) / beta.mul_add(sn, g.eps);
                 tau_r = [f * s[0], f * s[1]];
-                dmu = adapt_rate(g, sn, ad.mu, g.mu0, g.mu_max, g.gamma * rho * sn);
+                dmu = g.gamma * rho * sn;
+                if opts {
+                    dmu = adapt_rate(g, sn, ad.mu, g.mu0, g.mu_max, dmu);
+                }
             }
         }
     }
