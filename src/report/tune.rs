@@ -397,6 +397,27 @@ fn intro(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
             r.seconds
         ),
     );
+    para(
+        o,
+        &format!(
+            "Every candidate runs on the same plants{}: common random numbers, so differences between candidates are differences of gains, not of plants or noise.{}",
+            if s.has_noise() {
+                " with the same measurement-noise streams"
+            } else {
+                ""
+            },
+            if s.replicates > 1 {
+                format!(
+                    " The {} runs are {} samples × {} noise replicates: every statistic is over plants and noise together.",
+                    r.plants,
+                    r.plants / s.replicates,
+                    s.replicates
+                )
+            } else {
+                String::new()
+            }
+        ),
+    );
 }
 
 /// The section "Search": objective, constraints, space, design, the counts and the rounds.
