@@ -640,9 +640,9 @@ pub fn control_law<T: Real>(
                 let rate = g.eta * s[i] * f.inv;
                 dtheta[i] = w.map(|x| rate * x);
                 if opts {
-                    for l in 0..NSETS {
-                        let (th, d) = (ad.theta[i][l], dtheta[i][l]);
-                        dtheta[i][l] = adapt_rate(g, sn, th, g.theta0[i][l], g.theta_max, d);
+                    for (l, d) in dtheta[i].iter_mut().enumerate() {
+                        let th = ad.theta[i][l];
+                        *d = adapt_rate(g, sn, th, g.theta0[i][l], g.theta_max, *d);
                     }
                 }
             }
