@@ -6,10 +6,13 @@
 //! GPU checks print `SKIPPED` and pass without an adapter unless `AFSMC_REQUIRE_GPU=1`.
 
 use afsmc::sim::cpu::{CpuBackend, Precision};
-use afsmc::sim::gpu::{GpuBackend, GpuContext, GpuError};
+use afsmc::sim::gpu::GpuBackend;
 use afsmc::sim::{run_single, Backend, Batch, Metrics};
 use afsmc::study::Study;
 use std::sync::Arc;
+
+mod common;
+use common::gpu;
 
 /// digital.toml's afsmc on `n` of its plants over `horizon` s (one run each).
 fn as_built(n: usize, horizon: f64) -> Batch {
@@ -183,19 +186,6 @@ fn the_simd_lanes_modify_the_adaptation_as_the_scalar_path_does() {
 
 /// A change of a controller's gains.
 type SetGains = fn(&mut afsmc::control::GainSpec);
-
-fn gpu() -> Option<Arc<GpuContext>> {
-    let require = std::env::var("AFSMC_REQUIRE_GPU").is_ok_and(|v| v == "1");
-    match GpuContext::new(std::env::var("AFSMC_GPU_ADAPTER").ok().as_deref()) {
-        Ok(c) => Some(Arc::new(c)),
-        Err(GpuError::NoAdapter(m)) => {
-            assert!(!require, "no GPU adapter and AFSMC_REQUIRE_GPU=1{m}");
-            println!("SKIPPED: no GPU adapter (set AFSMC_REQUIRE_GPU=1 to make this a failure)");
-            None
-        }
-        Err(e) => panic!("GPU context: {e}"),
-    }
-}
 
 #[test]
 fn the_wgsl_twin_modifies_the_adaptation_as_the_cpu_does() {

@@ -7,11 +7,14 @@
 
 use afsmc::mc::subset::run_subset;
 use afsmc::sim::cpu::{CpuBackend, Precision};
-use afsmc::sim::gpu::{GpuBackend, GpuContext, GpuError};
+use afsmc::sim::gpu::GpuBackend;
 use afsmc::stats::subset::{subset_simulation, SubsetConfig, SubsetEstimate};
 use afsmc::study::dist::Dist;
 use afsmc::study::Study;
 use std::sync::Arc;
+
+mod common;
+use common::gpu;
 
 fn cfg(seed: u64) -> SubsetConfig {
     SubsetConfig {
@@ -328,19 +331,6 @@ fn plant_subset_agrees_with_plain_monte_carlo_near_one_percent() {
     let (b, r) = (dp.batch_value.unwrap(), dp.replay_value.unwrap());
     assert!(b > PLANT_MAX);
     assert!((b - r).abs() <= 1e-3 * r, "batch {b} vs f64 replay {r}");
-}
-
-fn gpu() -> Option<Arc<GpuContext>> {
-    let require = std::env::var("AFSMC_REQUIRE_GPU").is_ok_and(|v| v == "1");
-    match GpuContext::new(std::env::var("AFSMC_GPU_ADAPTER").ok().as_deref()) {
-        Ok(c) => Some(Arc::new(c)),
-        Err(GpuError::NoAdapter(m)) => {
-            assert!(!require, "no GPU adapter and AFSMC_REQUIRE_GPU=1{m}");
-            println!("SKIPPED: no GPU adapter (set AFSMC_REQUIRE_GPU=1 to make this a failure)");
-            None
-        }
-        Err(e) => panic!("GPU context: {e}"),
-    }
 }
 
 #[test]

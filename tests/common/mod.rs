@@ -1,0 +1,19 @@
+//! Helpers shared by the integration tests (each test file that needs one says `mod common;`).
+
+use afsmc::sim::gpu::{GpuContext, GpuError};
+use std::sync::Arc;
+
+/// The GPU context of the tests: `AFSMC_GPU_ADAPTER` picks the adapter; without one the
+/// test prints `SKIPPED` and passes, unless `AFSMC_REQUIRE_GPU=1` (as in CI), where it fails.
+pub fn gpu() -> Option<Arc<GpuContext>> {
+    let require = std::env::var("AFSMC_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    match GpuContext::new(std::env::var("AFSMC_GPU_ADAPTER").ok().as_deref()) {
+        Ok(c) => Some(Arc::new(c)),
+        Err(GpuError::NoAdapter(m)) => {
+            assert!(!require, "no GPU adapter and AFSMC_REQUIRE_GPU=1{m}");
+            println!("SKIPPED: no GPU adapter (set AFSMC_REQUIRE_GPU=1 to make this a failure)");
+            None
+        }
+        Err(e) => panic!("GPU context: {e}"),
+    }
+}
