@@ -11,7 +11,6 @@ use afsmc::sim::gpu::GpuBackend;
 use afsmc::stats::subset::{subset_simulation, SubsetConfig, SubsetEstimate};
 use afsmc::study::dist::Dist;
 use afsmc::study::Study;
-use std::sync::Arc;
 
 mod common;
 use common::gpu;
