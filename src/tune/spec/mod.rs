@@ -427,6 +427,19 @@ impl TuneStudy {
         ctrl.insert("gamma".into(), f(gains.gamma));
         ctrl.insert("eps".into(), f(gains.eps));
         ctrl.insert("mu0".into(), f(gains.mu0));
+        // The adaptation options: set ones written, unset ones left out (or removed).
+        for (k, v) in [
+            ("dead_zone", gains.dead_zone),
+            ("leakage", gains.leakage),
+            ("mu_max", gains.mu_max),
+            ("theta_max", gains.theta_max),
+        ] {
+            if v != 0.0 {
+                ctrl.insert(k.into(), f(v));
+            } else {
+                ctrl.remove(k);
+            }
+        }
         doc.insert("controller".into(), Value::Table(ctrl));
         let body = toml::to_string(&doc).unwrap_or_default();
         let mut s = String::new();

@@ -197,3 +197,23 @@ fn a_searched_gain_the_law_does_not_use_is_a_one_line_error_and_k_is_searchable(
     let g = st.tune.space.gains(&base, &[40.0, 7.0]);
     assert_eq!((g.a, g.k), ([40.0, 40.0], [7.0, 7.0]));
 }
+
+#[test]
+fn a_tuned_study_keeps_the_searched_adaptation_options() {
+    let st = parse(
+        "[tune]\nobjective = { metric = \"task.pos.max\", statistic = \"p95\" }\n[tune.space]\ndead_zone = { min = 0, max = 2 }\nleakage = { min = 0, max = 50 }\n",
+    )
+    .unwrap();
+    let base = st.study.controllers[0].gains;
+    let g = st.tune.space.gains(&base, &[0.75, 12.5]);
+    assert_eq!((g.dead_zone, g.leakage), (0.75, 12.5));
+    let text = st.study_toml_with("afsmc tuned", &g, "header");
+    let back = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(back.controllers[0].gains, g);
+    // Unset, they are not written.
+    let plain = st.study_toml_with("afsmc tuned", &base, "header");
+    assert!(
+        !plain.contains("dead_zone") && !plain.contains("leakage"),
+        "{plain}"
+    );
+}
