@@ -75,7 +75,7 @@ pub fn tuned_toml(study: &TuneStudy, r: &TuneResult) -> String {
         r.validation.seed,
         r.validation.verdict
     );
-    study.study_toml_with("afsmc tuned", &w.gains, &header)
+    study.study_toml_with("afsmc tuned", &w.gains, w.vel_cutoff, &header)
 }
 
 /// The Pareto figure ([`PARETO_STEM`]): the evaluated candidates on the search plants,

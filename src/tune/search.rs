@@ -56,6 +56,8 @@ pub struct Candidate {
     /// Value of every space dimension (fixed ones included), in `Space::dims` order.
     pub x: Vec<f64>,
     pub gains: GainSpec,
+    /// The velocity low-pass cut-off it gives every plant, Hz (`None`: the plants' own).
+    pub vel_cutoff: Option<f64>,
     /// `dt · λ_fast` on the worst plant (the control period instead of `dt` in sampled mode).
     pub step_h: f64,
     /// Left out before running: `dt · λ_fast > STEP_LIMIT` (continuous mode).
@@ -339,6 +341,7 @@ pub fn make_candidates(
             Candidate {
                 id: first_id + i,
                 round,
+                vel_cutoff: space.vel_cutoff(&x),
                 x,
                 gains,
                 step_h,
@@ -402,14 +405,19 @@ pub fn worst_arm(study: &Study, plants: &[PlantSpec]) -> ArmParams {
 pub fn grid_batch(
     study: &Study,
     gains: &[GainSpec],
+    cutoffs: &[Option<f64>],
     plants: &[PlantSpec],
     reference: Arc<crate::model::kinematics::Reference>,
 ) -> Batch {
     let mut all_plants = Vec::with_capacity(gains.len() * plants.len());
     let mut controllers = Vec::with_capacity(gains.len() * plants.len());
-    for g in gains {
+    for (c, g) in gains.iter().enumerate() {
         for p in plants {
-            all_plants.push(*p);
+            let mut p = *p;
+            if let Some(fc) = cutoffs.get(c).copied().flatten() {
+                p.digital.vel_cutoff = fc;
+            }
+            all_plants.push(p);
             controllers.push(ControllerSpec {
                 gains: *g,
                 model: study.model,
@@ -421,11 +429,13 @@ pub fn grid_batch(
     b
 }
 
-/// Run the batch of `gains × plants` and split the records per gain set.
+/// Run the batch of `gains × plants` and split the records per gain set (`cutoffs[c]`, when
+/// given, replaces the plants' velocity low-pass cut-off under gain set `c`).
 pub fn run_grid(
     study: &Study,
     backend: &dyn Backend,
     gains: &[GainSpec],
+    cutoffs: &[Option<f64>],
     plants: &[PlantSpec],
     reference: Arc<crate::model::kinematics::Reference>,
     progress: &(dyn Fn(u64) + Sync),
@@ -433,7 +443,7 @@ pub fn run_grid(
     if gains.is_empty() {
         return Ok(vec![]);
     }
-    let batch = grid_batch(study, gains, plants, reference);
+    let batch = grid_batch(study, gains, cutoffs, plants, reference);
     let recs = backend.run(&batch, progress)?;
     anyhow::ensure!(
         recs.len() == batch.plants.len(),

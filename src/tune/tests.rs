@@ -29,8 +29,8 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
     let st = TuneStudy::from_file(std::path::Path::new("studies/tune-afsmc.toml")).unwrap();
     let t = &st.tune;
     assert!(t.candidates >= 256);
-    // Every gain of the paper's law (the adaptation options are off in that study).
-    let options = ["dead_zone", "leakage", "mu_max", "theta_max"];
+    // Every gain of the paper's law (the adaptation options and the sensor setting are not searched there).
+    let options = ["dead_zone", "leakage", "mu_max", "theta_max", "vel_cutoff"];
     let afsmc_dims = DIMS
         .iter()
         .filter(|d| spec::law_uses(crate::control::ControllerKind::Afsmc, d.0))

@@ -83,10 +83,17 @@ pub fn search(
             excluded,
         ));
         let gains: Vec<GainSpec> = run_idx.iter().map(|&i| new[i].gains).collect();
+        let cutoffs: Vec<Option<f64>> = run_idx.iter().map(|&i| new[i].vel_cutoff).collect();
         let base_done = done;
-        let recs = run_grid(s, backend, &gains, plants, reference.clone(), &|d| {
-            progress(base_done + d, total)
-        })?;
+        let recs = run_grid(
+            s,
+            backend,
+            &gains,
+            &cutoffs,
+            plants,
+            reference.clone(),
+            &|d| progress(base_done + d, total),
+        )?;
         done += run_idx.len() as u64 * per_cand;
         for (k, &i) in run_idx.iter().enumerate() {
             new[i].eval = Some(evaluate(study, &recs[k]));
@@ -118,10 +125,12 @@ pub fn search(
     Ok((cands, rounds))
 }
 
-/// Validate `tuned` against the study's base gains on `plants` (fresh ones).
+/// Validate `tuned` (with its velocity cut-off, if searched) against the study's base gains
+/// on `plants` (fresh ones).
 pub fn validate(
     study: &TuneStudy,
     tuned: GainSpec,
+    tuned_cutoff: Option<f64>,
     plants: &[PlantSpec],
     backend: &dyn Backend,
     progress: &(dyn Fn(u64) + Sync),
@@ -132,7 +141,15 @@ pub fn validate(
         s.reference()
             .map_err(|e| anyhow::anyhow!("reference: {e}"))?,
     );
-    let recs = run_grid(s, backend, &[tuned, base], plants, reference, progress)?;
+    let recs = run_grid(
+        s,
+        backend,
+        &[tuned, base],
+        &[tuned_cutoff, None],
+        plants,
+        reference,
+        progress,
+    )?;
     let worst = search::worst_arm(s, plants);
     let (ht, _) = search::step_bound(s, &tuned, &worst);
     let (hb, xb) = search::step_bound(s, &base, &worst);
@@ -269,7 +286,8 @@ pub fn tune(
         vplants.len(),
         t.validation_seed
     ));
-    let mut validation = validate(study, candidates[winner].gains, &vplants, backend, &|d| {
+    let (wg, wc) = (candidates[winner].gains, candidates[winner].vel_cutoff);
+    let mut validation = validate(study, wg, wc, &vplants, backend, &|d| {
         progress(search_total + d, total)
     })?;
     validation

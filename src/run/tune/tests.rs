@@ -483,3 +483,59 @@ fn an_edge_warning_names_the_dimension_and_the_bound() {
     // 2 % of the range on its own scale: 196.4 is the edge of [20, 200].
     assert!(sp.edge_warnings(&[196.0]).is_empty());
 }
+
+#[test]
+fn the_velocity_cut_off_is_searched_with_the_gains_and_written_into_the_plant() {
+    // Without the differenced velocity there is no low-pass to tune.
+    let e = TuneStudy::from_toml(&format!(
+        "{}\n[tune.space]\nvel_cutoff = {{ min = 20, max = 500 }}\n",
+        "name = \"t\"\n[sim]\nhorizon = 0.05\ndt = 1e-4\n[plant]\nm1 = { pct = 20 }\n[controller]\nkind = \"afsmc\"\n[monte_carlo]\nsamples = 2\n[tune]\nobjective = { metric = \"tv\", statistic = \"p95\" }"
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("tune.space.vel_cutoff: needs plant.velocity = \"difference\""),
+        "{e}"
+    );
+    // digital.toml's sensors, short: A and the cut-off searched together.
+    let src = include_str!("../../../studies/digital.toml");
+    let cut = src.find("[[compare]]").unwrap();
+    let mc = src.find("[monte_carlo]").unwrap();
+    let src = format!(
+        "{}{}\n[tune]\nrounds = 1\ncandidates = 6\nvalidation_samples = 2\nobjective = {{ metric = \"tv\", statistic = \"p95\" }}\n[tune.space]\nA = {{ min = 20, max = 150 }}\nvel_cutoff = {{ min = 20, max = 500, scale = \"log\" }}\n",
+        &src[..cut],
+        &src[mc..src.find("[[spec]]").unwrap()]
+    )
+    .replace("horizon = 2.0 ", "horizon = 0.05 ")
+    .replace("samples = 200", "samples = 2")
+    .replace("noise_replicates = 8", "noise_replicates = 1");
+    let st = TuneStudy::from_toml(&src).unwrap_or_else(|e| panic!("{e}"));
+    let backend = Recorder::new();
+    let out = temp_out("vel-cutoff");
+    let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    // Every candidate's plants carry its cut-off; the validation's base keeps the study's.
+    let batches = backend.batches.lock().unwrap();
+    let search = &batches[0];
+    let p = st.study.samples;
+    let run: Vec<&Candidate> = r.candidates.iter().filter(|c| !c.step_excluded).collect();
+    for (k, c) in run.iter().enumerate() {
+        let fc = c.vel_cutoff.expect("a cut-off per candidate");
+        assert!((20.0..=500.0).contains(&fc));
+        for j in 0..p {
+            assert_eq!(search.plants[k * p + j].digital.vel_cutoff, fc);
+        }
+    }
+    let val = batches.last().unwrap();
+    let w = r.winner();
+    assert_eq!(val.plants[0].digital.vel_cutoff, w.vel_cutoff.unwrap());
+    assert_eq!(val.plants[val.plants.len() - 1].digital.vel_cutoff, 500.0);
+    // The tuned study holds the winner's cut-off for every plant.
+    let text = std::fs::read_to_string(out.join(r.study_file())).unwrap();
+    let tuned = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    let j = crate::study::PARAMS
+        .iter()
+        .position(|q| q.0 == "vel_cutoff")
+        .unwrap();
+    assert_eq!(tuned.dists[j].inverse_cdf(0.5), w.vel_cutoff.unwrap());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -68,13 +68,18 @@ pub const DIMS: &[(&str, &str, &str)] = &[
     ("leakage", "σ-modification leakage σ", "1/s"),
     ("mu_max", "projection bound of μ̂", ""),
     ("theta_max", "projection bound of |θ|", "N·m"),
+    (
+        "vel_cutoff",
+        "velocity low-pass cut-off of every plant (plant.velocity = \"difference\")",
+        "Hz",
+    ),
 ];
 
 /// Whether the law `kind` uses the gain of dimension `name` (a searched gain the law
 /// ignores would spend the search on nothing).
 pub fn law_uses(kind: crate::control::ControllerKind, name: &str) -> bool {
     match name {
-        "lambda" | "A" => true,
+        "lambda" | "A" | "vel_cutoff" => true,
         "K" => kind == crate::control::ControllerKind::SmcFixed,
         "gamma" | "eps" | "mu0" | "mu_max" => kind.uses_robust(),
         _ => kind.uses_fuzzy(),
@@ -189,6 +194,16 @@ impl Space {
             .collect()
     }
 
+    /// The velocity low-pass cut-off of a candidate at `x`, Hz, when the space holds one (it
+    /// then replaces every plant's `vel_cutoff`).
+    pub fn vel_cutoff(&self, x: &[f64]) -> Option<f64> {
+        self.dims
+            .iter()
+            .zip(x)
+            .find(|(d, _)| d.name == "vel_cutoff")
+            .map(|(_, &v)| v)
+    }
+
     /// Indices of the searched (range) dimensions.
     pub fn searched(&self) -> Vec<usize> {
         (0..self.dims.len())
@@ -215,6 +230,8 @@ impl Space {
                 "leakage" => g.leakage = v,
                 "mu_max" => g.mu_max = v,
                 "theta_max" => g.theta_max = v,
+                // Not a gain: the plants' sensor setting ([`Space::vel_cutoff`]).
+                "vel_cutoff" => {}
                 other => unreachable!("unknown dimension {other}"),
             }
         }
@@ -400,9 +417,18 @@ impl TuneStudy {
 
     /// The base study with `gains` in `[controller]` (named `name`) and no `[tune]`: a
     /// ready-to-run study file. Comments of the original are not kept.
-    pub fn study_toml_with(&self, name: &str, gains: &GainSpec, header: &str) -> String {
+    pub fn study_toml_with(
+        &self,
+        name: &str,
+        gains: &GainSpec,
+        vel_cutoff: Option<f64>,
+        header: &str,
+    ) -> String {
         use toml::Value;
         let mut doc = self.base_doc.clone();
+        if let (Some(v), Some(Value::Table(plant))) = (vel_cutoff, doc.get_mut("plant")) {
+            plant.insert("vel_cutoff".into(), Value::Float(v));
+        }
         let mut ctrl = match doc.remove("controller") {
             Some(Value::Table(t)) => t,
             _ => toml::Table::new(),

@@ -110,9 +110,8 @@ fn num_field(field: &str, v: &toml::Value, line: Option<usize>) -> Result<f64, S
 /// The lowest value each dimension may take: (bound, inclusive).
 fn dim_floor(name: &str) -> (f64, bool) {
     match name {
-        "gamma" | "eta" | "mu0" | "theta0" | "dead_zone" | "leakage" | "mu_max" | "theta_max" => {
-            (0.0, true)
-        }
+        "gamma" | "eta" | "mu0" | "theta0" | "dead_zone" | "leakage" | "mu_max" | "theta_max"
+        | "vel_cutoff" => (0.0, true),
         _ => (0.0, false),
     }
 }
@@ -388,6 +387,15 @@ pub(super) fn space(
     for (name, what, _) in DIMS {
         if let Some(v) = space_raw.remove(*name) {
             let line = Some(line_of(src, v.span().start));
+            if *name == "vel_cutoff"
+                && study.velocity != crate::model::digital::VelocityEstimate::Difference
+            {
+                return Err(err(
+                    "tune.space.vel_cutoff",
+                    "needs plant.velocity = \"difference\" (the low-pass filters the differenced reading)",
+                    line,
+                ));
+            }
             if !super::law_uses(kind, name) {
                 let used: Vec<&str> = DIMS
                     .iter()

@@ -207,11 +207,11 @@ fn a_tuned_study_keeps_the_searched_adaptation_options() {
     let base = st.study.controllers[0].gains;
     let g = st.tune.space.gains(&base, &[0.75, 12.5]);
     assert_eq!((g.dead_zone, g.leakage), (0.75, 12.5));
-    let text = st.study_toml_with("afsmc tuned", &g, "header");
+    let text = st.study_toml_with("afsmc tuned", &g, None, "header");
     let back = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
     assert_eq!(back.controllers[0].gains, g);
     // Unset, they are not written.
-    let plain = st.study_toml_with("afsmc tuned", &base, "header");
+    let plain = st.study_toml_with("afsmc tuned", &base, None, "header");
     assert!(
         !plain.contains("dead_zone") && !plain.contains("leakage"),
         "{plain}"
