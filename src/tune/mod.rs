@@ -181,12 +181,27 @@ pub fn plants_of(
 /// line and the objective's own threshold.
 pub fn failures(study: &TuneStudy, recs: &[Metrics]) -> Vec<FailureStat> {
     let n = recs.len() as u64;
+    // With noise replicates the runs come in plants of R (sample-major, [`plants_of`]): the
+    // interval counts a plant, not a run, as the independent unit (Korn–Graubard); without,
+    // it is Clopper–Pearson.
+    let reps = study.study.replicates.max(1);
+    let interval = |fails: &dyn Fn(&Metrics) -> bool| -> Option<Proportion> {
+        let k = recs.iter().filter(|m| fails(m)).count() as u64;
+        if reps == 1 {
+            return stats::clopper_pearson(k, n, 0.95);
+        }
+        let per: Vec<(u64, u64)> = recs
+            .chunks(reps)
+            .map(|c| (c.iter().filter(|m| fails(m)).count() as u64, c.len() as u64))
+            .collect();
+        stats::replicates::clustered_proportion(&per, 0.95).map(|c| c.overall)
+    };
     let mut v = vec![];
     let div = recs.iter().filter(|m| m.diverged).count() as u64;
     v.push(FailureStat {
         label: "diverged".into(),
         failures: div,
-        probability: stats::clopper_pearson(div, n, 0.95),
+        probability: interval(&|m| m.diverged),
     });
     // Every [[spec]] (either bound) and the objective's own threshold (an upper
     // bound), each counted by `SpecLine::fails` (a diverged plant fails every line).
@@ -207,14 +222,12 @@ pub fn failures(study: &TuneStudy, recs: &[Metrics]) -> Vec<FailureStat> {
         }
     }
     for l in lines {
-        let k = recs
-            .iter()
-            .filter(|m| m.diverged || l.fails(m.get(&l.metric)))
-            .count() as u64;
+        let fails = |m: &Metrics| m.diverged || l.fails(m.get(&l.metric));
+        let k = recs.iter().filter(|m| fails(m)).count() as u64;
         v.push(FailureStat {
-            label: l.label,
+            label: l.label.clone(),
             failures: k,
-            probability: stats::clopper_pearson(k, n, 0.95),
+            probability: interval(&fails),
         });
     }
     v

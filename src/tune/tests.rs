@@ -94,3 +94,37 @@ fn sampled_mode_excludes_by_the_control_periods_bound() {
     let (hs, xs) = search::step_bound(&samp.study, &g, &arm);
     assert!(hs < 2.0 && !xs, "{hs}");
 }
+
+#[test]
+fn failure_intervals_over_replicated_runs_count_plants() {
+    let st = TuneStudy::from_toml(
+        "name = \"t\"\n[sim]\nhorizon = 0.05\ndt = 1e-4\nmode = \"sampled\"\ncontrol_rate = 10000.0\n[plant]\nm1 = { pct = 20 }\nnoise_q1 = 1e-4\nnoise_q2 = 1e-4\n[controller]\nkind = \"afsmc\"\n[monte_carlo]\nsamples = 5\nseed = 3\nnoise_replicates = 3\n[[spec]]\nmetric = \"task.pos.max\"\nmax = 3e-4\n[tune]\nobjective = { metric = \"task.pos.max\", statistic = \"p95\" }\n[tune.space]\nA = { min = 20, max = 200 }\n",
+    )
+    .unwrap();
+    let plants = plants_of(&st.study, 5, 3).unwrap();
+    assert_eq!(plants.len(), 15);
+    let reference = std::sync::Arc::new(st.study.reference().unwrap());
+    let be = crate::sim::cpu::CpuBackend::new(crate::sim::cpu::Precision::F32);
+    let g = st.study.controllers[0].gains;
+    let recs = search::run_grid(&st.study, &be, &[g], &[None], &plants, reference, &|_| {})
+        .unwrap()
+        .remove(0);
+    let f = failures(&st, &recs);
+    let spec = &st.study.specs[0];
+    let per: Vec<(u64, u64)> = recs
+        .chunks(3)
+        .map(|c| {
+            let k = c
+                .iter()
+                .filter(|m| m.diverged || spec.fails(m.get(&spec.metric)))
+                .count() as u64;
+            (k, 3)
+        })
+        .collect();
+    let want = stats::replicates::clustered_proportion(&per, 0.95)
+        .unwrap()
+        .overall;
+    let got = f[1].probability.clone().unwrap();
+    assert_eq!((got.k, got.n), (want.k, 15));
+    assert_eq!((got.lo, got.hi), (want.lo, want.hi));
+}
