@@ -7,6 +7,7 @@
 use crate::mc::{key_metrics, StudyRun};
 use crate::results::replay::{CaseReplay, ControllerReplay, MetricCheck, ROUND_OFF_SENSITIVE};
 use crate::results::summary::StudySummary;
+use crate::sim::cpu::Precision;
 use crate::sim::{run_single, Batch, Metrics, TracePoint};
 use crate::study::Study;
 use anyhow::Context;
@@ -21,57 +22,45 @@ fn finite_opt(x: Option<f64>) -> Option<f64> {
     x.filter(|v| v.is_finite())
 }
 
-/// The arithmetic a replay runs in: the batch's precision on the CPU.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Arithmetic {
-    F64,
-    F32,
-    F32x8,
-    F32x16,
+/// The CPU precision a run's batch used, and whether the replay in it is the batch's own
+/// arithmetic: a `cpu-*` backend is its own twin; a GPU (or a merge of several backends)
+/// replays in scalar f32, which differs from the GPU's rounding by ulps.
+pub fn replay_precision(backend: &str) -> (Precision, bool) {
+    [
+        Precision::F64,
+        Precision::F32,
+        Precision::F32x8,
+        Precision::F32x16,
+    ]
+    .into_iter()
+    .find(|p| backend.strip_prefix("cpu-") == Some(&p.to_string()))
+    .map_or((Precision::F32, false), |p| (p, true))
 }
 
-impl Arithmetic {
-    /// The CPU arithmetic of a run's backend, and whether it is the backend's own: a
-    /// `cpu-*` backend is its own twin; a GPU (or a merge of several backends) replays in
-    /// scalar f32, which differs from the GPU's rounding by ulps.
-    pub fn of_backend(backend: &str) -> (Arithmetic, bool) {
-        match backend {
-            "cpu-f64" => (Arithmetic::F64, true),
-            "cpu-f32" => (Arithmetic::F32, true),
-            "cpu-f32x8" => (Arithmetic::F32x8, true),
-            "cpu-f32x16" => (Arithmetic::F32x16, true),
-            _ => (Arithmetic::F32, false),
-        }
+/// Plant `i` of `batch` alone in precision `p` (SIMD: every lane the same plant, lane 0
+/// read), with a trace every `every` steps.
+pub fn run_in(
+    p: Precision,
+    batch: &Batch,
+    i: usize,
+    every: Option<u64>,
+) -> (Metrics, Vec<TracePoint>) {
+    match p {
+        Precision::F64 => run_single::<f64>(batch, i, every),
+        Precision::F32 => run_single::<f32>(batch, i, every),
+        Precision::F32x8 => run_single::<f32x8>(batch, i, every),
+        Precision::F32x16 => run_single::<f32x16>(batch, i, every),
     }
+}
 
-    pub fn name(self) -> &'static str {
-        match self {
-            Arithmetic::F64 => "f64",
-            Arithmetic::F32 => "f32",
-            Arithmetic::F32x8 => "f32x8",
-            Arithmetic::F32x16 => "f32x16",
-        }
-    }
-
-    /// Plant `i` of `batch` alone, in this arithmetic (SIMD: every lane the same plant, lane
-    /// 0 read), with a trace every `every` steps.
-    pub fn run(self, batch: &Batch, i: usize, every: Option<u64>) -> (Metrics, Vec<TracePoint>) {
-        match self {
-            Arithmetic::F64 => run_single::<f64>(batch, i, every),
-            Arithmetic::F32 => run_single::<f32>(batch, i, every),
-            Arithmetic::F32x8 => run_single::<f32x8>(batch, i, every),
-            Arithmetic::F32x16 => run_single::<f32x16>(batch, i, every),
-        }
-    }
-
-    fn divergence(self, batch: &Batch, i: usize) -> Option<crate::sim::diverge::Divergence> {
-        use crate::sim::diverge::divergence;
-        match self {
-            Arithmetic::F64 => divergence::<f64>(batch, i),
-            Arithmetic::F32 => divergence::<f32>(batch, i),
-            Arithmetic::F32x8 => divergence::<f32x8>(batch, i),
-            Arithmetic::F32x16 => divergence::<f32x16>(batch, i),
-        }
+/// Where plant `i` of `batch` diverges in precision `p`.
+fn divergence_in(p: Precision, batch: &Batch, i: usize) -> Option<crate::sim::diverge::Divergence> {
+    use crate::sim::diverge::divergence;
+    match p {
+        Precision::F64 => divergence::<f64>(batch, i),
+        Precision::F32 => divergence::<f32>(batch, i),
+        Precision::F32x8 => divergence::<f32x8>(batch, i),
+        Precision::F32x16 => divergence::<f32x16>(batch, i),
     }
 }
 
@@ -101,7 +90,7 @@ fn value(m: &Metrics, name: &str) -> Option<f64> {
 /// Replay the median plant and the summary's picks of every controller
 /// ([`ControllerSummary::replay`](crate::results::summary::ControllerSummary::replay): the
 /// headline's worst cases, each spec's worst plant, the first diverged plants) on the CPU in
-/// the batch's arithmetic ([`Arithmetic::of_backend`]), with traces, and each pick once more
+/// the batch's arithmetic ([`replay_precision`]), with traces, and each pick once more
 /// in f64 as a check of every metric (in parallel over the cases). A replay that diverges is
 /// located ([`crate::sim::diverge::divergence`], one more run up to the divergence) and its
 /// trace ends before its first non-finite point.
@@ -119,7 +108,7 @@ pub fn replay_worst(
         .trace_every
         .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS))
         .max(1);
-    let (arith, exact) = Arithmetic::of_backend(&run.backend);
+    let (arith, exact) = replay_precision(&run.backend);
     let mut checked = key_metrics(&study.headline);
     for s in &study.specs {
         if !checked.contains(&s.metric) {
@@ -144,10 +133,10 @@ pub fn replay_worst(
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
-            let (m, mut trace) = arith.run(&batch, 0, Some(every));
+            let (m, mut trace) = run_in(arith, &batch, 0, Some(every));
             trace.truncate(finite_prefix(&trace));
             let divergence = if m.diverged {
-                arith.divergence(&batch, 0)
+                divergence_in(arith, &batch, 0)
             } else {
                 None
             };
@@ -155,7 +144,7 @@ pub fn replay_worst(
             // The f64 check of a pick (an f64 replay is its own check).
             let check = match (record, arith) {
                 (None, _) => None,
-                (Some(_), Arithmetic::F64) => Some(m.clone()),
+                (Some(_), Precision::F64) => Some(m.clone()),
                 (Some(_), _) => Some(run_single::<f64>(&batch, 0, None).0),
             };
             let batch_of = |name: &str| record.and_then(|r| value(r, name));
@@ -188,7 +177,7 @@ pub fn replay_worst(
             CaseReplay {
                 sample: k.map(|k| run.sample_of(k)),
                 replicate: k.map_or(0, |k| run.replicate_of(k)),
-                arithmetic: arith.name().to_string(),
+                arithmetic: arith.to_string(),
                 exact,
                 batch_value: batch_of(headline),
                 replay_value: value(&m, headline),
