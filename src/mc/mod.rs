@@ -138,13 +138,11 @@ pub fn run_range(
     // Sample ids are global (first + i), so keyed noise does not depend on the split.
     let mut plants: Vec<PlantSpec> = Vec::with_capacity(rows.len() * reps);
     for (i, r) in rows.iter().enumerate() {
-        let p = study.plant(first + i, r);
-        p.validate(&format!("sample {}", first + i))
+        let runs = study.run_plants(first + i, r);
+        runs[0]
+            .validate(&format!("sample {}", first + i))
             .map_err(SimError::Invalid)?;
-        plants.push(p);
-        for rep in 1..reps {
-            plants.push(study.plant_replicate(first + i, rep, r));
-        }
+        plants.extend(runs);
     }
     let reference = Arc::new(
         study

@@ -357,12 +357,11 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
         }
     }
     // Global sample ids, as in the run that wrote the shards (keyed noise depends on them).
-    let (st, reps) = (&study, run.replicates);
     run.plants = run
         .rows
         .iter()
         .enumerate()
-        .flat_map(|(i, r)| (0..reps).map(move |rep| st.plant_replicate(expect.start + i, rep, r)))
+        .flat_map(|(i, r)| study.run_plants(expect.start + i, r))
         .collect();
     run.backend = if where_.len() == 1 {
         where_[0].0.clone()

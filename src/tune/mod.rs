@@ -167,8 +167,7 @@ pub fn plants_of(
     let plants: Vec<PlantSpec> = rows
         .iter()
         .enumerate()
-        .flat_map(|(i, r)| (0..s.replicates.max(1)).map(move |k| (i, k, r)))
-        .map(|(i, k, r)| s.plant_replicate(i, k, r))
+        .flat_map(|(i, r)| s.run_plants(i, r))
         .collect();
     for (k, p) in plants.iter().enumerate() {
         p.validate(&format!("sample {} (seed {seed})", k / s.replicates.max(1)))

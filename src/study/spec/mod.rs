@@ -346,14 +346,23 @@ impl Study {
     /// the seed and `i`) from its row of the sample matrix, with the noise streams of its
     /// replicate 0.
     pub fn plant(&self, i: usize, row: &[f64]) -> PlantSpec {
-        self.plant_replicate(i, 0, row)
+        let key = crate::sim::noise::key(self.seed, i as u64);
+        self.plant_with_noise_key(i, row, key)
     }
 
-    /// The plant of sample `i`, replicate `r`: the same parameters as every other replicate
-    /// of the sample, its own measurement-noise key ([`crate::sim::noise::replicate_key`]).
-    pub fn plant_replicate(&self, i: usize, r: usize, row: &[f64]) -> PlantSpec {
-        let key = crate::sim::noise::replicate_key(self.seed, i as u64, r as u64);
-        self.plant_with_noise_key(i, row, key)
+    /// The plants of sample `i`'s runs, one per noise replicate (`[monte_carlo]
+    /// noise_replicates`): the same plant, each with its own measurement-noise key
+    /// ([`crate::sim::noise::replicate_key`]; replicate 0's is [`Self::plant`]'s).
+    pub fn run_plants(&self, i: usize, row: &[f64]) -> Vec<PlantSpec> {
+        let p = self.plant(i, row);
+        (0..self.replicates.max(1))
+            .map(|r| {
+                let mut q = p;
+                q.digital.noise_key =
+                    crate::sim::noise::replicate_key(self.seed, i as u64, r as u64);
+                q
+            })
+            .collect()
     }
 
     /// The plant of sample `i` from its row, with the measurement-noise key `noise_key`
