@@ -126,13 +126,14 @@ pub fn run_subset(
     // phases, a load scenario, stay those of sample 0.
     let noise_seed = crate::rng::key(&[TAG_SUBSET_NOISE, study.seed, si as u64]);
     let mut keys: HashMap<Vec<u64>, u32> = HashMap::new();
+    let noisy = study.has_noise();
     let mut evaluated: u64 = 0;
     let mut eval = |u: &[Vec<f64>]| -> Result<Vec<f64>, SimError> {
         let mut plants: Vec<PlantSpec> = Vec::with_capacity(u.len());
         for p in u {
             let key = crate::sim::noise::key(noise_seed, evaluated);
             evaluated += 1;
-            if study.has_noise() {
+            if noisy {
                 keys.insert(p.iter().map(|x| x.to_bits()).collect(), key);
             }
             let plant = study.plant_with_noise_key(0, &row_of(study, &varying, p), key);

@@ -4,6 +4,21 @@ use super::{Study, PARAMS};
 use crate::model::digital::VelocityEstimate;
 
 impl Study {
+    /// True when the plant parameter `name` can be non-zero (its distribution is not fixed
+    /// at 0): the digital effect it sets is on for some plant.
+    pub fn param_on(&self, name: &str) -> bool {
+        let x = &self.dists[PARAMS.iter().position(|p| p.0 == name).expect("known")];
+        !(x.is_fixed() && x.inverse_cdf(0.5) == 0.0)
+    }
+
+    /// True when some plant's measurement noise can be non-zero
+    /// (`plant.noise_q1..noise_qd2`): only then do noise replicates differ.
+    pub fn has_noise(&self) -> bool {
+        ["noise_q1", "noise_q2", "noise_qd1", "noise_qd2"]
+            .iter()
+            .any(|n| self.param_on(n))
+    }
+
     /// One line: each effect that is on, with its value (or "varies: <distribution>"), or
     /// that there is none.
     pub fn digital_summary(&self) -> String {
@@ -16,10 +31,7 @@ impl Study {
                 format!("{x}")
             }
         };
-        let on = |name: &str| {
-            let x = d(name);
-            !(x.is_fixed() && x.inverse_cdf(0.5) == 0.0)
-        };
+        let on = |name: &str| self.param_on(name);
         let pair = |a: &str, b: &str, what: &str, unit: &str| -> Option<String> {
             (on(a) || on(b)).then(|| format!("{what} {}, {} {unit}", val(a), val(b)))
         };

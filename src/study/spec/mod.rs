@@ -279,20 +279,6 @@ pub const MAX_SAMPLES: usize = 10_000_000;
 pub const MAX_REPLICATES: usize = 1024;
 
 impl Study {
-    /// True when some plant's measurement noise can be non-zero (a noise distribution of
-    /// `plant.noise_q1..noise_qd2` is not fixed at 0): only then do replicates differ.
-    pub fn has_noise(&self) -> bool {
-        ["noise_q1", "noise_q2", "noise_qd1", "noise_qd2"]
-            .iter()
-            .any(|name| {
-                let j = PARAMS
-                    .iter()
-                    .position(|p| p.0 == *name)
-                    .expect("known param");
-                !matches!(self.dists[j], Dist::Fixed(x) if x == 0.0)
-            })
-    }
-
     /// The step check for one controller on one arm (warnings are for the caller to show).
     pub fn step_check(&self, c: &NamedController, arm: &ArmParams) -> StepCheck {
         let fm = fast_mode(c.kind, &c.gains, arm);
