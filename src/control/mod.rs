@@ -139,6 +139,16 @@ impl GainSpec {
         }
     }
 
+    /// The adaptation options by their study-file keys (0 = off).
+    pub fn adaptation_options(&self) -> [(&'static str, f64); 4] {
+        [
+            ("dead_zone", self.dead_zone),
+            ("leakage", self.leakage),
+            ("mu_max", self.mu_max),
+            ("theta_max", self.theta_max),
+        ]
+    }
+
     pub fn to<T: Real>(&self, model: Dyn<T>) -> Gains<T> {
         let c2 = |x: [f64; 2]| [T::c(x[0]), T::c(x[1])];
         let c5 = |x: [f64; NSETS]| x.map(T::c);
@@ -231,16 +241,8 @@ impl GainSpec {
                 }
             }
         }
-        let nonneg = [
-            ("eta", self.eta),
-            ("gamma", self.gamma),
-            ("mu0", self.mu0),
-            ("dead_zone", self.dead_zone),
-            ("leakage", self.leakage),
-            ("mu_max", self.mu_max),
-            ("theta_max", self.theta_max),
-        ];
-        for (name, x) in nonneg {
+        let nonneg = [("eta", self.eta), ("gamma", self.gamma), ("mu0", self.mu0)];
+        for (name, x) in nonneg.into_iter().chain(self.adaptation_options()) {
             if !x.is_finite() || x < 0.0 {
                 return Err(format!(
                     "{prefix}.{name}: must be a finite number ≥ 0 (got {x})"

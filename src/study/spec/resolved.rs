@@ -90,9 +90,17 @@ impl Study {
         let _ = writeln!(s);
         let write_ctrl = |s: &mut String, c: &NamedController| {
             let g = &c.gains;
+            // The adaptation options, only when set (a study without them resolves as
+            // before).
+            let options: String = g
+                .adaptation_options()
+                .iter()
+                .filter(|(_, v)| *v != 0.0)
+                .map(|(k, v)| format!("{k} = {v:?}\n"))
+                .collect();
             let _ = writeln!(
                 s,
-                "name = {:?}\nkind = \"{}\"\nlambda = {}\nA = {}\nK = {}\ncentres = {}\nsigma = {:?}\ntheta0 = [{}, {}]\neta = {:?}\ngamma = {:?}\neps = {:?}\nmu0 = {:?}\n",
+                "name = {:?}\nkind = \"{}\"\nlambda = {}\nA = {}\nK = {}\ncentres = {}\nsigma = {:?}\ntheta0 = [{}, {}]\neta = {:?}\ngamma = {:?}\neps = {:?}\nmu0 = {:?}\n{options}",
                 c.name,
                 c.kind,
                 f2(g.lambda),
@@ -107,19 +115,6 @@ impl Study {
                 g.eps,
                 g.mu0
             );
-            // The adaptation options, only when set (a study without them resolves as
-            // before).
-            for (k, v) in [
-                ("dead_zone", g.dead_zone),
-                ("leakage", g.leakage),
-                ("mu_max", g.mu_max),
-                ("theta_max", g.theta_max),
-            ] {
-                if v != 0.0 {
-                    s.pop();
-                    let _ = writeln!(s, "{k} = {v:?}\n");
-                }
-            }
         };
         let _ = writeln!(s, "[controller]");
         write_ctrl(&mut s, &self.controllers[0]);

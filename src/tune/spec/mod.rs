@@ -454,12 +454,7 @@ impl TuneStudy {
         ctrl.insert("eps".into(), f(gains.eps));
         ctrl.insert("mu0".into(), f(gains.mu0));
         // The adaptation options: set ones written, unset ones left out (or removed).
-        for (k, v) in [
-            ("dead_zone", gains.dead_zone),
-            ("leakage", gains.leakage),
-            ("mu_max", gains.mu_max),
-            ("theta_max", gains.theta_max),
-        ] {
+        for (k, v) in gains.adaptation_options() {
             if v != 0.0 {
                 ctrl.insert(k.into(), f(v));
             } else {
