@@ -420,16 +420,12 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
         .iter()
         .map(|s| {
             let n = run.runs() as u64;
-            let failures = (0..run.runs()).filter(|&k| fails(s, k)).count() as u64;
+            let failed: Vec<bool> = (0..run.runs()).map(|k| fails(s, k)).collect();
+            let failures = failed.iter().filter(|&&f| f).count() as u64;
             let (probability, plants) = if run.replicates < 2 {
                 (stats::clopper_pearson(failures, n, 0.95), None)
             } else {
-                let per: Vec<(u64, u64)> = (0..run.samples())
-                    .map(|i| {
-                        let f = run.runs_of(i).filter(|&k| fails(s, k)).count() as u64;
-                        (f, run.replicates as u64)
-                    })
-                    .collect();
+                let per = stats::replicates::plant_failures(&failed, run.replicates);
                 match stats::replicates::clustered_proportion(&per, 0.95) {
                     None => (None, None),
                     Some(c) => {

@@ -192,6 +192,15 @@ pub struct ClusteredProportion {
     pub always: u64,
 }
 
+/// Per plant `(failed replicates, replicates)` of sample-major run flags (`failed[k]`: run
+/// `k` = plant `k / replicates`), the input of [`clustered_proportion`].
+pub fn plant_failures(failed: &[bool], replicates: usize) -> Vec<(u64, u64)> {
+    failed
+        .chunks(replicates.max(1))
+        .map(|c| (c.iter().filter(|&&f| f).count() as u64, c.len() as u64))
+        .collect()
+}
+
 /// The failure probability of `failures[i] = (kᵢ, mᵢ)` (plant `i`: `kᵢ` of its `mᵢ`
 /// replicates fail) with the Korn–Graubard interval at `confidence` (see the module docs).
 /// `None` with no run, a `kᵢ > mᵢ`, or a `confidence` outside `(0, 1)`.

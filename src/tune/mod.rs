@@ -185,14 +185,12 @@ pub fn failures(study: &TuneStudy, recs: &[Metrics]) -> Vec<FailureStat> {
     // it is Clopper–Pearson.
     let reps = study.study.replicates.max(1);
     let interval = |fails: &dyn Fn(&Metrics) -> bool| -> Option<Proportion> {
-        let k = recs.iter().filter(|m| fails(m)).count() as u64;
+        let failed: Vec<bool> = recs.iter().map(fails).collect();
         if reps == 1 {
+            let k = failed.iter().filter(|&&f| f).count() as u64;
             return stats::clopper_pearson(k, n, 0.95);
         }
-        let per: Vec<(u64, u64)> = recs
-            .chunks(reps)
-            .map(|c| (c.iter().filter(|m| fails(m)).count() as u64, c.len() as u64))
-            .collect();
+        let per = stats::replicates::plant_failures(&failed, reps);
         stats::replicates::clustered_proportion(&per, 0.95).map(|c| c.overall)
     };
     let mut v = vec![];
