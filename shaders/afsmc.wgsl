@@ -88,9 +88,12 @@ struct Plant {
     quantum_lo: array<f32, 2>,
     noise_q: array<f32, 2>,
     noise_qd: array<f32, 2>,
-    vel_diff: f32,
+    vel_kind: f32, // 0 exact, 1 difference, 2 alpha-beta, 3 levant, 4 observer
     inv_t_ctrl: f32,
     vel_alpha: f32,
+    t_ctrl: f32,
+    est_ge: f32,
+    est_gv: f32,
     delay: f32,
     noise_key: array<f32, 2>,
     // ---- Loads; twin: the same block of `model::Plant` (`model/loads.rs`).
@@ -670,8 +673,55 @@ fn encoder_remainder(p: Plant, r0: RefSample, i: u32) -> f32 {
 }
 
 // Twin: `digital::measure`.
+// Twin: `digital::model_acceleration`: M̂(q̂)⁻¹ (τ_held − Ĉ(q̂, v̂) v̂ − Ĝ(q̂)) over the last
+// period, from the previous tick's estimates.
+fn digital_model_acceleration(
+    p: Plant,
+    g: Gains,
+    st: ptr<function, State>,
+    r0: RefSample,
+) -> array<f32, 2> {
+    let q = array<f32, 2>(
+        r0.q[0] + fma(-p.t_ctrl, r0.qd_diff[0], (*st).meas_prev[0]),
+        r0.q[1] + fma(-p.t_ctrl, r0.qd_diff[1], (*st).meas_prev[1]),
+    );
+    let pose = pose_new(q);
+    let bias = bias_torque(g.model, pose, (*st).vel_filt);
+    return solve_mass(g.model, pose.c2, array<f32, 2>((*st).held[0] - bias[0], (*st).held[1] - bias[1]));
+}
+
+// Twin: `digital::track`: one tick of the alpha-beta / Levant / observer tracker on joint i,
+// the prediction from (ê, v̂) then the correction by r = e_m − ê⁻. Returns (ê, v̂).
+fn digital_track(
+    p: Plant,
+    st: ptr<function, State>,
+    r0: RefSample,
+    i: u32,
+    e_m: f32,
+    qd_true: f32,
+    acc: f32,
+    first: bool,
+) -> vec2<f32> {
+    let z = 0.0;
+    var e_pred = e_m;
+    var v_pred = qd_true;
+    if (!first) {
+        let h2 = 0.5 * p.t_ctrl * p.t_ctrl;
+        let pos = fma(p.t_ctrl, (*st).vel_filt[i] - r0.qd_diff[i], (*st).meas_prev[i]);
+        e_pred = fma(h2, acc, pos);
+        v_pred = fma(p.t_ctrl, acc, (*st).vel_filt[i]);
+    }
+    let r = e_m - e_pred;
+    let sgn = select(select(z, -1.0, r < z), 1.0, r > z);
+    let levant = p.vel_kind > 2.5 && p.vel_kind < 3.5;
+    let ce = select(p.est_ge * r, p.est_ge * (sqrt(abs(r)) * sgn), levant);
+    let cv = select(p.est_gv * r, p.est_gv * sgn, levant);
+    return vec2<f32>(e_pred + ce, v_pred + cv);
+}
+
 fn digital_measure(
     p: Plant,
+    g: Gains,
     st: ptr<function, State>,
     r0: RefSample,
     e: array<f32, 2>,
@@ -695,6 +745,13 @@ fn digital_measure(
     if (p.quantum[0] > z || p.quantum[1] > z) {
         rem = array<f32, 2>(encoder_remainder(p, r0, 0u), encoder_remainder(p, r0, 1u));
     }
+    // The trackers only where some lane has one (here: this plant), the model only for the
+    // observer.
+    let tracker = p.vel_kind > 1.5;
+    var acc = array<f32, 2>(z, z);
+    if (tracker && !first && p.vel_kind > 3.5) {
+        acc = digital_model_acceleration(p, g, st, r0);
+    }
     var out = Measured(e, ed, array<f32, 2>(z, z), array<f32, 2>(z, z));
     for (var i = 0u; i < 2u; i = i + 1u) {
         let qd_true = r0.qd[i] + ed[i];
@@ -714,9 +771,14 @@ fn digital_measure(
             v_raw = fma(e_m - (*st).meas_prev[i], p.inv_t_ctrl, r0.qd_diff[i]);
             filtered = fma(p.vel_alpha, v_raw - (*st).vel_filt[i], (*st).vel_filt[i]);
         }
-        let v = select(v_raw, filtered, p.vel_alpha < 1.0);
+        var v = select(v_raw, filtered, p.vel_alpha < 1.0);
+        if (tracker) {
+            let ev = digital_track(p, st, r0, i, e_m, qd_true, acc[i], first);
+            out.em[i] = ev.x;
+            v = ev.y;
+        }
         out.v[i] = v;
-        out.ed[i] = select(ed_exact, v - r0.qd[i], p.vel_diff > half);
+        out.ed[i] = select(ed_exact, v - r0.qd[i], p.vel_kind > half);
     }
     return out;
 }
@@ -872,7 +934,7 @@ fn controller_tick(
     line: ptr<function, array<f32, 8>>,
 ) -> Tick {
     let tick = k / c.every;
-    let m = digital_measure(plant, st, r0, array<f32, 2>((*y0)[0], (*y0)[1]), array<f32, 2>((*y0)[2], (*y0)[3]), tick);
+    let m = digital_measure(plant, g, st, r0, array<f32, 2>((*y0)[0], (*y0)[1]), array<f32, 2>((*y0)[2], (*y0)[3]), tick);
     let e = m.e;
     let ed = m.ed;
     let q = array<f32, 2>(r0.q[0] + e[0], r0.q[1] + e[1]);

@@ -302,7 +302,7 @@ fn noise_statistics_match_sigma() {
     let mut lag = 0.0;
     let mut prev = 0.0;
     for t in 0..n {
-        let m = measure(&plant, &st, &r, [0.0, 0.0], [0.0, 0.0], t);
+        let m = measure(&plant, &gains, &st, &r, [0.0, 0.0], [0.0, 0.0], t);
         for (acc, e) in s.iter_mut().zip(m.e) {
             acc[0] += e;
             acc[1] += e * e;
@@ -442,6 +442,15 @@ fn err(src: &str) -> String {
     }
 }
 
+/// Each `(plant lines, field)` study is refused with one line that names the field.
+fn one_line_errors(cases: &[(&str, &str)]) {
+    for (plant, field) in cases {
+        let e = err(&digital_study(plant));
+        assert!(e.contains(field), "{plant}: {e}");
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
+}
+
 #[test]
 fn digital_study_fields_are_validated_with_one_line_errors() {
     let cases = [
@@ -456,11 +465,7 @@ fn digital_study_fields_are_validated_with_one_line_errors() {
             "plant.noise_qd1",
         ),
     ];
-    for (plant, field) in cases {
-        let e = err(&digital_study(plant));
-        assert!(e.contains(field), "{plant}: {e}");
-        assert!(!e.contains('\n'), "one line: {e}");
-    }
+    one_line_errors(&cases);
     // Sampled-only effects without a digital controller.
     let cont = |p: &str| {
         format!(
@@ -536,3 +541,183 @@ const NOISY_GOLDEN: [u64; 6] = [
     0x17cf60f79600da45,
     0xb94025a336d9f590,
 ];
+
+// The velocity trackers (their known answers: `tests/velocity_estimators.rs`).
+
+#[test]
+fn tracker_study_keys_are_validated_with_one_line_errors_and_resolve_back() {
+    let cases = [
+        ("velocity = \"alpha-beta\"", "plant.vel_bandwidth"),
+        (
+            "velocity = \"alpha-beta\"\nvel_bandwidth = 50.0\nvel_alpha = 0.1",
+            "plant.vel_bandwidth",
+        ),
+        (
+            "velocity = \"alpha-beta\"\nvel_bandwidth = 50.0\nvel_beta = 0.01",
+            "plant.vel_beta",
+        ),
+        (
+            "velocity = \"alpha-beta\"\nvel_alpha = 1.5",
+            "plant.vel_alpha",
+        ),
+        (
+            "velocity = \"alpha-beta\"\nvel_alpha = 0.5\nvel_beta = 3.5",
+            "plant.vel_beta",
+        ),
+        ("velocity = \"levant\"", "plant.vel_lipschitz"),
+        (
+            "velocity = \"levant\"\nvel_lipschitz = -3.0",
+            "plant.vel_lipschitz",
+        ),
+        ("velocity = \"observer\"", "plant.vel_bandwidth"),
+        (
+            "velocity = \"observer\"\nvel_bandwidth = 0.0",
+            "plant.vel_bandwidth",
+        ),
+        ("vel_lipschitz = 100.0", "plant.vel_lipschitz"),
+        (
+            "velocity = \"difference\"\nvel_bandwidth = 50.0",
+            "plant.vel_bandwidth",
+        ),
+        (
+            "velocity = \"observer\"\nvel_bandwidth = 50.0\nvel_cutoff = 100.0",
+            "plant.vel_cutoff",
+        ),
+        (
+            "velocity = \"levant\"\nvel_lipschitz = 100.0\nnoise_qd1 = 1e-3",
+            "plant.noise_qd1",
+        ),
+    ];
+    one_line_errors(&cases);
+    let cont = "[sim]\nhorizon = 0.1\ndt = 1e-4\n\n[plant]\nvelocity = \"observer\"\nvel_bandwidth = 50.0\n\n[controller]\nkind = \"afsmc\"\n";
+    let e = err(cont);
+    assert!(e.contains("plant.vel") && e.contains("sampled"), "{e}");
+    for plant in [
+        "velocity = \"alpha-beta\"\nvel_bandwidth = { uniform = [20.0, 200.0] }",
+        "velocity = \"alpha-beta\"\nvel_alpha = 0.2\nvel_beta = 0.02",
+        "velocity = \"alpha-beta\"\nvel_alpha = 0.2",
+        "velocity = \"levant\"\nvel_lipschitz = 400.0",
+        "velocity = \"observer\"\nvel_bandwidth = 60.0\ncounts1 = 65536.0",
+    ] {
+        let s = Study::from_toml(&digital_study(plant)).unwrap_or_else(|e| panic!("{plant}: {e}"));
+        let p = s.plant(0, &s.sample_matrix(1)[0]);
+        let again = Study::from_toml(&s.resolved_toml()).expect("resolved toml parses");
+        assert_eq!(
+            again.plant(0, &again.sample_matrix(1)[0]).digital,
+            p.digital,
+            "{plant}"
+        );
+        assert!(s.digital_summary().contains("velocity: "), "{plant}");
+    }
+    // A study without the trackers resolves without their keys (its fingerprint is kept).
+    let plain = Study::from_toml(&digital_study("velocity = \"difference\"")).unwrap();
+    assert!(!plain.resolved_toml().contains("vel_bandwidth"));
+}
+
+/// The trackers on the noisy as-built batch: plant i gets estimator i % 5 (exact velocity
+/// for the first, whose noise_qd stays; the others read only positions).
+fn with_tracker(b: Batch, kind: impl Fn(usize) -> usize) -> Batch {
+    with(b, |i, d| {
+        let k = kind(i);
+        d.velocity = VelocityEstimate::ALL[k];
+        d.vel_cutoff = if k == 1 { 500.0 } else { 0.0 };
+        if k != 0 {
+            d.noise_qd = [0.0, 0.0];
+        }
+        match d.velocity {
+            VelocityEstimate::AlphaBeta => d.vel_bandwidth = 150.0,
+            VelocityEstimate::Levant => d.vel_lipschitz = 300.0,
+            VelocityEstimate::Observer => d.vel_bandwidth = 100.0,
+            _ => {}
+        }
+    })
+}
+
+#[test]
+fn each_tracker_in_a_mixed_simd_pack_gives_the_bits_of_a_pack_of_its_own() {
+    // 10 plants, estimators 0..5 twice: every 8-lane pack holds several estimators, so the
+    // lane selects (and the observer's model, computed for the pack, masked per lane) are
+    // what keeps them apart.
+    let mut base = noisy_as_built(2);
+    base.plants = (0..10).map(|i| base.plants[i % 5]).collect();
+    for (i, p) in base.plants.iter_mut().enumerate() {
+        p.digital.noise_key = afsmc::sim::noise::key(31, i as u64);
+    }
+    let mixed = with_tracker(base.clone(), |i| i % 5);
+    for prec in [Precision::F32x8, Precision::F32, Precision::F64] {
+        let got = run(&mixed, prec);
+        for k in 0..5 {
+            let alone = run(&with_tracker(base.clone(), |_| k), prec);
+            for i in (k..10).step_by(5) {
+                assert_identical(
+                    &format!("{prec:?}: estimator {k}, plant {i}"),
+                    &got[i..i + 1],
+                    &alone[i..i + 1],
+                );
+            }
+        }
+        for (i, m) in got.iter().enumerate() {
+            assert!(!m.diverged, "{prec:?} plant {i} diverged");
+        }
+    }
+}
+
+#[test]
+fn trackers_change_the_run_and_keep_the_as_built_loop_stable() {
+    let b = noisy_as_built(1);
+    let tv = |b: &Batch| -> Vec<f64> {
+        run(b, Precision::F64)
+            .iter()
+            .map(|m| {
+                assert!(!m.diverged);
+                m.joint[0].tv + m.joint[1].tv
+            })
+            .collect()
+    };
+    let diff = tv(&with_tracker(b.clone(), |_| 1));
+    for k in 2..5 {
+        let t = tv(&with_tracker(b.clone(), |_| k));
+        println!("estimator {k}: tv {t:?} (difference + 500 Hz low-pass {diff:?})");
+        assert!(
+            t.iter().zip(&diff).all(|(a, b)| a != b),
+            "estimator {k} changed nothing"
+        );
+    }
+}
+
+#[test]
+fn a_compared_controller_carries_its_own_tracker_setting_on_the_same_plants() {
+    let src = |extra: &str| {
+        format!(
+            "[sim]\nhorizon = 0.05\ndt = 1e-4\nmode = \"sampled\"\ncontrol_rate = 10000.0\n\n[plant]\nm1 = {{ pct = 20 }}\ncounts1 = 65536.0\ncounts2 = 65536.0\nnoise_q1 = 9.59e-5\nnoise_q2 = 9.59e-5\nvelocity = \"observer\"\nvel_bandwidth = 100.0\n\n[controller]\nkind = \"afsmc\"\n\n[[compare]]\nname = \"plants' 100 Hz\"\n\n[[compare]]\nname = \"own 300 Hz\"\n{extra}\n[monte_carlo]\nsamples = 3\nseed = 5\n"
+        )
+    };
+    let s = Study::from_toml(&src("vel_bandwidth = 300.0\n")).expect("study");
+    assert_eq!(s.controllers[0].sensor, vec![]);
+    assert_eq!(s.controllers[1].sensor, vec![("vel_bandwidth", 300.0)]);
+    let again = Study::from_toml(&s.resolved_toml()).expect("resolved parses");
+    assert_eq!(again.controllers, s.controllers);
+    let plants: Vec<_> = (0..3).map(|i| s.plant(i, &s.sample_matrix(3)[i])).collect();
+    let reference = std::sync::Arc::new(s.reference().unwrap());
+    let b0 = s.batch(&s.controllers[0], plants.clone(), reference.clone());
+    let b1 = s.batch(&s.controllers[1], plants, reference);
+    assert!(b0.plants.iter().all(|p| p.digital.vel_bandwidth == 100.0));
+    assert!(b1.plants.iter().all(|p| p.digital.vel_bandwidth == 300.0));
+    // Same plants, same noise keys; only the setting differs.
+    for (p, q) in b0.plants.iter().zip(&b1.plants) {
+        assert_eq!(p.digital.noise_key, q.digital.noise_key);
+        assert_eq!(p.arm, q.arm);
+    }
+    let (m0, m1) = (run(&b0, Precision::F64), run(&b1, Precision::F64));
+    assert!(m0
+        .iter()
+        .zip(&m1)
+        .all(|(a, b)| a.joint[0].tv != b.joint[0].tv));
+    let e = err(&src("vel_lipschitz = 300.0\n"));
+    assert!(
+        e.contains("compare[1].vel_lipschitz") && e.contains("observer"),
+        "{e}"
+    );
+    let e = err(&src("vel_bandwidth = -3.0\n"));
+    assert!(e.contains("compare[1].vel_bandwidth"), "{e}");
+}

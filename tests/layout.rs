@@ -72,7 +72,8 @@ fn plant_layout() {
         size_of::<Plant<f32>>(),
         fields!(Plant<f32>; dynamics, viscous, coulomb, coulomb_vs, dist_amp, dist_freq,
             dist_phase, e0, ed0, tau_max, sat_level, rate_step, quantum, inv_quantum,
-            quantum_lo, noise_q, noise_qd, vel_diff, inv_t_ctrl, vel_alpha, delay, noise_key,
+            quantum_lo, noise_q, noise_qd, vel_kind, inv_t_ctrl, vel_alpha, t_ctrl, est_ge, est_gv,
+            delay, noise_key,
             // Loads
             bias, step_load, step_time, carry, pick_time, drop_time, tone_count, tone_rms,
             tone_freq, tone_shape, tone_phase),

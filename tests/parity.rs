@@ -756,6 +756,44 @@ fn digital_parity_noise_and_velocity() {
 }
 
 #[test]
+fn digital_parity_velocity_trackers() {
+    use afsmc::model::digital::VelocityEstimate;
+    // A 16-bit encoder with one quantum of noise under each tracker; plant i gets tracker
+    // i % 3 (α-β by its bandwidth and by α, Levant, observer through the plants).
+    let b = digital_batch(26, |i, d| {
+        d.noise_q = [9.59e-5, 9.59e-5];
+        match i % 4 {
+            0 => {
+                d.velocity = VelocityEstimate::AlphaBeta;
+                d.vel_bandwidth = 120.0;
+            }
+            1 => {
+                d.velocity = VelocityEstimate::AlphaBeta;
+                d.vel_alpha = 0.3;
+            }
+            2 => {
+                d.velocity = VelocityEstimate::Levant;
+                d.vel_lipschitz = 300.0;
+            }
+            _ => {
+                d.velocity = VelocityEstimate::Observer;
+                d.vel_bandwidth = 80.0;
+            }
+        }
+    });
+    // Without an encoder each trajectory is followed: measured worst 4.4e-5 (α-β at α =
+    // 0.3, task.y.vel.max), 2.2e-5 observer, 1.4e-5 α-β by bandwidth, 4.2e-6 Levant.
+    digital_parity("alpha-beta, levant, observer", &b, 2e-4);
+    // With a 16-bit encoder a count flips at a code boundary on one backend only (see the
+    // "every effect" case), and the trackers carry the flip on: the batch must agree.
+    let mut b = b;
+    for p in &mut b.plants {
+        p.digital.counts = [65536.0, 65536.0];
+    }
+    digital_batch_parity("trackers with a 16-bit encoder", &b, 0.02);
+}
+
+#[test]
 fn digital_parity_delay_and_everything() {
     let b = digital_batch(25, |i, d| d.delay = (i % 3) as u32);
     digital_parity("delay 0, 1, 2", &b, 1e-5);
@@ -780,13 +818,18 @@ fn digital_parity_delay_and_everything() {
     // on a plant's mean |e2|). Both are valid runs of a discontinuous loop; what must agree
     // is the batch: the diverged flags exactly, each metric's mean over the 256 plants
     // within 2 %.
+    digital_batch_parity("every effect", &every(65536.0), 0.02);
+}
+
+/// The batch-level agreement of a loop with an encoder (see the "every effect" case): the
+/// diverged flags exactly, each metric's mean over the plants within `tol`.
+fn digital_batch_parity(label: &str, b: &Batch, tol: f64) {
     let Some(ctx) = gpu() else { return };
-    let b = every(65536.0);
-    let g = run_gpu(&ctx, &b, &GpuOptions::default());
-    let c = run_cpu(&b, Precision::F32);
+    let g = run_gpu(&ctx, b, &GpuOptions::default());
+    let c = run_cpu(b, Precision::F32);
     let mut worst = (0.0f64, String::new());
     for (i, (x, y)) in g.iter().zip(&c).enumerate() {
-        assert_eq!(x.diverged, y.diverged, "plant {i}: diverged flag");
+        assert_eq!(x.diverged, y.diverged, "{label}: plant {i}: diverged flag");
     }
     for (j, (name, _)) in g[0].all().into_iter().enumerate() {
         let mean = |m: &[Metrics]| m.iter().map(|r| r.all()[j].1).sum::<f64>() / m.len() as f64;
@@ -796,12 +839,12 @@ fn digital_parity_delay_and_everything() {
             worst = (rel, name.to_string());
         }
         assert!(
-            rel <= 0.02 || (a - b).abs() < FLOOR,
-            "batch mean of {name}: gpu {a:e} vs cpu {b:e}"
+            rel <= tol || (a - b).abs() < FLOOR,
+            "{label}: batch mean of {name}: gpu {a:e} vs cpu {b:e}"
         );
     }
     println!(
-        "gpu vs cpu-f32 (digital: every effect): worst batch-mean difference {:.3e} ({})",
+        "gpu vs cpu-f32 (digital: {label}): worst batch-mean difference {:.3e} ({})",
         worst.0, worst.1
     );
 }

@@ -661,7 +661,7 @@ fn tune_accepts_a_waypoint_file_and_writes_a_self_contained_study() {
     assert_eq!(ts.study.trajectory, own.trajectory);
     // The study written from it (tuned.toml) parses anywhere: the waypoints are inline.
     let g = ts.study.controllers[0].gains;
-    let text = ts.study_toml_with("tuned", &g, None, "# tuned\n");
+    let text = ts.study_toml_with("tuned", &g, &[], "# tuned\n");
     let back = Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
     assert_eq!(back.trajectory, own.trajectory);
     std::fs::remove_dir_all(&dir).ok();

@@ -46,6 +46,11 @@ fn every_shipped_study_parses() {
         // The controller as built
         ("digital", include_str!("../studies/digital.toml")),
         ("digital-1khz", include_str!("../studies/digital-1khz.toml")),
+        // The two tuned designs as built, each with its own observer bandwidth
+        (
+            "verdict-as-built",
+            include_str!("../studies/verdict-as-built.toml"),
+        ),
     ] {
         let s = Study::from_toml(src).unwrap_or_else(|e| panic!("{name}: {e}"));
         // The resolved echo parses back to the same study.

@@ -56,7 +56,12 @@ pub fn five_controllers(study: &Study) -> anyhow::Result<Vec<NamedController>> {
         if let Some(k) = k {
             gains.k = [k, k];
         }
-        NamedController { name, kind, gains }
+        NamedController {
+            name,
+            kind,
+            gains,
+            sensor: vec![],
+        }
     };
     let mut v = vec![
         mk("afsmc".into(), ControllerKind::Afsmc, None),

@@ -354,12 +354,19 @@ pub struct Plant<T> {
     /// Noise standard deviations on the measured position (rad) and velocity (rad/s).
     pub noise_q: [T; 2],
     pub noise_qd: [T; 2],
-    /// 1: the controller's velocity is the backward difference of measured positions.
-    pub vel_diff: T,
+    /// The velocity estimate's code (`digital::VelocityEstimate::code`): 0 exact, 1 the
+    /// backward difference of measured positions, 2 α-β, 3 Levant, 4 observer.
+    pub vel_kind: T,
     /// `1/T`, 1/s (the difference quotient; 0 in continuous mode).
     pub inv_t_ctrl: T,
     /// Low-pass coefficient `α = 1 − exp(−2π f_c T)` (1: no filter).
     pub vel_alpha: T,
+    /// The control period `T`, s (the trackers' prediction; 0 in continuous mode).
+    pub t_ctrl: T,
+    /// The tracker's correction gains on position and velocity
+    /// (`digital::DigitalSpec::tracker_gains`; 0 for the other estimates).
+    pub est_ge: T,
+    pub est_gv: T,
     /// Computation delay in control periods (an integer, 0..=`digital::MAX_DELAY`).
     pub delay: T,
     /// The noise key's 16-bit halves `[lo, hi]` (exact in f32).
@@ -517,6 +524,7 @@ impl PlantSpec {
             }
         };
         let key = dg.noise_key_halves();
+        let gains = dg.tracker_gains(t_ctrl);
         let l = &self.loads;
         let (freq, shape, count) = l.tone_table();
         Plant {
@@ -544,16 +552,16 @@ impl PlantSpec {
             quantum_lo: per_joint(&|i| quantum(i) - T::c(quantum(i)).lane(0)),
             noise_q: c2(dg.noise_q),
             noise_qd: c2(dg.noise_qd),
-            vel_diff: T::c(match dg.velocity {
-                digital::VelocityEstimate::Exact => 0.0,
-                digital::VelocityEstimate::Difference => 1.0,
-            }),
+            vel_kind: T::c(dg.velocity.code()),
             inv_t_ctrl: T::c(if t_ctrl > 0.0 { 1.0 / t_ctrl } else { 0.0 }),
             vel_alpha: T::c(if dg.vel_cutoff > 0.0 {
                 1.0 - (-std::f64::consts::TAU * dg.vel_cutoff * t_ctrl).exp()
             } else {
                 1.0
             }),
+            t_ctrl: T::c(t_ctrl),
+            est_ge: T::c(gains.0),
+            est_gv: T::c(gains.1),
             delay: T::c(dg.delay as f64),
             noise_key: [T::c(key[0]), T::c(key[1])],
             bias: c2(l.bias),

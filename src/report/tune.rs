@@ -5,8 +5,8 @@
 use crate::render::doc::{kv_table, Block};
 use crate::render::plot::{Figure, Panel, Series, Style};
 use crate::tune::{
-    Axis, Candidate, Constraint, Criterion, Eval, Scale, Statistic, TuneResult, TuneStudy,
-    ValidationSide,
+    Axis, Candidate, Constraint, Criterion, Eval, Optimizer, Scale, Statistic, TuneResult,
+    TuneStudy, ValidationSide,
 };
 
 /// Rows of the ranked table.
@@ -54,28 +54,40 @@ fn constraint_val(c: &Constraint, x: f64) -> String {
     }
 }
 
+/// `runs` runs as plants: "1000 held-out plants × 2 noise replicates" with replicates,
+/// "1000 held-out plants" without.
+fn runs_label(study: &TuneStudy, runs: usize, what: &str) -> String {
+    let r = study.study.replicates.max(1);
+    if r > 1 {
+        format!("{} {what} × {r} noise replicates", runs / r)
+    } else {
+        format!("{runs} {what}")
+    }
+}
+
 /// The tuned study file: the base study with the winner's gains in `[controller]`.
 pub fn tuned_toml(study: &TuneStudy, r: &TuneResult) -> String {
     let w = r.winner();
     let header = format!(
-        "Tuned by `afsmc tune` from study '{}': candidate {} of {} (round {}), {} on {} plants (seed {}).\n\
-         {}\nValidation on {} fresh plants (seed {}): {}\nThe base study with the winner's gains in [controller]; [tune] removed.",
+        "Tuned by `afsmc tune` from study '{}': candidate {} of {} (round {}), {} on {} (seed {}).\n\
+         {}\nValidation on {} (seed {}): {}\nThe base study with the winner's gains in [controller]; [tune] removed.",
         r.study,
         w.id,
         r.candidates.len(),
         w.round,
         study.tune.objective.label(),
-        r.plants,
+        runs_label(study, r.plants, "plants"),
         r.seed,
         match &w.eval {
             Some(e) => format!("objective {} ({})", crit_val(&study.tune.objective, e.objective), if e.feasible { "all constraints met" } else { "NOT feasible" }),
             None => "not evaluated".into(),
         },
-        r.validation.samples,
+        runs_label(study, r.validation.samples, "fresh plants"),
         r.validation.seed,
         r.validation.verdict
     );
-    study.study_toml_with("afsmc tuned", &w.gains, w.vel_cutoff, &header)
+    let name = format!("{} tuned", study.study.controllers[0].kind.name());
+    study.study_toml_with(&name, &w.gains, &w.sensor, &header)
 }
 
 /// The Pareto figure ([`PARETO_STEM`]): the evaluated candidates on the search plants,
@@ -185,7 +197,11 @@ fn ranked_table(study: &TuneStudy, r: &TuneResult) -> Table {
             let c = &r.candidates[i];
             let e = c.eval.as_ref()?;
             let mut row = vec![(k + 1).to_string(), c.id.to_string(), c.round.to_string()];
-            row.extend(searched.iter().map(|&d| g(c.x[d])));
+            row.extend(
+                searched
+                    .iter()
+                    .map(|&d| study.tune.space.show(d, &c.x, &|v| g(v))),
+            );
             row.push(crit_val(&t.objective, e.objective));
             row.extend(
                 e.constraint_values
@@ -319,6 +335,10 @@ fn space_lines(study: &TuneStudy) -> Vec<String> {
         .iter()
         .map(|d| match d.axis {
             Axis::Fixed { value } => format!("{} = {} (fixed)", d.name, g(value)),
+            Axis::Choice { .. } => {
+                let names: Vec<&str> = study.tune.space.velocity.iter().map(|v| v.name()).collect();
+                format!("{} ∈ {{{}}}", d.name, names.join(", "))
+            }
             Axis::Range { min, max, scale } => {
                 format!(
                     "{} ∈ [{}, {}] ({})",
@@ -434,12 +454,32 @@ fn search_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
             .map(|c| format!("Constraint: {}", c.label())),
     );
     items.push(format!("Space: {}.", space_lines(study).join("; ")));
+    let later = match t.optimizer {
+        Optimizer::Lhs => format!(
+            "{} refinement round(s) of {} candidates each in the bounding box of the best {:.1} % so far (padded by 10 %, never growing)",
+            t.rounds - 1,
+            t.refine_candidates,
+            100.0 * t.keep
+        ),
+        Optimizer::Cmaes => format!(
+            "{} CMA-ES generation(s) of λ = {} candidates (μ = {}, rank-one + rank-μ covariance updates, cumulative step-size adaptation) started at round 1's best candidate with σ0 = {} in the unit cube of the searched gains, offspring clipped into the cube and ranked with a penalty on the distance clipped",
+            t.rounds - 1,
+            t.refine_candidates,
+            t.refine_candidates / 2,
+            crate::tune::cmaes::SIGMA0
+        ),
+    };
     items.push(format!(
-        "Design: round 1 a Latin hypercube of {} candidates; {} refinement round(s) of {} candidates each in the bounding box of the best {:.1} % so far (padded by 10 %, never growing); all on the same {} plants (common random numbers), one batch of candidates × plants per round.",
+        "Optimizer: {} ({}).",
+        t.optimizer.name(),
+        match t.optimizer {
+            Optimizer::Lhs => "Latin hypercube, then refinement in the elite box",
+            Optimizer::Cmaes => "Latin hypercube, then CMA-ES",
+        }
+    ));
+    items.push(format!(
+        "Design: round 1 a Latin hypercube of {} candidates; {later}; all on the same {} plants (common random numbers), one batch of candidates × plants per round.",
         t.candidates,
-        t.rounds - 1,
-        t.refine_candidates,
-        100.0 * t.keep,
         r.plants
     ));
     list(o, &items);
@@ -467,35 +507,42 @@ fn search_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
             r.evaluated - r.constraint_excluded
         ),
     );
-    let rt = Table {
-        head: [
-            "round",
-            "drawn",
-            "step-excluded",
-            "evaluated",
-            "feasible",
-            "best feasible objective",
-            "s",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows: r
-            .rounds
-            .iter()
-            .map(|x| {
-                vec![
-                    x.round.to_string(),
-                    x.drawn.to_string(),
-                    x.step_excluded.to_string(),
-                    x.evaluated.to_string(),
-                    x.feasible.to_string(),
-                    crit_val(&t.objective, x.best_objective),
-                    format!("{:.1}", x.seconds),
-                ]
-            })
-            .collect(),
-    };
-    tab(o, rt);
+    // A CMA-ES run adds the step size each generation was drawn with.
+    let cma = t.optimizer == Optimizer::Cmaes;
+    let mut head: Vec<String> = [
+        "round",
+        "drawn",
+        "step-excluded",
+        "evaluated",
+        "feasible",
+        "best feasible objective",
+    ]
+    .map(String::from)
+    .to_vec();
+    if cma {
+        head.push("CMA-ES σ".into());
+    }
+    head.push("s".into());
+    let rows = r
+        .rounds
+        .iter()
+        .map(|x| {
+            let mut row = vec![
+                x.round.to_string(),
+                x.drawn.to_string(),
+                x.step_excluded.to_string(),
+                x.evaluated.to_string(),
+                x.feasible.to_string(),
+                crit_val(&t.objective, x.best_objective),
+            ];
+            if cma {
+                row.push(x.sigma.map_or("— (Latin hypercube)".into(), g));
+            }
+            row.push(format!("{:.1}", x.seconds));
+            row
+        })
+        .collect();
+    tab(o, Table { head, rows });
 }
 
 /// The section "Ranked candidates".
@@ -553,8 +600,9 @@ fn validation_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
         o,
         2,
         &format!(
-            "Validation on {} held-out plants (seed {})",
-            r.validation.samples, r.validation.seed
+            "Validation on {} (seed {})",
+            runs_label(study, r.validation.samples, "held-out plants"),
+            r.validation.seed
         ),
     );
     para(o, &r.validation.verdict);
@@ -572,15 +620,25 @@ fn validation_section(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
         para(
             o,
             &format!(
-                "Paired difference of {} (tuned − base) over {} plants where neither diverged: mean {}, sd {}, 95 % CI [{}, {}], {}; the tuned gains are better on {:.1} % of them. Failure probabilities carry exact (Clopper–Pearson) 95 % intervals.",
+                "Paired difference of {} (tuned − base) over {} plants where neither diverged{}: mean {}, sd {}, 95 % CI [{}, {}], {}; the tuned gains are better on {:.1} % of them. {}",
                 t.objective.metric,
                 d.n,
+                if study.study.replicates > 1 {
+                    " (each plant's mean over its noise replicates)"
+                } else {
+                    ""
+                },
                 mu(d.mean),
                 mu(d.sd),
                 mu(d.ci95[0]),
                 mu(d.ci95[1]),
                 p_is(d.p_value),
-                100.0 * d.frac_first_smaller
+                100.0 * d.frac_first_smaller,
+                if study.study.replicates > 1 {
+                    "Failure probabilities carry Korn–Graubard 95 % intervals (the plant as the unit)."
+                } else {
+                    "Failure probabilities carry exact (Clopper–Pearson) 95 % intervals."
+                }
             ),
         );
     }

@@ -8,7 +8,9 @@
 //!    (`v ← v + α (v_raw − v)`). The first tick has no previous reading: its difference is
 //!    the true velocity (the drive starts from a known state), and it seeds the filter.
 //!    All of it in deviation form (`e_m = q_m − q_d`, never `q_d + e` rounded), so f32 keeps
-//!    the digits of `e` that the difference quotient needs.
+//!    the digits of `e` that the difference quotient needs. Or a tracker ([`track`]: α-β,
+//!    Levant's differentiator, the model-based observer) corrects its prediction by the
+//!    innovation `e_m − ê⁻`.
 //! 2. the law runs on the measured `(e, ė)`;
 //! 3. [`actuate`]: the commanded torque enters a delay line of `delay` periods, is clamped to
 //!    `±τ_max`, and the held torque moves toward it by at most `r_max·T` per period.
@@ -20,9 +22,10 @@
 
 use super::noise;
 use super::State;
+use crate::control::Gains;
 use crate::model::digital::MAX_DELAY;
 use crate::model::kinematics::RefSample;
-use crate::model::Plant;
+use crate::model::{Plant, Pose};
 use crate::real::Real;
 
 /// `min(max(x, −lim), lim)` with the project's select-based max/min (NaN stays visible).
@@ -128,8 +131,11 @@ fn encoder_remainder<T: Real>(p: &Plant<T>, r0: &RefSample<T>, i: usize) -> T {
 ///
 /// Twin: `fn digital_measure` in `shaders/afsmc.wgsl`.
 #[inline(always)]
+// The argument list mirrors the WGSL twin's signature.
+#[allow(clippy::too_many_arguments)]
 pub fn measure<T: Real>(
     p: &Plant<T>,
+    g: &Gains<T>,
     st: &State<T>,
     r0: &RefSample<T>,
     e: [T; 2],
@@ -155,6 +161,16 @@ pub fn measure<T: Real>(
     };
     let rem = if T::any(T::or(p.quantum[0].gt(z), p.quantum[1].gt(z))) {
         [encoder_remainder(p, r0, 0), encoder_remainder(p, r0, 1)]
+    } else {
+        [z, z]
+    };
+    // The trackers run only where some lane has one, the model's prediction only where
+    // some lane has the observer (an estimate that is not selected leaves every bit as it was).
+    let tracker = T::any(p.vel_kind.gt(T::c(1.5)));
+    let observer = p.vel_kind.gt(T::c(3.5));
+    let acc = if tracker && !first && T::any(observer) {
+        let a = model_acceleration(p, g, st, r0);
+        [T::select(observer, a[0], z), T::select(observer, a[1], z)]
     } else {
         [z, z]
     };
@@ -186,11 +202,88 @@ pub fn measure<T: Real>(
         } else {
             p.vel_alpha.mul_add(v_raw - st.vel_filt[i], st.vel_filt[i])
         };
-        let v = T::select(p.vel_alpha.lt(T::c(1.0)), filtered, v_raw);
+        let mut v = T::select(p.vel_alpha.lt(T::c(1.0)), filtered, v_raw);
+        if tracker {
+            let (e_hat, v_hat) = track(p, st, r0, i, e_m, qd_true, acc[i], first);
+            let on = p.vel_kind.gt(T::c(1.5));
+            out.em[i] = T::select(on, e_hat, e_m);
+            v = T::select(on, v_hat, v);
+        }
         out.v[i] = v;
-        out.ed[i] = T::select(p.vel_diff.gt(half), v - r0.qd[i], ed_exact);
+        out.ed[i] = T::select(p.vel_kind.gt(half), v - r0.qd[i], ed_exact);
     }
     out
+}
+
+/// One tick of a tracker on joint `i`: the prediction from the previous tick's estimates
+/// `(ê, v̂)` (`st.meas_prev`, `st.vel_filt`, in deviation form for the position), then the
+/// correction by the innovation `r = e_m − ê⁻`:
+///
+/// - prediction `ê⁻ = ê + T (v̂ − Δq_d/T) + ½T² â`, `v̂⁻ = v̂ + T â`, with `â` the model's
+///   acceleration under the applied torque for the observer ([`model_acceleration`]) and 0
+///   for the others (a constant-velocity model);
+/// - correction, α-β and observer: `ê = ê⁻ + α r`, `v̂ = v̂⁻ + (β/T) r`;
+///   Levant: `ê = ê⁻ + T λ₁ √L |r|^½ sgn r`, `v̂ = v̂⁻ + T λ₀ L sgn r`. That is the
+///   differentiator `ż₀ = z₁ − λ₁√L|σ|^½ sgn σ`, `ż₁ = −λ₀ L sgn σ` (`σ = z₀ − f = −r`) by
+///   semi-implicit Euler at the control period: the correction with the reading of the tick,
+///   the position then advanced with the corrected `z₁`.
+///
+/// The gains are `(p.est_ge, p.est_gv)` ([`crate::model::digital::DigitalSpec::tracker_gains`]).
+/// The first tick seeds `ê = e_m` and `v̂` the true velocity (the drive starts from a known
+/// state), as the difference does. Returns `(ê, v̂)` (`v̂` absolute, rad/s).
+///
+/// Twin: `fn digital_track` in `shaders/afsmc.wgsl`.
+// The argument list mirrors the WGSL twin's signature.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn track<T: Real>(
+    p: &Plant<T>,
+    st: &State<T>,
+    r0: &RefSample<T>,
+    i: usize,
+    e_m: T,
+    qd_true: T,
+    acc: T,
+    first: bool,
+) -> (T, T) {
+    let z = T::c(0.0);
+    let (e_pred, v_pred) = if first {
+        (e_m, qd_true)
+    } else {
+        let h2 = T::c(0.5) * p.t_ctrl * p.t_ctrl;
+        let pos = p
+            .t_ctrl
+            .mul_add(st.vel_filt[i] - r0.qd_diff[i], st.meas_prev[i]);
+        (h2.mul_add(acc, pos), p.t_ctrl.mul_add(acc, st.vel_filt[i]))
+    };
+    let r = e_m - e_pred;
+    let sgn = T::select(r.gt(z), T::c(1.0), T::select(r.lt(z), T::c(-1.0), z));
+    let levant = T::and(p.vel_kind.gt(T::c(2.5)), p.vel_kind.lt(T::c(3.5)));
+    let ce = T::select(levant, p.est_ge * (r.abs().sqrt() * sgn), p.est_ge * r);
+    let cv = T::select(levant, p.est_gv * sgn, p.est_gv * r);
+    (e_pred + ce, v_pred + cv)
+}
+
+/// The observer's model acceleration over the last control period:
+/// `â = M̂(q̂)⁻¹ (τ − Ĉ(q̂, v̂) v̂ − Ĝ(q̂))`, with the controller's own model (`g.model`), the
+/// torque `τ` held over the period (`st.held`: what the actuator applied, after delay and
+/// limits) and the previous tick's estimates, `q̂ = q_d(t_{k−1}) + ê` (`q_d(t_{k−1})` as
+/// `q_d − T·Δq_d/T`, ample for the model's trigonometry) and `v̂`. Friction and the
+/// disturbance are not in the model: they are what the correction takes up.
+///
+/// Twin: `fn digital_model_acceleration` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+fn model_acceleration<T: Real>(
+    p: &Plant<T>,
+    g: &Gains<T>,
+    st: &State<T>,
+    r0: &RefSample<T>,
+) -> [T; 2] {
+    let q = |i: usize| r0.q[i] + (-p.t_ctrl).mul_add(r0.qd_diff[i], st.meas_prev[i]);
+    let pose = Pose::new([q(0), q(1)]);
+    let bias = g.model.bias(&pose, st.vel_filt);
+    g.model
+        .solve_mass(pose.c2, [st.held[0] - bias[0], st.held[1] - bias[1]])
 }
 
 /// The actuator at a tick: `tau_cmd` enters the delay line, the delayed command is clamped

@@ -501,7 +501,7 @@ fn controller_tick<T: Real>(
     line: &mut [T; 2 * MAX_DELAY],
 ) -> Tick<T> {
     let tick = k / c.every;
-    let m = digital::measure(plant, st, r0, [y0[0], y0[1]], [y0[2], y0[3]], tick);
+    let m = digital::measure(plant, gains, st, r0, [y0[0], y0[1]], [y0[2], y0[3]], tick);
     let e = m.e;
     let ed = m.ed;
     let q = [r0.q[0] + e[0], r0.q[1] + e[1]];

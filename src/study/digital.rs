@@ -45,15 +45,41 @@ impl Study {
         .into_iter()
         .flatten()
         .collect();
-        if self.velocity == VelocityEstimate::Difference {
-            parts.push(if on("vel_cutoff") {
+        match self.velocity {
+            VelocityEstimate::Exact => {}
+            VelocityEstimate::Difference => parts.push(if on("vel_cutoff") {
                 format!(
                     "velocity: backward difference, low-pass {} Hz",
                     val("vel_cutoff")
                 )
             } else {
                 "velocity: backward difference".into()
-            });
+            }),
+            VelocityEstimate::AlphaBeta => parts.push(if on("vel_bandwidth") {
+                format!(
+                    "velocity: alpha-beta tracker, bandwidth {} Hz",
+                    val("vel_bandwidth")
+                )
+            } else if on("vel_beta") {
+                format!(
+                    "velocity: alpha-beta tracker, α {}, β {}",
+                    val("vel_alpha"),
+                    val("vel_beta")
+                )
+            } else {
+                format!(
+                    "velocity: alpha-beta tracker, α {} (Kalman β)",
+                    val("vel_alpha")
+                )
+            }),
+            VelocityEstimate::Levant => parts.push(format!(
+                "velocity: Levant differentiator, L {} rad/s²",
+                val("vel_lipschitz")
+            )),
+            VelocityEstimate::Observer => parts.push(format!(
+                "velocity: model-based observer, bandwidth {} Hz",
+                val("vel_bandwidth")
+            )),
         }
         if on("delay") {
             parts.push(format!("delay {} control period(s)", val("delay")));

@@ -7,7 +7,8 @@
 //!
 //! [`crate::run::tune::tune`] samples the study's plants once ([`plants_of`]), then searches
 //! with [`search`]'s parts: round 1 a Latin hypercube over the space, later rounds an
-//! elite-box refinement, every candidate on the same plants in one batch per round
+//! elite-box refinement (`optimizer = "lhs"`) or CMA-ES generations ([`cmaes`],
+//! `optimizer = "cmaes"`), every candidate on the same plants in one batch per round
 //! (`candidates × plants` entries, one controller per entry, so a GPU backend runs a whole
 //! round in one dispatch). Candidates whose `dt·λ_fast` on the worst sampled plant
 //! (smallest `λ_min(M)`, or the model arm if that is smaller) exceeds
@@ -20,6 +21,7 @@
 //! with the command in [`crate::run::tune`], which writes the files: they log and state
 //! their results in the report's units.
 
+pub mod cmaes;
 pub mod search;
 pub mod spec;
 
@@ -28,7 +30,7 @@ mod tests;
 
 pub use search::{Candidate, Eval};
 pub use spec::{
-    Axis, Constraint, Criterion, Scale, Space, Statistic, TuneSettings, TuneStudy, DIMS,
+    Axis, Constraint, Criterion, Optimizer, Scale, Space, Statistic, TuneSettings, TuneStudy, DIMS,
 };
 
 use crate::control::GainSpec;
@@ -48,10 +50,15 @@ pub struct RoundInfo {
     pub step_excluded: usize,
     pub evaluated: usize,
     pub feasible: usize,
-    /// The box the round was drawn in (unit coordinates of the searched dimensions).
+    /// The box the round was drawn in (unit coordinates of the searched dimensions; for a
+    /// CMA-ES generation the bounding box of its clipped offspring).
     pub box_lo: Vec<f64>,
     pub box_hi: Vec<f64>,
     pub best_objective: f64,
+    /// The step size σ a CMA-ES generation was drawn with (unit coordinates); absent for
+    /// Latin-hypercube rounds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
     pub seconds: f64,
 }
 

@@ -12,8 +12,15 @@
 //! between candidates are differences of gains, not of plants. The ranking is over all
 //! rounds together: feasible candidates (every constraint met) first, by objective; then
 //! the infeasible ones by their total relative constraint violation.
+//!
+//! With `optimizer = "cmaes"` the rounds after the first are CMA-ES generations instead
+//! ([`super::cmaes`]): the distribution starts at round 1's best candidate
+//! ([`cmaes_start`]), each round is one generation of `refine_candidates` offspring clipped
+//! into the unit cube, on the same plants, and the generation's [`rank_order`] (with the
+//! boundary penalty of [`super::cmaes::penalized_order`]) drives the update. The final
+//! ranking is over all rounds together, as above.
 
-use super::spec::{Constraint, Criterion, Space, Statistic, TuneStudy};
+use super::spec::{Constraint, Criterion, Sensor, Space, Statistic, TuneStudy};
 use crate::control::GainSpec;
 use crate::model::{ArmParams, PlantSpec};
 use crate::sim::stability::fast_mode;
@@ -56,8 +63,8 @@ pub struct Candidate {
     /// Value of every space dimension (fixed ones included), in `Space::dims` order.
     pub x: Vec<f64>,
     pub gains: GainSpec,
-    /// The velocity low-pass cut-off it gives every plant, Hz (`None`: the plants' own).
-    pub vel_cutoff: Option<f64>,
+    /// The velocity-estimator settings it gives every plant (empty: the plants' own).
+    pub sensor: Sensor,
     /// `dt · λ_fast` on the worst plant (the control period instead of `dt` in sampled mode).
     pub step_h: f64,
     /// Left out before running: `dt · λ_fast > STEP_LIMIT` (continuous mode).
@@ -275,6 +282,37 @@ pub fn design_seed(seed: u64, round: usize) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The unit coordinates of the searched dimensions of the point `x` (every dimension's
+/// value, in `Space::dims` order), clamped into `[0, 1]`.
+pub fn unit_point(space: &Space, x: &[f64]) -> Vec<f64> {
+    space
+        .searched()
+        .iter()
+        .map(|&d| space.dims[d].axis.unit(x[d]).clamp(0.0, 1.0))
+        .collect()
+}
+
+/// Where CMA-ES starts: the unit point of the best candidate so far by [`rank_order`] (round
+/// 1's Latin hypercube), or the centre of the cube when none could be run.
+pub fn cmaes_start(space: &Space, cands: &[Candidate]) -> Vec<f64> {
+    match rank_order(cands).first().map(|&i| &cands[i]) {
+        Some(c) if c.eval.is_some() => unit_point(space, &c.x),
+        _ => vec![0.5; space.searched().len()],
+    }
+}
+
+/// The per-dimension bounding box `(lo, hi)` of unit points (all of one dimension count).
+pub fn bounding_box(pts: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let d = pts.first().map_or(0, Vec::len);
+    let lo = (0..d)
+        .map(|k| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min))
+        .collect();
+    let hi = (0..d)
+        .map(|k| pts.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max))
+        .collect();
+    (lo, hi)
+}
+
 /// The next round's box in unit coordinates of the searched dimensions.
 pub fn refine_box(
     space: &Space,
@@ -282,17 +320,14 @@ pub fn refine_box(
     lo: &[f64],
     hi: &[f64],
 ) -> (Vec<f64>, Vec<f64>) {
-    let searched = space.searched();
     let mut nlo = lo.to_vec();
     let mut nhi = hi.to_vec();
     if elite.is_empty() {
         return (nlo, nhi);
     }
-    for (k, &d) in searched.iter().enumerate() {
-        let us: Vec<f64> = elite
-            .iter()
-            .map(|c| space.dims[d].axis.unit(c.x[d]).clamp(0.0, 1.0))
-            .collect();
+    let units: Vec<Vec<f64>> = elite.iter().map(|c| unit_point(space, &c.x)).collect();
+    for k in 0..lo.len() {
+        let us: Vec<f64> = units.iter().map(|u| u[k]).collect();
         let emin = us.iter().copied().fold(f64::INFINITY, f64::min);
         let emax = us.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let width = hi[k] - lo[k];
@@ -341,7 +376,7 @@ pub fn make_candidates(
             Candidate {
                 id: first_id + i,
                 round,
-                vel_cutoff: space.vel_cutoff(&x),
+                sensor: space.sensor(&x),
                 x,
                 gains,
                 step_h,
@@ -405,19 +440,15 @@ pub fn worst_arm(study: &Study, plants: &[PlantSpec]) -> ArmParams {
 pub fn grid_batch(
     study: &Study,
     gains: &[GainSpec],
-    cutoffs: &[Option<f64>],
+    sensors: &[Sensor],
     plants: &[PlantSpec],
     reference: Arc<crate::model::kinematics::Reference>,
 ) -> Batch {
     let mut all_plants = Vec::with_capacity(gains.len() * plants.len());
     let mut controllers = Vec::with_capacity(gains.len() * plants.len());
-    for (c, g) in gains.iter().enumerate() {
+    for g in gains {
         for p in plants {
-            let mut p = *p;
-            if let Some(fc) = cutoffs.get(c).copied().flatten() {
-                p.digital.vel_cutoff = fc;
-            }
-            all_plants.push(p);
+            all_plants.push(*p);
             controllers.push(ControllerSpec {
                 gains: *g,
                 model: study.model,
@@ -426,16 +457,28 @@ pub fn grid_batch(
     }
     let mut b = study.batch(&study.controllers[0], all_plants, reference);
     b.controllers = controllers;
+    // The candidates' estimator settings last: they replace the plants' and the base
+    // controller's.
+    for (c, s) in sensors.iter().enumerate().take(gains.len()) {
+        for p in &mut b.plants[c * plants.len()..(c + 1) * plants.len()] {
+            for &(name, v) in s {
+                p.digital.set(name, v);
+            }
+            if s.iter().any(|x| x.0 == "velocity") {
+                p.digital.clear_unread();
+            }
+        }
+    }
     b
 }
 
-/// Run the batch of `gains × plants` and split the records per gain set (`cutoffs[c]`, when
-/// given, replaces the plants' velocity low-pass cut-off under gain set `c`).
+/// Run the batch of `gains × plants` and split the records per gain set (`sensors[c]`, when
+/// given, replaces the plants' velocity-estimator settings under gain set `c`).
 pub fn run_grid(
     study: &Study,
     backend: &dyn Backend,
     gains: &[GainSpec],
-    cutoffs: &[Option<f64>],
+    sensors: &[Sensor],
     plants: &[PlantSpec],
     reference: Arc<crate::model::kinematics::Reference>,
     progress: &(dyn Fn(u64) + Sync),
@@ -443,7 +486,7 @@ pub fn run_grid(
     if gains.is_empty() {
         return Ok(vec![]);
     }
-    let batch = grid_batch(study, gains, cutoffs, plants, reference);
+    let batch = grid_batch(study, gains, sensors, plants, reference);
     let recs = backend.run(&batch, progress)?;
     anyhow::ensure!(
         recs.len() == batch.plants.len(),

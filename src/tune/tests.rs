@@ -30,11 +30,11 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
     let t = &st.tune;
     assert!(t.candidates >= 256);
     // Every gain of the paper's law (the adaptation options and the sensor setting are not searched there).
-    let options = ["dead_zone", "leakage", "mu_max", "theta_max", "vel_cutoff"];
+    let options = ["dead_zone", "leakage", "mu_max", "theta_max"];
     let afsmc_dims = DIMS
         .iter()
         .filter(|d| spec::law_uses(crate::control::ControllerKind::Afsmc, d.0))
-        .filter(|d| !options.contains(&d.0))
+        .filter(|d| !options.contains(&d.0) && !spec::SENSOR_DIMS.contains(&d.0))
         .count();
     assert_eq!(t.space.searched().len(), afsmc_dims);
     assert_ne!(t.validation_seed, st.study.seed);
@@ -106,7 +106,7 @@ fn failure_intervals_over_replicated_runs_count_plants() {
     let reference = std::sync::Arc::new(st.study.reference().unwrap());
     let be = crate::sim::cpu::CpuBackend::new(crate::sim::cpu::Precision::F32);
     let g = st.study.controllers[0].gains;
-    let recs = search::run_grid(&st.study, &be, &[g], &[None], &plants, reference, &|_| {})
+    let recs = search::run_grid(&st.study, &be, &[g], &[vec![]], &plants, reference, &|_| {})
         .unwrap()
         .remove(0);
     let f = failures(&st, &recs);

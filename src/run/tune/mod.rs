@@ -11,15 +11,18 @@ use crate::model::PlantSpec;
 use crate::render::doc::{render_html, render_md, FigOut};
 use crate::render::plot;
 use crate::report::tune::{crit_val, pareto_figure, report, tuned_toml, PARETO_STEM};
-use crate::sim::Backend;
+use crate::sim::{Backend, Metrics};
 use crate::stats;
 use crate::study::Study;
+use crate::tune::cmaes::{self, Cmaes};
 use crate::tune::search::{
-    self, design_seed, evaluate, lhs_box, make_candidates, mark_pareto, rank_order, refine_box,
-    run_grid,
+    self, bounding_box, cmaes_start, design_seed, evaluate, lhs_box, make_candidates, mark_pareto,
+    rank_order, refine_box, run_grid,
 };
+use crate::tune::spec::Sensor;
 use crate::tune::{
-    plants_of, side, Candidate, RoundInfo, TuneResult, TuneStudy, Validation, TUNE_SCHEMA,
+    plants_of, side, Candidate, Optimizer, RoundInfo, TuneResult, TuneStudy, Validation,
+    TUNE_SCHEMA,
 };
 use anyhow::Context;
 use std::collections::HashMap;
@@ -54,21 +57,41 @@ pub fn search(
     let mut cands: Vec<Candidate> = vec![];
     let mut rounds = vec![];
     let (mut lo, mut hi) = (vec![0.0; nd], vec![1.0; nd]);
+    // The CMA-ES run of `optimizer = "cmaes"`, started after round 1.
+    let mut es: Option<Cmaes> = None;
     for r in 1..=t.rounds {
         let t0 = std::time::Instant::now();
-        if r > 1 {
-            let order = rank_order(&cands);
-            let n_eval = cands.iter().filter(|c| c.eval.is_some()).count();
-            let n_elite = ((t.keep * n_eval as f64).ceil() as usize).clamp(1.min(n_eval), n_eval);
-            let elite: Vec<&Candidate> = order.iter().take(n_elite).map(|&i| &cands[i]).collect();
-            (lo, hi) = refine_box(&t.space, &elite, &lo, &hi);
-        }
         let n = if r == 1 {
             t.candidates
         } else {
             t.refine_candidates
         };
-        let pts = lhs_box(n, &lo, &hi, design_seed(s.seed, r));
+        // The round's unit points; for CMA-ES also the unclipped offspring the update needs.
+        let mut offspring = None;
+        let pts = match (r, t.optimizer) {
+            (1, _) => lhs_box(n, &lo, &hi, design_seed(s.seed, r)),
+            (_, Optimizer::Lhs) => {
+                let order = rank_order(&cands);
+                let n_eval = cands.iter().filter(|c| c.eval.is_some()).count();
+                let n_elite =
+                    ((t.keep * n_eval as f64).ceil() as usize).clamp(1.min(n_eval), n_eval);
+                let elite: Vec<&Candidate> =
+                    order.iter().take(n_elite).map(|&i| &cands[i]).collect();
+                (lo, hi) = refine_box(&t.space, &elite, &lo, &hi);
+                lhs_box(n, &lo, &hi, design_seed(s.seed, r))
+            }
+            (_, Optimizer::Cmaes) => {
+                let es = es.get_or_insert_with(|| {
+                    Cmaes::new(&cmaes_start(&t.space, &cands), cmaes::SIGMA0, n)
+                });
+                let xs = es.ask(design_seed(s.seed, r));
+                let pts: Vec<Vec<f64>> = xs.iter().map(|x| cmaes::clip(x)).collect();
+                (lo, hi) = bounding_box(&pts);
+                offspring = Some(xs);
+                pts
+            }
+        };
+        let sigma = offspring.as_ref().and(es.as_ref()).map(|e| e.sigma());
         let mut new = make_candidates(study, &pts, r, cands.len(), &worst);
         let run_idx: Vec<usize> = (0..new.len()).filter(|&i| !new[i].step_excluded).collect();
         let excluded = new.len() - run_idx.len();
@@ -83,13 +106,13 @@ pub fn search(
             excluded,
         ));
         let gains: Vec<GainSpec> = run_idx.iter().map(|&i| new[i].gains).collect();
-        let cutoffs: Vec<Option<f64>> = run_idx.iter().map(|&i| new[i].vel_cutoff).collect();
+        let sensors: Vec<Sensor> = run_idx.iter().map(|&i| new[i].sensor.clone()).collect();
         let base_done = done;
         let recs = run_grid(
             s,
             backend,
             &gains,
-            &cutoffs,
+            &sensors,
             plants,
             reference.clone(),
             &|d| progress(base_done + d, total),
@@ -98,6 +121,14 @@ pub fn search(
         for (k, &i) in run_idx.iter().enumerate() {
             new[i].eval = Some(evaluate(study, &recs[k]));
         }
+        // CMA-ES learns from this generation alone (a generation nothing of which could be
+        // run leaves the distribution as it was; the next one is drawn afresh).
+        if let (Some(xs), Some(es)) = (&offspring, es.as_mut()) {
+            if new.iter().any(|c| c.eval.is_some()) {
+                let order = cmaes::penalized_order(xs, &rank_order(&new), es.sigma());
+                es.tell(xs, &order);
+            }
+        }
         let feasible = new.iter().filter(|c| c.feasible()).count();
         let best = new
             .iter()
@@ -105,8 +136,9 @@ pub fn search(
             .filter_map(|c| c.eval.as_ref().map(|e| e.objective))
             .fold(f64::INFINITY, f64::min);
         log(&format!(
-            "round {r}: {feasible} feasible, best objective {}",
-            crit_val(&study.tune.objective, best)
+            "round {r}: {feasible} feasible, best objective {}{}",
+            crit_val(&study.tune.objective, best),
+            sigma.map_or(String::new(), |x| format!(" (CMA-ES σ = {x:.3})"))
         ));
         rounds.push(RoundInfo {
             round: r,
@@ -117,6 +149,7 @@ pub fn search(
             box_lo: lo.clone(),
             box_hi: hi.clone(),
             best_objective: best,
+            sigma,
             seconds: t0.elapsed().as_secs_f64(),
         });
         cands.extend(new);
@@ -130,7 +163,7 @@ pub fn search(
 pub fn validate(
     study: &TuneStudy,
     tuned: GainSpec,
-    tuned_cutoff: Option<f64>,
+    tuned_sensor: &Sensor,
     plants: &[PlantSpec],
     backend: &dyn Backend,
     progress: &(dyn Fn(u64) + Sync),
@@ -145,7 +178,7 @@ pub fn validate(
         s,
         backend,
         &[tuned, base],
-        &[tuned_cutoff, None],
+        &[tuned_sensor.clone(), Sensor::new()],
         plants,
         reference,
         progress,
@@ -162,17 +195,23 @@ pub fn validate(
         ));
     }
     let metric = &study.tune.objective.metric;
-    let both: Vec<usize> = (0..plants.len())
-        .filter(|&i| !recs[0][i].diverged && !recs[1][i].diverged)
+    // Paired by plant: with noise replicates the unit is the plant (its R runs, sample-major,
+    // averaged), as the clustered intervals count it; a plant with a diverged run on either
+    // side is left out.
+    let reps = study.study.replicates.max(1);
+    let both: Vec<usize> = (0..plants.len() / reps)
+        .filter(|&j| {
+            (j * reps..(j + 1) * reps).all(|i| !recs[0][i].diverged && !recs[1][i].diverged)
+        })
         .collect();
-    let a: Vec<f64> = both
-        .iter()
-        .map(|&i| recs[0][i].get(metric).unwrap_or(f64::NAN))
-        .collect();
-    let b: Vec<f64> = both
-        .iter()
-        .map(|&i| recs[1][i].get(metric).unwrap_or(f64::NAN))
-        .collect();
+    let plant_mean = |side: &[Metrics], j: usize| {
+        (j * reps..(j + 1) * reps)
+            .map(|i| side[i].get(metric).unwrap_or(f64::NAN))
+            .sum::<f64>()
+            / reps as f64
+    };
+    let a: Vec<f64> = both.iter().map(|&j| plant_mean(&recs[0], j)).collect();
+    let b: Vec<f64> = both.iter().map(|&j| plant_mean(&recs[1], j)).collect();
     let difference = stats::paired_difference(&a, &b);
     let tuned_side = side(study, "tuned", tuned, &recs[0], ht);
     let base_side = side(study, "base", base, &recs[1], hb);
@@ -286,8 +325,8 @@ pub fn tune(
         vplants.len(),
         t.validation_seed
     ));
-    let (wg, wc) = (candidates[winner].gains, candidates[winner].vel_cutoff);
-    let mut validation = validate(study, wg, wc, &vplants, backend, &|d| {
+    let (wg, wc) = (candidates[winner].gains, candidates[winner].sensor.clone());
+    let mut validation = validate(study, wg, &wc, &vplants, backend, &|d| {
         progress(search_total + d, total)
     })?;
     validation

@@ -139,7 +139,33 @@ pub const PARAMS: &[(&str, &str, &str)] = &[
     ("drop_time", "payload drop time", "s"),
     ("tone_rms1", "joint 1 multi-tone load RMS", "N·m"),
     ("tone_rms2", "joint 2 multi-tone load RMS", "N·m"),
+    // ---- The velocity trackers (model/digital.rs); last, so the columns before keep their
+    // sample streams, and left out of the resolved study while unset.
+    (
+        "vel_bandwidth",
+        "velocity tracker bandwidth (velocity = alpha-beta, observer)",
+        "Hz",
+    ),
+    (
+        "vel_alpha",
+        "alpha-beta position gain α (velocity = alpha-beta)",
+        "1",
+    ),
+    (
+        "vel_beta",
+        "alpha-beta velocity gain β (0: the Kalman β of α)",
+        "1",
+    ),
+    (
+        "vel_lipschitz",
+        "Levant differentiator's bound on |q̈| (velocity = levant)",
+        "rad/s²",
+    ),
 ];
+
+/// The entries of [`PARAMS`] that the resolved study writes only when set (added after
+/// studies were fingerprinted: a study without them keeps its fingerprint).
+pub const OPTIONAL_PARAMS: &[&str] = &["vel_bandwidth", "vel_alpha", "vel_beta", "vel_lipschitz"];
 
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -160,6 +186,10 @@ pub struct NamedController {
     pub name: String,
     pub kind: ControllerKind,
     pub gains: GainSpec,
+    /// The velocity-estimator settings this controller is built with, `(name, value)`: each
+    /// replaces every plant's for this controller's runs (`[[compare]] vel_bandwidth = …`,
+    /// so two designs tuned with their own estimator run on the same plants and noise).
+    pub sensor: Vec<(&'static str, f64)>,
 }
 
 /// A failure threshold on a metric: the plant fails when `metric > max` (or diverges).
@@ -390,6 +420,10 @@ impl Study {
                 noise_qd: [v("noise_qd1"), v("noise_qd2")],
                 velocity: self.velocity,
                 vel_cutoff: v("vel_cutoff"),
+                vel_bandwidth: v("vel_bandwidth"),
+                vel_alpha: v("vel_alpha"),
+                vel_beta: v("vel_beta"),
+                vel_lipschitz: v("vel_lipschitz"),
                 delay: v("delay").round().clamp(0.0, MAX_DELAY as f64) as u32,
                 noise_key,
             },
@@ -439,6 +473,15 @@ impl Study {
         plants: Vec<PlantSpec>,
         reference: Arc<Reference>,
     ) -> Batch {
+        let mut plants = plants;
+        for p in &mut plants {
+            for &(name, v) in &c.sensor {
+                p.digital.set(name, v);
+            }
+            if c.sensor.iter().any(|s| s.0 == "velocity") {
+                p.digital.clear_unread();
+            }
+        }
         Batch {
             kind: c.kind,
             mode: self.sim.mode,

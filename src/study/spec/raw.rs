@@ -91,6 +91,13 @@ pub(super) struct RawController {
     pub(super) leakage: Option<f64>,
     pub(super) mu_max: Option<f64>,
     pub(super) theta_max: Option<f64>,
+    // The velocity-estimator settings this controller is built with (replacing the plants').
+    pub(super) vel_cutoff: Option<f64>,
+    pub(super) vel_bandwidth: Option<f64>,
+    pub(super) vel_alpha: Option<f64>,
+    pub(super) vel_beta: Option<f64>,
+    pub(super) vel_lipschitz: Option<f64>,
+    pub(super) velocity: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1,6 +1,6 @@
 //! The study written back as TOML with every default filled in ([`Study::resolved_toml`]).
 
-use super::{NamedController, Study, PARAMS};
+use super::{NamedController, Study, OPTIONAL_PARAMS, PARAMS};
 use crate::control::NSETS;
 use crate::model::digital::VelocityEstimate;
 use crate::model::kinematics::Trajectory;
@@ -69,6 +69,9 @@ impl Study {
         );
         let _ = writeln!(s, "[plant]");
         for (j, (name, what, unit)) in PARAMS.iter().enumerate() {
+            if OPTIONAL_PARAMS.contains(name) && !self.param_on(name) {
+                continue;
+            }
             let _ = writeln!(s, "{name} = {}    # {what}, {unit}", self.dists[j]);
         }
         let _ = writeln!(
@@ -77,8 +80,8 @@ impl Study {
             self.coulomb_vs,
             gravity_name(self.plant_gravity)
         );
-        if self.velocity == VelocityEstimate::Difference {
-            let _ = writeln!(s, "velocity = \"difference\"");
+        if self.velocity != VelocityEstimate::Exact {
+            let _ = writeln!(s, "velocity = \"{}\"", self.velocity.name());
         }
         if let Some(t) = &self.tones {
             let _ = writeln!(
@@ -88,15 +91,27 @@ impl Study {
             );
         }
         let _ = writeln!(s);
-        let write_ctrl = |s: &mut String, c: &NamedController| {
+        // `options`: write the adaptation options and estimator settings (only when set, so a
+        // study without them resolves as before). With `[[compare]]` entries the
+        // `[controller]` block leaves them out: a compare inherits every unset key from
+        // `[controller]`, and these are each entry's own.
+        let write_ctrl = |s: &mut String, c: &NamedController, options: bool| {
             let g = &c.gains;
-            // The adaptation options, only when set (a study without them resolves as
-            // before).
             let options: String = g
                 .adaptation_options()
                 .iter()
-                .filter(|(_, v)| *v != 0.0)
+                .filter(|(_, v)| options && *v != 0.0)
                 .map(|(k, v)| format!("{k} = {v:?}\n"))
+                .chain(c.sensor.iter().filter(|_| options).map(|&(k, v)| {
+                    if k == "velocity" {
+                        format!(
+                            "velocity = \"{}\"\n",
+                            crate::model::digital::VelocityEstimate::of_code(v).name()
+                        )
+                    } else {
+                        format!("{k} = {v:?}\n")
+                    }
+                }))
                 .collect();
             let _ = writeln!(
                 s,
@@ -117,11 +132,12 @@ impl Study {
             );
         };
         let _ = writeln!(s, "[controller]");
-        write_ctrl(&mut s, &self.controllers[0]);
-        if self.controllers.len() > 1 {
+        let compared = self.controllers.len() > 1;
+        write_ctrl(&mut s, &self.controllers[0], !compared);
+        if compared {
             for c in &self.controllers {
                 let _ = writeln!(s, "[[compare]]");
-                write_ctrl(&mut s, c);
+                write_ctrl(&mut s, c, true);
             }
         }
         let method = self.method.to_string();

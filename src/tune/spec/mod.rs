@@ -10,10 +10,11 @@
 //!
 //! ```toml
 //! [tune]
+//! optimizer = "lhs"          # "lhs" (elite-box refinement) | "cmaes" (CMA-ES generations)
 //! rounds = 3                 # 1 = the Latin hypercube only
 //! candidates = 256           # round 1 (Latin hypercube over the space)
-//! refine_candidates = 64     # each later round (default candidates / 2)
-//! keep = 0.125               # elite fraction that defines the next round's box
+//! refine_candidates = 64     # each later round (default candidates / 2); CMA-ES's λ
+//! keep = 0.125               # elite fraction that defines the next round's box (lhs)
 //! validation_seed = 9001     # fresh plants, never seen by the search (≠ monte_carlo.seed)
 //! validation_samples = 1000  # default: monte_carlo.samples
 //! objective = { metric = "task.pos.max", statistic = "p95" }   # mean | p50 | p95 | max | failure
@@ -34,6 +35,7 @@
 //!
 //! The parsing itself is in `parse`: the study part, and the `[tune]` table part by part.
 
+mod edit;
 mod parse;
 
 #[cfg(test)]
@@ -69,17 +71,40 @@ pub const DIMS: &[(&str, &str, &str)] = &[
     ("mu_max", "projection bound of μ̂", ""),
     ("theta_max", "projection bound of |θ|", "N·m"),
     (
+        "velocity",
+        "velocity estimate of every plant: a list of plant.velocity names to choose from",
+        "",
+    ),
+    (
         "vel_cutoff",
         "velocity low-pass cut-off of every plant (plant.velocity = \"difference\")",
         "Hz",
     ),
+    (
+        "vel_bandwidth",
+        "velocity tracker bandwidth of every plant (plant.velocity = \"alpha-beta\" or \"observer\")",
+        "Hz",
+    ),
+    (
+        "vel_lipschitz",
+        "Levant differentiator's L of every plant (plant.velocity = \"levant\")",
+        "rad/s²",
+    ),
 ];
+
+/// The dimensions that are not gains but the plants' velocity-estimator settings
+/// (`model::digital::DigitalSpec::set`): a candidate's value replaces every plant's.
+pub const SENSOR_DIMS: &[&str] = &["velocity", "vel_cutoff", "vel_bandwidth", "vel_lipschitz"];
+
+/// A candidate's velocity-estimator settings, `(name, value)` (empty: the plants' own).
+pub type Sensor = Vec<(&'static str, f64)>;
 
 /// Whether the law `kind` uses the gain of dimension `name` (a searched gain the law
 /// ignores would spend the search on nothing).
 pub fn law_uses(kind: crate::control::ControllerKind, name: &str) -> bool {
     match name {
-        "lambda" | "A" | "vel_cutoff" => true,
+        "lambda" | "A" => true,
+        n if SENSOR_DIMS.contains(&n) => true,
         "K" => kind == crate::control::ControllerKind::SmcFixed,
         "gamma" | "eps" | "mu0" | "mu_max" => kind.uses_robust(),
         _ => kind.uses_fuzzy(),
@@ -101,8 +126,19 @@ pub enum Scale {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "type", rename_all = "lowercase")]
 pub enum Axis {
-    Fixed { value: f64 },
-    Range { min: f64, max: f64, scale: Scale },
+    Fixed {
+        value: f64,
+    },
+    Range {
+        min: f64,
+        max: f64,
+        scale: Scale,
+    },
+    /// One of `count` options (`Space::velocity`): the value is the option's index, the unit
+    /// interval cut into `count` equal parts.
+    Choice {
+        count: usize,
+    },
 }
 
 impl Axis {
@@ -110,7 +146,7 @@ impl Axis {
     /// axis).
     pub fn unit_of(&self, v: f64) -> Option<f64> {
         match *self {
-            Axis::Fixed { .. } => None,
+            Axis::Fixed { .. } | Axis::Choice { .. } => None,
             Axis::Range { min, max, scale } => Some(match scale {
                 Scale::Linear => (v - min) / (max - min),
                 Scale::Log => (v.ln() - min.ln()) / (max.ln() - min.ln()),
@@ -122,6 +158,9 @@ impl Axis {
     pub fn at(&self, u: f64) -> f64 {
         match *self {
             Axis::Fixed { value } => value,
+            Axis::Choice { count } => {
+                ((u.clamp(0.0, 1.0) * count as f64).floor()).min(count as f64 - 1.0)
+            }
             Axis::Range { min, max, scale } => {
                 let u = u.clamp(0.0, 1.0);
                 match scale {
@@ -136,6 +175,7 @@ impl Axis {
     pub fn unit(&self, x: f64) -> f64 {
         match *self {
             Axis::Fixed { .. } => 0.0,
+            Axis::Choice { count } => (x + 0.5) / count as f64,
             Axis::Range { min, max, scale } => match scale {
                 Scale::Linear => (x - min) / (max - min),
                 Scale::Log => (x.ln() - min.ln()) / (max.ln() - min.ln()),
@@ -144,7 +184,7 @@ impl Axis {
     }
 
     pub fn is_range(&self) -> bool {
-        matches!(self, Axis::Range { .. })
+        matches!(self, Axis::Range { .. } | Axis::Choice { .. })
     }
 }
 
@@ -159,6 +199,8 @@ pub struct Dim {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Space {
     pub dims: Vec<Dim>,
+    /// The velocity estimates a `velocity` dimension chooses from (empty without one).
+    pub velocity: Vec<crate::model::digital::VelocityEstimate>,
 }
 
 /// How close to a search bound, as a fraction of the range on its scale, a winner gets a
@@ -194,14 +236,56 @@ impl Space {
             .collect()
     }
 
-    /// The velocity low-pass cut-off of a candidate at `x`, Hz, when the space holds one (it
-    /// then replaces every plant's `vel_cutoff`).
-    pub fn vel_cutoff(&self, x: &[f64]) -> Option<f64> {
-        self.dims
+    /// The velocity-estimator settings of a candidate at `x` ([`SENSOR_DIMS`] in the space:
+    /// each replaces every plant's).
+    ///
+    /// A `velocity` dimension gives `("velocity", code)` (its option's
+    /// `VelocityEstimate::code`) first, and the settings that estimate does not read are left
+    /// out.
+    pub fn sensor(&self, x: &[f64]) -> Sensor {
+        let kind = self
+            .dims
             .iter()
             .zip(x)
-            .find(|(d, _)| d.name == "vel_cutoff")
-            .map(|(_, &v)| v)
+            .find(|(d, _)| d.name == "velocity")
+            .map(|(_, &v)| self.velocity_option(v));
+        let reads = kind.map(|velocity| crate::model::digital::DigitalSpec {
+            velocity,
+            ..Default::default()
+        });
+        let mut out: Sensor = kind.map(|k| ("velocity", k.code())).into_iter().collect();
+        out.extend(
+            self.dims
+                .iter()
+                .zip(x)
+                .filter(|(d, _)| {
+                    SENSOR_DIMS.contains(&d.name)
+                        && d.name != "velocity"
+                        && reads.as_ref().is_none_or(|r| r.uses(d.name))
+                })
+                .map(|(d, &v)| (d.name, v)),
+        );
+        out
+    }
+
+    /// The estimate of a `velocity` dimension's value (an index into [`Self::velocity`]).
+    fn velocity_option(&self, v: f64) -> crate::model::digital::VelocityEstimate {
+        self.velocity[(v.max(0.0) as usize).min(self.velocity.len() - 1)]
+    }
+
+    /// Dimension `d`'s value at `x` for a reader: the estimate's name for `velocity`, "—"
+    /// for a setting the chosen estimate does not read, else the number.
+    pub fn show(&self, d: usize, x: &[f64], num: &dyn Fn(f64) -> String) -> String {
+        let name = self.dims[d].name;
+        if self.velocity.is_empty() || !SENSOR_DIMS.contains(&name) {
+            num(x[d])
+        } else if name == "velocity" {
+            self.velocity_option(x[d]).name().to_string()
+        } else if self.sensor(x).iter().any(|(k, _)| *k == name) {
+            num(x[d])
+        } else {
+            "—".into()
+        }
     }
 
     /// Indices of the searched (range) dimensions.
@@ -230,8 +314,8 @@ impl Space {
                 "leakage" => g.leakage = v,
                 "mu_max" => g.mu_max = v,
                 "theta_max" => g.theta_max = v,
-                // Not a gain: the plants' sensor setting ([`Space::vel_cutoff`]).
-                "vel_cutoff" => {}
+                // Not gains: the plants' sensor settings ([`Space::sensor`]).
+                n if SENSOR_DIMS.contains(&n) => {}
                 other => unreachable!("unknown dimension {other}"),
             }
         }
@@ -330,12 +414,35 @@ impl Constraint {
     }
 }
 
+/// How the rounds after the first draw their candidates (`tune.optimizer`); round 1 is
+/// always a Latin hypercube of `candidates` points over the whole space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Optimizer {
+    /// Elite-box refinement: a Latin hypercube in the padded bounding box of the best `keep`
+    /// fraction so far ([`crate::tune::search`]).
+    Lhs,
+    /// CMA-ES ([`crate::tune::cmaes`]): one generation of λ = `refine_candidates` per round,
+    /// started at round 1's best candidate with σ0 = [`SIGMA0`](crate::tune::cmaes::SIGMA0).
+    Cmaes,
+}
+
+impl Optimizer {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Optimizer::Lhs => "lhs",
+            Optimizer::Cmaes => "cmaes",
+        }
+    }
+}
+
 /// The validated `[tune]` section.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TuneSettings {
     pub space: Space,
     pub objective: Criterion,
     pub constraints: Vec<Constraint>,
+    pub optimizer: Optimizer,
     pub rounds: usize,
     pub candidates: usize,
     pub refine_candidates: usize,
@@ -350,8 +457,9 @@ pub struct TuneStudy {
     /// The base study (its `[controller]` is the base gains, the paper's by default).
     pub study: Study,
     pub tune: TuneSettings,
-    /// The study document without `[tune]`, for writing `tuned.toml`.
-    pub base_doc: toml::Table,
+    /// The study file's own document (comments and layout kept) without `[tune]`, for
+    /// writing `tuned.toml`.
+    pub base_doc: toml_edit::DocumentMut,
 }
 
 /// Largest number of (candidate, plant) runs in one round.
@@ -370,6 +478,7 @@ impl TuneStudy {
             space,
             objective,
             constraint,
+            optimizer,
             rounds,
             candidates,
             refine_candidates,
@@ -390,6 +499,7 @@ impl TuneStudy {
         )?;
         let (vseed, validation_samples) =
             parse::validation(&study, validation_seed, validation_samples, tune_line)?;
+        let optimizer = parse::optimizer(optimizer, rounds, refine_candidates, tune_line)?;
 
         Ok(TuneStudy {
             study,
@@ -397,6 +507,7 @@ impl TuneStudy {
                 space,
                 objective,
                 constraints,
+                optimizer,
                 rounds,
                 candidates,
                 refine_candidates,
@@ -415,54 +526,49 @@ impl TuneStudy {
         TuneStudy::from_toml_in(&src, path.parent()).map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    /// The base study with `gains` in `[controller]` (named `name`) and no `[tune]`: a
-    /// ready-to-run study file. Comments of the original are not kept.
+    /// The base study with `gains` in `[controller]` (named `name`), the `sensor` settings
+    /// (a tuned velocity estimator's, [`Space::sensor`]) in `[plant]`, and no `[tune]`: a ready-to-run study
+    /// file, `header` on top as `#` lines. It is the study file's own text with only those
+    /// values changed: the `[controller]` keys whose value differs from the base gains (bit
+    /// for bit) are rewritten in place or appended, an adaptation option turned off is
+    /// removed, and every comment, blank line and key order of the file is kept. Numbers are
+    /// written in Rust's shortest round-trip form (`.0` on an integral float).
     pub fn study_toml_with(
         &self,
         name: &str,
         gains: &GainSpec,
-        vel_cutoff: Option<f64>,
+        sensor: &[(&str, f64)],
         header: &str,
     ) -> String {
-        use toml::Value;
         let mut doc = self.base_doc.clone();
-        if let (Some(v), Some(Value::Table(plant))) = (vel_cutoff, doc.get_mut("plant")) {
-            plant.insert("vel_cutoff".into(), Value::Float(v));
-        }
-        let mut ctrl = match doc.remove("controller") {
-            Some(Value::Table(t)) => t,
-            _ => toml::Table::new(),
-        };
-        let f = Value::Float;
-        let arr = |xs: &[f64]| Value::Array(xs.iter().map(|&x| f(x)).collect());
-        ctrl.insert("name".into(), Value::String(name.into()));
-        ctrl.insert(
-            "kind".into(),
-            Value::String(self.study.controllers[0].kind.name().into()),
-        );
-        ctrl.insert("lambda".into(), arr(&gains.lambda));
-        ctrl.insert("A".into(), arr(&gains.a));
-        ctrl.insert("K".into(), arr(&gains.k));
-        ctrl.insert("centres".into(), arr(&gains.centres));
-        ctrl.insert("sigma".into(), f(gains.sigma));
-        ctrl.insert(
-            "theta0".into(),
-            Value::Array(vec![arr(&gains.theta0[0]), arr(&gains.theta0[1])]),
-        );
-        ctrl.insert("eta".into(), f(gains.eta));
-        ctrl.insert("gamma".into(), f(gains.gamma));
-        ctrl.insert("eps".into(), f(gains.eps));
-        ctrl.insert("mu0".into(), f(gains.mu0));
-        // The adaptation options: set ones written, unset ones left out (or removed).
-        for (k, v) in gains.adaptation_options() {
-            if v != 0.0 {
-                ctrl.insert(k.into(), f(v));
-            } else {
-                ctrl.remove(k);
+        if doc.get("plant").is_some() {
+            let mut d = crate::model::digital::DigitalSpec {
+                velocity: self.study.velocity,
+                ..Default::default()
+            };
+            for &(k, v) in sensor {
+                if k == "velocity" {
+                    d.velocity = crate::model::digital::VelocityEstimate::of_code(v);
+                    edit::set(&mut doc, "plant", k, d.velocity.name().into());
+                } else {
+                    edit::set(&mut doc, "plant", k, edit::float(v));
+                }
+            }
+            // A switched estimate: the plants' settings it does not read go.
+            for (k, _) in d.estimator_settings() {
+                if !d.uses(k) && !sensor.iter().any(|s| s.0 == k) {
+                    edit::remove(&mut doc, "plant", k);
+                }
             }
         }
-        doc.insert("controller".into(), Value::Table(ctrl));
-        let body = toml::to_string(&doc).unwrap_or_default();
+        edit::set(&mut doc, "controller", "name", name.into());
+        let base = &self.study.controllers[0].gains;
+        for (key, v) in edit::changed_gains(gains, base) {
+            match v {
+                Some(v) => edit::set(&mut doc, "controller", key, v),
+                None => edit::remove(&mut doc, "controller", key),
+            }
+        }
         let mut s = String::new();
         for l in header.lines() {
             s.push_str("# ");
@@ -470,7 +576,7 @@ impl TuneStudy {
             s.push('\n');
         }
         s.push('\n');
-        s.push_str(&body);
+        s.push_str(&doc.to_string());
         s
     }
 }

@@ -2,7 +2,9 @@
 //! numbers), then the `[tune]` table part by part — the space, the objective, the
 //! constraints, the search budget and the validation.
 
-use super::{Axis, Constraint, Criterion, Dim, Scale, Space, Statistic, DIMS, MAX_ROUND_RUNS};
+use super::{
+    Axis, Constraint, Criterion, Dim, Optimizer, Scale, Space, Statistic, DIMS, MAX_ROUND_RUNS,
+};
 use crate::sim::metrics::METRIC_NAMES;
 use crate::study::{Study, StudyError};
 use serde::Deserialize;
@@ -22,6 +24,7 @@ pub(super) struct RawTune {
     pub(super) space: Option<BTreeMap<String, Spanned<toml::Value>>>,
     pub(super) objective: Option<Spanned<RawCriterion>>,
     pub(super) constraint: Option<Vec<Spanned<RawConstraint>>>,
+    pub(super) optimizer: Option<String>,
     pub(super) rounds: Option<i64>,
     pub(super) candidates: Option<i64>,
     pub(super) refine_candidates: Option<i64>,
@@ -112,6 +115,7 @@ fn dim_floor(name: &str) -> (f64, bool) {
     match name {
         "gamma" | "eta" | "mu0" | "theta0" | "dead_zone" | "leakage" | "mu_max" | "theta_max"
         | "vel_cutoff" => (0.0, true),
+        // vel_bandwidth, vel_lipschitz: > 0 like the gains.
         _ => (0.0, false),
     }
 }
@@ -295,39 +299,15 @@ fn int_in(
     Ok(x)
 }
 
-/// A waypoint file named by the base study becomes inline `points` in the documents written
-/// from it (tuned.toml lives elsewhere and must not depend on the study's directory).
-fn inline_waypoints(doc: &mut toml::Table, study: &Study) {
-    use crate::model::kinematics::Trajectory;
-    let Some(toml::Value::Table(r)) = doc.get_mut("reference") else {
-        return;
-    };
-    if let (Some(_), Trajectory::Waypoints(sp) | Trajectory::JointWaypoints(sp)) =
-        (r.remove("file"), &study.trajectory)
-    {
-        let rows =
-            sp.t.iter()
-                .zip(&sp.y)
-                .map(|(t, y)| {
-                    toml::Value::Array(vec![
-                        toml::Value::Float(*t),
-                        toml::Value::Float(y[0]),
-                        toml::Value::Float(y[1]),
-                    ])
-                })
-                .collect();
-        r.insert("points".into(), toml::Value::Array(rows));
-    }
-}
-
 /// The study part of a tune study and its `[tune]` table: the study (parsed by the study
-/// parser), the document without `[tune]` (waypoint files inlined), the raw `[tune]` table
-/// and the line of its header.
+/// parser), the document without `[tune]` (waypoint files inlined; the file's own text,
+/// comments and layout kept: [`super::edit::base_document`]), the raw `[tune]` table and the
+/// line of its header.
 #[allow(clippy::type_complexity)]
 pub(super) fn study_part(
     src: &str,
     dir: Option<&std::path::Path>,
-) -> Result<(Study, toml::Table, RawTune, Option<usize>), StudyError> {
+) -> Result<(Study, toml_edit::DocumentMut, RawTune, Option<usize>), StudyError> {
     let mut doc: toml::Table = toml::from_str(src).map_err(|e| {
         let line = e.span().map(|s| line_of(src, s.start));
         err(
@@ -352,7 +332,7 @@ pub(super) fn study_part(
         _ => toml::to_string(&doc).map_err(|e| err("study", e.to_string(), None))?,
     };
     let study = Study::from_toml_in(&base_src, dir)?;
-    inline_waypoints(&mut doc, &study);
+    let doc = super::edit::base_document(src, &study).map_err(|m| err("study", m, None))?;
 
     let tune_sp = only.tune.ok_or_else(|| {
         err(
@@ -374,6 +354,62 @@ pub(super) fn study_part(
     Ok((study, doc, raw, tune_line))
 }
 
+/// `tune.space.velocity = ["difference", "observer", …]`: the estimates to choose from, each
+/// once, each a sampled-mode one.
+fn velocity_choices(
+    v: &toml::Value,
+    study: &Study,
+    line: Option<usize>,
+) -> Result<Vec<crate::model::digital::VelocityEstimate>, StudyError> {
+    use crate::model::digital::{SwitchProblem, VelocityEstimate};
+    let field = "tune.space.velocity";
+    let names = VelocityEstimate::names();
+    let Some(list) = v.as_array().filter(|a| !a.is_empty()) else {
+        return Err(err(
+            field,
+            format!("a list of velocity estimates to choose from (of {names})"),
+            line,
+        ));
+    };
+    let mut kinds = vec![];
+    for x in list {
+        let k = x
+            .as_str()
+            .and_then(VelocityEstimate::of_name)
+            .ok_or_else(|| {
+                err(
+                    field,
+                    format!("unknown velocity {x} (expected one of {names})"),
+                    line,
+                )
+            })?;
+        if kinds.contains(&k) {
+            return Err(err(
+                field,
+                format!("\"{}\" is listed twice", k.name()),
+                line,
+            ));
+        }
+        if k != VelocityEstimate::Exact && study.sim.mode == crate::sim::Mode::Continuous {
+            return Err(err(
+                field,
+                "velocity estimates need sim.mode = \"sampled\"",
+                line,
+            ));
+        }
+        // Whatever settings come along, a tachometer cannot replace a position-based estimate.
+        if k.switch_problem(study.velocity, &|_| true) == Some(SwitchProblem::Exact) {
+            return Err(err(
+                field,
+                "\"exact\" (a tachometer) reads noise_qd, which plants with a position-based estimate cannot carry: leave it out",
+                line,
+            ));
+        }
+        kinds.push(k);
+    }
+    Ok(kinds)
+}
+
 /// `[tune.space]`: the searched and fixed gains; every corner of the space gives valid gains.
 pub(super) fn space(
     src: &str,
@@ -381,18 +417,52 @@ pub(super) fn space(
     space: Option<BTreeMap<String, Spanned<toml::Value>>>,
     tune_line: Option<usize>,
 ) -> Result<Space, StudyError> {
+    use crate::model::digital::{DigitalSpec, VelocityEstimate};
     let mut space_raw = space.unwrap_or_default();
     let mut dims = vec![];
     let kind = study.controllers[0].kind;
+    // The estimates the candidates may have: the plants' own, or a `velocity` list.
+    let mut kinds = vec![study.velocity];
+    let mut velocity_line = None;
     for (name, what, _) in DIMS {
         if let Some(v) = space_raw.remove(*name) {
             let line = Some(line_of(src, v.span().start));
-            if *name == "vel_cutoff"
-                && study.velocity != crate::model::digital::VelocityEstimate::Difference
-            {
+            if *name == "velocity" {
+                kinds = velocity_choices(v.get_ref(), study, line)?;
+                velocity_line = line;
+                dims.push(Dim {
+                    name,
+                    axis: if kinds.len() > 1 {
+                        Axis::Choice { count: kinds.len() }
+                    } else {
+                        Axis::Fixed { value: 0.0 }
+                    },
+                });
+                continue;
+            }
+            let read_by = |k: &VelocityEstimate| {
+                DigitalSpec {
+                    velocity: *k,
+                    ..Default::default()
+                }
+                .uses(name)
+            };
+            if super::SENSOR_DIMS.contains(name) && !kinds.iter().any(read_by) {
+                let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
                 return Err(err(
-                    "tune.space.vel_cutoff",
-                    "needs plant.velocity = \"difference\" (the low-pass filters the differenced reading)",
+                    format!("tune.space.{name}"),
+                    format!(
+                        "needs plant.{} (velocity = \"{}\" does not read it)",
+                        crate::model::digital::users_of(name),
+                        names.join("\", \"")
+                    ),
+                    line,
+                ));
+            }
+            if study.controllers[0].sensor.iter().any(|(k, _)| k == name) {
+                return Err(err(
+                    format!("tune.space.{name}"),
+                    format!("[controller] sets {name}, which would override every candidate's: remove it there to search it"),
                     line,
                 ));
             }
@@ -425,7 +495,29 @@ pub(super) fn space(
             Some(line_of(src, v.span().start)),
         ));
     }
-    let space = Space { dims };
+    use crate::model::digital::SwitchProblem;
+    // Each estimate a candidate may switch to needs its setting searched (the plants carry
+    // only their own estimate's).
+    for k in &kinds {
+        let searched = |n: &str| dims.iter().any(|d| d.name == n);
+        if let Some(SwitchProblem::Needs(r)) = k.switch_problem(study.velocity, &searched) {
+            return Err(err(
+                "tune.space.velocity",
+                format!(
+                    "\"{}\" needs tune.space.{r} (the plants' velocity = \"{}\" has none)",
+                    k.name(),
+                    study.velocity.name()
+                ),
+                velocity_line,
+            ));
+        }
+    }
+    let velocity = if dims.iter().any(|d| d.name == "velocity") {
+        kinds
+    } else {
+        vec![]
+    };
+    let space = Space { dims, velocity };
     if space.searched().is_empty() {
         return Err(err(
             "tune.space",
@@ -637,4 +729,33 @@ pub(super) fn validation(
         tune_line,
     )? as usize;
     Ok((vseed as u64, validation_samples))
+}
+
+/// `tune.optimizer`: "lhs" (the default) or "cmaes" (whose generations of
+/// `refine_candidates` offspring need at least two to rank).
+pub(super) fn optimizer(
+    optimizer: Option<String>,
+    rounds: usize,
+    refine_candidates: usize,
+    tune_line: Option<usize>,
+) -> Result<Optimizer, StudyError> {
+    let o = match optimizer.as_deref() {
+        None | Some("lhs") => Optimizer::Lhs,
+        Some("cmaes") => Optimizer::Cmaes,
+        Some(other) => {
+            return Err(err(
+                "tune.optimizer",
+                format!("unknown optimizer '{other}' (expected \"lhs\" or \"cmaes\")"),
+                tune_line,
+            ))
+        }
+    };
+    if o == Optimizer::Cmaes && rounds > 1 && refine_candidates < 2 {
+        return Err(err(
+            "tune.refine_candidates",
+            format!("CMA-ES ranks λ = refine_candidates offspring per generation: needs at least 2 (got {refine_candidates})"),
+            tune_line,
+        ));
+    }
+    Ok(o)
 }

@@ -207,13 +207,192 @@ fn a_tuned_study_keeps_the_searched_adaptation_options() {
     let base = st.study.controllers[0].gains;
     let g = st.tune.space.gains(&base, &[0.75, 12.5]);
     assert_eq!((g.dead_zone, g.leakage), (0.75, 12.5));
-    let text = st.study_toml_with("afsmc tuned", &g, None, "header");
+    let text = st.study_toml_with("afsmc tuned", &g, &[], "header");
     let back = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
     assert_eq!(back.controllers[0].gains, g);
     // Unset, they are not written.
-    let plain = st.study_toml_with("afsmc tuned", &base, None, "header");
+    let plain = st.study_toml_with("afsmc tuned", &base, &[], "header");
     assert!(
         !plain.contains("dead_zone") && !plain.contains("leakage"),
         "{plain}"
+    );
+}
+
+#[test]
+fn the_optimizer_defaults_to_lhs_and_an_unknown_one_is_a_one_line_error() {
+    let obj = "objective = { metric = \"task.pos.max\", statistic = \"p95\" }\n[tune.space]\nA = { min = 20, max = 300 }\n";
+    assert_eq!(parse(OK).unwrap().tune.optimizer, Optimizer::Lhs);
+    let t = parse(&format!("[tune]\noptimizer = \"cmaes\"\n{obj}")).unwrap();
+    assert_eq!(
+        (t.tune.optimizer, t.tune.refine_candidates),
+        (Optimizer::Cmaes, 128)
+    );
+    let e = msg(&format!("[tune]\noptimizer = \"nelder-mead\"\n{obj}"));
+    assert!(
+        e.contains(
+            "tune.optimizer: unknown optimizer 'nelder-mead' (expected \"lhs\" or \"cmaes\")"
+        ),
+        "{e}"
+    );
+    let e = msg(&format!(
+        "[tune]\noptimizer = \"cmaes\"\nrefine_candidates = 1\n{obj}"
+    ));
+    assert!(
+        e.contains("tune.refine_candidates") && e.contains("(got 1)"),
+        "{e}"
+    );
+}
+
+/// Bit-for-bit equality of two gain sets (Debug prints every f64 in its round-trip form).
+fn same_bits(a: &GainSpec, b: &GainSpec) -> bool {
+    format!("{a:?}") == format!("{b:?}")
+}
+
+#[test]
+fn a_tuned_study_is_the_study_file_with_only_the_tuned_values_changed() {
+    let src = include_str!("../../../studies/tune-afsmc.toml");
+    let st = TuneStudy::from_toml(src).unwrap();
+    let base = st.study.controllers[0].gains;
+    // A point of the space with digits that need every bit (log axes).
+    let x: Vec<f64> = st
+        .tune
+        .space
+        .dims
+        .iter()
+        .enumerate()
+        .map(|(k, d)| d.axis.at(0.1 + 0.083 * k as f64))
+        .collect();
+    let g = st.tune.space.gains(&base, &x);
+    let text = st.study_toml_with("afsmc tuned", &g, &[], "Tuned by a test.\nSecond line.");
+    assert!(
+        text.starts_with("# Tuned by a test.\n# Second line.\n\n"),
+        "{text}"
+    );
+    // Everything before [tune] is there, line for line and in order; the only other lines
+    // are the header and the [controller] keys that changed.
+    let cut = src.find("\n[tune]").unwrap();
+    let original: Vec<&str> = src[..cut].lines().collect();
+    let out: Vec<&str> = text.lines().collect();
+    let changed = [
+        "name", "lambda", "A", "centres", "sigma", "theta0", "eta", "gamma", "eps", "mu0",
+    ];
+    let mut k = 0;
+    let mut extra = vec![];
+    for l in &out {
+        if k < original.len() && *l == original[k] {
+            k += 1;
+        } else {
+            extra.push(*l);
+        }
+    }
+    assert_eq!(
+        k,
+        original.len(),
+        "original line {} missing: {:?}",
+        k + 1,
+        original.get(k)
+    );
+    assert_eq!(extra.len(), 3 + changed.len(), "{extra:#?}");
+    for (l, key) in extra[3..].iter().zip(&changed) {
+        assert!(l.starts_with(&format!("{key} = ")), "{l} (expected {key})");
+    }
+    assert!(!text.contains("[tune") && !text.contains("refine_candidates"));
+    // A key comment that runs on under the key stays under it, above the new keys.
+    let kind = out.iter().position(|l| l.starts_with("kind = ")).unwrap();
+    assert_eq!(
+        out[kind + 1].trim(),
+        "# the winner with exactly these gains."
+    );
+    assert!(out[kind + 2].starts_with("name = \"afsmc tuned\""));
+    // It parses back to the winner's gains, bit for bit, and to the same study otherwise.
+    let back = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert!(
+        same_bits(&back.controllers[0].gains, &g),
+        "{:?} vs {g:?}",
+        back.controllers[0].gains
+    );
+    assert_eq!(back.controllers[0].name, "afsmc tuned");
+    assert_eq!((back.samples, back.seed), (st.study.samples, st.study.seed));
+    assert_eq!(back.dists, st.study.dists);
+    assert_eq!(back.specs.len(), 2);
+    // Numbers in Rust's shortest round-trip form.
+    let sigma_line = out.iter().find(|l| l.starts_with("sigma = ")).unwrap();
+    assert_eq!(*sigma_line, format!("sigma = {}", g.sigma));
+    assert_eq!(
+        out.iter().find(|l| l.starts_with("lambda = ")).unwrap(),
+        &format!("lambda = [{0}, {0}]", g.lambda[0])
+    );
+}
+
+#[test]
+fn tuned_numbers_round_trip_and_integral_floats_keep_their_point() {
+    for (x, repr) in [
+        (2.0, "2.0"),
+        (150.0, "150.0"),
+        (1e-4, "0.0001"),
+        (0.1 + 0.2, "0.30000000000000004"),
+        (-0.0, "-0.0"),
+        (123456.789, "123456.789"),
+    ] {
+        assert_eq!(edit::float(x).to_string().trim(), repr);
+    }
+    let st = parse(OK).unwrap();
+    let base = st.study.controllers[0].gains;
+    let mut g = base;
+    g.a = [0.1 + 0.2, 1e-7];
+    g.lambda = [12345678.0, 1.0 / 3.0];
+    g.sigma = 7.0;
+    g.theta0[1][4] = 2.0f64.sqrt();
+    g.eta = 5e-9;
+    let text = st.study_toml_with("afsmc tuned", &g, &[], "h");
+    assert!(
+        text.contains("A = [0.30000000000000004, 0.0000001]"),
+        "{text}"
+    );
+    assert!(
+        text.contains("lambda = [12345678.0, 0.3333333333333333]"),
+        "{text}"
+    );
+    assert!(text.contains("sigma = 7.0"), "{text}");
+    // Per-joint consequents when the joints differ.
+    assert!(text.contains("theta0 = [["), "{text}");
+    let back = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert!(same_bits(&back.controllers[0].gains, &g), "{text}");
+}
+
+#[test]
+fn a_tune_section_in_the_middle_leaves_the_rest_of_the_file_as_it_was() {
+    let src = "# top comment\nname = \"t\"\n[sim]\nhorizon = 0.1\ndt = 1e-4   # s, a step\n            # that is short\n\n[tune]      # the search\nobjective = { metric = \"task.pos.max\", statistic = \"p95\" }\n\n# the space\n[tune.space]\nA = { min = 20, max = 300 }\n\n# the plants\n[plant]\nm1 = { pct = 20 }   # kg\n[controller]\nkind = \"afsmc\"\nA = [150.0, 150.0]   # the paper's\n\n[[tune.constraint]]\nno_diverged = true\n\n[monte_carlo]\nsamples = 4\nseed = 3\n";
+    let st = TuneStudy::from_toml(src).unwrap();
+    let mut g = st.study.controllers[0].gains;
+    g.a = [42.5, 42.5];
+    g.dead_zone = 0.25;
+    let text = st.study_toml_with("afsmc tuned", &g, &[], "h");
+    let body = text.strip_prefix("# h\n\n").unwrap();
+    assert_eq!(
+        body,
+        "# top comment\nname = \"t\"\n[sim]\nhorizon = 0.1\ndt = 1e-4   # s, a step\n            # that is short\n\n# the plants\n[plant]\nm1 = { pct = 20 }   # kg\n[controller]\nkind = \"afsmc\"\nA = [42.5, 42.5]   # the paper's\nname = \"afsmc tuned\"\ndead_zone = 0.25\n\n[monte_carlo]\nsamples = 4\nseed = 3\n"
+    );
+    let back = crate::study::Study::from_toml(&text).unwrap();
+    assert!(same_bits(&back.controllers[0].gains, &g));
+    // An option switched off is removed, with its line.
+    let on = TuneStudy::from_toml(&src.replace(
+        "kind = \"afsmc\"\n",
+        "kind = \"afsmc\"\nleakage = 5.0  # σ-mod\n",
+    ))
+    .unwrap();
+    let mut off = on.study.controllers[0].gains;
+    assert_eq!(off.leakage, 5.0);
+    off.leakage = 0.0;
+    let text = on.study_toml_with("afsmc tuned", &off, &[], "h");
+    assert!(
+        !text.contains("leakage") && !text.contains("σ-mod"),
+        "{text}"
+    );
+    assert_eq!(
+        crate::study::Study::from_toml(&text).unwrap().controllers[0]
+            .gains
+            .leakage,
+        0.0
     );
 }

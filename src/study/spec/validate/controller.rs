@@ -5,7 +5,78 @@ use super::super::raw::RawController;
 use super::super::{NamedController, StudyError};
 use super::shared::{span_line, split_field};
 use crate::control::{ControllerKind, GainSpec, NSETS};
+use crate::model::digital::{SwitchProblem, VelocityEstimate};
 use toml::Spanned;
+
+/// The controllers' velocity-estimator settings against the plants' estimate: each must be
+/// one that `velocity` reads, and the plants then run with it (checked per plant at run).
+pub(super) fn check_sensor(
+    controllers: &[NamedController],
+    velocity: crate::model::digital::VelocityEstimate,
+) -> Result<(), StudyError> {
+    for (i, c) in controllers.iter().enumerate() {
+        let at = |k: &str| {
+            if controllers.len() > 1 {
+                format!("compare[{i}].{k}")
+            } else {
+                format!("controller.{k}")
+            }
+        };
+        // The controller's own estimate, or the plants'.
+        let own = c
+            .sensor
+            .iter()
+            .find(|s| s.0 == "velocity")
+            .map(|s| VelocityEstimate::of_code(s.1));
+        let kind = own.unwrap_or(velocity);
+        let reads = crate::model::digital::DigitalSpec {
+            velocity: kind,
+            ..Default::default()
+        };
+        if let Some(k) = own {
+            let has = |n: &str| c.sensor.iter().any(|s| s.0 == n);
+            match k.switch_problem(velocity, &has) {
+                Some(SwitchProblem::Exact) => {
+                    return Err(StudyError::new(
+                        at("velocity"),
+                        "\"exact\" reads noise_qd, which plants with a position-based estimate cannot carry",
+                    ))
+                }
+                Some(SwitchProblem::Needs(r)) => {
+                    return Err(StudyError::new(
+                        at(r),
+                        format!(
+                            "velocity = \"{}\" needs it (the plants' velocity = \"{}\" has none)",
+                            k.name(),
+                            velocity.name()
+                        ),
+                    ))
+                }
+                None => {}
+            }
+        }
+        for &(k, v) in &c.sensor {
+            if k == "velocity" {
+                continue;
+            }
+            let at = at(k);
+            if !reads.uses(k) {
+                return Err(StudyError::new(
+                    at,
+                    format!(
+                        "velocity = \"{}\" does not read it (a setting of plant.{})",
+                        kind.name(),
+                        crate::model::digital::users_of(k)
+                    ),
+                ));
+            }
+            if k == "vel_alpha" && v >= 1.0 {
+                return Err(StudyError::new(at, format!("must be below 1 (got {v})")));
+            }
+        }
+    }
+    Ok(())
+}
 
 /// The study's controllers: `[controller]` alone, or each `[[compare]]` entry.
 pub(super) fn controllers(
@@ -101,7 +172,45 @@ fn build_controller(
         ControllerKind::SmcFixed => format!("smc-fixed K={}", gains.k[0]),
         _ => kind.name().to_string(),
     });
-    Ok(NamedController { name, kind, gains })
+    let settings: [(&'static str, Option<f64>); 5] = [
+        ("vel_cutoff", pick(&|r| r.vel_cutoff)),
+        ("vel_bandwidth", pick(&|r| r.vel_bandwidth)),
+        ("vel_alpha", pick(&|r| r.vel_alpha)),
+        ("vel_beta", pick(&|r| r.vel_beta)),
+        ("vel_lipschitz", pick(&|r| r.vel_lipschitz)),
+    ];
+    let mut sensor = vec![];
+    // The estimate itself first (`set` then reads the settings against it).
+    if let Some(name) = c
+        .velocity
+        .clone()
+        .or_else(|| base.and_then(|b| b.velocity.clone()))
+    {
+        let kind = VelocityEstimate::of_name(&name).ok_or_else(|| {
+            StudyError::new(
+                format!("{prefix}.velocity"),
+                format!("unknown velocity '{name}'"),
+            )
+        })?;
+        sensor.push(("velocity", kind.code()));
+    }
+    for (k, v) in settings {
+        if let Some(v) = v {
+            if !v.is_finite() || v <= 0.0 {
+                return Err(StudyError::new(
+                    format!("{prefix}.{k}"),
+                    format!("must be a finite number > 0 (got {v})"),
+                ));
+            }
+            sensor.push((k, v));
+        }
+    }
+    Ok(NamedController {
+        name,
+        kind,
+        gains,
+        sensor,
+    })
 }
 
 /// `theta0 = [5 numbers]` (both joints) or `[[5], [5]]` (per joint).

@@ -74,6 +74,7 @@ impl Study {
         let trajectory = reference::trajectory(&rp, path, &model, dir, ref_line)?;
         let plant = plant::plant(raw.plant, src, &model, sim.mode)?;
         let controllers = controller::controllers(raw.controller, raw.compare, src)?;
+        controller::check_sensor(&controllers, plant.velocity)?;
         let mc_given = sensitivity::mc_given(raw.monte_carlo.as_ref());
         let mc = monte_carlo::monte_carlo(raw.monte_carlo, src)?;
         let specs = specs::spec_lines(raw.spec, src, mc.seed, &plant.dists)?;

@@ -27,6 +27,10 @@ const SAMPLED_ONLY: &[&str] = &[
     "noise_qd1",
     "noise_qd2",
     "vel_cutoff",
+    "vel_bandwidth",
+    "vel_alpha",
+    "vel_beta",
+    "vel_lipschitz",
     "delay",
 ];
 
@@ -183,20 +187,21 @@ fn unknown_plant_key(plant: RawPlant, src: &str) -> Result<(), StudyError> {
 }
 
 fn parse_velocity(field: &str, s: &str, mode: Mode) -> Result<VelocityEstimate, StudyError> {
-    let v = match s {
-        "exact" => VelocityEstimate::Exact,
-        "difference" => VelocityEstimate::Difference,
-        _ => {
-            return Err(StudyError::new(
-                field,
-                format!("unknown velocity '{s}' (expected \"exact\" or \"difference\")"),
-            ))
-        }
-    };
-    if v == VelocityEstimate::Difference && mode == Mode::Continuous {
+    let Some(v) = VelocityEstimate::of_name(s) else {
         return Err(StudyError::new(
             field,
-            "a differenced velocity needs a digital controller: only meaningful with sim.mode = \"sampled\"",
+            format!(
+                "unknown velocity '{s}' (expected one of {})",
+                VelocityEstimate::names()
+            ),
+        ));
+    };
+    if v != VelocityEstimate::Exact && mode == Mode::Continuous {
+        return Err(StudyError::new(
+            field,
+            format!(
+                "velocity = \"{s}\" is an estimate of a digital controller: only meaningful with sim.mode = \"sampled\""
+            ),
         ));
     }
     Ok(v)
@@ -206,18 +211,82 @@ fn parse_velocity(field: &str, s: &str, mode: Mode) -> Result<VelocityEstimate, 
 fn check_digital(dists: &[Dist], velocity: VelocityEstimate) -> Result<(), StudyError> {
     let d = |name: &str| &dists[PARAMS.iter().position(|p| p.0 == name).expect("known")];
     let zero = |x: &Dist| x.is_fixed() && x.inverse_cdf(0.5) == 0.0;
-    if velocity != VelocityEstimate::Difference && !zero(d("vel_cutoff")) {
-        return Err(StudyError::new(
-            "plant.vel_cutoff",
-            "filters the differenced velocity: needs plant.velocity = \"difference\"",
-        ));
+    let on = |name: &str| !zero(d(name));
+    // Whether the selected estimate reads each setting: one definition, the plant's.
+    let probe = crate::model::digital::DigitalSpec {
+        velocity,
+        ..Default::default()
+    };
+    for (name, _) in probe.estimator_settings() {
+        if on(name) && !probe.uses(name) {
+            let what = match name {
+                "vel_cutoff" => "filters the differenced velocity: needs plant.velocity = \"difference\"",
+                "vel_bandwidth" => "the bandwidth of a tracker: needs plant.velocity = \"alpha-beta\" or \"observer\"",
+                "vel_alpha" | "vel_beta" => "a gain of the alpha-beta tracker: needs plant.velocity = \"alpha-beta\"",
+                _ => "the Levant differentiator's constant: needs plant.velocity = \"levant\"",
+            };
+            return Err(StudyError::new(format!("plant.{name}"), what));
+        }
     }
-    if velocity == VelocityEstimate::Difference {
+    match velocity {
+        VelocityEstimate::AlphaBeta if on("vel_bandwidth") == on("vel_alpha") => {
+            return Err(StudyError::new(
+                "plant.vel_bandwidth",
+                "the alpha-beta tracker is set by one of vel_bandwidth (Hz) or vel_alpha (with an optional vel_beta)",
+            ))
+        }
+        VelocityEstimate::AlphaBeta if on("vel_beta") && !on("vel_alpha") => {
+            return Err(StudyError::new(
+                "plant.vel_beta",
+                "needs vel_alpha (with vel_bandwidth both gains follow from it)",
+            ))
+        }
+        VelocityEstimate::AlphaBeta if on("vel_alpha") && d("vel_alpha").support().1 >= 1.0 => {
+            return Err(StudyError::new(
+                "plant.vel_alpha",
+                format!(
+                    "must be below 1 (α = 1 trusts each reading fully, a marginally stable tracker); {} reaches {}",
+                    d("vel_alpha"),
+                    d("vel_alpha").support().1
+                ),
+            ))
+        }
+        VelocityEstimate::AlphaBeta
+            if on("vel_beta")
+                && d("vel_beta").support().1 >= 4.0 - 2.0 * d("vel_alpha").support().1 =>
+        {
+            return Err(StudyError::new(
+                "plant.vel_beta",
+                format!(
+                    "must stay below 4 − 2·vel_alpha = {} for a stable tracker (reaches {})",
+                    4.0 - 2.0 * d("vel_alpha").support().1,
+                    d("vel_beta").support().1
+                ),
+            ))
+        }
+        VelocityEstimate::Levant if !on("vel_lipschitz") => {
+            return Err(StudyError::new(
+                "plant.vel_lipschitz",
+                "the levant differentiator needs its Lipschitz constant L > 0 (a bound on |q̈|, rad/s²)",
+            ))
+        }
+        VelocityEstimate::Observer if !on("vel_bandwidth") => {
+            return Err(StudyError::new(
+                "plant.vel_bandwidth",
+                "the observer needs its bandwidth > 0, Hz",
+            ))
+        }
+        _ => {}
+    }
+    if velocity != VelocityEstimate::Exact {
         for n in ["noise_qd1", "noise_qd2"] {
-            if !zero(d(n)) {
+            if on(n) {
                 return Err(StudyError::new(
                     format!("plant.{n}"),
-                    "noise on a measured velocity; with velocity = \"difference\" put the noise on the positions (noise_q)",
+                    format!(
+                        "noise on a measured velocity; with velocity = \"{}\" put the noise on the positions (noise_q)",
+                        velocity.name()
+                    ),
                 ));
             }
         }
@@ -237,9 +306,13 @@ fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
         }
         "e0_1" | "e0_2" => d.validate_range(field, -0.5, 0.5, true),
         "tau_max1" | "tau_max2" | "rate_max1" | "rate_max2" | "noise_q1" | "noise_q2"
-        | "noise_qd1" | "noise_qd2" | "vel_cutoff" => {
+        | "noise_qd1" | "noise_qd2" | "vel_cutoff" | "vel_beta" => {
             d.validate_range(field, 0.0, f64::INFINITY, true)
         }
+        "vel_bandwidth" | "vel_lipschitz" if d.is_fixed() && d.inverse_cdf(0.5) == 0.0 => Ok(()),
+        "vel_bandwidth" | "vel_lipschitz" => d.validate_range(field, 0.0, f64::INFINITY, false),
+        "vel_alpha" if d.is_fixed() && d.inverse_cdf(0.5) == 0.0 => Ok(()),
+        "vel_alpha" => d.validate_range(field, 0.0, 1.0, false),
         "counts1" | "counts2" if d.is_fixed() && d.inverse_cdf(0.5) == 0.0 => Ok(()),
         "counts1" | "counts2" => d.validate_range(field, 1.0, f64::INFINITY, true),
         "delay" => d.validate_range(field, 0.0, MAX_DELAY as f64, true),
