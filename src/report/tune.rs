@@ -12,6 +12,8 @@ use crate::tune::{
 /// Rows of the ranked table.
 pub const TOP: usize = 20;
 
+use crate::tune::spec::hz;
+
 /// A gain or setting: four decimals without trailing zeros; scientific below 1e-3 or from 1e4.
 fn g(x: f64) -> String {
     if !x.is_finite() {
@@ -321,6 +323,14 @@ fn validation_table(study: &TuneStudy, r: &TuneResult) -> Table {
         format!("{:.2}", v.tuned.step_h),
         format!("{:.2}", v.base.step_h),
     ]);
+    if v.tuned.control_rate != v.base.control_rate {
+        let rate = |r: Option<f64>| r.map_or("—".into(), |x| format!("{} Hz", hz(x)));
+        rows.push(vec![
+            "control rate".into(),
+            rate(v.tuned.control_rate),
+            rate(v.base.control_rate),
+        ]);
+    }
     Table {
         head: vec!["on held-out plants".into(), "tuned".into(), "base".into()],
         rows,
@@ -334,7 +344,31 @@ fn space_lines(study: &TuneStudy) -> Vec<String> {
         .dims
         .iter()
         .map(|d| match d.axis {
+            Axis::Fixed { .. } if d.name == crate::tune::spec::RATE_DIM => {
+                format!(
+                    "{} = {} Hz (fixed)",
+                    d.name,
+                    hz(study.tune.space.control_rate[0])
+                )
+            }
+            Axis::Fixed { .. } if d.name == "velocity" => {
+                format!(
+                    "{} = \"{}\" (fixed)",
+                    d.name,
+                    study.tune.space.velocity[0].name()
+                )
+            }
             Axis::Fixed { value } => format!("{} = {} (fixed)", d.name, g(value)),
+            Axis::Choice { .. } if d.name == crate::tune::spec::RATE_DIM => {
+                let rates: Vec<String> = study
+                    .tune
+                    .space
+                    .control_rate
+                    .iter()
+                    .map(|&r| hz(r))
+                    .collect();
+                format!("{} ∈ {{{}}} Hz", d.name, rates.join(", "))
+            }
             Axis::Choice { .. } => {
                 let names: Vec<&str> = study.tune.space.velocity.iter().map(|v| v.name()).collect();
                 format!("{} ∈ {{{}}}", d.name, names.join(", "))

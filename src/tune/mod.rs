@@ -82,6 +82,9 @@ pub struct ValidationSide {
     pub failures: Vec<FailureStat>,
     /// `dt·λ_fast` on the worst validation plant.
     pub step_h: f64,
+    /// The control rate it ran at, Hz (`None` in continuous mode): the study's, or the
+    /// winner's searched `control_rate`.
+    pub control_rate: Option<f64>,
 }
 
 /// The winner against the base gains on fresh plants.
@@ -244,6 +247,7 @@ pub fn side(
     gains: GainSpec,
     recs: &[Metrics],
     step_h: f64,
+    control_rate: Option<f64>,
 ) -> ValidationSide {
     let e = search::evaluate(study, recs);
     ValidationSide {
@@ -255,5 +259,6 @@ pub fn side(
         diverged: e.diverged,
         failures: failures(study, recs),
         step_h,
+        control_rate,
     }
 }

@@ -20,7 +20,7 @@
 //! boundary penalty of [`super::cmaes::penalized_order`]) drives the update. The final
 //! ranking is over all rounds together, as above.
 
-use super::spec::{Constraint, Criterion, Sensor, Space, Statistic, TuneStudy};
+use super::spec::{Constraint, Criterion, Sensor, Space, Statistic, TuneStudy, RATE_DIM};
 use crate::control::GainSpec;
 use crate::model::{ArmParams, PlantSpec};
 use crate::sim::stability::fast_mode;
@@ -372,11 +372,12 @@ pub fn make_candidates(
                 x[d] = space.dims[d].axis.at(u[k]);
             }
             let gains = space.gains(&base, &x);
-            let (step_h, step_excluded) = step_bound(&study.study, &gains, worst_arm);
+            let sensor = space.sensor(&x);
+            let (step_h, step_excluded) = step_bound(&study.study, &gains, &sensor, worst_arm);
             Candidate {
                 id: first_id + i,
                 round,
-                sensor: space.sensor(&x),
+                sensor,
                 x,
                 gains,
                 step_h,
@@ -410,15 +411,42 @@ pub fn step_rule(study: &Study) -> (&'static str, f64) {
 }
 
 /// `h · λ_fast` for these gains on `arm` and whether it excludes the candidate, by the
-/// study's [`step_rule`]: `h = dt` in continuous mode, the control period in sampled mode.
-pub fn step_bound(study: &Study, gains: &GainSpec, arm: &ArmParams) -> (f64, bool) {
+/// study's [`step_rule`]: `h = dt` in continuous mode, the control period in sampled mode
+/// (the candidate's own when `sensor` carries a `control_rate`).
+pub fn step_bound(
+    study: &Study,
+    gains: &GainSpec,
+    sensor: &Sensor,
+    arm: &ArmParams,
+) -> (f64, bool) {
+    let study = at_rate(study, sensor);
     let fm = fast_mode(study.controllers[0].kind, gains, arm);
     let h = match study.sim.mode {
         Mode::Continuous => study.sim.dt,
         Mode::Sampled { every } => every as f64 * study.sim.dt,
     } * fm.rate;
-    let (_, limit) = step_rule(study);
+    let (_, limit) = step_rule(&study);
     (h, h.is_nan() || h > limit)
+}
+
+/// The control rate, Hz, that `sensor` sets (a searched `control_rate`), if any.
+pub fn rate_of(sensor: &Sensor) -> Option<f64> {
+    sensor.iter().find(|s| s.0 == RATE_DIM).map(|s| s.1)
+}
+
+/// `study` with the control rate of `sensor`, if it sets one (a divisor of the plant rate,
+/// checked when the space was parsed), else `study` itself.
+pub fn at_rate<'a>(study: &'a Study, sensor: &Sensor) -> std::borrow::Cow<'a, Study> {
+    match rate_of(sensor) {
+        None => std::borrow::Cow::Borrowed(study),
+        Some(rate) => {
+            let every = (1.0 / (rate * study.sim.dt)).round().max(1.0) as u32;
+            let mut s = study.clone();
+            s.sim.mode = Mode::Sampled { every };
+            s.sim.control_rate = Some(rate);
+            std::borrow::Cow::Owned(s)
+        }
+    }
 }
 
 /// The arm with the smallest `λ_min(M)` among the plants and the controller's model.
@@ -461,7 +489,8 @@ pub fn grid_batch(
     // controller's.
     for (c, s) in sensors.iter().enumerate().take(gains.len()) {
         for p in &mut b.plants[c * plants.len()..(c + 1) * plants.len()] {
-            for &(name, v) in s {
+            // The control rate is the batch's, not a plant setting ([`run_grid`]).
+            for &(name, v) in s.iter().filter(|x| x.0 != RATE_DIM) {
                 p.digital.set(name, v);
             }
             if s.iter().any(|x| x.0 == "velocity") {
@@ -473,7 +502,9 @@ pub fn grid_batch(
 }
 
 /// Run the batch of `gains × plants` and split the records per gain set (`sensors[c]`, when
-/// given, replaces the plants' velocity-estimator settings under gain set `c`).
+/// given, replaces the plants' velocity-estimator settings under gain set `c`, and its
+/// `control_rate` the study's). Gain sets of one control rate share a batch; the records come
+/// back in the order of `gains` whatever the grouping.
 pub fn run_grid(
     study: &Study,
     backend: &dyn Backend,
@@ -486,20 +517,40 @@ pub fn run_grid(
     if gains.is_empty() {
         return Ok(vec![]);
     }
-    let batch = grid_batch(study, gains, sensors, plants, reference);
-    let recs = backend.run(&batch, progress)?;
-    anyhow::ensure!(
-        recs.len() == batch.plants.len(),
-        "backend {} returned {} records for {} runs",
-        backend.name(),
-        recs.len(),
-        batch.plants.len()
-    );
+    // The groups of one control rate, in order of first appearance.
+    let rate = |c: usize| sensors.get(c).and_then(rate_of).map(f64::to_bits);
+    let mut groups: Vec<(Option<u64>, Vec<usize>)> = vec![];
+    for c in 0..gains.len() {
+        match groups.iter_mut().find(|g| g.0 == rate(c)) {
+            Some(g) => g.1.push(c),
+            None => groups.push((rate(c), vec![c])),
+        }
+    }
     let p = plants.len();
-    let mut out = Vec::with_capacity(gains.len());
-    let mut it = recs.into_iter();
-    for _ in 0..gains.len() {
-        out.push(it.by_ref().take(p).collect());
+    let mut out: Vec<Vec<Metrics>> = vec![vec![]; gains.len()];
+    let mut done = 0u64;
+    for (_, members) in &groups {
+        let g: Vec<GainSpec> = members.iter().map(|&c| gains[c]).collect();
+        let sn: Vec<Sensor> = members
+            .iter()
+            .map(|&c| sensors.get(c).cloned().unwrap_or_default())
+            .collect();
+        let st = at_rate(study, &sn[0]);
+        let batch = grid_batch(&st, &g, &sn, plants, reference.clone());
+        let base = done;
+        let recs = backend.run(&batch, &|d| progress(base + d))?;
+        anyhow::ensure!(
+            recs.len() == batch.plants.len(),
+            "backend {} returned {} records for {} runs",
+            backend.name(),
+            recs.len(),
+            batch.plants.len()
+        );
+        done += batch.plant_steps();
+        let mut it = recs.into_iter();
+        for &c in members {
+            out[c] = it.by_ref().take(p).collect();
+        }
     }
     Ok(out)
 }

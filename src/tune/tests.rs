@@ -29,12 +29,15 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
     let st = TuneStudy::from_file(std::path::Path::new("studies/tune-afsmc.toml")).unwrap();
     let t = &st.tune;
     assert!(t.candidates >= 256);
-    // Every gain of the paper's law (the adaptation options and the sensor setting are not searched there).
+    // Every gain of the paper's law (the adaptation options, the sensor settings and the
+    // control rate are not searched there: it runs in continuous mode).
     let options = ["dead_zone", "leakage", "mu_max", "theta_max"];
     let afsmc_dims = DIMS
         .iter()
         .filter(|d| spec::law_uses(crate::control::ControllerKind::Afsmc, d.0))
-        .filter(|d| !options.contains(&d.0) && !spec::SENSOR_DIMS.contains(&d.0))
+        .filter(|d| {
+            !options.contains(&d.0) && !spec::SENSOR_DIMS.contains(&d.0) && d.0 != spec::RATE_DIM
+        })
         .count();
     assert_eq!(t.space.searched().len(), afsmc_dims);
     assert_ne!(t.validation_seed, st.study.seed);
@@ -57,7 +60,7 @@ fn the_shipped_study_parses_and_most_of_round_one_runs() {
         t.candidates
     );
     // The base gains themselves pass the bound on these plants.
-    assert!(!search::step_bound(&st.study, &st.study.controllers[0].gains, &worst).1);
+    assert!(!search::step_bound(&st.study, &st.study.controllers[0].gains, &vec![], &worst).1);
 }
 
 #[test]
@@ -80,8 +83,8 @@ fn sampled_mode_excludes_by_the_control_periods_bound() {
     let arm = cont.study.model;
     let mut g = cont.study.controllers[0].gains;
     // The paper's gains at 1 kHz: T_c·λ ≈ 9 (unstable), dt·λ ≈ 0.9 at 10 kHz.
-    let (hc, xc) = search::step_bound(&cont.study, &g, &arm);
-    let (hs, xs) = search::step_bound(&samp.study, &g, &arm);
+    let (hc, xc) = search::step_bound(&cont.study, &g, &vec![], &arm);
+    let (hs, xs) = search::step_bound(&samp.study, &g, &vec![], &arm);
     assert!((hs / hc - 10.0).abs() < 1e-9, "{hs} vs {hc}");
     assert!(
         !xc && hs > 2.0 && xs,
@@ -91,7 +94,7 @@ fn sampled_mode_excludes_by_the_control_periods_bound() {
     g.a = [20.0, 20.0];
     g.theta0 = g.theta0.map(|r| r.map(|x| 0.1 * x));
     g.mu0 = 0.05;
-    let (hs, xs) = search::step_bound(&samp.study, &g, &arm);
+    let (hs, xs) = search::step_bound(&samp.study, &g, &vec![], &arm);
     assert!(hs < 2.0 && !xs, "{hs}");
 }
 

@@ -184,8 +184,8 @@ pub fn validate(
         progress,
     )?;
     let worst = search::worst_arm(s, plants);
-    let (ht, _) = search::step_bound(s, &tuned, &worst);
-    let (hb, xb) = search::step_bound(s, &base, &worst);
+    let (ht, _) = search::step_bound(s, &tuned, tuned_sensor, &worst);
+    let (hb, xb) = search::step_bound(s, &base, &Sensor::new(), &worst);
     let mut warnings = vec![];
     if xb {
         let (rule, limit) = search::step_rule(s);
@@ -213,8 +213,21 @@ pub fn validate(
     let a: Vec<f64> = both.iter().map(|&j| plant_mean(&recs[0], j)).collect();
     let b: Vec<f64> = both.iter().map(|&j| plant_mean(&recs[1], j)).collect();
     let difference = stats::paired_difference(&a, &b);
-    let tuned_side = side(study, "tuned", tuned, &recs[0], ht);
-    let base_side = side(study, "base", base, &recs[1], hb);
+    let (rt, rb) = (
+        search::at_rate(s, tuned_sensor).sim.control_rate,
+        s.sim.control_rate,
+    );
+    let tuned_side = side(study, "tuned", tuned, &recs[0], ht, rt);
+    let base_side = side(study, "base", base, &recs[1], hb, rb);
+    // Each side at its own rate: say so where they differ.
+    let rates = match (rt, rb) {
+        (Some(a), Some(b)) if a != b => format!(
+            " The tuned design runs at {} Hz, the base at {} Hz.",
+            crate::tune::spec::hz(a),
+            crate::tune::spec::hz(b)
+        ),
+        _ => String::new(),
+    };
     let ol = study.tune.objective.label();
     let verdict = match &difference {
         None => format!(
@@ -245,7 +258,7 @@ pub fn validate(
                 format!("No significant difference on {metric} on held-out plants ({ci}; {stat}).")
             }
         }
-    };
+    } + &rates;
     Ok(Validation {
         seed: study.tune.validation_seed,
         samples: plants.len(),
@@ -389,8 +402,9 @@ fn candidates_csv(study: &TuneStudy, r: &TuneResult) -> String {
     for (rank, &i) in r.ranking.iter().enumerate() {
         let c = &r.candidates[i];
         let _ = write!(s, "{},{},{}", rank + 1, c.id, c.round);
-        for v in &c.x {
-            let _ = write!(s, ",{v:e}");
+        // In each dimension's unit (a control rate in Hz, not its index).
+        for d in 0..c.x.len() {
+            let _ = write!(s, ",{:e}", study.tune.space.value(d, &c.x));
         }
         let _ = write!(s, ",{:e},{}", c.step_h, c.step_excluded as u8);
         match &c.eval {

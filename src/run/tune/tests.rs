@@ -484,6 +484,29 @@ fn an_edge_warning_names_the_dimension_and_the_bound() {
     assert!(sp.edge_warnings(&[196.0]).is_empty());
 }
 
+#[test]
+fn an_edge_warning_skips_a_setting_the_chosen_estimate_does_not_read() {
+    let st = TuneStudy::from_toml(&format!(
+        "{}velocity = [\"difference\", \"observer\"]\nvel_cutoff = {{ min = 20, max = 2000 }}\nvel_bandwidth = {{ min = 40, max = 600 }}\n",
+        short_digital_tune(4)
+    ))
+    .unwrap_or_else(|e| panic!("{e}"));
+    let sp = &st.tune.space;
+    let names: Vec<&str> = sp.dims.iter().map(|d| d.name).collect();
+    assert_eq!(names, ["A", "velocity", "vel_cutoff", "vel_bandwidth"]);
+    // Both settings at their upper edge: only the chosen estimate's is worth a warning.
+    let difference = sp.edge_warnings(&[100.0, 0.0, 1990.0, 599.0]);
+    assert!(
+        difference.len() == 1 && difference[0].contains("tune.space.vel_cutoff"),
+        "{difference:?}"
+    );
+    let observer = sp.edge_warnings(&[100.0, 1.0, 1990.0, 599.0]);
+    assert!(
+        observer.len() == 1 && observer[0].contains("tune.space.vel_bandwidth"),
+        "{observer:?}"
+    );
+}
+
 /// digital.toml's plants and sensors cut to a 50 ms tune of `candidates` candidates on 2
 /// samples, objective p95 tv, `A` searched; the caller appends more `[tune.space]` lines.
 fn short_digital_tune(candidates: usize) -> String {
@@ -753,6 +776,7 @@ fn the_two_as_built_tune_studies_are_tuned_alike_and_run() {
         s.space = crate::tune::spec::Space {
             dims: vec![],
             velocity: vec![],
+            control_rate: vec![],
         };
         format!("{s:?}")
     };
@@ -860,5 +884,141 @@ fn the_velocity_estimate_is_chosen_with_its_settings_and_written_into_the_tuned_
     );
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("velocity ∈ {difference, observer}"), "{md}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn the_control_rate_is_searched_in_one_batch_per_rate_and_written_into_sim() {
+    use crate::tune::search::{at_rate, rate_of, run_grid, step_bound, worst_arm};
+    // The continuous loop has no rate; a listed rate must divide the plant rate 1/dt.
+    let e = TuneStudy::from_toml(
+        "name = \"t\"\n[sim]\nhorizon = 0.05\ndt = 1e-4\n[plant]\nm1 = { pct = 20 }\n[controller]\nkind = \"afsmc\"\n[monte_carlo]\nsamples = 2\n[tune]\nobjective = { metric = \"tv\", statistic = \"p95\" }\n[tune.space]\nA = { min = 20, max = 150 }\ncontrol_rate = [1000, 2000]\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("tune.space.control_rate: a control rate needs sim.mode = \"sampled\""),
+        "{e}"
+    );
+    let e = TuneStudy::from_toml(&format!(
+        "{}control_rate = [10000, 3000]\n",
+        short_digital_tune(4)
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("tune.space.control_rate[1]: 3000 Hz must divide the plant rate"),
+        "{e}"
+    );
+    // A range takes every rate 1/(k·dt) in it (10 kHz plant): k = 1..5.
+    let st = TuneStudy::from_toml(&format!(
+        "{}control_rate = {{ min = 2000, max = 10000 }}\n",
+        short_digital_tune(8)
+    ))
+    .unwrap_or_else(|e| panic!("{e}"));
+    let rates = &st.tune.space.control_rate;
+    assert_eq!(rates.len(), 5, "{rates:?}");
+    for (k, &r) in rates.iter().enumerate() {
+        assert!((r * (k + 1) as f64 - 1e4).abs() < 1e-9, "{rates:?}");
+    }
+    let backend = Recorder::new();
+    let out = temp_out("control-rate");
+    let r = tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
+    let batches = backend.batches.lock().unwrap();
+    let p = st.study.samples;
+    // One batch per rate, in order of first appearance among the run candidates, each at its
+    // rate's period and holding exactly that rate's candidates.
+    let run: Vec<&Candidate> = r.candidates.iter().filter(|c| !c.step_excluded).collect();
+    let mut order: Vec<f64> = vec![];
+    for c in &run {
+        let rate = rate_of(&c.sensor).expect("every candidate carries its rate");
+        if !order.contains(&rate) {
+            order.push(rate);
+        }
+    }
+    assert!(order.len() >= 2, "8 candidates over 5 rates: {order:?}");
+    let search = &batches[..order.len()];
+    for (b, &rate) in search.iter().zip(&order) {
+        let every = (1e4 / rate).round() as u32;
+        assert_eq!(b.mode, crate::sim::Mode::Sampled { every });
+        let n = run
+            .iter()
+            .filter(|c| rate_of(&c.sensor) == Some(rate))
+            .count();
+        assert_eq!(b.plants.len(), n * p);
+    }
+    // The step bound is each candidate's own control period's.
+    let worst = worst_arm(&st.study, &r.search_plants);
+    for c in &r.candidates {
+        let (h10k, _) = step_bound(&st.study, &c.gains, &vec![], &worst);
+        let rate = rate_of(&c.sensor).unwrap();
+        assert!(
+            (c.step_h - h10k * 1e4 / rate).abs() < 1e-9 * c.step_h,
+            "{}",
+            c.id
+        );
+    }
+    // The records merged back belong to their candidates: the winner alone at its rate
+    // gives the same evaluation, bit for bit.
+    let w = r.winner();
+    let alone = run_grid(
+        &st.study,
+        &crate::sim::cpu::CpuBackend::new(Precision::F64),
+        &[w.gains],
+        std::slice::from_ref(&w.sensor),
+        &r.search_plants,
+        Arc::new(st.study.reference().unwrap()),
+        &|_| {},
+    )
+    .unwrap();
+    let e = crate::tune::search::evaluate(&st, &alone[0]);
+    assert_eq!(
+        e.objective.to_bits(),
+        w.eval.as_ref().unwrap().objective.to_bits()
+    );
+    // The validation runs each side at its own rate; the tuned study keeps the winner's.
+    let wr = rate_of(&w.sensor).unwrap();
+    assert_eq!(r.validation.tuned.control_rate, Some(wr));
+    assert_eq!(r.validation.base.control_rate, Some(1e4));
+    if wr != 1e4 {
+        assert!(
+            r.validation.verdict.contains("runs at"),
+            "{}",
+            r.validation.verdict
+        );
+    }
+    let text = std::fs::read_to_string(out.join(r.study_file())).unwrap();
+    let tuned = crate::study::Study::from_toml(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(tuned.sim.mode, at_rate(&st.study, &w.sensor).sim.mode);
+    // Its line says what it is now, not what the study's comment said of 10 kHz.
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("control_rate"))
+        .unwrap();
+    assert!(
+        line.contains("# Hz: the tuned control rate (the study's: 10000 Hz)"),
+        "{line}"
+    );
+    let csv = std::fs::read_to_string(out.join("candidates.csv")).unwrap();
+    let col = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "control_rate")
+        .unwrap();
+    let first: f64 = csv
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        rates.contains(&first),
+        "candidates.csv gives the rate in Hz: {first}"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -74,6 +74,15 @@ pub(super) fn set(doc: &mut DocumentMut, table: &str, key: &str, v: Value) {
     }
 }
 
+/// [`set`], with `note` as the line's comment in place of the old one (for a value whose old
+/// comment describes the old value).
+pub(super) fn set_noted(doc: &mut DocumentMut, table: &str, key: &str, v: Value, note: &str) {
+    set(doc, table, key, v);
+    if let Some(Item::Value(x)) = doc.get_mut(table).and_then(|t| t.get_mut(key)) {
+        x.decor_mut().set_suffix(format!("  # {note}"));
+    }
+}
+
 /// Remove `key` from the top-level table `table`, if both are there.
 pub(super) fn remove(doc: &mut DocumentMut, table: &str, key: &str) {
     if let Some(t) = doc.get_mut(table).and_then(Item::as_table_like_mut) {

@@ -23,6 +23,7 @@
 //! lambda = { min = 5, max = 40, scale = "log" }   # Λ, both joints
 //! A = { min = 50, max = 600, scale = "log" }      # A, both joints
 //! sigma = 0.02                                    # a number: fixed for every candidate
+//! control_rate = [2000, 5000, 10000]              # sampled mode: rates that divide 1/dt, Hz
 //!
 //! [[tune.constraint]]
 //! metric = "tv"
@@ -90,11 +91,26 @@ pub const DIMS: &[(&str, &str, &str)] = &[
         "Levant differentiator's L of every plant (plant.velocity = \"levant\")",
         "rad/s²",
     ),
+    (
+        "control_rate",
+        "control rate of the digital controller (sim.mode = \"sampled\"): a list of rates, or { min, max } for every rate between that divides the plant rate 1/dt",
+        "Hz",
+    ),
 ];
+
+/// The dimension that chooses the digital controller's rate ([`Space::control_rate`]): not a
+/// gain and not a plant setting, it sets the period of the candidate's batch.
+pub const RATE_DIM: &str = "control_rate";
 
 /// The dimensions that are not gains but the plants' velocity-estimator settings
 /// (`model::digital::DigitalSpec::set`): a candidate's value replaces every plant's.
 pub const SENSOR_DIMS: &[&str] = &["velocity", "vel_cutoff", "vel_bandwidth", "vel_lipschitz"];
+
+/// A rate in Hz for a reader: up to three decimals, without trailing zeros (10000, 3333.333).
+pub fn hz(x: f64) -> String {
+    let s = format!("{x:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
 
 /// A candidate's velocity-estimator settings, `(name, value)` (empty: the plants' own).
 pub type Sensor = Vec<(&'static str, f64)>;
@@ -104,7 +120,7 @@ pub type Sensor = Vec<(&'static str, f64)>;
 pub fn law_uses(kind: crate::control::ControllerKind, name: &str) -> bool {
     match name {
         "lambda" | "A" => true,
-        n if SENSOR_DIMS.contains(&n) => true,
+        n if SENSOR_DIMS.contains(&n) || n == RATE_DIM => true,
         "K" => kind == crate::control::ControllerKind::SmcFixed,
         "gamma" | "eps" | "mu0" | "mu_max" => kind.uses_robust(),
         _ => kind.uses_fuzzy(),
@@ -201,6 +217,9 @@ pub struct Space {
     pub dims: Vec<Dim>,
     /// The velocity estimates a `velocity` dimension chooses from (empty without one).
     pub velocity: Vec<crate::model::digital::VelocityEstimate>,
+    /// The control rates, Hz, a `control_rate` dimension chooses from (empty without one),
+    /// each a divisor of the plant rate, fastest first.
+    pub control_rate: Vec<f64>,
 }
 
 /// How close to a search bound, as a fraction of the range on its scale, a winner gets a
@@ -211,9 +230,12 @@ impl Space {
     /// The searched dimensions in which the point `x` lies within [`EDGE`] of a bound, each
     /// as a warning that names the dimension and the bound.
     pub fn edge_warnings(&self, x: &[f64]) -> Vec<String> {
+        let sensor = self.sensor(x);
         self.dims
             .iter()
             .zip(x)
+            // A setting of an estimate the point does not choose does not matter.
+            .filter(|(d, _)| !SENSOR_DIMS.contains(&d.name) || sensor.iter().any(|s| s.0 == d.name))
             .filter_map(|(d, &v)| {
                 let u = d.axis.unit_of(v)?;
                 let Axis::Range { min, max, .. } = d.axis else {
@@ -265,7 +287,27 @@ impl Space {
                 })
                 .map(|(d, &v)| (d.name, v)),
         );
+        if let Some((_, &v)) = self.dims.iter().zip(x).find(|(d, _)| d.name == RATE_DIM) {
+            out.push((RATE_DIM, self.rate_option(v)));
+        }
         out
+    }
+
+    /// The rate, Hz, of a `control_rate` dimension's value (an index into
+    /// [`Self::control_rate`]).
+    fn rate_option(&self, v: f64) -> f64 {
+        self.control_rate[(v.max(0.0) as usize).min(self.control_rate.len() - 1)]
+    }
+
+    /// Dimension `d`'s value at `x` as a number in its unit: the rate in Hz for
+    /// `control_rate`, else `x[d]` (a `velocity` choice stays its index into
+    /// [`Self::velocity`]).
+    pub fn value(&self, d: usize, x: &[f64]) -> f64 {
+        if self.dims[d].name == RATE_DIM && !self.control_rate.is_empty() {
+            self.rate_option(x[d])
+        } else {
+            x[d]
+        }
     }
 
     /// The estimate of a `velocity` dimension's value (an index into [`Self::velocity`]).
@@ -277,7 +319,9 @@ impl Space {
     /// for a setting the chosen estimate does not read, else the number.
     pub fn show(&self, d: usize, x: &[f64], num: &dyn Fn(f64) -> String) -> String {
         let name = self.dims[d].name;
-        if self.velocity.is_empty() || !SENSOR_DIMS.contains(&name) {
+        if name == RATE_DIM {
+            hz(self.value(d, x))
+        } else if self.velocity.is_empty() || !SENSOR_DIMS.contains(&name) {
             num(x[d])
         } else if name == "velocity" {
             self.velocity_option(x[d]).name().to_string()
@@ -314,8 +358,9 @@ impl Space {
                 "leakage" => g.leakage = v,
                 "mu_max" => g.mu_max = v,
                 "theta_max" => g.theta_max = v,
-                // Not gains: the plants' sensor settings ([`Space::sensor`]).
-                n if SENSOR_DIMS.contains(&n) => {}
+                // Not gains: the plants' sensor settings and the control rate
+                // ([`Space::sensor`]).
+                n if SENSOR_DIMS.contains(&n) || n == RATE_DIM => {}
                 other => unreachable!("unknown dimension {other}"),
             }
         }
@@ -541,6 +586,23 @@ impl TuneStudy {
         header: &str,
     ) -> String {
         let mut doc = self.base_doc.clone();
+        // A searched control rate is the [sim] table's (sampled mode, so it exists).
+        if let Some(&(_, rate)) = sensor.iter().find(|s| s.0 == RATE_DIM) {
+            let was = self
+                .study
+                .sim
+                .control_rate
+                .map_or(String::new(), |r| format!(" (the study's: {} Hz)", hz(r)));
+            edit::set_noted(
+                &mut doc,
+                "sim",
+                RATE_DIM,
+                edit::float(rate),
+                &format!("Hz: the tuned control rate{was}"),
+            );
+        }
+        let sensor: Vec<(&str, f64)> = sensor.iter().copied().filter(|s| s.0 != RATE_DIM).collect();
+        let sensor = &sensor[..];
         if doc.get("plant").is_some() {
             let mut d = crate::model::digital::DigitalSpec {
                 velocity: self.study.velocity,

@@ -410,6 +410,110 @@ fn velocity_choices(
     Ok(kinds)
 }
 
+/// `tune.space.control_rate = [2000, 5000, 10000]` or `{ min = 1000, max = 10000 }`: the
+/// control rates to choose from, Hz, fastest first. Each keeps the control period a whole
+/// number of plant steps (the plant step stays `sim.dt`): a listed rate must divide `1/dt`,
+/// a range takes every rate `1/(k·dt)` in it.
+fn rate_choices(
+    v: &toml::Value,
+    study: &Study,
+    line: Option<usize>,
+) -> Result<Vec<f64>, StudyError> {
+    let field = format!("tune.space.{}", super::RATE_DIM);
+    if study.sim.mode == crate::sim::Mode::Continuous {
+        return Err(err(
+            &field,
+            "a control rate needs sim.mode = \"sampled\" (the continuous loop has none)",
+            line,
+        ));
+    }
+    let dt = study.sim.dt;
+    let plant = 1.0 / dt;
+    let mut rates = match v {
+        toml::Value::Array(xs) => {
+            let mut out: Vec<f64> = vec![];
+            for (i, x) in xs.iter().enumerate() {
+                let r = num_field(&format!("{field}[{i}]"), x, line)?;
+                let every = 1.0 / (r * dt);
+                let n = every.round();
+                if !(r.is_finite() && r > 0.0) || n < 1.0 || (every - n).abs() > 1e-6 * n {
+                    return Err(err(
+                        format!("{field}[{i}]"),
+                        format!(
+                            "{r} Hz must divide the plant rate 1/dt = {plant} Hz (the control period is a whole number of plant steps; e.g. {}, {}, {} Hz)",
+                            plant,
+                            plant / 2.0,
+                            plant / 10.0
+                        ),
+                        line,
+                    ));
+                }
+                let r = plant / n;
+                if out.contains(&r) {
+                    return Err(err(&field, format!("{r} Hz is listed twice"), line));
+                }
+                out.push(r);
+            }
+            out
+        }
+        toml::Value::Table(t) => {
+            for k in t.keys() {
+                if !["min", "max"].contains(&k.as_str()) {
+                    return Err(err(
+                        &field,
+                        format!("unknown key '{k}' (expected min, max: every rate between that divides 1/dt)"),
+                        line,
+                    ));
+                }
+            }
+            let get = |k: &str| -> Result<f64, StudyError> {
+                let v = t.get(k).ok_or_else(|| {
+                    err(
+                        &field,
+                        format!("missing '{k}' (a range is {{ min = …, max = … }}, Hz)"),
+                        line,
+                    )
+                })?;
+                let x = num_field(&format!("{field}.{k}"), v, line)?;
+                if x.is_finite() && x > 0.0 {
+                    Ok(x)
+                } else {
+                    Err(err(
+                        format!("{field}.{k}"),
+                        format!("must be a rate in Hz > 0 (got {x})"),
+                        line,
+                    ))
+                }
+            };
+            let (min, max) = (get("min")?, get("max")?);
+            if min >= max {
+                return Err(err(&field, format!("min {min} must be < max {max}"), line));
+            }
+            // Every period of k plant steps with min ≤ 1/(k·dt) ≤ max (a hair of slack for
+            // rates written in decimal).
+            let k_lo = (plant / max * (1.0 - 1e-9)).ceil().max(1.0) as u64;
+            let k_hi = (plant / min * (1.0 + 1e-9)).floor() as u64;
+            (k_lo..=k_hi).map(|k| plant / k as f64).collect()
+        }
+        other => {
+            return Err(err(
+                &field,
+                format!("expected a list of rates in Hz or {{ min, max }} (got {other})"),
+                line,
+            ))
+        }
+    };
+    if rates.is_empty() {
+        return Err(err(
+            &field,
+            format!("no rate to choose from: no rate in the range divides the plant rate 1/dt = {plant} Hz"),
+            line,
+        ));
+    }
+    rates.sort_by(|a, b| b.total_cmp(a));
+    Ok(rates)
+}
+
 /// `[tune.space]`: the searched and fixed gains; every corner of the space gives valid gains.
 pub(super) fn space(
     src: &str,
@@ -424,9 +528,24 @@ pub(super) fn space(
     // The estimates the candidates may have: the plants' own, or a `velocity` list.
     let mut kinds = vec![study.velocity];
     let mut velocity_line = None;
+    let mut control_rate = vec![];
     for (name, what, _) in DIMS {
         if let Some(v) = space_raw.remove(*name) {
             let line = Some(line_of(src, v.span().start));
+            if *name == super::RATE_DIM {
+                control_rate = rate_choices(v.get_ref(), study, line)?;
+                dims.push(Dim {
+                    name,
+                    axis: if control_rate.len() > 1 {
+                        Axis::Choice {
+                            count: control_rate.len(),
+                        }
+                    } else {
+                        Axis::Fixed { value: 0.0 }
+                    },
+                });
+                continue;
+            }
             if *name == "velocity" {
                 kinds = velocity_choices(v.get_ref(), study, line)?;
                 velocity_line = line;
@@ -517,7 +636,11 @@ pub(super) fn space(
     } else {
         vec![]
     };
-    let space = Space { dims, velocity };
+    let space = Space {
+        dims,
+        velocity,
+        control_rate,
+    };
     if space.searched().is_empty() {
         return Err(err(
             "tune.space",
