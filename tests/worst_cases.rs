@@ -30,6 +30,8 @@ fn excess_is_relative_to_the_nearer_bound() {
         min,
         max,
         label: String::new(),
+        max_probability: None,
+        confidence: 0.95,
         subset: None,
     };
     let up = line(None, Some(2.0));

@@ -270,6 +270,10 @@ th { background: #e9eef5; text-align: center; white-space: normal; }
 td:first-child, th:first-child { text-align: left; }
 tr:nth-child(even) td { background: var(--alt); }
 td.t { text-align: left; white-space: normal; min-width: 12em; }
+td.v-pass, td.v-fail, td.v-undecided { font-weight: 700; text-align: center; }
+td.v-pass { background: #d7f0dc; color: #135c22; }
+td.v-fail { background: #f8d5d3; color: #8a1712; }
+td.v-undecided { background: #fbeccb; color: #6b4a00; }
 table.kv td { text-align: left; white-space: normal; }
 table.kv td:first-child { font-weight: 600; white-space: nowrap; }
 code { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 0.92em; background: #eef1f5; padding: 0 3px; border-radius: 3px; }
@@ -353,7 +357,14 @@ pub fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -
                 for r in rows {
                     s.push_str("<tr>");
                     for (c, &t) in r.iter().zip(&prose) {
-                        let class = if t { " class=\"t\"" } else { "" };
+                        // A verdict cell is coloured by its outcome.
+                        let class = match c.as_str() {
+                            "PASS" => " class=\"v-pass\"",
+                            "FAIL" => " class=\"v-fail\"",
+                            "UNDECIDED" => " class=\"v-undecided\"",
+                            _ if t => " class=\"t\"",
+                            _ => "",
+                        };
                         let _ = write!(s, "<td{class}>{}</td>", inline(c));
                     }
                     s.push_str("</tr>\n");

@@ -106,6 +106,31 @@ pub fn pct(p: f64) -> String {
     format!("{} %", trim_num(num(100.0 * p)))
 }
 
+/// A probability for a reader: a percentage ("5.2 %") from 0.1 %, scientific below
+/// ("4.247e-6"), "0" for zero.
+pub fn prob(p: f64) -> String {
+    if p == 0.0 {
+        "0".into()
+    } else if p.abs() >= 1e-3 {
+        pct(p)
+    } else {
+        format!("{p:.3e}")
+    }
+}
+
+/// A count with its thousands grouped by spaces, e.g. "12 288".
+pub fn count(n: u64) -> String {
+    let d = n.to_string();
+    let mut out = String::new();
+    for (i, c) in d.chars().enumerate() {
+        if i > 0 && (d.len() - i) % 3 == 0 {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// "p = 0.0013" or "p < 0.0001".
 pub fn p_is(p: f64) -> String {
     let v = pval(p);

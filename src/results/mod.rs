@@ -7,6 +7,7 @@
 //! - [`json`]: `summary.json` (summary, replays, provenance; `null` for a missing statistic).
 //! - [`replay`]: the f64 replays of the picked plants as summary.json stores them.
 //! - [`units`]: a metric's and a parameter's unit and meaning (SI and the report's).
+//! - [`verdict`]: each spec's PASS / FAIL / UNDECIDED against its `max_probability`.
 //! - [`provenance`]: version, commit, date, backend and command line of every output.
 
 pub mod columns;
@@ -16,3 +17,4 @@ pub mod replay;
 pub mod samples;
 pub mod summary;
 pub mod units;
+pub mod verdict;

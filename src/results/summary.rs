@@ -37,6 +37,10 @@ pub struct SpecResult {
     /// How the failures fall on the plants (studies with noise replicates only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub plants: Option<SpecPlants>,
+    /// Its verdict (a spec with a `max_probability`); summary.json has it in
+    /// `summary.verdicts`, with the subset simulations'.
+    #[serde(skip)]
+    pub verdict: Option<crate::results::verdict::VerdictLine>,
 }
 
 /// A spec's failures per plant, with noise replicates: each plant's failure probability is
@@ -238,6 +242,12 @@ pub struct Comparison {
 pub struct StudySummary {
     pub schema: &'static str,
     pub study: String,
+    /// All verdicts as one: FAIL if any fails, else UNDECIDED if any is, else PASS (`None`:
+    /// no spec has a `max_probability`).
+    pub verdict: Option<crate::stats::verdict::Outcome>,
+    /// Every spec with a `max_probability`, under every controller: plain Monte Carlo, then
+    /// the subset simulations ([`crate::results::verdict`]).
+    pub verdicts: Vec<crate::results::verdict::VerdictLine>,
     pub samples: usize,
     /// Noise replicates per sample (`[monte_carlo] noise_replicates`, 1 without).
     pub replicates: usize,
@@ -274,9 +284,11 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         controllers.push(controller_summary(study, run, ci, &varying, &keys));
     }
     let comparisons = comparisons(study, run, &keys);
-    StudySummary {
+    let mut s = StudySummary {
         schema: SUMMARY_SCHEMA,
         study: study.name.clone(),
+        verdict: None,
+        verdicts: Vec::new(),
         samples: n,
         replicates: run.replicates,
         seed: study.seed,
@@ -290,6 +302,27 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         step_check: None,
         sobol: sobol::sobol_summary(study, run),
         subset: Vec::new(),
+    };
+    s.set_subset(study, Vec::new());
+    s
+}
+
+impl StudySummary {
+    /// Set the subset-simulation estimates and gather every verdict again (the Monte Carlo
+    /// ones of the controllers' specs, then the subset ones).
+    pub fn set_subset(&mut self, study: &Study, subset: Vec<subset::SubsetResult>) {
+        self.subset = subset;
+        self.verdicts = self
+            .controllers
+            .iter()
+            .flat_map(|c| c.specs.iter().filter_map(|s| s.verdict.clone()))
+            .chain(
+                self.subset
+                    .iter()
+                    .filter_map(|r| crate::results::verdict::subset(study, r)),
+            )
+            .collect();
+        self.verdict = crate::stats::verdict::Outcome::all(self.verdicts.iter().map(|v| v.outcome));
     }
 }
 
@@ -457,6 +490,12 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
                 failures,
                 probability,
                 plants,
+                verdict: crate::results::verdict::monte_carlo(
+                    &study.controllers[ci].name,
+                    s,
+                    &failed,
+                    run.replicates,
+                ),
             }
         })
         .collect()

@@ -243,8 +243,9 @@ fn summarize_checked(
     log: &dyn Fn(&str),
 ) -> Result<StudySummary> {
     let mut summary = summarize(study, run);
-    summary.subset =
+    let subset =
         mc::subset::run_all(study, backend, 1 << 16, log).context("subset simulation failed")?;
+    summary.set_subset(study, subset);
     if k > 0 {
         let k = k.min(study.samples);
         log(&format!(

@@ -51,6 +51,7 @@ pub mod replicates;
 pub mod sobol;
 // Subset simulation (rare failure probabilities).
 pub mod subset;
+pub mod verdict;
 
 pub use circular::circular_linear;
 pub use descriptive::{

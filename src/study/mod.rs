@@ -30,5 +30,6 @@ pub mod sobol;
 pub mod spec;
 
 pub use spec::{
-    sampling_warning, NamedController, SpecLine, Study, StudyError, SubsetSpec, PARAMS,
+    sampling_warning, NamedController, SpecLine, Study, StudyError, SubsetSpec, DEFAULT_CONFIDENCE,
+    PARAMS,
 };

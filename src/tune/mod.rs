@@ -224,6 +224,8 @@ pub fn failures(study: &TuneStudy, recs: &[Metrics]) -> Vec<FailureStat> {
                 min: None,
                 max: Some(th),
                 label: format!("{} ≤ {th}", o.metric),
+                max_probability: None,
+                confidence: crate::study::DEFAULT_CONFIDENCE,
                 subset: None,
             });
         }

@@ -78,7 +78,40 @@ pub(crate) fn step_check_line(summary: &StudySummary) -> String {
     }
 }
 
-/// A few lines for the terminal: per controller the headline p50/p95/max, the diverged
+/// The verdict of every spec with a `max_probability` as one line each (empty without):
+/// `PASS  afsmc · label: P(fail) 0.12 % [0 %, 0.37 %] ≤ 1 % at 95 % (monte carlo)`, with what
+/// would decide an undecided one.
+pub fn verdict_lines(summary: &StudySummary) -> Vec<String> {
+    summary
+        .verdicts
+        .iter()
+        .map(|v| {
+            let rel = match v.outcome {
+                crate::stats::verdict::Outcome::Pass => "≤",
+                crate::stats::verdict::Outcome::Fail => ">",
+                crate::stats::verdict::Outcome::Undecided => "straddles",
+            };
+            let decide = v.to_decide_text(summary.samples);
+            format!(
+                "{:<9} {} · {}: P(fail) {} {rel} {} at {} ({}){}",
+                v.outcome.word(),
+                v.controller,
+                v.spec,
+                v.estimate_text(),
+                crate::report::format::prob(v.max_probability),
+                pct(v.confidence),
+                v.estimator,
+                if decide.is_empty() {
+                    String::new()
+                } else {
+                    format!("; {decide}")
+                }
+            )
+        })
+        .collect()
+}
+
+/// A few lines for the terminal: the verdicts first, then per controller the headline p50/p95/max, the diverged
 /// count, each spec's failure probability with its 95 % interval.
 pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
     let mut s = String::new();
@@ -97,6 +130,12 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
         summary.backend,
         summary.seconds
     );
+    if let Some(o) = summary.verdict {
+        let _ = writeln!(s, "  verdict: {}", o.word());
+        for l in verdict_lines(summary) {
+            let _ = writeln!(s, "    {l}");
+        }
+    }
     let _ = writeln!(s, "  step-size self-check: {}", step_check_line(summary));
     for cs in &summary.controllers {
         let hs = cs
@@ -149,6 +188,29 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
                 }
             );
         }
+    }
+    for r in &summary.subset {
+        let e = &r.estimate;
+        use crate::report::format::prob;
+        let _ = writeln!(
+            s,
+            "  {} · {}: subset simulation P(fail) = {}{}, CoV {}, {} runs{}",
+            r.controller,
+            r.spec,
+            prob(e.probability),
+            e.interval.map_or(String::new(), |[lo, hi]| format!(
+                " [{}, {}]",
+                prob(lo),
+                prob(hi)
+            )),
+            e.cov.map_or("n/a".into(), |c| format!("{c:.2}")),
+            crate::report::format::count(e.runs as u64),
+            if e.reached {
+                ""
+            } else {
+                " (the level cap stopped it: a lower bound at best)"
+            }
+        );
     }
     for w in trust_warnings(study, summary) {
         let _ = writeln!(s, "  warning: {w}");

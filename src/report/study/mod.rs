@@ -123,6 +123,7 @@ fn push_header(d: &mut Vec<Block>, study: &Study, summary: &StudySummary) {
     if !study.description.is_empty() {
         d.push(Block::P(study.description.clone()));
     }
+    push_verdicts(d, summary);
     for w in trust_warnings(study, summary) {
         d.push(Block::Note(format!("Warning: {w}")));
     }
@@ -132,6 +133,60 @@ fn push_header(d: &mut Vec<Block>, study: &Study, summary: &StudySummary) {
         "how-to-read".into(),
     ));
     d.push(Block::List(how_to_read()));
+}
+
+/// The verdicts first: one row per controller × spec with a `max_probability` (and per
+/// subset simulation), the outcome in its own column (coloured in the html report).
+fn push_verdicts(d: &mut Vec<Block>, summary: &StudySummary) {
+    let Some(all) = summary.verdict else {
+        return;
+    };
+    d.push(Block::H(
+        2,
+        format!("Verdict: {}", all.word()),
+        "verdict".into(),
+    ));
+    let rows = summary
+        .verdicts
+        .iter()
+        .map(|v| {
+            vec![
+                v.outcome.word().to_string(),
+                v.controller.clone(),
+                v.spec.clone(),
+                v.estimate_text(),
+                format!(
+                    "{} at {}",
+                    v.target_text(),
+                    crate::report::format::pct(v.confidence)
+                ),
+                v.estimator.to_string(),
+                v.to_decide_text(summary.samples),
+            ]
+        })
+        .collect();
+    d.push(Block::Table {
+        head: [
+            "verdict",
+            "controller",
+            "spec",
+            "P(fail) [interval]",
+            "accepted",
+            "estimator",
+            "to decide",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows,
+    });
+    d.push(Block::P(
+        "PASS: the whole interval of P(fail) lies at or below the accepted probability; FAIL: \
+         it lies above it; UNDECIDED: it contains it, and more samples decide it. The interval \
+         is the two-sided one at the spec's confidence (Clopper–Pearson; Korn–Graubard with \
+         noise replicates; log-normal for subset simulation), so each end is a one-sided bound \
+         at (1 + confidence)/2."
+            .into(),
+    ));
 }
 
 /// "What was run": the run's settings and its provenance, one table.

@@ -111,3 +111,90 @@ fn discontinuous_law_in_continuous_mode_is_flagged() {
         .iter()
         .any(|l| l.contains("continuous mode")));
 }
+
+#[test]
+fn verdicts_come_first_and_follow_the_interval_against_the_accepted_probability() {
+    use crate::render::doc::{render_html, render_md};
+    use crate::stats::verdict::Outcome;
+    // 20 plants; the same zero-failure spec judged at two targets, and a spec every plant
+    // fails: Clopper–Pearson at 95 % gives [0, 1 − 0.025^(1/20)] = [0, 0.168] for 0/20
+    // and [0.025^(1/20), 1] = [0.832, 1] for 20/20.
+    let src = TWO
+        .replace("samples = 24", "samples = 20")
+        .replace("[[compare]]\nname = \"smc-fixed K=5\"\nkind = \"smc-fixed\"\nK = [5.0, 5.0]\n", "")
+        .replace(
+            "label = \"max task-space position error ≤ 0.5 mm\"\n",
+            "label = \"max task-space position error ≤ 0.5 mm\"\n\
+             [[spec]]\nmetric = \"tau.max\"\nmax = 1e6\nlabel = \"loose at 50 %\"\nmax_probability = 0.5\n\
+             [[spec]]\nmetric = \"tau.max\"\nmax = 1e6\nlabel = \"loose at 10 %\"\nmax_probability = 0.1\n\
+             [[spec]]\nmetric = \"tau.max\"\nmax = 0.0\nlabel = \"impossible\"\nmax_probability = 0.5\nconfidence = 0.9\n",
+        );
+    let (study, _run, summary) = run(&src);
+    // The spec without max_probability has no verdict.
+    let v = &summary.verdicts;
+    assert_eq!(v.len(), 3, "{v:?}");
+    let hi0 = 1.0 - 0.025f64.powf(1.0 / 20.0);
+    assert_eq!(
+        (v[0].spec.as_str(), v[0].outcome),
+        ("loose at 50 %", Outcome::Pass)
+    );
+    assert!((v[0].interval.unwrap()[1] - hi0).abs() < 1e-9, "{:?}", v[0]);
+    assert_eq!(v[1].outcome, Outcome::Undecided);
+    // At 0 failures the count that decides 10 % is ln(0.025)/ln(0.9) = 35.01 → 36 plants.
+    let closed = (0.025f64.ln() / 0.9f64.ln()).ceil() as u64;
+    assert_eq!(v[1].samples_to_decide, Some(closed));
+    assert_eq!(closed, 36);
+    // At 90 % confidence: lo = 0.05^(1/20) = 0.861 > 0.5.
+    assert_eq!(v[2].outcome, Outcome::Fail);
+    assert!((v[2].interval.unwrap()[0] - 0.05f64.powf(1.0 / 20.0)).abs() < 1e-9);
+    assert_eq!(summary.verdict, Some(Outcome::Fail));
+    // First on the console, right after the title line.
+    let con = console_summary(&study, &summary);
+    let lines: Vec<&str> = con.lines().collect();
+    assert_eq!(lines[1], "  verdict: FAIL", "{con}");
+    assert!(
+        lines[2]
+            .trim_start()
+            .starts_with("PASS      afsmc · loose at 50 %"),
+        "{con}"
+    );
+    assert!(
+        lines[3].contains("UNDECIDED") && lines[3].contains("about 36 samples would decide it"),
+        "{con}"
+    );
+    assert!(
+        lines[4].contains("FAIL") && lines[4].contains("at 90 %"),
+        "{con}"
+    );
+    // First in the report: the first section after the title and description.
+    let prov = crate::results::provenance::Provenance::collect("test");
+    let doc = super::build_doc(
+        &study,
+        &summary,
+        &[],
+        &Default::default(),
+        &study.resolved_toml(),
+        &prov,
+    );
+    let md = render_md(&doc, &Default::default());
+    let first_h2 = md.lines().find(|l| l.starts_with("## ")).unwrap();
+    assert_eq!(first_h2, "## Verdict: FAIL");
+    let html = render_html(&doc, &Default::default(), "t");
+    for class in ["v-pass", "v-fail", "v-undecided"] {
+        assert_eq!(
+            html.matches(&format!("<td class=\"{class}\">")).count(),
+            1,
+            "{class}"
+        );
+    }
+    // summary.json: the verdict before everything but the schema and the study's name.
+    let text = serde_json::to_string(&summary).unwrap();
+    let at = |k: &str| text.find(&format!("\"{k}\":")).unwrap();
+    assert!(
+        at("study") < at("verdict") && at("verdicts") < at("samples"),
+        "{text}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(json["verdict"], "fail");
+    assert_eq!(json["verdicts"][1]["samples_to_decide"], 36);
+}

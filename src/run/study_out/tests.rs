@@ -55,6 +55,8 @@ const OPTIONAL: &[&str] = &[
     "f64_rel",
     "diverged_at",
     "divergence",
+    "verdict",
+    "samples_to_decide",
 ];
 
 fn nulls_of(v: &serde_json::Value, key: &str, out: &mut Vec<String>) {

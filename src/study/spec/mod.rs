@@ -192,6 +192,9 @@ pub struct NamedController {
     pub sensor: Vec<(&'static str, f64)>,
 }
 
+/// The confidence of a spec's verdict unless `[[spec]] confidence` says otherwise.
+pub const DEFAULT_CONFIDENCE: f64 = 0.95;
+
 /// A failure threshold on a metric: the plant fails when `metric > max` (or diverges).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SpecLine {
@@ -202,6 +205,12 @@ pub struct SpecLine {
     /// one of `min`/`max` is set, and `min ≤ max` when both are.
     pub max: Option<f64>,
     pub label: String,
+    /// The failure probability its user accepts: the verdict is PASS when the interval of
+    /// P(fail) at `confidence` lies at or below it (`stats::verdict`); `None`: no verdict.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_probability: Option<f64>,
+    /// The two-sided confidence of the verdict's interval (default 0.95).
+    pub confidence: f64,
     /// `estimate = "subset"`: also estimate this spec's failure probability by subset
     /// simulation (`stats::subset`, driven by `mc::subset`) with these settings.
     pub subset: Option<SubsetSpec>,

@@ -117,6 +117,9 @@ pub(super) struct RawSpecLine {
     pub(super) min: Option<f64>,
     pub(super) max: Option<f64>,
     pub(super) label: Option<String>,
+    // The failure probability its user accepts, and the confidence of the verdict.
+    pub(super) max_probability: Option<f64>,
+    pub(super) confidence: Option<f64>,
     // Subset simulation of this spec's failure probability.
     pub(super) estimate: Option<String>,
     pub(super) p0: Option<f64>,

@@ -170,6 +170,14 @@ impl Study {
                 }
             }
             let _ = writeln!(s, "label = {:?}", sp.label);
+            // Only when set, so that studies without a verdict resolve as before.
+            if let Some(p) = sp.max_probability {
+                let _ = writeln!(
+                    s,
+                    "max_probability = {p:?}\nconfidence = {:?}",
+                    sp.confidence
+                );
+            }
             if let Some(c) = &sp.subset {
                 let _ = writeln!(
                     s,

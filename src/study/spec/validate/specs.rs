@@ -2,7 +2,7 @@
 //! subset-simulation settings.
 
 use super::super::raw::RawSpecLine;
-use super::super::{SpecLine, StudyError, SubsetSpec, MAX_SAMPLES};
+use super::super::{SpecLine, StudyError, SubsetSpec, DEFAULT_CONFIDENCE, MAX_SAMPLES};
 use super::shared::{check_metric, span_line};
 use crate::study::dist::Dist;
 use toml::Spanned;
@@ -55,6 +55,7 @@ pub(super) fn spec_lines(
             }
             _ => {}
         }
+        let (max_probability, confidence) = verdict_settings(i, &s).map_err(|e| e.at(line))?;
         let subset = subset_settings(i, &s, seed, dists.iter().any(|d| !d.is_fixed()))
             .map_err(|e| e.at(line))?;
         let label = s.label.unwrap_or_else(|| match (s.min, s.max) {
@@ -71,10 +72,40 @@ pub(super) fn spec_lines(
             metric: s.metric,
             min: s.min,
             max: s.max,
+            max_probability,
+            confidence,
             subset,
         });
     }
     Ok(specs)
+}
+
+/// The acceptable failure probability of `[[spec]]` number `i` and its verdict's confidence.
+fn verdict_settings(i: usize, s: &RawSpecLine) -> Result<(Option<f64>, f64), StudyError> {
+    let f = |k: &str| format!("spec[{i}].{k}");
+    if let Some(p) = s.max_probability {
+        if !(p > 0.0 && p < 1.0) {
+            return Err(StudyError::new(
+                f("max_probability"),
+                format!("must be a probability strictly between 0 and 1, the P(fail) you accept (got {p}; e.g. 0.01 for 1 %)"),
+            ));
+        }
+    }
+    let confidence = match s.confidence {
+        None => DEFAULT_CONFIDENCE,
+        Some(_) if s.max_probability.is_none() => return Err(StudyError::new(
+            f("confidence"),
+            "is the confidence of a verdict: it needs max_probability = … (the P(fail) you accept)",
+        )),
+        Some(c) if !(0.5..1.0).contains(&c) => {
+            return Err(StudyError::new(
+                f("confidence"),
+                format!("must be in [0.5, 1) (got {c}; e.g. 0.95)"),
+            ))
+        }
+        Some(c) => c,
+    };
+    Ok((s.max_probability, confidence))
 }
 
 /// The subset-simulation settings of `[[spec]]` number `i`: `None` for plain
@@ -149,5 +180,71 @@ fn subset_settings(
             f("estimate"),
             format!("unknown estimate '{other}' (expected \"mc\" or \"subset\")"),
         )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::study::Study;
+
+    const BASE: &str = "name = \"v\"\n[sim]\nhorizon = 0.1\ndt = 1e-4\n[plant]\nm1 = { pct = 20 }\n[controller]\nkind = \"afsmc\"\n[monte_carlo]\nsamples = 4\n[[spec]]\nmetric = \"task.pos.max\"\nmax = 5e-4\n";
+
+    fn err(extra: &str) -> String {
+        Study::from_toml(&format!("{BASE}{extra}"))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_verdict_needs_a_probability_and_a_confidence_in_range() {
+        for (extra, field, what) in [
+            (
+                "max_probability = 0.0\n",
+                "spec[0].max_probability",
+                "strictly between 0 and 1",
+            ),
+            (
+                "max_probability = 1.0\n",
+                "spec[0].max_probability",
+                "strictly between 0 and 1",
+            ),
+            (
+                "max_probability = nan\n",
+                "spec[0].max_probability",
+                "strictly between 0 and 1",
+            ),
+            (
+                "confidence = 0.9\n",
+                "spec[0].confidence",
+                "needs max_probability",
+            ),
+            (
+                "max_probability = 0.01\nconfidence = 1.0\n",
+                "spec[0].confidence",
+                "[0.5, 1)",
+            ),
+            (
+                "max_probability = 0.01\nconfidence = 0.3\n",
+                "spec[0].confidence",
+                "[0.5, 1)",
+            ),
+        ] {
+            let e = err(extra);
+            assert!(
+                !e.contains('\n') && e.contains(field) && e.contains(what),
+                "{extra}: {e}"
+            );
+        }
+        let s = Study::from_toml(&format!("{BASE}max_probability = 0.01\n")).unwrap();
+        assert_eq!(
+            (s.specs[0].max_probability, s.specs[0].confidence),
+            (Some(0.01), 0.95)
+        );
+        // The resolved study keeps the target and reads back the same.
+        let back = Study::from_toml(&s.resolved_toml()).unwrap();
+        assert_eq!(back.specs, s.specs);
+        // Without a target the resolved study is as before.
+        let plain = Study::from_toml(BASE).unwrap();
+        assert!(!plain.resolved_toml().contains("max_probability"));
     }
 }
