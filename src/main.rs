@@ -32,14 +32,16 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct BackendArgs {
-    /// Where to simulate: a GPU adapter when there is one (auto), or insist on one.
+    /// Where to simulate: a GPU adapter when there is one (auto), or insist on one. The GPU
+    /// computes in f32: with --precision f64, auto runs on the CPU and gpu is an error.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
     /// Pick the GPU adapter whose name contains this text (see `afsmc devices`).
     #[arg(long)]
     adapter: Option<String>,
     /// Precision of the CPU backend: SIMD lanes of f32 (fastest: f32x16 where the build has
-    /// AVX-512, f32x8 otherwise), scalar f32, or f64.
+    /// AVX-512, f32x8 otherwise), scalar f32, or f64 (CPU only: `--backend auto` then runs on
+    /// the CPU, `--backend gpu` is refused).
     #[arg(long, value_enum, default_value_t = PrecisionArg::Simd)]
     precision: PrecisionArg,
 }
@@ -309,17 +311,43 @@ fn load_study(path: Option<&Path>, default: (&str, &str)) -> Result<Study> {
             eprintln!("afsmc: warning: [{}] {w}", c.name);
         }
     }
+    for w in study.warnings() {
+        eprintln!("afsmc: warning: {w}");
+    }
     Ok(study)
 }
 
-/// Select the backend, warning when an option has no effect.
+/// `--precision f64` with `--backend gpu` is refused (before any work): the GPU computes in
+/// f32.
+fn check_precision(b: &BackendArgs) -> Result<()> {
+    if matches!(
+        (b.backend, b.precision),
+        (BackendChoice::Gpu, PrecisionArg::F64)
+    ) {
+        bail!("--precision f64: the GPU backend computes in f32; --precision applies to the cpu backend");
+    }
+    Ok(())
+}
+
+/// Select the backend, warning when an option has no effect. `--precision f64` asks for
+/// the CPU: `auto` then runs there (the GPU computes in f32).
 fn select_backend(b: &BackendArgs) -> Result<Box<dyn afsmc::sim::Backend>> {
-    if matches!(b.backend, BackendChoice::Cpu) {
+    check_precision(b)?;
+    let choice = match (b.backend, b.precision) {
+        (BackendChoice::Auto, PrecisionArg::F64) => {
+            eprintln!(
+                "afsmc: --precision f64: running on the CPU (the GPU backend computes in f32)"
+            );
+            BackendChoice::Cpu
+        }
+        (c, _) => c,
+    };
+    if matches!(choice, BackendChoice::Cpu) {
         if let Some(a) = &b.adapter {
-            eprintln!("afsmc: warning: --adapter {a} is ignored with --backend cpu");
+            eprintln!("afsmc: warning: --adapter {a} is ignored on the CPU backend");
         }
     }
-    let (be, notice) = backend::select(b.backend, b.adapter.as_deref(), precision(b.precision))?;
+    let (be, notice) = backend::select(choice, b.adapter.as_deref(), precision(b.precision))?;
     if let Some(n) = notice {
         eprintln!("afsmc: {n}");
     }
@@ -343,6 +371,7 @@ fn cmd_run(
     step_check: usize,
     (shard, shards, resume, chunk): (Option<&str>, Option<usize>, bool, Option<usize>),
 ) -> Result<()> {
+    check_precision(b)?;
     let mut study = load_study(path, DEFAULT_STUDY)?;
     if let Some(s) = seed {
         study.seed = s;
@@ -512,7 +541,11 @@ mod interrupt {
 }
 
 fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> Result<()> {
+    check_precision(b)?;
     let ts = afsmc::tune::TuneStudy::from_file(path).map_err(anyhow::Error::msg)?;
+    for w in ts.study.warnings() {
+        eprintln!("afsmc: warning: {w}");
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("tune-{}", ts.study.name)));
     // Before the backend starts (tune checks again and stages the folder).
     afsmc::run::outdir::check_out(&out)?;

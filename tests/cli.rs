@@ -421,3 +421,74 @@ A = { min = 20, max = 200 }
     assert!(String::from_utf8_lossy(&o.stdout).is_empty());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn precision_f64_is_for_the_cpu_and_study_warnings_are_printed() {
+    let d = tmp("precision");
+    // f64 on the GPU: refused before any work, in one line.
+    let out = d.join("gpu");
+    let o = afsmc()
+        .args(["run", "--precision", "f64", "--backend", "gpu", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        err.trim_end(),
+        "afsmc: --precision f64: the GPU backend computes in f32; --precision applies to the cpu backend"
+    );
+    assert!(!out.exists());
+    // With auto it runs on the CPU; a study warning (a low-pass at the Nyquist frequency)
+    // is printed as a `warning:` line.
+    let study = d.join("nyquist.toml");
+    std::fs::write(
+        &study,
+        include_str!("../studies/digital.toml")
+            .replace("horizon = 2.0", "horizon = 0.02")
+            .replace("vel_cutoff = 500.0", "vel_cutoff = 5000.0")
+            .replace("noise_replicates = 8", "noise_replicates = 1"),
+    )
+    .unwrap();
+    let out = d.join("auto");
+    let o = afsmc()
+        .args([
+            "run",
+            study.to_str().unwrap(),
+            "--precision",
+            "f64",
+            "--samples",
+            "1",
+        ])
+        .args(["--step-check", "0", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.lines().any(|l| l.starts_with(
+            "afsmc: warning: plant.vel_cutoff = 5000 Hz is at or above the Nyquist frequency 5000 Hz"
+        )),
+        "{err}"
+    );
+    assert!(
+        err.contains("afsmc: --precision f64: running on the CPU"),
+        "{err}"
+    );
+    // A tune study under `run`: use `afsmc tune`.
+    let tune_study = concat!(env!("CARGO_MANIFEST_DIR"), "/studies/tune-afsmc.toml");
+    let o = afsmc()
+        .args(["run", tune_study, "--backend", "cpu", "--out"])
+        .arg(d.join("tune"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.lines().count() == 1
+            && err
+                .contains("tune: [tune] is a tune study's section: run it with `afsmc tune FILE`"),
+        "{err}"
+    );
+}

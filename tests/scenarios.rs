@@ -695,9 +695,65 @@ fn readme_scenario_examples_parse() {
     }
     assert_eq!(kinds, ["point-to-point", "waypoints", "joint-waypoints"]);
     let plant = blocks[1].replacen("[plant]\n", "", 1);
-    let s = Study::from_toml(&study_with("", &plant)).unwrap_or_else(|e| panic!("{e}"));
+    // A horizon past the example's switch times (step at 2 s, drop at 2.75 s): a switch at or
+    // after the horizon is refused.
+    let src = study_with("", &plant).replace("horizon = 2.0", "horizon = 3.0");
+    let s = Study::from_toml(&src).unwrap_or_else(|e| panic!("{e}"));
     let p = s.plant(0, &s.sample_matrix(1)[0]);
     assert_eq!(p.loads.bias[0], 0.5);
     assert_eq!(p.loads.tones.map(|t| t.count), Some(12));
     assert_eq!(p.loads.tone_rms[1], 0.2);
+}
+
+#[test]
+fn a_reference_that_needs_more_than_the_torque_limit_is_a_warning() {
+    // 0.28 m in 10 ms: the minimum-jerk move peaks at 1.875·D/T = 52 m/s.
+    let fast = "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.0], [0.3, 0.28]]\nmove_time = 0.01\n";
+    let s = Study::from_toml(&study_with(fast, "tau_max1 = 30.0\ntau_max2 = 30.0\n")).unwrap();
+    let w = s.warnings();
+    assert_eq!(w.len(), 2, "{w:?}");
+    for (j, w) in w.iter().enumerate() {
+        let head = "the reference needs ";
+        assert!(w.starts_with(head), "{w}");
+        let peak: f64 = w[head.len()..].split(' ').next().unwrap().parse().unwrap();
+        assert!(peak > 1000.0, "{w}");
+        let t: f64 = w
+            .split("at t = ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((0.0..=0.01).contains(&t), "{w}");
+        let tail = format!(
+            " N·m on joint {} at t = {t} s on the [model] robot, above plant.tau_max{} = 30 N·m",
+            j + 1,
+            j + 1
+        );
+        assert!(w.contains(&tail), "{w}");
+    }
+    // The peak is the model's inverse dynamics along the reference, at its largest |τ1|.
+    let r = s.reference().unwrap();
+    let d = s.model.dyn_coeffs().to::<f64>();
+    let peak1 = r
+        .points
+        .iter()
+        .map(|p| d.torque(&afsmc::model::Pose::new(p.q), p.qd, p.qd, p.qdd)[0].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        w[0].starts_with(&format!("the reference needs {peak1:.1} N·m on joint 1")),
+        "{}",
+        w[0]
+    );
+    // Only the joint whose limit is exceeded; no limit (0, the default), no warning.
+    let s = Study::from_toml(&study_with(fast, &format!("tau_max1 = {}\n", peak1 + 1.0))).unwrap();
+    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
+    let s = Study::from_toml(&study_with(fast, "")).unwrap();
+    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
+    // A slow move stays far below the limit.
+    let slow = "[reference]\nkind = \"point-to-point\"\npoints = [[0.3, 0.0], [0.3, 0.28]]\nmove_time = 1.0\n";
+    let s = Study::from_toml(&study_with(slow, "tau_max1 = 30.0\n")).unwrap();
+    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
 }

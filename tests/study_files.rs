@@ -6,6 +6,7 @@ use proptest::prelude::*;
 
 const NOMINAL: &str = include_str!("../studies/paper-nominal.toml");
 const MC: &str = include_str!("../studies/paper-mc.toml");
+const DIGITAL: &str = include_str!("../studies/digital.toml");
 
 /// Replace the first line starting with `key =` (after trimming) by `line`.
 fn with_line(src: &str, key: &str, line: &str) -> String {
@@ -59,6 +60,37 @@ fn every_shipped_study_parses() {
         assert_eq!(back.resolved_toml(), s.resolved_toml(), "{name}");
         assert_eq!(back.dists, s.dists, "{name}");
     }
+}
+
+#[test]
+fn shipped_studies_warn_only_where_expected() {
+    // Every study in studies/ (a tune study's base study too): its input warnings.
+    let mut warned = vec![];
+    let mut paths: Vec<_> = std::fs::read_dir("studies")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    for p in &paths {
+        let s = match Study::from_file(p) {
+            Ok(s) => s,
+            Err(_) => {
+                afsmc::tune::TuneStudy::from_file(p)
+                    .unwrap_or_else(|e| panic!("{e}"))
+                    .study
+            }
+        };
+        for w in s.warnings() {
+            warned.push(format!("{}: {w}", p.file_name().unwrap().to_string_lossy()));
+        }
+    }
+    // The 1 kHz twin of digital.toml keeps its 500 Hz low-pass, at the 1 kHz Nyquist
+    // frequency (on purpose: the two differ by the rate alone).
+    assert_eq!(
+        warned,
+        ["digital-1khz.toml: plant.vel_cutoff = 500 Hz is at or above the Nyquist frequency 500 Hz of sim.control_rate = 1000 Hz: the low-pass hardly filters (it weights each new velocity difference by 0.96)"]
+    );
 }
 
 #[test]
@@ -132,6 +164,150 @@ fn errors_carry_the_line_of_the_file() {
     let line = src.lines().position(|l| l.starts_with("m2 =")).unwrap() + 1;
     let e = err(&src);
     assert!(e.starts_with(&format!("line {line}: plant.m2")), "{e}");
+}
+
+#[test]
+fn load_settings_that_would_do_nothing_are_errors_naming_the_field() {
+    // paper-mc: horizon 10 s. Each case adds lines to its [plant].
+    let plant = |extra: &str| with_line(MC, "m1", &format!("m1 = {{ pct = 20 }}\n{extra}"));
+    let cases = [
+        ("payload_carried = 0.3", "plant.pick_time: missing: plant.payload_carried = 0.3", "never picked up"),
+        ("payload_carried = { uniform = [0.2, 0.5] }\ndrop_time = 2.0", "plant.pick_time: missing", "never picked up"),
+        ("step_load1 = 1.5", "plant.step_time: missing: plant.step_load1 = 1.5", "never acts"),
+        ("step_load2 = { uniform = [-1.0, 1.0] }", "plant.step_time: missing: plant.step_load2", "never acts"),
+        // The drop must come after the pick (equal carries nothing), for every plant.
+        ("payload_carried = 0.3\npick_time = 2.0\ndrop_time = 1.0", "plant.drop_time: must be after plant.pick_time", "drop_time = 1 s, pick_time = 2 s"),
+        ("payload_carried = 0.3\npick_time = 2.0\ndrop_time = 2.0", "plant.drop_time: must be after plant.pick_time", ""),
+        ("payload_carried = 0.3\npick_time = { uniform = [1.0, 3.0] }\ndrop_time = { uniform = [2.5, 4.0] }", "plant.drop_time: must be after plant.pick_time for every plant", "uniform"),
+        // A switch at or after the horizon.
+        ("step_load1 = 1.0\nstep_time = 12.0", "plant.step_time: = 12 s is at or after the horizon (sim.horizon = 10 s)", "the step load never acts"),
+        ("step_load1 = 1.0\nstep_time = 10.0", "plant.step_time: = 10 s is at or after the horizon", ""),
+        ("step_load1 = 1.0\nstep_time = { uniform = [5.0, 15.0] }", "plant.step_time: = ", "reaches the horizon (sim.horizon = 10 s): on some plants the step load never acts"),
+        ("payload_carried = 0.3\npick_time = 11.0", "plant.pick_time: = 11 s is at or after the horizon", "the payload is never picked up"),
+    ];
+    for (extra, field, what) in cases {
+        let src = plant(extra);
+        let e = err(&src);
+        assert!(!e.contains('\n'), "not one line: {e}");
+        assert!(
+            e.contains(field),
+            "`{extra}`: error does not say `{field}`: {e}"
+        );
+        assert!(
+            e.contains(what),
+            "`{extra}`: error does not say `{what}`: {e}"
+        );
+        // At the line of a key it names.
+        assert!(e.starts_with("line "), "{e}");
+    }
+    // The same loads set in full are accepted.
+    for extra in [
+        "payload_carried = 0.3\npick_time = 2.0",
+        "payload_carried = 0.3\npick_time = 2.0\ndrop_time = 3.0",
+        "payload_carried = 0.3\npick_time = { uniform = [1.0, 2.0] }\ndrop_time = { uniform = [2.5, 4.0] }",
+        "step_load1 = 1.5\nstep_time = 2.0",
+        "step_load2 = -1.0\nstep_time = { uniform = [1.0, 9.0] }",
+    ] {
+        Study::from_toml(&plant(extra)).unwrap_or_else(|e| panic!("`{extra}`: {e}"));
+    }
+}
+
+#[test]
+fn delay_is_a_whole_number_of_control_periods() {
+    for (line, what) in [
+        ("delay = 1.5", "plant.delay: must be a whole number of control periods in 0..=4 (got 1.5)"),
+        ("delay = { uniform = [0.0, 2.0] }", "plant.delay: must be a whole number of control periods in 0..=4, the same for every plant"),
+        ("delay = 7", "plant.delay: value 7 is out of range"),
+    ] {
+        let e = err(&with_line(DIGITAL, "delay", line));
+        assert!(e.contains(what), "`{line}`: {e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+    for (line, want) in [
+        ("delay = 2", 2),
+        ("delay = 3.0", 3),
+        ("delay = { fixed = 1 }", 1),
+    ] {
+        let s = Study::from_toml(&with_line(DIGITAL, "delay", line))
+            .unwrap_or_else(|e| panic!("`{line}`: {e}"));
+        assert_eq!(s.nominal_plant().digital.delay, want, "{line}");
+    }
+}
+
+#[test]
+fn a_velocity_low_pass_at_the_nyquist_frequency_is_a_warning() {
+    // digital: 10 kHz control, 500 Hz low-pass: well below Nyquist (5 kHz).
+    let s = Study::from_toml(DIGITAL).unwrap();
+    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
+    let s = Study::from_toml(&with_line(DIGITAL, "vel_cutoff", "vel_cutoff = 4999.0")).unwrap();
+    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
+    let s = Study::from_toml(&with_line(DIGITAL, "vel_cutoff", "vel_cutoff = 5000.0")).unwrap();
+    assert_eq!(
+        s.warnings(),
+        ["plant.vel_cutoff = 5000 Hz is at or above the Nyquist frequency 5000 Hz of sim.control_rate = 10000 Hz: the low-pass hardly filters (it weights each new velocity difference by 0.96)"]
+    );
+    let s = Study::from_toml(&with_line(
+        DIGITAL,
+        "vel_cutoff",
+        "vel_cutoff = { uniform = [1000.0, 6000.0] }",
+    ))
+    .unwrap();
+    let w = s.warnings();
+    assert!(
+        w.len() == 1 && w[0].starts_with("plant.vel_cutoff = ") && w[0].contains("(up to 6000 Hz)"),
+        "{w:?}"
+    );
+    // A controller's own low-pass.
+    let src = DIGITAL.replacen(
+        "name = \"afsmc\"\nkind = \"afsmc\"",
+        "name = \"afsmc\"\nkind = \"afsmc\"\nvel_cutoff = 8000.0",
+        1,
+    );
+    let w = Study::from_toml(&src).unwrap().warnings();
+    assert!(
+        w.len() == 1
+            && w[0].starts_with(
+                "compare[0].vel_cutoff = 8000 Hz is at or above the Nyquist frequency"
+            ),
+        "{w:?}"
+    );
+    // The shipped 1 kHz twin keeps the 10 kHz study's 500 Hz low-pass: at its Nyquist.
+    let s = Study::from_toml(include_str!("../studies/digital-1khz.toml")).unwrap();
+    assert!(
+        s.warnings().iter().any(|w| w
+            .starts_with("plant.vel_cutoff = 500 Hz is at or above the Nyquist frequency 500 Hz")),
+        "{:?}",
+        s.warnings()
+    );
+}
+
+#[test]
+fn type_errors_name_the_field() {
+    let cases = [
+        (with_line(MC, "samples", "samples = \"16\""), "monte_carlo.samples: expected an integer, got a string \"16\""),
+        (with_line(MC, "samples", "samples = 16.5"), "monte_carlo.samples: expected an integer, got 16.5"),
+        (with_line(MC, "kind", "kind = \"afsmc\"\nlambda = 10.0"), "controller.lambda: expected [Λ1, Λ2] (two numbers, one per joint), got 10.0"),
+        (with_line(MC, "kind", "kind = \"afsmc\"\nlambda = [10.0]"), "controller.lambda: expected [Λ1, Λ2] (two numbers, one per joint), got an array of length 1"),
+        (with_line(NOMINAL, "horizon", "horizon = \"10\""), "sim.horizon: expected a number, got a string \"10\""),
+        (with_line(NOMINAL, "sigma", "sigma = [0.02]"), "controller.sigma: expected a number, got an array"),
+        (format!("{MC}\n[[compare]]\nkind = \"afsmc\"\n[[compare]]\nkind = \"smc-fixed\"\nK = 15.0\n"), "compare[1].K: expected [K1, K2] (two numbers, one per joint), got 15.0"),
+        (with_line(MC, "max", "max = \"0.01\""), "spec[0].max: expected a number, got a string \"0.01\""),
+    ];
+    for (src, want) in cases {
+        let e = err(&src);
+        assert!(e.contains(want), "error does not say `{want}`: {e}");
+        assert!(e.starts_with("line "), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+}
+
+#[test]
+fn a_tune_study_under_run_says_to_use_tune() {
+    let e = err(include_str!("../studies/tune-afsmc.toml"));
+    assert!(
+        e.ends_with("tune: [tune] is a tune study's section: run it with `afsmc tune FILE`"),
+        "{e}"
+    );
 }
 
 /// Mutations of a valid study file.

@@ -22,6 +22,7 @@
 mod raw;
 mod resolved;
 mod validate;
+mod warnings;
 
 use super::dist::Dist;
 use super::sample::{sample_matrix, Method};

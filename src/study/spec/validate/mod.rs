@@ -19,7 +19,7 @@ use super::raw::RawStudy;
 use super::{Study, StudyError, PARAMS};
 use crate::sim::stability::StepCheck;
 use crate::study::dist::Dist;
-use shared::{line_of, span_line, table_at};
+use shared::{key_path_at, line_of, span_line, table_at, type_message};
 
 impl Study {
     /// Parse and validate a study from its TOML text.
@@ -33,21 +33,40 @@ impl Study {
         let raw: RawStudy = toml::from_str(src).map_err(|e| {
             let line = e.span().map(|s| line_of(src, s.start));
             let msg = e.message().replace('\n', " ");
-            // Name the table the error is in (`sim.horizn`, not `study`).
-            let table = e.span().and_then(|s| table_at(src, s.start));
+            // Name the table the error is in (`sim.horizn`, not `study`); a table header's
+            // own key (`[tune]`) is at the top level.
+            let table = e
+                .span()
+                .and_then(|s| table_at(src, s.start))
+                .filter(|t| !t.is_empty());
             let key = msg
                 .strip_prefix("unknown field `")
                 .and_then(|r| r.split('`').next());
-            let field = match (&table, key) {
-                (Some(t), Some(k)) => format!("{t}.{k}"),
-                (Some(t), None) => t.clone(),
-                (None, Some(k)) => k.to_string(),
-                (None, None) => "study".into(),
+            if table.is_none() && key == Some("tune") {
+                return StudyError {
+                    line,
+                    field: "tune".into(),
+                    message: "[tune] is a tune study's section: run it with `afsmc tune FILE`"
+                        .into(),
+                };
+            }
+            // A value of the wrong type: the key it is the value of, from the span.
+            let path = match key {
+                None => e.span().and_then(|s| key_path_at(src, s.start)),
+                Some(_) => None,
             };
+            let field = match (path, &table, key) {
+                (Some(p), _, _) => p,
+                (None, Some(t), Some(k)) => format!("{t}.{k}"),
+                (None, Some(t), None) => t.clone(),
+                (None, None, Some(k)) => k.to_string(),
+                (None, None, None) => "study".into(),
+            };
+            let message = type_message(&field, msg.trim()).unwrap_or_else(|| msg.trim().into());
             StudyError {
                 line,
                 field,
-                message: msg.trim().to_string(),
+                message,
             }
         })?;
         Study::from_raw(raw, src, dir)
@@ -72,7 +91,7 @@ impl Study {
         let (ref_line, rp, path) = reference::cosine_path(raw.reference, src)?;
         let model = model::model_arm(raw.model, src)?;
         let trajectory = reference::trajectory(&rp, path, &model, dir, ref_line)?;
-        let plant = plant::plant(raw.plant, src, &model, sim.mode)?;
+        let plant = plant::plant(raw.plant, src, &model, sim.mode, sim.horizon)?;
         let controllers = controller::controllers(raw.controller, raw.compare, src)?;
         controller::check_sensor(&controllers, plant.velocity)?;
         let mc_given = sensitivity::mc_given(raw.monte_carlo.as_ref());

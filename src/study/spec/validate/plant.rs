@@ -54,10 +54,12 @@ pub(super) fn plant(
     src: &str,
     model: &ArmParams,
     mode: Mode,
+    horizon: f64,
 ) -> Result<Plant, StudyError> {
     let paper = PlantSpec::paper();
     let mut plant = raw.unwrap_or_default();
-    let dists = plant_dists(&mut plant, src, model, &paper, mode)?;
+    let (dists, lines) = plant_dists(&mut plant, src, model, &paper, mode)?;
+    check_loads(&dists, &lines, horizon)?;
     let mut p = Plant {
         dists,
         coulomb_vs: paper.coulomb_vs,
@@ -72,14 +74,14 @@ pub(super) fn plant(
 }
 
 /// The distribution of every entry of [`PARAMS`], taken out of `plant` (the model's or
-/// the paper's nominal value where unset).
+/// the paper's nominal value where unset), and the line of each key that was set.
 fn plant_dists(
     plant: &mut RawPlant,
     src: &str,
     model: &ArmParams,
     paper: &PlantSpec,
     mode: Mode,
-) -> Result<Vec<Dist>, StudyError> {
+) -> Result<(Vec<Dist>, Vec<Option<usize>>), StudyError> {
     let nominal = |name: &str| -> f64 {
         match name {
             "m1" => model.m1,
@@ -97,13 +99,18 @@ fn plant_dists(
         }
     };
     let mut dists = Vec::with_capacity(PARAMS.len());
+    let mut lines = Vec::with_capacity(PARAMS.len());
     for (name, _, _) in PARAMS {
         let field = format!("plant.{name}");
         let nom = nominal(name);
         let d = match plant.remove(*name) {
-            None => Dist::Fixed(nom),
+            None => {
+                lines.push(None);
+                Dist::Fixed(nom)
+            }
             Some(v) => {
                 let line = span_line(src, v.span());
+                lines.push(line);
                 let d = Dist::from_toml(v.get_ref(), Some(nom), &field)
                     .map_err(|e| StudyError::new(e.field, e.message).at(line))?;
                 plant_range(name, &d, &field).map_err(|e| e.at(line))?;
@@ -122,7 +129,92 @@ fn plant_dists(
         };
         dists.push(d);
     }
-    Ok(dists)
+    Ok((dists, lines))
+}
+
+/// The load settings that would silently do nothing: a payload never picked up, a step load
+/// never switched on, a drop not after its pick, a switch time at or after the horizon. Each
+/// error is at the line of the key it names (when set).
+///
+/// A time given as a distribution is compared by its support (its bounds, infinite where
+/// unbounded), so that the check holds for every plant sampled: `drop_time`'s lowest value
+/// must lie after `pick_time`'s highest (the two are drawn independently), and a switch
+/// time's highest value before the horizon.
+fn check_loads(dists: &[Dist], lines: &[Option<usize>], horizon: f64) -> Result<(), StudyError> {
+    let at = |name: &str| PARAMS.iter().position(|p| p.0 == name).expect("known");
+    let d = |name: &str| &dists[at(name)];
+    let line = |name: &str| lines[at(name)];
+    // A load is on where it can be non-zero (as `Study::param_on`); a time is set unless it
+    // is the default `NEVER`.
+    let on = |name: &str| !(d(name).is_fixed() && d(name).inverse_cdf(0.5) == 0.0);
+    let set = |name: &str| !(d(name).is_fixed() && d(name).inverse_cdf(0.5) == NEVER);
+    let show = |name: &str| {
+        let x = d(name);
+        if x.is_fixed() {
+            format!("{} s", x.inverse_cdf(0.5))
+        } else {
+            format!("{x}")
+        }
+    };
+    if on("payload_carried") && !set("pick_time") {
+        return Err(StudyError::new(
+            "plant.pick_time",
+            format!(
+                "missing: plant.payload_carried = {} is carried from pick_time to drop_time, and without pick_time it is never picked up",
+                d("payload_carried")
+            ),
+        )
+        .at(line("payload_carried")));
+    }
+    for name in ["step_load1", "step_load2"] {
+        if on(name) && !set("step_time") {
+            return Err(StudyError::new(
+                "plant.step_time",
+                format!(
+                    "missing: plant.{name} = {} switches on at step_time, and without step_time it never acts",
+                    d(name)
+                ),
+            )
+            .at(line(name)));
+        }
+    }
+    // A drop at the pick carries the payload for no step at all: drop_time must be later.
+    if set("pick_time") && set("drop_time") {
+        let pick_hi = d("pick_time").support().1;
+        let drop_lo = d("drop_time").support().0;
+        if drop_lo <= pick_hi {
+            return Err(StudyError::new(
+                "plant.drop_time",
+                format!(
+                    "must be after plant.pick_time for every plant (drop_time = {}, pick_time = {}): the payload would not be carried",
+                    show("drop_time"),
+                    show("pick_time")
+                ),
+            )
+            .at(line("drop_time")));
+        }
+    }
+    for (name, what) in [
+        ("step_time", "the step load never acts"),
+        ("pick_time", "the payload is never picked up"),
+    ] {
+        if set(name) && d(name).support().1 >= horizon {
+            let (is, whom) = if d(name).is_fixed() {
+                ("is at or after", "")
+            } else {
+                ("reaches", "on some plants ")
+            };
+            return Err(StudyError::new(
+                format!("plant.{name}"),
+                format!(
+                    "= {} {is} the horizon (sim.horizon = {horizon} s): {whom}{what}",
+                    show(name)
+                ),
+            )
+            .at(line(name)));
+        }
+    }
+    Ok(())
 }
 
 /// The keys of `plant` that are not distributions ([`PLANT_SCALARS`]), taken out of it
@@ -294,6 +386,24 @@ fn check_digital(dists: &[Dist], velocity: VelocityEstimate) -> Result<(), Study
     Ok(())
 }
 
+/// `delay` counts whole control periods, the same for every plant: a fraction or a
+/// distribution (which has no integer kind, and would be rounded per plant) is refused.
+fn whole_delay(d: &Dist, field: &str) -> Result<(), crate::study::dist::DistError> {
+    let err = |message: String| crate::study::dist::DistError {
+        field: field.to_string(),
+        message,
+    };
+    match *d {
+        Dist::Fixed(v) if v.fract() == 0.0 => Ok(()),
+        Dist::Fixed(v) => Err(err(format!(
+            "must be a whole number of control periods in 0..={MAX_DELAY} (got {v})"
+        ))),
+        _ => Err(err(format!(
+            "must be a whole number of control periods in 0..={MAX_DELAY}, the same for every plant (got {d}: a distribution would be rounded per plant)"
+        ))),
+    }
+}
+
 /// The physical range of each perturbable parameter.
 fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
     let r = match name {
@@ -315,7 +425,9 @@ fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
         "vel_alpha" => d.validate_range(field, 0.0, 1.0, false),
         "counts1" | "counts2" if d.is_fixed() && d.inverse_cdf(0.5) == 0.0 => Ok(()),
         "counts1" | "counts2" => d.validate_range(field, 1.0, f64::INFINITY, true),
-        "delay" => d.validate_range(field, 0.0, MAX_DELAY as f64, true),
+        "delay" => d
+            .validate_range(field, 0.0, MAX_DELAY as f64, true)
+            .and_then(|()| whole_delay(d, field)),
         "step_time" | "payload_carried" | "pick_time" | "drop_time" | "tone_rms1" | "tone_rms2" => {
             d.validate_range(field, 0.0, f64::INFINITY, true)
         }

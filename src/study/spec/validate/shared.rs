@@ -36,6 +36,103 @@ pub(super) fn key_line(src: &str, table: &str, key: &str) -> Option<usize> {
     None
 }
 
+/// The dotted path of the key whose value (or the key itself) holds byte `offset` of
+/// `src`: `monte_carlo.samples`, `compare[1].lambda`, `plant.m1.uniform`; `None` where the
+/// file does not parse or no key is there.
+pub(super) fn key_path_at(src: &str, offset: usize) -> Option<String> {
+    let doc = toml_edit::ImDocument::parse(src).ok()?;
+    path_in(doc.as_table(), offset, "")
+}
+
+fn path_in(table: &dyn toml_edit::TableLike, offset: usize, prefix: &str) -> Option<String> {
+    let has = |r: Option<std::ops::Range<usize>>| r.is_some_and(|r| r.contains(&offset));
+    let join = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    for (k, item) in table.iter() {
+        let key_span = table.get_key_value(k).and_then(|(key, _)| key.span());
+        match item {
+            toml_edit::Item::Value(v) => {
+                if has(key_span) || has(v.span()) {
+                    return Some(match v.as_inline_table() {
+                        Some(t) => path_in(t, offset, &join(k)).unwrap_or_else(|| join(k)),
+                        None => join(k),
+                    });
+                }
+            }
+            toml_edit::Item::Table(t) => {
+                if let Some(p) = path_in(t, offset, &join(k)) {
+                    return Some(p);
+                }
+                if has(key_span) || has(t.span()) {
+                    return Some(join(k));
+                }
+            }
+            toml_edit::Item::ArrayOfTables(a) => {
+                for (i, t) in a.iter().enumerate() {
+                    let at = format!("{}[{i}]", join(k));
+                    if let Some(p) = path_in(t, offset, &at) {
+                        return Some(p);
+                    }
+                    if has(t.span()) {
+                        return Some(at);
+                    }
+                }
+            }
+            toml_edit::Item::None => {}
+        }
+    }
+    None
+}
+
+/// serde's type errors in the study's words: `invalid type: string "16", expected i64` is
+/// `expected an integer, got a string "16"`; a per-joint pair `[f64; 2]` is asked for as
+/// `[Λ1, Λ2] (two numbers)`. `None` for other messages.
+pub(super) fn type_message(field: &str, msg: &str) -> Option<String> {
+    let (got, expected) = if let Some(r) = msg.strip_prefix("invalid type: ") {
+        let (got, exp) = r.split_once(", expected ")?;
+        let got = if let Some(s) = got.strip_prefix("string ") {
+            format!("a string {s}")
+        } else if let Some(v) = ["floating point ", "integer ", "boolean "]
+            .iter()
+            .find_map(|p| got.strip_prefix(p))
+        {
+            v.trim_matches('`').to_string()
+        } else {
+            match got {
+                "sequence" => "an array".into(),
+                "map" => "a table".into(),
+                other => other.to_string(),
+            }
+        };
+        (got, exp)
+    } else if let Some(r) = msg.strip_prefix("invalid length ") {
+        let (n, exp) = r.split_once(", expected ")?;
+        (format!("an array of length {n}"), exp)
+    } else {
+        return None;
+    };
+    let key = field.rsplit('.').next().unwrap_or(field);
+    let expected = match expected {
+        "i64" | "u64" | "i32" | "u32" | "usize" => "an integer".to_string(),
+        "f64" | "f32" => "a number".to_string(),
+        "a sequence" => "an array".to_string(),
+        "an array of length 2" if ["lambda", "A", "K"].contains(&key) => {
+            let sym = if key == "lambda" { "Λ" } else { key };
+            format!("[{sym}1, {sym}2] (two numbers, one per joint)")
+        }
+        other => match other.strip_prefix("an array of length ") {
+            Some(n) => format!("an array of {n} numbers"),
+            None => other.to_string(),
+        },
+    };
+    Some(format!("expected {expected}, got {got}"))
+}
+
 pub(super) fn line_of(src: &str, offset: usize) -> usize {
     src[..offset.min(src.len())].matches('\n').count() + 1
 }
