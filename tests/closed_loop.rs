@@ -13,7 +13,7 @@ use afsmc::sim::stability::{check_step, fast_mode, StepCheck};
 use afsmc::sim::{run_single, Batch, Metrics, Mode};
 
 const HORIZON: f64 = 10.0;
-/// The headline metrics a study reports (MODEL.md: the step-size self-check's list).
+/// The headline metrics a study reports (README.md, Model: the step-size self-check's list).
 const HEADLINE: &[&str] = &[
     "task.pos.max",
     "task.pos.mean",
@@ -105,7 +105,7 @@ fn f32_and_f64_agree_on_every_metric() {
         // The integrated state is the deviation from the reference and the adaptive states
         // are deviations from their initial values, so f32 keeps ~6 digits of each error:
         // measured 8e-7 (afsmc) and 7e-7 (smc-fuzzy); 1e-4 leaves two orders of margin and
-        // still fails the absolute-q storage (0.2–16 %, MODEL.md).
+        // still fails the absolute-q storage (0.2–16 %, README.md, Model).
         assert!(w <= 1e-4, "{kind}: {name} differs by {w:e}");
     }
     // smc-fixed: `sgn(s)` flips on rounding-level differences of s, so f32 and f64 take

@@ -1,4 +1,4 @@
-//! Physics contract of the plant (MODEL.md, eqs. 5–7): the inertia matrix, the Christoffel
+//! Physics contract of the plant (README.md, Model, eqs. 5–7): the inertia matrix, the Christoffel
 //! factorization of `C`, the whole inverse dynamics against an independent Euler–Lagrange
 //! formulation written here from the links' energies, the payload folding, and energy
 //! conservation of the free arm under an RK4 written here.

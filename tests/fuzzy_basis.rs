@@ -1,5 +1,5 @@
 //! The normalized firing strengths `ξ(s)` (eq. 20) are a partition of unity for every finite
-//! `s`, in f32 and f64, even where every Gaussian underflows (MODEL.md, numerical notes).
+//! `s`, in f32 and f64, even where every Gaussian underflows (README.md, Model, numerical notes).
 
 use afsmc::control::{fuzzy_basis, GainSpec, NSETS};
 use afsmc::real::Real;

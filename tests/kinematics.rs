@@ -1,4 +1,4 @@
-//! Kinematics contract (MODEL.md, eqs. 1–4): FK/IK round trip on the paper path, the
+//! Kinematics contract (README.md, Model, eqs. 1–4): FK/IK round trip on the paper path, the
 //! Jacobian and `J̇ q̇` against finite differences of FK, the joint reference against finite
 //! differences of `q_d(t)`, its errors (leaving the workspace, reaching a singularity) and the
 //! f32-safe task-space error.

@@ -51,3 +51,30 @@ fn every_csv_column_has_its_unit_and_meaning_in_samples_columns_json() {
     assert!(col("m1").get("report_unit").is_none());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The README's metric table is the generated one (the same functions as
+/// samples.columns.json), and every metric's meaning says more than its name.
+#[test]
+fn the_readme_metric_table_is_generated_from_the_column_dictionary() {
+    let table = afsmc::results::columns::metric_table_markdown();
+    for m in afsmc::sim::metrics::METRIC_NAMES {
+        let d = afsmc::results::units::metric_definition(m);
+        assert!(d != *m && d.len() > m.len() + 10, "{m}: `{d}`");
+        assert!(table.contains(&format!("| `{m}` |")), "{m}");
+    }
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let (begin, end) = (
+        "<!-- metric table: begin -->\n",
+        "<!-- metric table: end -->",
+    );
+    let at = readme
+        .find(begin)
+        .expect("README has the metric table markers")
+        + begin.len();
+    let len = readme[at..].find(end).expect("end marker");
+    assert!(
+        readme[at..at + len] == table,
+        "README's metric table differs from the generated one; put this between the markers:\n{table}"
+    );
+}

@@ -1,4 +1,4 @@
-//! The three control laws of the paper (MODEL.md, eqs. 9–30), generic over the scalar.
+//! The three control laws of the paper (README.md, Model, eqs. 9–30), generic over the scalar.
 //!
 //! ```text
 //! e = q − q_d,  s = ė + Λ e,  q̇_r = q̇_d − Λ e,  q̈_r = q̈_d − Λ ė

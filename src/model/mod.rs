@@ -1,4 +1,4 @@
-//! The robot: a two-link arm in a vertical plane (MODEL.md, eq. 5 and eq. 31).
+//! The robot: a two-link arm in a vertical plane (README.md, Model, eq. 5 and eq. 31).
 //!
 //! `M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) = τ + d(t)`. Physical parameters ([`ArmParams`], f64,
 //! SI units) are folded on the host into five dynamic coefficients ([`Dyn`]) so that the
@@ -251,7 +251,7 @@ impl<T: Real> Dyn<T> {
         ((T::c(2.0) * self.p3).mul_add(c2, self.p1), m12, self.p2)
     }
 
-    /// `C(q, q̇) v` for the Christoffel factorization (MODEL.md).
+    /// `C(q, q̇) v` for the Christoffel factorization (README.md, Model).
     ///
     /// Twin: `fn coriolis_times` in `shaders/afsmc.wgsl`.
     #[inline(always)]

@@ -175,3 +175,20 @@ pub fn run_id(sample: usize, replicate: usize, replicates: usize) -> String {
         sample.to_string()
     }
 }
+
+/// The controller mode in words (no Rust Debug text): continuous, or the digital
+/// controller's rate.
+pub fn mode_text(study: &crate::study::Study) -> String {
+    match study.sim.mode {
+        crate::sim::Mode::Continuous => "continuous (the law inside every RK4 stage)".into(),
+        crate::sim::Mode::Sampled { every } => format!(
+            "sampled: digital controller at {} Hz (every {every} steps), torque held in between",
+            plain(
+                study
+                    .sim
+                    .control_rate
+                    .unwrap_or(1.0 / (every as f64 * study.sim.dt))
+            )
+        ),
+    }
+}

@@ -438,12 +438,12 @@ fn intro(o: &mut Vec<Block>, study: &TuneStudy, r: &TuneResult) {
     para(
         o,
         &format!(
-            "{} {} controller, {} s at dt = {} s ({:?} mode), on {} sampled plants (seed {}, {}); backend {}, {:.1} s in all.",
+            "{} {} controller, {} s at dt = {} s, {}; on {} sampled plants (seed {}, {}); backend {}, {:.1} s in all.",
             s.description,
             s.controllers[0].kind,
             s.sim.horizon,
             s.sim.dt,
-            s.sim.mode,
+            crate::report::format::mode_text(s),
             r.plants,
             r.seed,
             s.method,

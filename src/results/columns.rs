@@ -3,7 +3,7 @@
 //! pandas reads the csv as is.
 
 use super::samples::samples_csv_header;
-use super::units::{metric_description, metric_si_unit, metric_unit};
+use super::units::{metric_definition, metric_si_unit, metric_unit};
 use crate::study::{Study, PARAMS};
 use serde::Serialize;
 
@@ -50,7 +50,7 @@ pub fn samples_columns(study: &Study) -> Vec<CsvColumn> {
                         metric_si_unit(name),
                         format!(
                             "metric: {} (empty when the plant diverged)",
-                            metric_description(name)
+                            metric_definition(name)
                         ),
                     )
                 }
@@ -75,6 +75,32 @@ pub fn samples_columns(study: &Study) -> Vec<CsvColumn> {
             }
         })
         .collect()
+}
+
+/// The README's metric table (Markdown): every metric a spec, headline or tune objective
+/// can name, with its stored (SI) unit, the report's unit and its meaning, from the same
+/// functions as samples.columns.json (a test keeps the README's copy equal to it).
+pub fn metric_table_markdown() -> String {
+    let mut s =
+        String::from("| metric | unit (csv, json) | report unit | meaning |\n|---|---|---|---|\n");
+    for m in crate::sim::metrics::METRIC_NAMES {
+        let si = metric_si_unit(m);
+        let (_, shown) = metric_unit(m);
+        let cell = |u: &str| {
+            if u.is_empty() {
+                "–".to_string()
+            } else {
+                u.to_string()
+            }
+        };
+        s += &format!(
+            "| `{m}` | {} | {} | {} |\n",
+            cell(si),
+            cell(shown),
+            metric_definition(m).replace('|', "\\|")
+        );
+    }
+    s
 }
 
 /// The text of `samples.columns.json`.

@@ -54,6 +54,11 @@ pub fn metric_description(metric: &str) -> String {
         ["tau", "rms"] => "RMS torque (both joints)".into(),
         ["tv"] => "torque variation per second, both joints (chattering)".into(),
         ["mu"] => "final adaptive robust gain μ̂".into(),
+        ["sat"] => "time at the torque limit (the larger joint's)".into(),
+        [j, "sat"] => format!(
+            "joint {} time at the torque limit",
+            j.trim_start_matches("joint")
+        ),
         [j, "tv"] => format!(
             "joint {} torque variation per second (chattering)",
             j.trim_start_matches("joint")
@@ -85,6 +90,49 @@ pub fn param_unit(name: &str) -> &'static str {
 /// What a perturbable parameter is ("" for an unknown name).
 pub fn param_what(name: &str) -> &'static str {
     param_info(name).0
+}
+
+/// What a metric is, in full: [`metric_description`] with how it is computed (over which
+/// samples, of what). samples.columns.json's `meaning` and the README's metric table.
+pub fn metric_definition(metric: &str) -> String {
+    let short = metric_description(metric);
+    let parts: Vec<&str> = metric.split('.').collect();
+    // The error quantity of an error metric.
+    let quantity = match parts.as_slice() {
+        ["task", q, _] => Some(format!(
+            "‖tip {} error‖",
+            if *q == "pos" { "position" } else { "velocity" }
+        )),
+        ["task", axis, q, _] => Some(format!(
+            "|{axis} component of the tip {} error|",
+            if *q == "pos" { "position" } else { "velocity" }
+        )),
+        [j, "pos", _] => Some(format!("|e{}|", j.trim_start_matches("joint"))),
+        [j, "vel", _] => Some(format!("|ė{}|", j.trim_start_matches("joint"))),
+        _ => None,
+    };
+    let how = match (parts.as_slice(), quantity) {
+        ([.., "max"], Some(q)) => format!("largest {q} over t_0 … t_N (the initial state included)"),
+        ([.., "mean"], Some(q)) => format!("time average of {q} over t_1 … t_N"),
+        ([.., "rms"], Some(q)) => format!("√(time average of ({q})²) over t_1 … t_N"),
+        (["tau", "max"], _) => "max(joint1.tau.max, joint2.tau.max)".into(),
+        (["tau", "rms"], _) => "√((joint1.tau.rms² + joint2.tau.rms²)/2)".into(),
+        ([_, "tau", "max"], _) => "largest |τ| of the N per-step applied torques".into(),
+        ([_, "tau", "rms"], _) => "√(time average of τ²) of the applied torque over t_1 … t_N".into(),
+        (["tv"], _) => "joint1.tv + joint2.tv".into(),
+        ([_, "tv"], _) => {
+            "Σ |τ_k − τ_(k−1)| of the applied torque over the N − 1 step boundaries, divided by the horizon N·dt".into()
+        }
+        (["mu"], _) => "μ̂ at the end of the run (the adaptive laws; μ0 for the others)".into(),
+        (["sat"], _) => "max(joint1.sat, joint2.sat)".into(),
+        ([_, "sat"], _) => "fraction of the steps with the applied torque at ±tau_max (0 without a limit)".into(),
+        _ => return short,
+    };
+    if metric.starts_with("task.") {
+        format!("{short}: {how}; the tip error is the true tip's against the reference's")
+    } else {
+        format!("{short}: {how}")
+    }
 }
 
 /// The SI unit a metric is stored in (samples.csv, summary.json); [`metric_unit`] gives the

@@ -2,8 +2,8 @@
 //! the [`Batch`] a study hands to a backend, and the [`Backend`]s.
 //!
 //! The integrated state is the deviation from the reference (`e = q − q_d`, `ė`) plus the
-//! adaptive states, so f32 keeps its digits where the metrics live (MODEL.md, numerical
-//! notes). Time is `k·dt`, never an accumulated sum. Two controller modes:
+//! adaptive states, so f32 keeps its digits where the metrics live (README.md, Model:
+//! integration). Time is `k·dt`, never an accumulated sum. Two controller modes:
 //! `continuous` (the law inside every RK4 stage, adaptive states integrated with the plant;
 //! the torque applied over a step is the RK4-weighted `(τ1 + 2τ2 + 2τ3 + τ4)/6`) and `sampled`
 //! (a digital controller every `every` plant steps, its torque held, its adaptive states

@@ -1,4 +1,4 @@
-//! Step-size safety (MODEL.md, numerical notes: stiffness).
+//! Step-size safety (README.md, Model: step-size safety).
 //!
 //! The closed loop's fast mode is about `λ_fast = (A + dk/ds + β̂²/ε) / λ_min(M)`: the linear
 //! feedback, the slope of the fuzzy gain (at its initial consequents) and the slope of the

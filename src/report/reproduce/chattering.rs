@@ -247,8 +247,8 @@ fn boundary_table(d: &mut Vec<Block>, study: &Study, cont: &[&Run]) {
         format!(
             "**Chattering hidden inside the RK4 stages**: {}. There the switching term at the \
              step boundaries is ≈ ±K throughout, yet the torque RK4 applies stays near the smooth \
-             torque: sgn(s) alternates between the stages of each step (the stage-level limit \
-             cycle of MODEL.md), and the weighted average cancels most of −K·sgn(s). The \
+             torque: sgn(s) alternates between the stages of each step (a stage-level limit \
+             cycle), and the weighted average cancels most of −K·sgn(s). The \
              continuous-mode TV of these runs therefore understates their chattering, and their \
              tracking is that of a controller without the switching term; the sampled mode \
              (torque held over a control period) is the honest measure.",

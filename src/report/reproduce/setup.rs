@@ -163,7 +163,7 @@ fn open_defaults(d: &mut Vec<Block>, study: &Study) {
         "**Units of the path**: the paper labels x_d, y_d in mm; with 0.25 m links the path can \
          only be in metres."
             .into(),
-        "**Printed typos fixed** (MODEL.md): e = q − q_d, the C matrix with its velocity factors \
+        "**Printed typos fixed** (README.md, Model): e = q − q_d, the C matrix with its velocity factors \
          (Christoffel form), physical gravity unless `gravity = \"paper-eq31\"`, μ̂̇ = +γρ‖s‖."
             .into(),
     ]));

@@ -24,12 +24,11 @@ pub(crate) mod tests;
 use self::console::{step_check_line, trust_warnings};
 use self::controller::controller_section;
 use crate::render::doc::{push_pieces, Block, FigOut};
-use crate::report::format::{mval, mval_u, num, p_is, pct, plain, pval, tidy_numbers};
+use crate::report::format::{mode_text, mval, mval_u, num, p_is, pct, plain, pval, tidy_numbers};
 use crate::results::provenance::Provenance;
 use crate::results::replay::ControllerReplay;
 use crate::results::summary::{Comparison, StudySummary};
 use crate::results::units::{metric_description, metric_unit, param_unit, param_what};
-use crate::sim::Mode;
 use crate::study::{Study, PARAMS};
 use std::collections::HashMap;
 
@@ -50,18 +49,6 @@ fn plant_section(toml: &str) -> String {
     let rest = &toml[start..];
     let end = rest[1..].find("\n[").map(|i| i + 1).unwrap_or(rest.len());
     rest[..end].trim_end().to_string()
-}
-
-fn mode_text(study: &Study) -> String {
-    match study.sim.mode {
-        Mode::Continuous => "continuous (the law inside every RK4 stage)".into(),
-        Mode::Sampled { every } => {
-            format!(
-            "sampled: digital controller at {} Hz (every {every} steps), torque held in between",
-            plain(study.sim.control_rate.unwrap_or(1.0 / (every as f64 * study.sim.dt)))
-        )
-        }
-    }
 }
 
 /// The report's document: its parts in order (see the module docs).

@@ -999,6 +999,16 @@ fn the_control_rate_is_searched_in_one_batch_per_rate_and_written_into_sim() {
         line.contains("# Hz: the tuned control rate (the study's: 10000 Hz)"),
         "{line}"
     );
+    // The report says the mode in words, never in Rust's Debug text.
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("sampled: digital controller at 10000 Hz"),
+        "{}",
+        &md[..md.len().min(800)]
+    );
+    for debug in ["Sampled {", "Continuous mode", "Some(", "None)", "every: "] {
+        assert!(!md.contains(debug), "Debug text `{debug}` in report.md");
+    }
     let csv = std::fs::read_to_string(out.join("candidates.csv")).unwrap();
     let col = csv
         .lines()
