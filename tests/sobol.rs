@@ -324,10 +324,8 @@ fn report_has_a_sobol_section_and_summary_json_the_indices() {
         "{md}"
     );
     assert!(md.contains("#### Sobol indices of `task.pos.max`"));
-    assert!(
-        md.contains("| rank (by ST) | parameter | S_i | 95 % interval | ST_i | 95 % interval |")
-    );
-    assert!(md.contains("interaction share 1 − ΣS_i"));
+    assert!(md.contains("| rank (by Sₜᵢ) | parameter | Sᵢ | 95 % interval | Sₜᵢ | 95 % interval |"));
+    assert!(md.contains("interaction share 1 − ΣSᵢ"));
     assert!(
         md.contains("Spearman rank correlation"),
         "beside the Spearman table"

@@ -53,7 +53,7 @@ pub fn metric_description(metric: &str) -> String {
         ["tau", "max"] => "peak torque (either joint)".into(),
         ["tau", "rms"] => "RMS torque (both joints)".into(),
         ["tv"] => "torque variation per second, both joints (chattering)".into(),
-        ["mu"] => "final adaptive robust gain μ̂".into(),
+        ["mu"] => "final adaptive robust gain (the estimate of μ)".into(),
         ["sat"] => "time at the torque limit (the larger joint's)".into(),
         [j, "sat"] => format!(
             "joint {} time at the torque limit",

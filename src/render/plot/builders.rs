@@ -86,24 +86,35 @@ pub fn scatter_panel(title: &str, x_label: &str, y_label: &str, xs: &[f64], ys: 
     panel
 }
 
-/// A tornado chart of sensitivities (e.g. Spearman rank correlations, in [-1, 1]): one
-/// horizontal bar per `(name, value)`, the largest |value| at the top, names on the y axis.
-/// The x axis spans [-1, 1] (light dashed lines mark ±1). Non-finite values keep their row
-/// with the name suffixed " (n/a)" and no bar, at the bottom.
-pub fn tornado_panel(title: &str, bars: &[(String, f64)]) -> Panel {
-    let mut sorted: Vec<(String, f64)> = bars.to_vec();
+/// A tornado chart of sensitivities: one horizontal bar per `(name, value, unsigned)`, the
+/// largest |value| at the top, names on the y axis. A signed value (a Spearman rank
+/// correlation, in [-1, 1]) is blue when positive and red when negative and written with its
+/// sign; an `unsigned` one (Mardia's circular–linear R of a phase, in [0, 1], which has no
+/// sign) is purple and written without one. The x axis spans [-1, 1] (light dashed lines
+/// mark ±1). Non-finite values keep their row with the name suffixed " (n/a)" and no bar, at
+/// the bottom.
+pub fn tornado_panel(title: &str, bars: &[(String, f64, bool)]) -> Panel {
+    let mut sorted: Vec<(String, f64, bool)> = bars.to_vec();
     sorted.sort_by(|a, b| {
         let ka = if a.1.is_finite() { a.1.abs() } else { -1.0 };
         let kb = if b.1.is_finite() { b.1.abs() } else { -1.0 };
         kb.total_cmp(&ka)
     });
     let n = sorted.len();
-    let mut panel = Panel::new(title, "rank correlation", "");
+    let any_unsigned = sorted.iter().any(|b| b.2);
+    let x_label = if any_unsigned {
+        "rank correlation ρ (phases: circular–linear R)"
+    } else {
+        "rank correlation"
+    };
+    let mut panel = Panel::new(title, x_label, "");
     let mut xs = Vec::with_capacity(n);
     let mut ys = Vec::with_capacity(n);
     let mut labels = Vec::with_capacity(n);
-    for (i, (name, v)) in sorted.into_iter().enumerate() {
+    let mut unsigned = Vec::with_capacity(n);
+    for (i, (name, v, u)) in sorted.into_iter().enumerate() {
         ys.push((n - 1 - i) as f64);
+        unsigned.push(u);
         if v.is_finite() {
             xs.push(v);
             labels.push(name);
@@ -112,9 +123,16 @@ pub fn tornado_panel(title: &str, bars: &[(String, f64)]) -> Panel {
             labels.push(format!("{name} (n/a)"));
         }
     }
-    panel
-        .series
-        .push(Series::new("", xs, ys, Style::HBars { labels }));
+    panel.series.push(Series::new(
+        "",
+        xs,
+        ys,
+        Style::HBars {
+            labels,
+            unsigned,
+            intervals: Vec::new(),
+        },
+    ));
     panel.vlines = vec![(-1.0, String::new()), (1.0, String::new())];
     panel
 }

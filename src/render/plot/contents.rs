@@ -9,9 +9,9 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::axes::{fmt_linear, fmt_log, Layout};
-use super::geom::{Geom, Prepared};
+use super::geom::{Geom, HBar, Prepared};
 use super::model::{draw_err, PlotError};
-use super::theme::{font, Sizes, NEGATIVE, POSITIVE};
+use super::theme::{font, Sizes, NEGATIVE, POSITIVE, UNSIGNED, VALUE_FONT};
 use super::thin::split_sharp_turns;
 
 /// A chart with a linear x axis and a y axis of type `Y` (linear or log).
@@ -250,12 +250,13 @@ where
     Ok(())
 }
 
-/// Horizontal bars (blue when positive, red when negative), the row names on the y axis and
-/// each value next to zero.
+/// Horizontal bars (blue when positive, red when negative, purple when unsigned), their
+/// whiskers, the row names on the y axis and each value: next to zero on the side away from
+/// the bar, or beyond the whisker's upper end when the bar has one.
 fn draw_hbars<'a, DB, Y>(
     chart: &mut Chart<'a, DB, Y>,
     lay: &Layout<'_>,
-    bars: &[(f64, f64)],
+    bars: &[HBar],
     labels: &[(f64, String)],
 ) -> Result<(), PlotError>
 where
@@ -265,11 +266,39 @@ where
     let sz = lay.sz;
     let x = lay.x;
     chart
-        .draw_series(bars.iter().map(|&(vx, row)| {
-            let c = if vx >= 0.0 { POSITIVE } else { NEGATIVE };
-            Rectangle::new([(0.0, row - 0.35), (vx, row + 0.35)], c.mix(0.75).filled())
+        .draw_series(bars.iter().map(|b| {
+            let c = if b.unsigned {
+                UNSIGNED
+            } else if b.value >= 0.0 {
+                POSITIVE
+            } else {
+                NEGATIVE
+            };
+            Rectangle::new(
+                [(0.0, b.row - 0.35), (b.value, b.row + 0.35)],
+                c.mix(0.75).filled(),
+            )
         }))
         .map_err(draw_err)?;
+    // Whiskers: the interval with a cap at each end.
+    let whisker = ShapeStyle {
+        color: BLACK.mix(0.8),
+        filled: false,
+        stroke_width: sz.stroke,
+    };
+    for b in bars {
+        let Some((lo, hi)) = b.interval else { continue };
+        let (r, cap) = (b.row, 0.15);
+        for pts in [
+            [(lo, r), (hi, r)],
+            [(lo, r - cap), (lo, r + cap)],
+            [(hi, r - cap), (hi, r + cap)],
+        ] {
+            chart
+                .draw_series(std::iter::once(PathElement::new(pts.to_vec(), whisker)))
+                .map_err(draw_err)?;
+        }
+    }
     // Names on the y axis.
     let name_style = font(sz.tick).pos(Pos::new(HPos::Right, VPos::Center));
     let off = sz.px(8.0);
@@ -278,17 +307,19 @@ where
             EmptyElement::at((x.0, *row)) + Text::new(l.clone(), (-off, 0), name_style.clone())
         }))
         .map_err(draw_err)?;
-    // Values next to zero, on the side away from the bar.
-    let right = font(sz.tick * 0.9).pos(Pos::new(HPos::Left, VPos::Center));
-    let left = font(sz.tick * 0.9).pos(Pos::new(HPos::Right, VPos::Center));
+    // Values: beyond the whisker, or next to zero on the side away from the bar.
+    let right = font(sz.tick * VALUE_FONT).pos(Pos::new(HPos::Left, VPos::Center));
+    let left = font(sz.tick * VALUE_FONT).pos(Pos::new(HPos::Right, VPos::Center));
     let gap = sz.px(5.0);
     chart
-        .draw_series(bars.iter().map(|&(vx, row)| {
-            let t = format!("{vx:+.2}");
-            if vx >= 0.0 {
-                EmptyElement::at((0.0, row)) + Text::new(t, (-gap, 0), left.clone())
+        .draw_series(bars.iter().map(|b| {
+            let t = b.text();
+            if let Some(end) = b.text_after() {
+                EmptyElement::at((end, b.row)) + Text::new(t, (gap, 0), right.clone())
+            } else if b.value >= 0.0 {
+                EmptyElement::at((0.0, b.row)) + Text::new(t, (-gap, 0), left.clone())
             } else {
-                EmptyElement::at((0.0, row)) + Text::new(t, (gap, 0), right.clone())
+                EmptyElement::at((0.0, b.row)) + Text::new(t, (gap, 0), right.clone())
             }
         }))
         .map_err(draw_err)?;

@@ -13,9 +13,9 @@ use super::axes::{
 use super::contents::draw_contents;
 use super::geom::{prepare, usable, Geom, Prepared};
 use super::model::{draw_err, Figure, Panel, PlotError, Series, Style};
-use super::theme::{font, Sizes, PALETTE};
+use super::theme::{font, Sizes, PALETTE, VALUE_FONT};
 use super::thin::thin_prepared;
-use super::ticks::{record_ticks, TextFit, TICKS};
+use super::ticks::{flush_boxes, record_ticks, start_figure, TextFit, TICKS};
 
 /// Draws the figure: white ground, the title, the shared legend band if asked, then the
 /// panels in a grid of equal cells.
@@ -23,6 +23,7 @@ pub(super) fn draw_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     fig: &Figure,
 ) -> Result<(), PlotError> {
+    start_figure();
     root.fill(&WHITE).map_err(draw_err)?;
     let sz = Sizes::for_figure(fig.width, fig.height);
     let area = if fig.title.is_empty() {
@@ -233,7 +234,7 @@ pub(super) fn draw_panel<DB: DrawingBackend>(
         legend_px,
     };
     let (fit, pw, y_area) = fit_axes(&room, &ctx, x, y)?;
-    let (x, y) = (fit.x, fit.y);
+    let (x, y) = (value_room(&room, &prepared, fit.x, pw), fit.y);
 
     let y_data = if log_y {
         (10f64.powf(y.0), 10f64.powf(y.1))
@@ -278,14 +279,16 @@ pub(super) fn draw_panel<DB: DrawingBackend>(
             )
             .map_err(draw_err)?;
         record_ticks(&layout, has_data, hbars, texts, chart.plotting_area());
-        draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)
+        draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)?;
     } else {
         let mut chart = builder
             .build_cartesian_2d(x.0..x.1, y_data.0..y_data.1)
             .map_err(draw_err)?;
         record_ticks(&layout, has_data, hbars, texts, chart.plotting_area());
-        draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)
+        draw_contents(&mut chart, &layout, &vlines, &hlines, has_data)?;
     }
+    flush_boxes();
+    Ok(())
 }
 
 /// A panel too small for its contents (its figure's sizes are filled in by [`draw_figure`]).
@@ -393,8 +396,12 @@ fn data_ranges(
             Geom::HBars { bars, labels } => {
                 hbars = true;
                 b.add_x(0.0);
-                for &(x, _) in bars {
-                    b.add_x(x);
+                for bar in bars {
+                    b.add_x(bar.value);
+                    if let Some((lo, hi)) = bar.interval {
+                        b.add_x(lo);
+                        b.add_x(hi);
+                    }
                 }
                 for (row, _) in labels {
                     b.add_y(ty(*row - 0.5));
@@ -557,6 +564,34 @@ fn legend_size<DB: DrawingBackend>(
     } else {
         None
     }
+}
+
+/// The x range `x`, widened on the right so that each value written beyond its whisker
+/// (horizontal bars with intervals, see `HBar::text_after`) fits inside the plot of `pw`
+/// pixels.
+fn value_room<DB: DrawingBackend>(
+    room: &AxisRoom<'_, DB>,
+    prepared: &[Prepared],
+    x: (f64, f64),
+    pw: i32,
+) -> (f64, f64) {
+    let sz = room.sz;
+    let mut x1 = x.1;
+    for p in prepared {
+        let Geom::HBars { bars, .. } = &p.geom else {
+            continue;
+        };
+        for b in bars {
+            let Some(end) = b.text_after() else { continue };
+            let need = (room.text_w(&b.text(), sz.tick * VALUE_FONT) + 2 * sz.px(5.0)) as f64;
+            let free = pw as f64 - need;
+            if free > 0.2 * pw as f64 && end > x.0 {
+                // (end - x0) / (x1 - x0) · pw + need ≤ pw
+                x1 = x1.max(x.0 + (end - x.0) * pw as f64 / free);
+            }
+        }
+    }
+    (x.0, x1)
 }
 
 /// Final ranges; the y tick labels may widen once the ranges are final: refit then (at most

@@ -19,11 +19,40 @@ pub(super) enum Geom {
         bars: Vec<(f64, f64)>,
         width: f64,
     },
-    /// Bars (value, row) and row labels (row, label).
+    /// Bars and row labels (row, label).
     HBars {
-        bars: Vec<(f64, f64)>,
+        bars: Vec<HBar>,
         labels: Vec<(f64, String)>,
     },
+}
+
+/// One horizontal bar (see [`Style::HBars`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct HBar {
+    pub(super) value: f64,
+    pub(super) row: f64,
+    /// An unsigned magnitude (no sign written, its own colour).
+    pub(super) unsigned: bool,
+    /// The whisker `(lo, hi)`, both ends finite.
+    pub(super) interval: Option<(f64, f64)>,
+}
+
+impl HBar {
+    /// The value as written on the chart: two decimals, signed unless unsigned.
+    pub(super) fn text(&self) -> String {
+        if self.unsigned {
+            format!("{:.2}", self.value)
+        } else {
+            format!("{:+.2}", self.value)
+        }
+    }
+
+    /// Where the value is written beyond the whisker: right of the interval's upper end, of
+    /// the bar's end and of zero (`None` without a whisker: next to zero).
+    pub(super) fn text_after(&self) -> Option<f64> {
+        self.interval
+            .map(|(lo, hi)| lo.max(hi).max(self.value).max(0.0))
+    }
 }
 
 pub(super) struct Prepared {
@@ -105,7 +134,11 @@ pub(super) fn prepare(series: &Series, index: usize, log_y: bool) -> Prepared {
             let width = if width.is_finite() { width } else { 1.0 };
             Geom::Bars { bars, width }
         }
-        Style::HBars { labels } => {
+        Style::HBars {
+            labels,
+            unsigned,
+            intervals,
+        } => {
             let mut bars = Vec::new();
             let mut rows = Vec::new();
             for (i, &(x, y)) in pts.iter().enumerate() {
@@ -113,7 +146,16 @@ pub(super) fn prepare(series: &Series, index: usize, log_y: bool) -> Prepared {
                     continue;
                 }
                 if usable(x) {
-                    bars.push((x, y));
+                    let interval = intervals
+                        .get(i)
+                        .copied()
+                        .filter(|&(lo, hi)| usable(lo) && usable(hi));
+                    bars.push(HBar {
+                        value: x,
+                        row: y,
+                        unsigned: unsigned.get(i).copied().unwrap_or(false),
+                        interval: interval.map(|(lo, hi)| (lo.min(hi), lo.max(hi))),
+                    });
                 }
                 if let Some(l) = labels.get(i) {
                     rows.push((y, l.clone()));

@@ -19,7 +19,8 @@
 //! Every axis gets at least three labelled ticks (a log axis: decades, or 1-2-5 within a
 //! short range). [`tick_record`] records, for the tests, the ticks of every panel drawn and
 //! each title and axis label against the room it has; [`tick_problems`] lists a single-tick
-//! axis, an empty panel or a clipped text.
+//! axis, an empty panel, a clipped text, a character the font lacks, or two texts drawn
+//! over each other (every text drawn is recorded with its box).
 //!
 //! Long lines are thinned before drawing (per pixel column: first, min, max and last point
 //! are kept), so a 10^5-step time series gives a small SVG that looks the same.
@@ -47,7 +48,7 @@ mod tests;
 
 pub use builders::{ecdf_panel, histogram_panel, scatter_panel, tornado_panel};
 pub use model::{Figure, Panel, PlotError, Series, Style, FONT_FAMILY};
-pub use ticks::{tick_problems, tick_record, PanelTicks, TextFit};
+pub use ticks::{tick_problems, tick_record, PanelTicks, TextBox, TextFit};
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -57,8 +58,40 @@ use plotters::prelude::*;
 use crate::atomic::write_atomic;
 use draw::draw_figure;
 use model::{draw_err, MAX_SIDE, MIN_SIDE};
+use ticks::Recorder;
 
 static FONT_BYTES: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
+
+/// The characters of `text` the bundled font has no glyph for (drawn as a box in the PNG),
+/// in order, each once. Whitespace counts as present.
+pub fn missing_glyphs(text: &str) -> Vec<char> {
+    use ab_glyph::Font;
+    let Ok(font) = ab_glyph::FontRef::try_from_slice(FONT_BYTES) else {
+        return text.chars().collect();
+    };
+    let mut out: Vec<char> = Vec::new();
+    for c in text.chars() {
+        if !c.is_whitespace() && font.glyph_id(c).0 == 0 && !out.contains(&c) {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The combining marks in `text` (a dot or hat written after its letter, as in q̇ or μ̂),
+/// each once. The figure layout advances past each glyph, so it draws the mark beside its
+/// letter, not over it: a figure text spells such a symbol out (dq/dt, "estimate of μ") or
+/// uses a precomposed letter (ė).
+pub fn combining_marks(text: &str) -> Vec<char> {
+    let mut out: Vec<char> = Vec::new();
+    for c in text.chars() {
+        let combining = matches!(c as u32, 0x0300..=0x036F | 0x1AB0..=0x1AFF | 0x1DC0..=0x1DFF | 0x20D0..=0x20FF);
+        if combining && !out.contains(&c) {
+            out.push(c);
+        }
+    }
+    out
+}
 
 /// Renders the figure as a standalone SVG document.
 pub fn render_svg(fig: &Figure) -> Result<String, PlotError> {
@@ -66,7 +99,8 @@ pub fn render_svg(fig: &Figure) -> Result<String, PlotError> {
     ensure_font()?;
     let mut buf = String::new();
     guarded(|| {
-        let root = SVGBackend::with_string(&mut buf, (fig.width, fig.height)).into_drawing_area();
+        let root = Recorder(SVGBackend::with_string(&mut buf, (fig.width, fig.height)))
+            .into_drawing_area();
         draw_figure(&root, fig)?;
         root.present().map_err(draw_err)
     })?;
@@ -84,7 +118,7 @@ pub fn render_png(fig: &Figure) -> Result<Vec<u8>, PlotError> {
     let (w, h) = (fig.width, fig.height);
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
     guarded(|| {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        let root = Recorder(BitMapBackend::with_buffer(&mut rgb, (w, h))).into_drawing_area();
         draw_figure(&root, fig)?;
         root.present().map_err(draw_err)
     })?;

@@ -30,9 +30,20 @@ pub enum Style {
     /// that is not finite and positive is replaced by the smallest spacing of the centres.
     Bars { width: f64 },
     /// Horizontal bars from zero to `xs[i]` on row `ys[i]` (0.7 rows thick); `labels[i]` is
-    /// written on the y axis at that row instead of numeric ticks, and `xs[i]` next to zero.
-    /// Positive bars are blue, negative ones red. Used by [`tornado_panel`](super::tornado_panel).
-    HBars { labels: Vec<String> },
+    /// written on the y axis at that row instead of numeric ticks, and `xs[i]` next to zero
+    /// (on the side away from the bar). Positive bars are blue, negative ones red. Used by
+    /// [`tornado_panel`](super::tornado_panel) and the Sobol figures.
+    HBars {
+        labels: Vec<String>,
+        /// Rows whose value is an unsigned magnitude (Mardia's circular–linear R in [0, 1])
+        /// rather than a signed correlation: drawn in their own colour (purple) and written
+        /// without a sign. A missing entry is signed.
+        unsigned: Vec<bool>,
+        /// Each row's interval `(lo, hi)`, drawn as a whisker over its bar; the value is then
+        /// written beyond the interval's upper end (never on the whisker) instead of next to
+        /// zero. Empty: no whiskers; a non-finite end: none on that row.
+        intervals: Vec<(f64, f64)>,
+    },
 }
 
 /// One data series. Points are `(xs[i], ys[i])`; if the lengths differ the extra values

@@ -199,7 +199,10 @@ fn degenerate_data_renders() {
             ecdf_panel("e", "x", &[f64::NAN], None),
             scatter_panel("s", "x", "y", &[1.0], &[]),
             tornado_panel("t", &[]),
-            tornado_panel("t", &[("a".into(), f64::NAN), ("b".into(), 0.0)]),
+            tornado_panel(
+                "t",
+                &[("a".into(), f64::NAN, false), ("b".into(), 0.0, true)],
+            ),
         ],
         3,
     );
@@ -283,9 +286,10 @@ fn a_clipped_title_or_label_is_a_problem() {
     let (r, ticks) = tick_record(|| render_svg(&long));
     r.unwrap();
     let p = tick_problems(&ticks);
-    assert_eq!(p.len(), 2, "{p:#?}");
+    // Both clipped, and the title, wider than the figure, runs over the y label.
+    assert_eq!(p.len(), 3, "{p:#?}");
     assert!(
-        p[0].contains("y label") && p[1].contains("figure title"),
+        p[0].contains("overlaps") && p[1].contains("y label") && p[2].contains("figure title"),
         "{p:#?}"
     );
 }
@@ -411,11 +415,11 @@ fn helper_panels_save_png_and_svg() {
         .map(|(i, x)| 0.03 * x + 0.004 * ((i * 37 % 11) as f64 - 5.0) / 5.0)
         .collect();
     let bars = vec![
-        ("link-1 mass".to_string(), 0.72),
-        ("payload".to_string(), -0.41),
-        ("friction".to_string(), 0.05),
-        ("link-2 length".to_string(), -0.88),
-        ("sensor noise".to_string(), 0.23),
+        ("link-1 mass".to_string(), 0.72, false),
+        ("payload".to_string(), -0.41, false),
+        ("friction".to_string(), 0.05, false),
+        ("link-2 length".to_string(), -0.88, false),
+        ("disturbance phase".to_string(), 0.23, true),
     ];
     let spec = Some((0.05, "spec 0.05 rad".to_string()));
     let mut arm = Panel::new("Arm, task space", "x [m]", "y [m]");
@@ -476,4 +480,176 @@ fn helper_panels_save_png_and_svg() {
     } else {
         eprintln!("plots kept in {}", dir.display());
     }
+}
+
+/// The fill colour as the SVG writes it.
+fn svg_fill(c: plotters::style::RGBColor) -> String {
+    format!("fill=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2)
+}
+
+// A phase's circular–linear R has no sign: it was drawn as a blue "+0.06" like a ρ > 0.
+#[test]
+fn tornado_writes_r_unsigned_in_its_own_colour() {
+    use super::theme::{NEGATIVE, POSITIVE, UNSIGNED};
+    let bars = [
+        ("mass".to_string(), 0.42, false),
+        ("payload".to_string(), -0.3, false),
+        ("dist_phase1".to_string(), 0.06, true),
+        ("dist_phase2".to_string(), 0.11, true),
+    ];
+    let fig = Figure::new("", vec![tornado_panel("", &bars)], 1);
+    let (svg, ticks) = tick_record(|| render_svg(&fig));
+    let svg = svg.unwrap();
+    let texts: Vec<&str> = ticks[0].boxes.iter().map(|b| b.text.as_str()).collect();
+    for t in ["+0.42", "-0.30", "0.06", "0.11"] {
+        assert!(texts.contains(&t), "{t} not drawn: {texts:?}");
+    }
+    assert!(
+        !texts.contains(&"+0.06") && !texts.contains(&"+0.11"),
+        "{texts:?}"
+    );
+    // One bar per colour for ρ > 0 and ρ < 0, the two R bars in the R colour.
+    assert_ne!(UNSIGNED, POSITIVE);
+    assert_ne!(UNSIGNED, NEGATIVE);
+    assert_eq!(svg.matches(&svg_fill(POSITIVE)).count(), 1, "{svg}");
+    assert_eq!(svg.matches(&svg_fill(NEGATIVE)).count(), 1);
+    assert_eq!(svg.matches(&svg_fill(UNSIGNED)).count(), 2);
+    assert!(
+        tick_problems(&ticks).is_empty(),
+        "{:#?}",
+        tick_problems(&ticks)
+    );
+}
+
+/// Horizontal bars with whiskers, as the Sobol figures draw them.
+fn interval_bars() -> Panel {
+    let mut p = Panel::new("Sᵢ (first order)", "share of variance", "");
+    p.series.push(Series::new(
+        "",
+        vec![0.62, 0.21, -0.02, 0.004],
+        vec![3.0, 2.0, 1.0, 0.0],
+        Style::HBars {
+            labels: vec![
+                "mass".into(),
+                "payload".into(),
+                "amp".into(),
+                "phase".into(),
+            ],
+            unsigned: Vec::new(),
+            intervals: vec![(0.48, 0.77), (0.1, 0.31), (-0.08, 0.05), (-0.01, 0.02)],
+        },
+    ));
+    p.vlines = vec![(0.0, String::new())];
+    p
+}
+
+// The values were written next to zero, over the whiskers of the small indices.
+#[test]
+fn a_value_is_written_beyond_its_whisker() {
+    let fig = Figure::new("", vec![interval_bars(), interval_bars()], 2);
+    let (svg, ticks) = tick_record(|| render_svg(&fig));
+    svg.unwrap();
+    assert_eq!(ticks.len(), 2);
+    for t in &ticks {
+        let (l, _, r, _) = t.plot_px;
+        let (x0, x1) = t.x_range;
+        let px = |v: f64| l as f64 + (v - x0) / (x1 - x0) * (r - l) as f64;
+        for (v, hi) in [(0.62, 0.77), (0.21, 0.31), (-0.02, 0.05), (0.004, 0.02)] {
+            let text = format!("{v:+.2}");
+            let b = t
+                .boxes
+                .iter()
+                .find(|b| b.text == text)
+                .unwrap_or_else(|| panic!("{text} not drawn: {:?}", t.boxes));
+            assert!(
+                b.px.0 as f64 > px(hi) + 1.0,
+                "{text} starts at {} px, its whisker ends at {:.1} px",
+                b.px.0,
+                px(hi)
+            );
+            // Inside the plot, so the widened range left it room.
+            assert!(b.px.2 <= r, "{text} ends at {} px, the plot at {r}", b.px.2);
+        }
+    }
+    assert!(
+        tick_problems(&ticks).is_empty(),
+        "{:#?}",
+        tick_problems(&ticks)
+    );
+}
+
+#[test]
+fn texts_drawn_over_each_other_are_a_problem() {
+    // A reference-line label at the right of the plot and a tick label are boxes apart;
+    // two labels on the same line are not.
+    let mut p = Panel::new("two labels", "x", "y");
+    p.series
+        .push(Series::line("", vec![0.0, 1.0, 2.0], vec![0.0, 1.0, 0.5]));
+    p.hlines = vec![(0.5, "limit".into()), (0.5, "limit too".into())];
+    let (r, ticks) = tick_record(|| render_svg(&Figure::new("", vec![p.clone()], 1)));
+    r.unwrap();
+    let bad = tick_problems(&ticks);
+    assert_eq!(bad.len(), 1, "{bad:#?}");
+    assert!(
+        bad[0].contains("'limit'") && bad[0].contains("'limit too'"),
+        "{bad:?}"
+    );
+    p.hlines[1].0 = 0.9;
+    let (r, ticks) = tick_record(|| render_svg(&Figure::new("", vec![p], 1)));
+    r.unwrap();
+    assert!(
+        tick_problems(&ticks).is_empty(),
+        "{:#?}",
+        tick_problems(&ticks)
+    );
+    // Every text is recorded once per figure drawn, with its figure's number.
+    let fig = two_panel_figure();
+    let (r, ticks) = tick_record(|| (render_svg(&fig), render_png(&fig)));
+    (r.0.unwrap(), r.1.unwrap());
+    assert_eq!(ticks.len(), 4);
+    assert_eq!(
+        ticks.iter().map(|t| t.figure).collect::<Vec<_>>(),
+        [0, 0, 1, 1]
+    );
+    let titles = |f: usize| {
+        ticks
+            .iter()
+            .filter(|t| t.figure == f)
+            .flat_map(|t| &t.boxes)
+            .filter(|b| b.text == "Nominal plant")
+            .count()
+    };
+    assert_eq!((titles(0), titles(1)), (1, 1));
+    assert!(
+        tick_problems(&ticks).is_empty(),
+        "{:#?}",
+        tick_problems(&ticks)
+    );
+}
+
+#[test]
+fn a_character_the_font_lacks_is_a_problem() {
+    assert!(missing_glyphs("Sᵢ Sₜᵢ ρ − ≥ ±").is_empty());
+    // DejaVu Sans has no CJK.
+    assert_eq!(missing_glyphs("x 中 y 中"), ['中']);
+    let p = Panel::new("a title with 中", "x", "y");
+    let (r, ticks) = tick_record(|| render_svg(&Figure::new("", vec![p], 1)));
+    r.unwrap();
+    let bad = tick_problems(&ticks);
+    assert!(bad.iter().any(|b| b.contains("font lacks")), "{bad:#?}");
+}
+
+// Fig. 4 drew μ̂ as μ with the hat over the parenthesis after it, Fig. 12 q̇ as "q˙".
+#[test]
+fn a_combining_mark_is_a_problem() {
+    assert_eq!(combining_marks("μ̂(t) and q̇ − q̇_d"), ['\u{302}', '\u{307}']);
+    assert!(combining_marks("ė Sᵢ θ_ZO dq/dt").is_empty());
+    let mut p = Panel::new("Robust estimate μ̂(t)", "x", "y");
+    p.series
+        .push(Series::line("", vec![0.0, 1.0, 2.0], vec![0.5, 0.6, 0.7]));
+    let (r, ticks) = tick_record(|| render_svg(&Figure::new("", vec![p], 1)));
+    r.unwrap();
+    let bad = tick_problems(&ticks);
+    assert_eq!(bad.len(), 1, "{bad:#?}");
+    assert!(bad[0].contains("combining marks"), "{bad:#?}");
 }

@@ -37,6 +37,9 @@ impl Sizes {
     }
 }
 
+/// Size of the values written on horizontal bars, relative to the tick labels.
+pub(super) const VALUE_FONT: f64 = 0.9;
+
 pub(super) fn font(size: f64) -> TextStyle<'static> {
     TextStyle::from((FONT_FAMILY, size).into_font()).color(&BLACK)
 }
@@ -57,3 +60,5 @@ pub(super) const PALETTE: [RGBColor; 10] = [
 /// Colours of positive and negative horizontal bars.
 pub(super) const POSITIVE: RGBColor = RGBColor(31, 119, 180);
 pub(super) const NEGATIVE: RGBColor = RGBColor(214, 39, 40);
+/// Colour of horizontal bars of an unsigned magnitude (a circular–linear R): neither sign's.
+pub(super) const UNSIGNED: RGBColor = RGBColor(148, 103, 189);

@@ -171,9 +171,10 @@ pub(super) fn obstacles(
                 }
             }
             Geom::HBars { bars, .. } => {
-                for &(vx, row) in bars {
-                    let (a0, a1) = (u(0.0).min(u(vx)), u(0.0).max(u(vx)));
-                    out.push((a0, w(row - 0.35), a1, w(row + 0.35)));
+                for b in bars {
+                    let (lo, hi) = b.interval.unwrap_or((b.value, b.value));
+                    let (lo, hi) = (lo.min(b.value).min(0.0), hi.max(b.value).max(0.0));
+                    out.push((u(lo), w(b.row - 0.35), u(hi), w(b.row + 0.35)));
                 }
             }
         }

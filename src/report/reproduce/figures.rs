@@ -253,9 +253,13 @@ fn fig04_adaptive_gain(g: &GainSpec, tr: &[TracePoint]) -> Figure {
             col(tr, |p| p.k[i]),
         ));
     }
-    let mut mu = Panel::new("Robust estimate μ̂(t) (eq. 28)", "time t [s]", "μ̂ [–]");
+    let mut mu = Panel::new(
+        "Robust estimate of μ over time (eq. 28)",
+        "time t [s]",
+        "estimate of μ [–]",
+    );
     mu.series
-        .push(Series::line("μ̂", t.clone(), col(tr, |p| p.mu)));
+        .push(Series::line("estimate of μ", t.clone(), col(tr, |p| p.mu)));
     let mut th = Panel::new(
         "Change of the fuzzy consequents θ_ZO, θ_PS from θ(0) (eq. 24)",
         "time t [s]",
@@ -369,7 +373,7 @@ fn fig11_velocity(tr: &[TracePoint]) -> Figure {
         "Fig. 11 — velocity tracking of both joints (afsmc)",
         joint_panels(
             [j[0], j[1]],
-            "q̇ [rad/s]",
+            "dq/dt [rad/s]",
             &afsmc_only(tr),
             |p, i| p.qd[i],
             Some(&|p: &TracePoint, i: usize| p.qd_ref[i]),
@@ -381,7 +385,7 @@ fn fig11_velocity(tr: &[TracePoint]) -> Figure {
 fn fig12_velocity_error(tr: &[TracePoint]) -> Figure {
     let j = JOINTS;
     tall(
-        "Fig. 12 — velocity error ė = q̇ − q̇_d of both joints (afsmc)",
+        "Fig. 12 — velocity error ė = dq/dt − dq_d/dt of both joints (afsmc)",
         joint_panels(
             [j[0], j[1]],
             "ė [mrad/s]",

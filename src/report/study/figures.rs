@@ -7,7 +7,9 @@ use crate::mc::StudyRun;
 use crate::render::plot::{self, Figure, Panel, Series, Style};
 use crate::report::format::{num, with_unit};
 use crate::results::replay::{CaseReplay, ControllerReplay};
-use crate::results::summary::{ControllerSummary, StudySummary, DIVERGED_LABEL, HEADLINE_LABEL};
+use crate::results::summary::{
+    ControllerSummary, StudySummary, CIRCULAR_LINEAR, DIVERGED_LABEL, HEADLINE_LABEL,
+};
 use crate::results::units::{metric_description, metric_unit, param_unit};
 use crate::sim::TracePoint;
 use crate::study::{Study, PARAMS};
@@ -212,7 +214,8 @@ fn sensitivity_figures(
     let h = study.headline.as_str();
     let hl = with_unit(h);
     let mut plans = Vec::new();
-    let sens: Vec<(String, f64)> = cs
+    // (name, ρ or R, unsigned: a phase's circular–linear R)
+    let sens: Vec<(String, f64, bool)> = cs
         .sensitivities
         .iter()
         .filter(|s| s.metric == h)
@@ -220,9 +223,11 @@ fn sensitivity_figures(
             (
                 s.parameter.clone(),
                 s.correlation.as_ref().map_or(f64::NAN, |c| c.rho),
+                s.measure == CIRCULAR_LINEAR,
             )
         })
         .collect();
+    let any_phase = sens.iter().any(|s| s.2);
     if !sens.is_empty() {
         let mut f = Figure::new(
             format!(
@@ -237,12 +242,17 @@ fn sensitivity_figures(
         plans.push(FigPlan {
             stem: format!("{sl}-sensitivity"),
             caption: format!(
-                "{}: rank correlation of each varying parameter with {h} (blue: larger parameter, larger {h}).",
-                cs.name
+                "{}: rank correlation of each varying parameter with {h} (blue: larger parameter, larger {h}; red: larger parameter, smaller {h}).{}",
+                cs.name,
+                if any_phase {
+                    " Purple bars are disturbance phases: a phase is cyclic, so it gets Mardia's circular–linear correlation R instead, which has no sign and lies in 0..1 (written without a sign: how strongly the metric depends on where in its cycle the phase lies, not in which direction)."
+                } else {
+                    ""
+                }
             ),
             figure: f,
         });
-        let mut order: Vec<&(String, f64)> = sens.iter().collect();
+        let mut order: Vec<&(String, f64, bool)> = sens.iter().collect();
         order.sort_by(|a, b| {
             let ka = if a.1.is_finite() { a.1.abs() } else { -1.0 };
             let kb = if b.1.is_finite() { b.1.abs() } else { -1.0 };
@@ -251,12 +261,12 @@ fn sensitivity_figures(
         let panels: Vec<Panel> = order
             .iter()
             .take(2)
-            .map(|(p, rho)| {
+            .map(|(p, rho, phase)| {
                 let j = PARAMS.iter().position(|q| q.0 == p).unwrap_or(0);
                 let xs: Vec<f64> = ids.iter().map(|&k| run.row_of_run(k)[j]).collect();
                 let unit = param_unit(p);
                 scatter_panel_titled(
-                    &format!("{p} (ρ = {})", num(*rho)),
+                    &format!("{p} ({} = {})", if *phase { "R" } else { "ρ" }, num(*rho)),
                     &if unit.is_empty() {
                         p.clone()
                     } else {
@@ -278,7 +288,7 @@ fn sensitivity_figures(
         f.height = 560;
         plans.push(FigPlan {
             stem: format!("{sl}-scatter"),
-            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|, one point per non-diverged {}.", cs.name, if run.replicates > 1 { "run (a plant's replicates share its x)" } else { "plant" }),
+            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|{}, one point per non-diverged {}.", cs.name, if any_phase { " (R for a phase)" } else { "" }, if run.replicates > 1 { "run (a plant's replicates share its x)" } else { "plant" }),
             figure: f,
         });
     }
