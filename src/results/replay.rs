@@ -9,6 +9,19 @@ use crate::sim::diverge::Divergence;
 use crate::sim::TracePoint;
 use serde::Serialize;
 
+/// Largest number of points kept in one replay trace (the trace step is raised to fit: a
+/// bin of the peak-detecting trace gives up to four points).
+pub const MAX_TRACE_POINTS: u64 = 50_000;
+
+/// The bin of a replay's peak-detecting trace, in steps: the study's `trace_every`, raised
+/// so that the trace keeps at most [`MAX_TRACE_POINTS`].
+pub fn trace_step(study: &crate::study::Study) -> u64 {
+    study
+        .trace_every
+        .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS / 4))
+        .max(1)
+}
+
 /// The f64 check's relative difference above which a loop counts as sensitive to round-off
 /// (f32 rounding alone moves a smooth loop's metrics by about 10⁻⁶).
 pub const ROUND_OFF_SENSITIVE: f64 = 1e-3;

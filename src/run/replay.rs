@@ -5,18 +5,17 @@
 //! They feed summary.json's `worst_replay` and the report's worst-case tables and figures.
 
 use crate::mc::{key_metrics, StudyRun};
-use crate::results::replay::{CaseReplay, ControllerReplay, MetricCheck, ROUND_OFF_SENSITIVE};
+use crate::results::replay::{
+    trace_step, CaseReplay, ControllerReplay, MetricCheck, ROUND_OFF_SENSITIVE,
+};
 use crate::results::summary::StudySummary;
 use crate::sim::cpu::Precision;
-use crate::sim::{run_single, Batch, Metrics, TracePoint};
+use crate::sim::{run_single, run_traced, Batch, Metrics, TracePoint, TraceSampling};
 use crate::study::Study;
 use anyhow::Context;
 use rayon::prelude::*;
 use std::sync::Arc;
 use wide::{f32x16, f32x8};
-
-/// Largest number of points kept in one replay trace (the trace step is raised to fit).
-pub const MAX_TRACE_POINTS: u64 = 50_000;
 
 fn finite_opt(x: Option<f64>) -> Option<f64> {
     x.filter(|v| v.is_finite())
@@ -38,18 +37,18 @@ pub fn replay_precision(backend: &str) -> (Precision, bool) {
 }
 
 /// Plant `i` of `batch` alone in precision `p` (SIMD: every lane the same plant, lane 0
-/// read), with a trace every `every` steps.
+/// read), traced by `sampling`.
 pub fn run_in(
     p: Precision,
     batch: &Batch,
     i: usize,
-    every: Option<u64>,
+    sampling: Option<TraceSampling>,
 ) -> (Metrics, Vec<TracePoint>) {
     match p {
-        Precision::F64 => run_single::<f64>(batch, i, every),
-        Precision::F32 => run_single::<f32>(batch, i, every),
-        Precision::F32x8 => run_single::<f32x8>(batch, i, every),
-        Precision::F32x16 => run_single::<f32x16>(batch, i, every),
+        Precision::F64 => run_traced::<f64>(batch, i, sampling),
+        Precision::F32 => run_traced::<f32>(batch, i, sampling),
+        Precision::F32x8 => run_traced::<f32x8>(batch, i, sampling),
+        Precision::F32x16 => run_traced::<f32x16>(batch, i, sampling),
     }
 }
 
@@ -104,10 +103,7 @@ pub fn replay_worst(
             .reference()
             .context("building the reference for the replay")?,
     );
-    let every = study
-        .trace_every
-        .max(study.sim.steps.div_ceil(MAX_TRACE_POINTS))
-        .max(1);
+    let every = trace_step(study);
     let (arith, exact) = replay_precision(&run.backend);
     let mut checked = key_metrics(&study.headline);
     for s in &study.specs {
@@ -133,7 +129,7 @@ pub fn replay_worst(
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
-            let (m, mut trace) = run_in(arith, &batch, 0, Some(every));
+            let (m, mut trace) = run_in(arith, &batch, 0, Some(TraceSampling::Peaks(every)));
             trace.truncate(finite_prefix(&trace));
             let divergence = if m.diverged {
                 divergence_in(arith, &batch, 0)
@@ -246,5 +242,82 @@ mod tests {
         assert_eq!(finite_prefix(&bad), 7);
         bad[3].theta[1][4] = f64::NAN;
         assert_eq!(finite_prefix(&bad), 3);
+    }
+
+    // With a trace every 10 steps, smc-fixed K = 15's torque, which switches by ±15 N·m
+    // every control tick, was drawn as one smooth curve: every 10th value of a period-2
+    // alternation is always the same side of it.
+    #[test]
+    fn a_replay_trace_keeps_the_switching_band_a_regular_sample_aliases_away() {
+        let src = r#"
+name = "switching"
+description = "fixed-gain SMC at 10 kHz, ideal sensing"
+[sim]
+horizon = 0.3
+dt = 1e-4
+mode = "sampled"
+control_rate = 10000.0
+[controller]
+kind = "smc-fixed"
+K = [15.0, 15.0]
+[monte_carlo]
+samples = 2
+seed = 3
+[report]
+trace_every = 10
+"#;
+        let study = Study::from_toml(src).unwrap();
+        let reference = Arc::new(study.reference().unwrap());
+        let batch = study.batch(
+            &study.controllers[0],
+            vec![study.nominal_plant()],
+            reference,
+        );
+        let (m_all, all) = run_single::<f64>(&batch, 0, Some(1));
+        let (m_reg, reg) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Every(10)));
+        let (m_pk, pk) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Peaks(10)));
+        // The same run whatever is traced.
+        assert_eq!(m_all, m_reg);
+        assert_eq!(m_all, m_pk);
+        // Every peak point is the full trace's point of that step, and each bin's lowest and
+        // highest torque of each joint is among them.
+        let at = |t: &TracePoint| (t.t / 1e-4).round() as usize;
+        for p in &pk {
+            let q = &all[at(p)];
+            assert_eq!((p.t, p.tau, p.e, p.ed, p.mu), (q.t, q.tau, q.e, q.ed, q.mu));
+        }
+        for bin in 0..30 {
+            let steps = 10 * bin + 1..=10 * bin + 10;
+            let mine: Vec<&TracePoint> = pk.iter().filter(|p| steps.contains(&at(p))).collect();
+            assert!(
+                !mine.is_empty() && mine.len() <= 4,
+                "bin {bin}: {}",
+                mine.len()
+            );
+            for j in 0..2 {
+                let full = |f: fn(f64, f64) -> f64, init: f64| {
+                    all[steps.clone()].iter().map(|p| p.tau[j]).fold(init, f)
+                };
+                let ours =
+                    |f: fn(f64, f64) -> f64, init: f64| mine.iter().map(|p| p.tau[j]).fold(init, f);
+                assert_eq!(ours(f64::min, f64::INFINITY), full(f64::min, f64::INFINITY));
+                assert_eq!(
+                    ours(f64::max, f64::NEG_INFINITY),
+                    full(f64::max, f64::NEG_INFINITY)
+                );
+            }
+        }
+        // After the start-up the law alternates: the regular sample's torque hardly moves
+        // from one point to the next, the peak trace's spans the ±K band in every bin.
+        let late = |t: &[TracePoint]| -> Vec<f64> {
+            t.iter().filter(|p| p.t > 0.1).map(|p| p.tau[0]).collect()
+        };
+        let spread = |v: &[f64]| {
+            v.windows(2).map(|w| (w[1] - w[0]).abs()).sum::<f64>() / (v.len() - 1) as f64
+        };
+        let (r, p) = (spread(&late(&reg)), spread(&late(&pk)));
+        eprintln!("mean |Δτ₁| between trace points: regular {r:.3}, peaks {p:.3} N·m");
+        assert!(p > 10.0, "peak trace: {p}");
+        assert!(p > 5.0 * r, "regular {r}, peaks {p}");
     }
 }

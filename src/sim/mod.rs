@@ -803,6 +803,28 @@ pub fn run_single<T: Real>(
     i: usize,
     trace_every: Option<u64>,
 ) -> (Metrics, Vec<TracePoint>) {
+    run_traced::<T>(batch, i, trace_every.map(TraceSampling::Every))
+}
+
+/// How [`run_traced`] picks the steps it traces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TraceSampling {
+    /// Every `n`-th step: regular samples (the statistics over a trace need them).
+    Every(u64),
+    /// Peak detection over bins of `n` steps, as an oscilloscope's: of each bin, the steps at
+    /// which either joint's applied torque is lowest and highest (up to four, in time order;
+    /// one when the torque is constant), so a law that switches every tick is drawn as the
+    /// band it is, not as one smooth curve through every n-th value. Each point is a true
+    /// sample of that step; the bins end at multiples of `n` and at the last step.
+    Peaks(u64),
+}
+
+/// [`run_single`] with the trace's sampling chosen.
+pub fn run_traced<T: Real>(
+    batch: &Batch,
+    i: usize,
+    sampling: Option<TraceSampling>,
+) -> (Metrics, Vec<TracePoint>) {
     let c = StepConsts::<T>::of(batch);
     let plant = batch.plant::<T>(i);
     let gains = batch.controller_for(i).to::<T>();
@@ -813,15 +835,49 @@ pub fn run_single<T: Real>(
     let push = |trace: &mut Vec<TracePoint>, st: &State<T>, k: u64| {
         trace.push(trace_point(batch, &g64, st, k));
     };
-    if trace_every.is_some() {
+    if sampling.is_some() {
         push(&mut trace, &st, 0);
     }
+    // Peak detection: per joint, the bin's (torque, step, state) at its lowest and highest.
+    type Extreme<T> = Option<(f64, u64, State<T>)>;
+    let mut peaks: [Extreme<T>; 4] = [None; 4];
     for k in 0..batch.steps {
         step_on(&c, &plant, &gains, &mut st, refs, k);
-        if let Some(n) = trace_every {
-            if (k + 1) % n.max(1) == 0 && st.diverged.lane(0) < 0.5 {
-                push(&mut trace, &st, k + 1);
+        let live = st.diverged.lane(0) < 0.5;
+        match sampling {
+            Some(TraceSampling::Every(n)) => {
+                if (k + 1) % n.max(1) == 0 && live {
+                    push(&mut trace, &st, k + 1);
+                }
             }
+            Some(TraceSampling::Peaks(n)) => {
+                if live {
+                    for j in 0..2 {
+                        let tau = st.prev_tau[j].lane(0);
+                        let lo = &mut peaks[2 * j];
+                        if lo.as_ref().is_none_or(|p| tau < p.0) {
+                            *lo = Some((tau, k + 1, st));
+                        }
+                        let hi = &mut peaks[2 * j + 1];
+                        if hi.as_ref().is_none_or(|p| tau > p.0) {
+                            *hi = Some((tau, k + 1, st));
+                        }
+                    }
+                }
+                if (k + 1) % n.max(1) == 0 || k + 1 == batch.steps {
+                    let mut picked: Vec<(u64, State<T>)> = peaks
+                        .iter_mut()
+                        .filter_map(|p| p.take())
+                        .map(|p| (p.1, p.2))
+                        .collect();
+                    picked.sort_by_key(|p| p.0);
+                    picked.dedup_by_key(|p| p.0);
+                    for (kk, s) in &picked {
+                        push(&mut trace, s, *kk);
+                    }
+                }
+            }
+            None => {}
         }
     }
     (

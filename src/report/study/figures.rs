@@ -104,7 +104,13 @@ pub fn plan_figures(
         // Worst-case traces against the median plant; the replays that diverged apart, up
         // to their divergence.
         if let Some(rp) = replays.get(ci) {
-            plans.extend(replay_figures(h, cs, &sl, rp));
+            plans.extend(replay_figures(
+                h,
+                cs,
+                &sl,
+                rp,
+                crate::results::replay::trace_step(study),
+            ));
         }
     }
     // Several controllers: overlaid ECDF and the paired differences.
@@ -302,6 +308,7 @@ fn replay_figures(
     cs: &ControllerSummary,
     sl: &str,
     rp: &ControllerReplay,
+    trace_step: u64,
 ) -> Vec<FigPlan> {
     let mut plans = Vec::new();
     let (div, ok): (Vec<&CaseReplay>, Vec<&CaseReplay>) = rp.worst.iter().partition(|w| w.diverged);
@@ -311,9 +318,10 @@ fn replay_figures(
         plans.push(FigPlan {
             stem: format!("{sl}-worst"),
             caption: format!(
-                "{}: replays of {} plants, the worst by {h} and each spec's worst (solid), and the median plant (every distribution at its median; dashed).",
+                "{}: replays of {} plants, the worst by {h} and each spec's worst (solid), and the median plant (every distribution at its median; dashed). Traced with peak detection: of every {} steps, the steps at which either joint's torque is lowest and highest, so a torque that switches every tick shows as the band it fills.",
                 cs.name,
-                ok.len()
+                ok.len(),
+                trace_step
             ),
             figure: worst_figure(
                 &format!("{}: worst cases vs the median plant", cs.name),
