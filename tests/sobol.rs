@@ -393,3 +393,112 @@ fn cli_warns_for_a_base_that_is_not_a_power_of_two() {
     assert!(err.contains("N·(d + 2) = 72 plants (got 5)"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// sensitivity.toml reported P(fail) and Spearman's ρ over all N·(d + 2) Saltelli rows, as if
+// every A_B^(i) row, which repeats all but one parameter of its base row, were a further
+// independent robot.
+#[test]
+fn specs_and_spearman_of_a_saltelli_design_count_only_rows_a_and_b() {
+    let src = with_line(&short(SHIPPED, 0.3, 32), "max", "max = 1.2e-4");
+    let (study, run, summary) = run_src(&src, 2);
+    let d = study.varying().len();
+    assert_eq!(run.samples(), 32 * (d + 2));
+    let ab: Vec<usize> = (0..32)
+        .flat_map(|k| [design_index(Matrix::A, k, d), design_index(Matrix::B, k, d)])
+        .collect();
+    let st = &summary.statistics;
+    assert_eq!(
+        (st.rows, st.samples, st.of),
+        ("saltelli-a-b", 64, run.samples())
+    );
+    assert!(st.intervals.unwrap().starts_with("approximate"));
+    let cs = &summary.controllers[0];
+    let recs = &run.records[0];
+    // Failures brute-forced over the A and B rows.
+    let spec = &study.specs[0];
+    let fails = |k: usize| recs[k].diverged || spec.fails(recs[k].get(&spec.metric));
+    let ab_failures = ab.iter().filter(|&&k| fails(k)).count() as u64;
+    let all_failures = (0..run.samples()).filter(|&k| fails(k)).count() as u64;
+    let sp = &cs.specs[0];
+    assert_eq!((sp.failures, sp.runs), (ab_failures, 64));
+    assert!(
+        ab_failures > 0 && ab_failures < 64,
+        "{ab_failures}: a threshold that splits"
+    );
+    assert_ne!(all_failures * 64, ab_failures * run.samples() as u64);
+    let p = sp.probability.as_ref().unwrap();
+    let cp = afsmc::stats::clopper_pearson(ab_failures, 64, 0.95).unwrap();
+    assert_eq!((p.k, p.n, p.lo, p.hi), (cp.k, cp.n, cp.lo, cp.hi));
+    // Spearman's ρ of every non-phase parameter, over the same rows.
+    let y: Vec<f64> = ab
+        .iter()
+        .map(|&k| recs[k].get("task.pos.max").unwrap())
+        .collect();
+    let mut checked = 0;
+    for s in cs
+        .sensitivities
+        .iter()
+        .filter(|s| s.metric == "task.pos.max")
+    {
+        if s.parameter.starts_with("dist_phase") {
+            continue;
+        }
+        let j = afsmc::study::PARAMS
+            .iter()
+            .position(|q| q.0 == s.parameter)
+            .unwrap();
+        let x: Vec<f64> = ab.iter().map(|&k| run.rows[k][j]).collect();
+        let rho = afsmc::stats::spearman(&x, &y).unwrap().rho;
+        assert!(
+            (s.correlation.as_ref().unwrap().rho - rho).abs() < 1e-12,
+            "{}: {rho} vs {:?}",
+            s.parameter,
+            s.correlation
+        );
+        checked += 1;
+    }
+    assert!(checked >= 6, "{checked}");
+    // The report says which rows it counted.
+    let out = std::env::temp_dir().join(format!("afsmc-sobol-ab-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    afsmc::run::study_out::write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains(&format!(
+            "Counted over the 64 rows of matrices A and B of the Saltelli design, not all {} plants",
+            run.samples()
+        )),
+        "{md}"
+    );
+    assert!(md.contains(&format!("| {ab_failures} / 64 |")), "{md}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+// A Clopper–Pearson interval on Latin hypercube rows was not flagged as approximate.
+#[test]
+fn intervals_on_a_latin_hypercube_are_labelled_approximate() {
+    let base = with_line(MC, "horizon", "horizon = 0.2");
+    let base = with_line(&base, "samples", "samples = 24");
+    let (_, _, random) = run_src(&base, 2);
+    assert_eq!(random.statistics.rows, "all");
+    assert_eq!(random.statistics.samples, 24);
+    assert_eq!(random.statistics.intervals, None);
+    let lhs = with_line(&base, "method", "method = \"lhs\"");
+    let (study, run, summary) = run_src(&lhs, 2);
+    assert_eq!(summary.statistics.samples, 24);
+    let note = summary.statistics.intervals.unwrap();
+    assert!(
+        note.contains("Latin hypercube") && note.contains("conservative"),
+        "{note}"
+    );
+    let out = std::env::temp_dir().join(format!("afsmc-lhs-note-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    afsmc::run::study_out::write_all(&study, &run, &summary, &out, &|_| {}).unwrap();
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("95 % CI (Clopper–Pearson), approximate"),
+        "{md}"
+    );
+    assert!(md.contains(&format!("The intervals are {note}.")));
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -58,6 +58,24 @@ pub struct SobolSummary {
 
 /// The Sobol indices of a run of a `[sensitivity]` study (`None` for any other study, or
 /// a run whose rows are not the study's design).
+/// The samples of a Saltelli design that are independent draws of the joint distribution:
+/// the rows of matrices A and B (in design order), 2N of the N·(d + 2). The A_B^(i) rows
+/// repeat all but one column of their base row's A, so counting them as further plants
+/// would narrow every interval as if the design held N·(d + 2) independent robots. `None`
+/// when the run is not a Saltelli design.
+pub fn independent_samples(study: &Study, run: &StudyRun) -> Option<Vec<usize>> {
+    let spec = study.sensitivity.as_ref()?;
+    let d = study.varying().len();
+    if d == 0 || run.rows.len() != spec.base * (d + 2) {
+        return None;
+    }
+    let mut out: Vec<usize> = (0..spec.base)
+        .flat_map(|k| [design_index(Matrix::A, k, d), design_index(Matrix::B, k, d)])
+        .collect();
+    out.sort_unstable();
+    Some(out)
+}
+
 pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
     let spec = study.sensitivity.as_ref()?;
     let varying = study.varying();

@@ -29,8 +29,11 @@ pub struct SpecResult {
     /// Upper bound; absent from summary.json when the spec has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max: Option<f64>,
-    /// Failed runs (plants × replicates).
+    /// Failed runs (plants × replicates) among the runs counted.
     pub failures: u64,
+    /// The runs counted: every run, or on a Saltelli design those of the A and B rows
+    /// ([`StatisticsBasis`]).
+    pub runs: u64,
     /// `failures` out of every run. With noise replicates the interval is Korn–Graubard's
     /// (a plant, not a run, is the independent unit; see [`SpecPlants`]).
     pub probability: Option<Proportion>,
@@ -257,6 +260,9 @@ pub struct StudySummary {
     pub seconds: f64,
     pub headline: String,
     pub varying_parameters: Vec<String>,
+    /// Which samples the failure probabilities and the sensitivities count, and how far
+    /// their intervals hold on this design.
+    pub statistics: StatisticsBasis,
     pub controllers: Vec<ControllerSummary>,
     pub comparisons: Vec<Comparison>,
     // The step-size self-check of the run (None when it was not performed).
@@ -271,6 +277,59 @@ pub struct StudySummary {
     pub subset: Vec<subset::SubsetResult>,
 }
 
+/// Which samples the failure probabilities, their verdicts and the sensitivities count, and
+/// how far their intervals hold: on a Saltelli design only the A and B rows (independent
+/// draws), since an A_B^(i) row repeats all but one parameter of its base row; on a Latin
+/// hypercube or Sobol design every sample, with the note that the exact intervals assume
+/// independent draws and are then approximate.
+#[derive(Debug, Clone, Serialize)]
+pub struct StatisticsBasis {
+    /// `"all"` or `"saltelli-a-b"`.
+    pub rows: &'static str,
+    /// Samples counted (before replicates).
+    pub samples: usize,
+    /// Samples in the run.
+    pub of: usize,
+    /// Why the intervals are approximate (`None`: independent draws, exact).
+    pub intervals: Option<&'static str>,
+}
+
+/// The interval note of a stratified or low-discrepancy design.
+pub const APPROXIMATE_STRATIFIED: &str = "approximate: the rows are a Latin hypercube, not independent draws, and the exact intervals assume independent draws; they are conservative up to a factor n/(n − 1) in variance, since a Latin hypercube's variance of a mean (a failure rate included) is at most n/(n − 1) times that of independent draws (Owen 1997)";
+/// The interval note of a scrambled Sobol design (and of a Saltelli design's A and B rows).
+pub const APPROXIMATE_QMC: &str = "approximate: the rows are scrambled Sobol points, not independent draws, and the exact intervals assume independent draws; for a smooth metric's mean the true spread is smaller, for a failure rate no such bound is guaranteed";
+
+impl StatisticsBasis {
+    fn of(study: &Study, run: &StudyRun) -> (Self, Vec<usize>) {
+        use crate::study::sample::Method;
+        let n = run.samples();
+        match crate::mc::sobol::independent_samples(study, run) {
+            Some(ab) => (
+                StatisticsBasis {
+                    rows: "saltelli-a-b",
+                    samples: ab.len(),
+                    of: n,
+                    intervals: Some(APPROXIMATE_QMC),
+                },
+                ab,
+            ),
+            None => (
+                StatisticsBasis {
+                    rows: "all",
+                    samples: n,
+                    of: n,
+                    intervals: match study.method {
+                        Method::Random => None,
+                        Method::LatinHypercube => Some(APPROXIMATE_STRATIFIED),
+                        Method::Sobol => Some(APPROXIMATE_QMC),
+                    },
+                },
+                (0..n).collect(),
+            ),
+        }
+    }
+}
+
 /// The schema tag of `summary.json`.
 pub const SUMMARY_SCHEMA: &str = "afsmc.summary/1";
 
@@ -279,9 +338,12 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
     let n = run.samples();
     let varying = study.varying();
     let keys = key_metrics(&study.headline);
+    let (statistics, counted) = StatisticsBasis::of(study, run);
     let mut controllers = Vec::new();
     for ci in 0..study.controllers.len() {
-        controllers.push(controller_summary(study, run, ci, &varying, &keys));
+        controllers.push(controller_summary(
+            study, run, ci, &varying, &keys, &counted,
+        ));
     }
     let comparisons = comparisons(study, run, &keys);
     let mut s = StudySummary {
@@ -297,6 +359,7 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         seconds: run.seconds,
         headline: study.headline.clone(),
         varying_parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
+        statistics,
         controllers,
         comparisons,
         step_check: None,
@@ -328,13 +391,15 @@ impl StudySummary {
 
 /// The summary of controller `ci`: its metric statistics, specs, sensitivities, worst
 /// cases, each spec's worst plant and the plants to replay. Statistics of a metric are over
-/// every run (sample × replicate); sensitivities are over the plant means.
+/// every run (sample × replicate); the specs and the sensitivities over the `counted`
+/// samples ([`StatisticsBasis`]), the sensitivities over their plant means.
 fn controller_summary(
     study: &Study,
     run: &StudyRun,
     ci: usize,
     varying: &[usize],
     keys: &[String],
+    counted: &[usize],
 ) -> ControllerSummary {
     let c = &study.controllers[ci];
     let recs = &run.records[ci];
@@ -343,8 +408,8 @@ fn controller_summary(
     let mut diverged_ids: Vec<usize> = diverged_runs.iter().map(|&k| run.sample_of(k)).collect();
     diverged_ids.dedup();
     let metrics = metric_stats(run, ci, &alive);
-    let specs = spec_results(study, run, ci);
-    let sensitivities = sensitivities(run, ci, varying, keys);
+    let specs = spec_results(study, run, ci, counted);
+    let sensitivities = sensitivities(run, ci, varying, keys, counted);
     let worst = headline_worst(study, run, recs, &alive, varying);
     let spec_worst = spec_worst(study, run, recs, &alive, varying);
     let describe = |k: usize| (recs[k].diverged_at, parameters(run, varying, k));
@@ -444,16 +509,17 @@ const TAG_NOISE_BOOT: u64 = 9;
 
 /// Each spec's failures over all runs (a diverged run fails) and their probability; with
 /// replicates, per plant and with the clustered interval.
-fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
+fn spec_results(study: &Study, run: &StudyRun, ci: usize, counted: &[usize]) -> Vec<SpecResult> {
     let recs = &run.records[ci];
     let fails =
         |s: &crate::study::SpecLine, k: usize| recs[k].diverged || s.fails(recs[k].get(&s.metric));
+    let runs: Vec<usize> = counted.iter().flat_map(|&i| run.runs_of(i)).collect();
     study
         .specs
         .iter()
         .map(|s| {
-            let n = run.runs() as u64;
-            let failed: Vec<bool> = (0..run.runs()).map(|k| fails(s, k)).collect();
+            let n = runs.len() as u64;
+            let failed: Vec<bool> = runs.iter().map(|&k| fails(s, k)).collect();
             let failures = failed.iter().filter(|&&f| f).count() as u64;
             let (probability, plants) = if run.replicates < 2 {
                 (stats::clopper_pearson(failures, n, 0.95), None)
@@ -465,10 +531,11 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
                         let mut order: Vec<usize> =
                             (0..per.len()).filter(|&i| per[i].0 > 0).collect();
                         order.sort_by(|&a, &b| per[b].0.cmp(&per[a].0).then(a.cmp(&b)));
+                        // (sample id, failed replicates, replicates)
                         let worst = order
                             .iter()
                             .take(study.worst)
-                            .map(|&i| (i, per[i].0, per[i].1))
+                            .map(|&i| (counted[i], per[i].0, per[i].1))
                             .collect();
                         let plants = SpecPlants {
                             plants: c.plants,
@@ -488,6 +555,7 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
                 min: s.min,
                 max: s.max,
                 failures,
+                runs: n,
                 probability,
                 plants,
                 verdict: crate::results::verdict::monte_carlo(
@@ -502,17 +570,20 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize) -> Vec<SpecResult> {
 }
 
 /// The correlation of every varying parameter with every key metric (Spearman's ρ, or the
-/// circular–linear R of a phase), over the plants: with replicates, each plant's mean over
-/// its non-diverged replicates.
+/// circular–linear R of a phase), over the `counted` plants: with replicates, each plant's
+/// mean over its non-diverged replicates.
 fn sensitivities(
     run: &StudyRun,
     ci: usize,
     varying: &[usize],
     keys: &[String],
+    counted: &[usize],
 ) -> Vec<Sensitivity> {
     let mut sensitivities = Vec::new();
     for m in keys {
-        let means: Vec<(usize, f64)> = (0..run.samples())
+        let means: Vec<(usize, f64)> = counted
+            .iter()
+            .copied()
             .filter(|&i| run.runs_of(i).any(|k| !run.records[ci][k].diverged))
             .map(|i| (i, run.plant_mean(ci, i, m).unwrap_or(f64::NAN)))
             .collect();

@@ -175,10 +175,15 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
             };
             let _ = writeln!(
                 s,
-                "    {}: {p} ({}/{} failed{})",
+                "    {}: {p} ({}/{} failed{}{})",
                 sp.label,
                 sp.failures,
-                cs.samples * cs.replicates,
+                sp.runs,
+                if summary.statistics.rows == "saltelli-a-b" {
+                    ", Saltelli rows A and B"
+                } else {
+                    ""
+                },
                 match &sp.plants {
                     Some(pl) => format!(
                         "; plants: {} never, {} sometimes, {} always",

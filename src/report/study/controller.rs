@@ -8,7 +8,9 @@ use crate::mc::KEY_METRICS;
 use crate::render::doc::{push_pieces, Block};
 use crate::report::format::{mval, mval_u, num, p_is, pass_when, pct, pval, run_id};
 use crate::results::replay::{CaseReplay, ControllerReplay};
-use crate::results::summary::{ControllerSummary, Sensitivity, StudySummary, CIRCULAR_LINEAR};
+use crate::results::summary::{
+    ControllerSummary, Sensitivity, StatisticsBasis, StudySummary, CIRCULAR_LINEAR,
+};
 use crate::results::units::{metric_description, metric_unit, param_unit};
 use crate::stats::Correlation;
 use crate::study::Study;
@@ -66,7 +68,7 @@ pub(crate) fn controller_section(
         super::noise::push_noise(d, cs, &sl);
     }
 
-    push_specs(d, cs, &sl);
+    push_specs(d, cs, &sl, &summary.statistics);
     if all_diverged {
         if let Some(t) = replay.and_then(|r| r.median_plant.diverged_at) {
             d.push(Block::P(format!(
@@ -80,7 +82,7 @@ pub(crate) fn controller_section(
     fig(d, format!("{sl}-headline"));
     fig(d, format!("{sl}-metrics"));
 
-    push_sensitivity(d, cs, h, &sl, fig);
+    push_sensitivity(d, cs, h, &sl, fig, &summary.statistics);
 
     // Sobol indices beside the Spearman table.
     if let Some(sb) = &summary.sobol {
@@ -187,13 +189,15 @@ fn push_key_metrics(d: &mut Vec<Block>, study: &Study, cs: &ControllerSummary, s
 }
 
 /// Each spec's failures and failure probability with its interval.
-fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
-    let n = cs.samples * cs.replicates;
+fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str, basis: &StatisticsBasis) {
     let reps = cs.replicates > 1;
     d.push(Block::H(3, "Specs".into(), format!("{sl}-specs")));
     if cs.specs.is_empty() {
         d.push(Block::P("The study defines no spec.".into()));
     } else {
+        if let Some(p) = basis_sentence(basis) {
+            d.push(Block::P(p));
+        }
         let rows = cs
             .specs
             .iter()
@@ -205,7 +209,7 @@ fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
                 vec![
                     sp.label.clone(),
                     pass_when(&sp.metric, sp.min, sp.max),
-                    format!("{} / {n}", sp.failures),
+                    format!("{} / {}", sp.failures, sp.runs),
                     p,
                     int,
                 ]
@@ -222,12 +226,19 @@ fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
                 }
                 .into(),
                 "failure probability".into(),
-                if reps {
-                    "95 % CI (Korn–Graubard, plants as clusters)"
-                } else {
-                    "95 % CI (Clopper–Pearson)"
-                }
-                .into(),
+                format!(
+                    "{}{}",
+                    if reps {
+                        "95 % CI (Korn–Graubard, plants as clusters)"
+                    } else {
+                        "95 % CI (Clopper–Pearson)"
+                    },
+                    if basis.intervals.is_some() {
+                        ", approximate"
+                    } else {
+                        ""
+                    }
+                ),
             ],
             rows,
         });
@@ -235,13 +246,30 @@ fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str) {
         for sp in &cs.specs {
             if let (0, Some(p)) = (sp.failures, &sp.probability) {
                 d.push(Block::P(format!(
-                    "No failure of \"{}\" in {n} {}: its failure probability is below {} with 95 % confidence.",
+                    "No failure of \"{}\" in {} {}: its failure probability is below {} with 95 % confidence.",
                     sp.label,
+                    sp.runs,
                     if reps { "runs" } else { "plants" },
                     pct(p.hi)
                 )));
             }
         }
+    }
+}
+
+/// What the spec and sensitivity tables count and how far their intervals hold, when that
+/// is not simply every sample drawn independently.
+fn basis_sentence(basis: &StatisticsBasis) -> Option<String> {
+    let rows = (basis.rows == "saltelli-a-b").then(|| {
+        format!(
+            "Counted over the {} rows of matrices A and B of the Saltelli design, not all {} plants: an A_B^(i) row repeats all but one parameter of its base row in A, so it is not a further independent robot (the Sobol indices use every row).",
+            basis.samples, basis.of
+        )
+    });
+    let intervals = basis.intervals.map(|n| format!("The intervals are {n}."));
+    match (rows, intervals) {
+        (None, None) => None,
+        (a, b) => Some(a.into_iter().chain(b).collect::<Vec<_>>().join(" ")),
     }
 }
 
@@ -253,6 +281,7 @@ fn push_sensitivity(
     h: &str,
     sl: &str,
     fig: &dyn Fn(&mut Vec<Block>, String),
+    basis: &StatisticsBasis,
 ) {
     d.push(Block::H(
         3,
@@ -268,8 +297,9 @@ fn push_sensitivity(
         let key = |s: &Sensitivity| s.correlation.as_ref().map_or(-1.0, |c| c.rho.abs());
         sens.sort_by(|a, b| key(b).total_cmp(&key(a)));
         d.push(Block::P(format!(
-            "Spearman rank correlation ρ of each varying parameter with `{h}`{}, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign){}:",
+            "Spearman rank correlation ρ of each varying parameter with `{h}`{}{}, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign){}:",
             if cs.replicates > 1 { " (each plant's mean over its replicates)" } else { "" },
+            if basis.rows == "saltelli-a-b" { format!(" over the {} independent rows A and B of the Saltelli design", basis.samples) } else { String::new() },
             if cs.replicates > 1 { "; the last row is the sensor noise's share of a run's variance" } else { "" }
         )));
         let mut table = ranked_sensitivity_table(&sens);

@@ -37,6 +37,7 @@ const OPTIONAL: &[&str] = &[
     "summary",
     "mean_ci95",
     "step_check",
+    "intervals",
     "git_commit",
     "probability",
     "correlation",
