@@ -217,6 +217,19 @@ fn emphasis(s: &str) -> String {
 
 /// Make a plotters SVG document embeddable inline: drop the XML prolog and the namespace
 /// declarations (implicit for inline SVG in HTML), and let it scale with the page.
+/// The `width` of an SVG document's root element, in pixels.
+fn svg_width(svg: &str) -> Option<f64> {
+    let root = &svg[svg.find("<svg")?..];
+    let root = &root[..root.find('>')?];
+    let at = root.find(" width=\"")? + 8;
+    root[at..]
+        .split('"')
+        .next()?
+        .trim_end_matches("px")
+        .parse()
+        .ok()
+}
+
 pub fn inline_svg(svg: &str) -> String {
     let mut s = svg.trim();
     if s.starts_with("<?xml") {
@@ -281,7 +294,17 @@ pre { background: var(--alt); border: 1px solid var(--line); border-radius: 6px;
 pre code { background: none; padding: 0; }
 .note { background: var(--warn); border-left: 4px solid var(--warnline); padding: 8px 14px; margin: 1em 0; border-radius: 4px; }
 figure { margin: 1.2em 0 1.8em; }
-figure svg { width: 100%; height: auto; border: 1px solid var(--line); border-radius: 4px; }
+.fig-scroll { max-width: 100%; overflow-x: auto; }
+figure svg { display: block; width: 100%; height: auto; border: 1px solid var(--line); border-radius: 4px; }
+td:first-child, th:first-child { position: sticky; left: 0; z-index: 1; background: var(--bg); box-shadow: 1px 0 0 var(--line); }
+th:first-child { background: #e9eef5; }
+tr:nth-child(even) td:first-child { background: var(--alt); }
+p, li, figcaption, h1, h2, h3, h4 { overflow-wrap: anywhere; }
+@media (max-width: 640px) {
+  main { padding: 12px 10px 40px; }
+  nav ul { columns: 1; }
+  h1 { font-size: 1.5em; }
+}
 figcaption { color: var(--muted); font-size: 0.9em; margin-top: 0.3em; }
 details summary { cursor: pointer; color: var(--accent); }
 "#;
@@ -389,9 +412,15 @@ pub fn render_html(doc: &[Block], figs: &HashMap<String, FigOut>, title: &str) -
                     ..
                 }) = figs.get(stem)
                 {
+                    // A narrow screen scrolls the figure within its box rather than
+                    // shrinking its text below legibility: it keeps at least 60 % of its
+                    // drawn width.
+                    let min = svg_width(svg).map_or(String::new(), |w| {
+                        format!(" style=\"min-width: {}px\"", (0.6 * w).round())
+                    });
                     let _ = writeln!(
                         s,
-                        "<figure id=\"fig-{}\">\n{}\n<figcaption>{}</figcaption>\n</figure>",
+                        "<figure id=\"fig-{}\">\n<div class=\"fig-scroll\"><div{min}>{}</div></div>\n<figcaption>{}</figcaption>\n</figure>",
                         esc(stem),
                         inline_svg(svg),
                         inline(caption)

@@ -845,10 +845,8 @@ pub fn run_traced<T: Real>(
         step_on(&c, &plant, &gains, &mut st, refs, k);
         let live = st.diverged.lane(0) < 0.5;
         match sampling {
-            Some(TraceSampling::Every(n)) => {
-                if (k + 1) % n.max(1) == 0 && live {
-                    push(&mut trace, &st, k + 1);
-                }
+            Some(TraceSampling::Every(n)) if (k + 1) % n.max(1) == 0 && live => {
+                push(&mut trace, &st, k + 1);
             }
             Some(TraceSampling::Peaks(n)) => {
                 if live {
@@ -877,7 +875,7 @@ pub fn run_traced<T: Real>(
                     }
                 }
             }
-            None => {}
+            _ => {}
         }
     }
     (

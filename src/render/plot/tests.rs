@@ -605,7 +605,8 @@ fn texts_drawn_over_each_other_are_a_problem() {
     // Every text is recorded once per figure drawn, with its figure's number.
     let fig = two_panel_figure();
     let (r, ticks) = tick_record(|| (render_svg(&fig), render_png(&fig)));
-    (r.0.unwrap(), r.1.unwrap());
+    r.0.unwrap();
+    r.1.unwrap();
     assert_eq!(ticks.len(), 4);
     assert_eq!(
         ticks.iter().map(|t| t.figure).collect::<Vec<_>>(),

@@ -44,13 +44,6 @@ fn how_to_read() -> Vec<String> {
     ]
 }
 
-fn plant_section(toml: &str) -> String {
-    let start = toml.find("\n[plant]").map(|i| i + 1).unwrap_or(0);
-    let rest = &toml[start..];
-    let end = rest[1..].find("\n[").map(|i| i + 1).unwrap_or(rest.len());
-    rest[..end].trim_end().to_string()
-}
-
 /// The report's document: its parts in order (see the module docs).
 pub fn build_doc(
     study: &Study,
@@ -66,10 +59,10 @@ pub fn build_doc(
             d.push(Block::Fig(stem));
         }
     };
+    // The answer first: the verdicts and warnings, every controller side by side, then
+    // the sections; how to read and what was run after the results.
     push_header(&mut d, study, summary);
-    push_what_was_run(&mut d, study, summary, provenance);
-    push_step_check(&mut d, summary);
-    push_parameters(&mut d, study, summary, toml);
+    push_at_a_glance(&mut d, summary);
 
     // Per controller.
     for (ci, cs) in summary.controllers.iter().enumerate() {
@@ -85,6 +78,16 @@ pub fn build_doc(
         &fig,
     );
 
+    d.push(Block::H(
+        2,
+        "How to read this report".into(),
+        "how-to-read".into(),
+    ));
+    d.push(Block::List(how_to_read()));
+    push_what_was_run(&mut d, study, summary, provenance);
+    push_step_check(&mut d, summary);
+    push_parameters(&mut d, study, summary);
+
     push_figure_errors(&mut d, figs);
 
     d.push(Block::H(
@@ -99,8 +102,8 @@ pub fn build_doc(
     d
 }
 
-/// The title, the study's description, the warnings a reader must see first and how to
-/// read the report.
+/// The title, the study's description, the verdicts and the warnings a reader must see
+/// first.
 fn push_header(d: &mut Vec<Block>, study: &Study, summary: &StudySummary) {
     d.push(Block::H(
         1,
@@ -114,12 +117,65 @@ fn push_header(d: &mut Vec<Block>, study: &Study, summary: &StudySummary) {
     for w in trust_warnings(study, summary) {
         d.push(Block::Note(format!("Warning: {w}")));
     }
-    d.push(Block::H(
-        2,
-        "How to read this report".into(),
-        "how-to-read".into(),
-    ));
-    d.push(Block::List(how_to_read()));
+}
+
+/// Every controller side by side: its diverged runs, each spec's failure probability with
+/// its interval, and the 50th and 95th percentiles of every key metric (display units).
+fn push_at_a_glance(d: &mut Vec<Block>, summary: &StudySummary) {
+    d.push(Block::H(2, "At a glance".into(), "glance".into()));
+    let keys = crate::mc::key_metrics(&summary.headline);
+    let specs: Vec<&str> = summary
+        .controllers
+        .first()
+        .map(|c| c.specs.iter().map(|s| s.label.as_str()).collect())
+        .unwrap_or_default();
+    let mut head = vec!["controller".to_string(), "diverged".to_string()];
+    head.extend(specs.iter().map(|l| format!("P(fail): {l}")));
+    for m in &keys {
+        let u = metric_unit(m).1;
+        let u = if u.is_empty() {
+            String::new()
+        } else {
+            format!(" [{u}]")
+        };
+        head.push(format!("`{m}` p50 / p95{u}"));
+    }
+    let rows = summary
+        .controllers
+        .iter()
+        .map(|cs| {
+            let mut row = vec![
+                cs.name.clone(),
+                format!("{} / {}", cs.diverged, cs.samples * cs.replicates),
+            ];
+            row.extend(cs.specs.iter().map(|sp| match &sp.probability {
+                Some(p) => format!("{} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi)),
+                None => "n/a".into(),
+            }));
+            for m in &keys {
+                let st = cs
+                    .metrics
+                    .iter()
+                    .find(|x| &x.metric == m)
+                    .and_then(|x| x.summary.as_ref());
+                row.push(match st {
+                    Some(x) => format!("{} / {}", mval(m, x.p50), mval(m, x.p95)),
+                    None => "n/a".into(),
+                });
+            }
+            row
+        })
+        .collect();
+    d.push(Block::P(format!(
+        "Every controller on the same {} plants{}: failure probabilities with their 95 % intervals, percentiles over the non-diverged runs. Each controller's section below has the details.",
+        summary.samples,
+        if summary.replicates > 1 {
+            format!(" × {} noise replicates", summary.replicates)
+        } else {
+            String::new()
+        }
+    )));
+    d.push(Block::Table { head, rows });
 }
 
 /// The verdicts first: one row per controller × spec with a `max_probability` (and per
@@ -197,7 +253,6 @@ fn push_what_was_run(
         vec!["samples".into(), summary.samples.to_string()],
         vec!["seed".into(), summary.seed.to_string()],
         vec!["sampling method".into(), summary.method.clone()],
-        vec!["backend".into(), summary.backend.clone()],
         vec!["wall time".into(), format!("{} s", num(summary.seconds))],
         vec!["horizon".into(), format!("{} s", plain(study.sim.horizon))],
         vec![
@@ -284,9 +339,9 @@ fn push_step_check(d: &mut Vec<Block>, summary: &StudySummary) {
     }
 }
 
-/// The varying plant parameters with their distributions, and the plant section of the
-/// resolved study.
-fn push_parameters(d: &mut Vec<Block>, study: &Study, summary: &StudySummary, toml: &str) {
+/// The varying plant parameters with their distributions (the fixed ones are in the
+/// appendix's resolved study).
+fn push_parameters(d: &mut Vec<Block>, study: &Study, summary: &StudySummary) {
     d.push(Block::H(
         3,
         "Varying plant parameters".into(),
@@ -321,9 +376,8 @@ fn push_parameters(d: &mut Vec<Block>, study: &Study, summary: &StudySummary, to
         });
     }
     d.push(Block::P(
-        "The plant section of the resolved study (fixed parameters included; the whole file is study.resolved.toml):".into(),
+        "The fixed parameters are in the resolved study, in the appendix and in study.resolved.toml.".into(),
     ));
-    d.push(Block::Code(plant_section(toml)));
 }
 
 /// The paired comparison of the controllers (several controllers only): the table, a
