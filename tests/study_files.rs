@@ -93,6 +93,68 @@ fn shipped_studies_warn_only_where_expected() {
     );
 }
 
+// The self-check said NOT converged on compare-controllers.toml and digital.toml, and
+// neither said why.
+#[test]
+fn every_shipped_study_passes_its_own_step_check_or_says_why_not() {
+    let mut paths: Vec<_> = std::fs::read_dir("studies")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    let mut explained = Vec::new();
+    for p in &paths {
+        let text = std::fs::read_to_string(p).unwrap();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        let s = match Study::from_file(p) {
+            Ok(s) => s,
+            Err(_) => {
+                afsmc::tune::TuneStudy::from_file(p)
+                    .unwrap_or_else(|e| panic!("{e}"))
+                    .study
+            }
+        };
+        // The self-check as `afsmc run` performs it (its default of 2 samples).
+        let sc = afsmc::mc::step_check::self_check(&s, 2).unwrap();
+        let says_why = text.contains("self-check says NOT converged");
+        if !sc.converged {
+            let metrics: Vec<String> = sc
+                .rows
+                .iter()
+                .filter(|r| r.rel.is_nan() || r.rel > sc.tolerance)
+                .map(|r| format!("{} {} {:.1e}", r.controller, r.metric, r.rel))
+                .collect();
+            eprintln!("{name}: NOT converged: {metrics:?}");
+            if std::env::var("AFSMC_LIST_STEP_CHECKS").is_ok() {
+                continue;
+            }
+            assert!(
+                says_why,
+                "{name}: NOT converged ({metrics:?}) and its comment does not say why"
+            );
+            // What the comments explain: the velocity RMS of a sampled law, alone.
+            for r in sc.rows.iter().filter(|r| r.rel > 2e-2) {
+                assert!(r.metric.starts_with("task.vel.rms"), "{name}: {r:?}");
+            }
+            explained.push(name);
+        } else {
+            assert!(!says_why, "{name} converges: its comment says it does not");
+        }
+    }
+    // The sampled studies whose controllers' torque changes every period.
+    assert_eq!(
+        explained,
+        [
+            "compare-controllers.toml",
+            "digital.toml",
+            "tune-as-built-smc.toml",
+            "tune-as-built.toml",
+            "verdict-as-built.toml"
+        ]
+    );
+}
+
 #[test]
 fn malformed_studies_give_one_line_errors_naming_the_field() {
     let cases: Vec<(String, &str, &str)> = vec![

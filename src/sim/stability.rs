@@ -79,8 +79,9 @@ pub fn check_step(fm: &FastMode, dt: f64, sampled_period: Option<f64>, field: &s
                 ))
             } else if h > ACCURATE {
                 StepCheck::Warn(format!(
-                    "{field}: dt·λ_fast = {h:.2} > {ACCURATE}: stable but not converged; \
-                     dt ≤ {:.2e} s is advised ({explain}); `afsmc check-step` measures the effect",
+                    "{field}: dt·λ_fast = {h:.2} > {ACCURATE}: stable, but the step may be too \
+                     coarse for converged metrics; dt ≤ {:.2e} s is advised ({explain}); the run's \
+                     step-size self-check (or `afsmc check-step`) measures the effect",
                     ACCURATE / fm.rate
                 ))
             } else {

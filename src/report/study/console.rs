@@ -1,8 +1,10 @@
 //! What the terminal shows after a run ([`console_summary`]) and the warnings a reader must
 //! see before trusting the numbers ([`trust_warnings`]; the report puts them at its top).
 
+use crate::mc::step_check::CheckRow;
 use crate::report::format::{mval_u, pct, plain};
 use crate::results::summary::StudySummary;
+use crate::sim::stability::StepCheck;
 use crate::sim::Mode;
 use crate::study::Study;
 use std::fmt::Write as _;
@@ -26,6 +28,37 @@ pub fn trust_warnings(study: &Study, summary: &StudySummary) -> Vec<String> {
                 c.kind.name()
             ));
         }
+    }
+    // The step bound dt·λ_fast is a prediction from the model's fast mode; the self-check
+    // measures the step's effect: one verdict per controller, the measured one, with the
+    // bound beside it.
+    for c in &study.controllers {
+        let StepCheck::Warn(bound) = study.step_check(c, &study.model) else {
+            continue;
+        };
+        let measured = summary.step_check.as_ref().map(|sc| {
+            let rows: Vec<&CheckRow> = sc.rows.iter().filter(|r| r.controller == c.name).collect();
+            let worst = rows.iter().map(|r| r.rel).fold(0.0_f64, |a, b| {
+                if b.is_nan() || a.is_nan() {
+                    f64::NAN
+                } else {
+                    a.max(b)
+                }
+            });
+            (worst, worst <= sc.tolerance, sc.tolerance, sc.samples)
+        });
+        w.push(match measured {
+            None => format!("Step bound for {}: {bound}.", c.name),
+            Some((worst, true, tol, n)) => format!(
+                "Step size for {}: converged, as measured by the self-check (largest relative change {worst:.1e} ≤ {tol:.0e} between dt and dt/2 on {n} sample(s)), although the step bound predicted it might not be: {bound}. The measurement is the verdict; the bound takes the model's fastest mode at its gains and can be pessimistic.",
+                c.name
+            ),
+            Some((worst, false, tol, n)) => format!(
+                "Step size for {}: NOT converged — the self-check measured a relative change of {} > {tol:.0e} between dt and dt/2 on {n} sample(s), as the step bound predicted: {bound}.",
+                c.name,
+                if worst.is_finite() { format!("{worst:.1e}") } else { "∞".into() }
+            ),
+        });
     }
     match &summary.step_check {
         None => w.push(

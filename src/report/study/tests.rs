@@ -198,3 +198,65 @@ fn verdicts_come_first_and_follow_the_interval_against_the_accepted_probability(
     assert_eq!(json["verdict"], "fail");
     assert_eq!(json["verdicts"][1]["samples_to_decide"], 36);
 }
+
+// A run of tuned gains printed "dt·λ_fast = 1.24 > 1: not converged" while its own
+// self-check said "converged", and the report had only the self-check.
+#[test]
+fn the_step_bound_and_the_self_check_give_one_verdict_in_the_report() {
+    let src = r#"
+name = "step-bound"
+description = "gains whose step bound warns"
+[sim]
+horizon = 0.3
+dt = 1e-4
+[controller]
+kind = "afsmc"
+A = [300.0, 300.0]
+[monte_carlo]
+samples = 4
+seed = 1
+"#;
+    let (study, _run, mut summary) = run(src);
+    let bound = match study.step_check(&study.controllers[0], &study.model) {
+        crate::sim::stability::StepCheck::Warn(m) => m,
+        other => panic!("expected a step-bound warning: {other:?}"),
+    };
+    assert!(
+        bound.contains("dt·λ_fast = 1.54") && !bound.contains("not converged"),
+        "{bound}"
+    );
+    // Without the self-check, the bound alone.
+    let w = trust_warnings(&study, &summary);
+    assert!(
+        w.iter()
+            .any(|l| l.starts_with("Step bound for afsmc: sim.dt: dt·λ_fast = 1.54")),
+        "{w:?}"
+    );
+    // With it, the measured verdict with the bound beside it, once.
+    let sc = crate::mc::step_check::self_check(&study, 2).unwrap();
+    assert!(sc.converged, "{sc:?}");
+    summary.step_check = Some(sc);
+    let w = trust_warnings(&study, &summary);
+    let lines: Vec<&String> = w.iter().filter(|l| l.contains("λ_fast")).collect();
+    assert_eq!(lines.len(), 1, "{w:?}");
+    assert!(
+        lines[0].starts_with("Step size for afsmc: converged, as measured by the self-check")
+            && lines[0].contains("dt·λ_fast = 1.54"),
+        "{}",
+        lines[0]
+    );
+    // A self-check that failed: NOT converged, as the bound predicted.
+    let mut failed = summary.step_check.clone().unwrap();
+    for r in &mut failed.rows {
+        r.rel = 0.05;
+    }
+    summary.step_check = Some(failed);
+    let w = trust_warnings(&study, &summary);
+    assert!(
+        w.iter()
+            .any(|l| l.starts_with("Step size for afsmc: NOT converged")
+                && l.contains("5.0e-2")
+                && l.contains("as the step bound predicted")),
+        "{w:?}"
+    );
+}
