@@ -79,6 +79,9 @@ pub struct CaseReplay {
     /// non-finite point, so every value in it is finite).
     #[serde(skip)]
     pub trace: Vec<TracePoint>,
+    /// How often the applied torque reversed over the replay: a law in a period-2 cycle
+    /// flips at nearly every control tick.
+    pub switching: crate::sim::Switching,
     // Why the plant is replayed, and where its replay diverged.
     /// Why this plant is replayed: `"headline"`, `"spec: <label>"` for each spec it is the
     /// worst plant of, `"diverged"` (one of the first diverged plants); empty for the median

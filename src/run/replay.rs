@@ -10,7 +10,7 @@ use crate::results::replay::{
 };
 use crate::results::summary::StudySummary;
 use crate::sim::cpu::Precision;
-use crate::sim::{run_single, run_traced, Batch, Metrics, TracePoint, TraceSampling};
+use crate::sim::{run_single, run_traced, Batch, Metrics, Switching, TracePoint, TraceSampling};
 use crate::study::Study;
 use anyhow::Context;
 use rayon::prelude::*;
@@ -43,7 +43,7 @@ pub fn run_in(
     batch: &Batch,
     i: usize,
     sampling: Option<TraceSampling>,
-) -> (Metrics, Vec<TracePoint>) {
+) -> (Metrics, Vec<TracePoint>, Switching) {
     match p {
         Precision::F64 => run_traced::<f64>(batch, i, sampling),
         Precision::F32 => run_traced::<f32>(batch, i, sampling),
@@ -129,7 +129,8 @@ pub fn replay_worst(
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
-            let (m, mut trace) = run_in(arith, &batch, 0, Some(TraceSampling::Peaks(every)));
+            let (m, mut trace, switching) =
+                run_in(arith, &batch, 0, Some(TraceSampling::Peaks(every)));
             trace.truncate(finite_prefix(&trace));
             let divergence = if m.diverged {
                 divergence_in(arith, &batch, 0)
@@ -188,6 +189,7 @@ pub fn replay_worst(
                 diverged: m.diverged,
                 diverged_at: finite_opt(m.diverged_at),
                 trace,
+                switching,
                 labels: labels.to_vec(),
                 divergence,
             }
@@ -274,8 +276,8 @@ trace_every = 10
             reference,
         );
         let (m_all, all) = run_single::<f64>(&batch, 0, Some(1));
-        let (m_reg, reg) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Every(10)));
-        let (m_pk, pk) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Peaks(10)));
+        let (m_reg, reg, _) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Every(10)));
+        let (m_pk, pk, _) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Peaks(10)));
         // The same run whatever is traced.
         assert_eq!(m_all, m_reg);
         assert_eq!(m_all, m_pk);
@@ -319,5 +321,85 @@ trace_every = 10
         eprintln!("mean |Δτ₁| between trace points: regular {r:.3}, peaks {p:.3} N·m");
         assert!(p > 10.0, "peak trace: {p}");
         assert!(p > 5.0 * r, "regular {r}, peaks {p}");
+    }
+
+    // smc-fixed K = 15 and K = 100 gave the same task.pos.max to four digits with 6× different
+    // torque RMS, and the report said nothing: a period-2 switching cycle.
+    #[test]
+    fn a_period_two_cycle_is_counted_and_noted_in_the_report() {
+        let src = r#"
+name = "period-two"
+description = "fixed-gain SMC against afsmc at 10 kHz, ideal sensing"
+[sim]
+horizon = 0.3
+dt = 1e-4
+mode = "sampled"
+control_rate = 10000.0
+[plant]
+m2 = { pct = 20 }
+[controller]
+kind = "afsmc"
+[[compare]]
+name = "afsmc"
+[[compare]]
+name = "smc-fixed K=15"
+kind = "smc-fixed"
+K = [15.0, 15.0]
+[monte_carlo]
+samples = 4
+seed = 3
+[report]
+worst = 1
+"#;
+        let (study, run, summary) = run(src);
+        let replays = replay_worst(&study, &run, &summary).unwrap();
+        // The count against a brute-force one over a trace of every step.
+        for (ci, r) in replays.iter().enumerate() {
+            let reference = Arc::new(study.reference().unwrap());
+            let batch = study.batch(
+                &study.controllers[ci],
+                vec![study.nominal_plant()],
+                reference,
+            );
+            let (_, all) = run_single::<f32>(&batch, 0, Some(1));
+            let mut flips = [0u64; 2];
+            for (j, f) in flips.iter_mut().enumerate() {
+                let d: Vec<f64> = all[1..]
+                    .windows(2)
+                    .map(|w| w[1].tau[j] - w[0].tau[j])
+                    .filter(|d| *d != 0.0)
+                    .collect();
+                *f = d
+                    .windows(2)
+                    .filter(|w| w[0].signum() != w[1].signum())
+                    .count() as u64;
+            }
+            let sw = r.median_plant.switching;
+            assert_eq!(sw.ticks, 3000);
+            assert_eq!(sw.flips, flips, "{}", r.controller);
+        }
+        let fraction = |ci: usize| replays[ci].median_plant.switching.fraction(0);
+        assert!(fraction(0) < 0.05, "afsmc: {}", fraction(0));
+        assert!(fraction(1) > 0.99, "smc-fixed: {}", fraction(1));
+        let prov = crate::results::provenance::Provenance::collect("test");
+        let doc = crate::report::study::build_doc(
+            &study,
+            &summary,
+            &replays,
+            &Default::default(),
+            &study.resolved_toml(),
+            &prov,
+        );
+        let md = crate::render::doc::render_md(&doc, &Default::default());
+        let notes: Vec<&str> = md
+            .lines()
+            .filter(|l| l.contains("period-2 cycle"))
+            .collect();
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(
+            notes[0].contains("smc-fixed K=15 sits in a period-2 cycle"),
+            "{}",
+            notes[0]
+        );
     }
 }

@@ -65,6 +65,9 @@ pub(crate) fn controller_section(
     // Key metrics.
     if !all_diverged {
         push_key_metrics(d, study, cs, &sl);
+        if let Some(r) = replay {
+            push_period_two_note(d, cs, &r.median_plant);
+        }
         super::noise::push_noise(d, cs, &sl);
     }
 
@@ -255,6 +258,29 @@ fn push_specs(d: &mut Vec<Block>, cs: &ControllerSummary, sl: &str, basis: &Stat
             }
         }
     }
+}
+
+/// The share of control ticks above which a replay's torque is said to sit in a period-2
+/// cycle (its change reverses at nearly every tick).
+pub const PERIOD_TWO: f64 = 0.9;
+
+/// A note when the median plant's torque reverses its change at nearly every control tick:
+/// the law alternates ±K from tick to tick, the switching term averages out over two ticks,
+/// and its gain moves the torque metrics rather than the error (fixed-gain SMC at K = 15
+/// and K = 100 track alike, with six times different torque RMS).
+fn push_period_two_note(d: &mut Vec<Block>, cs: &ControllerSummary, median: &CaseReplay) {
+    let sw = &median.switching;
+    let f = [sw.fraction(0), sw.fraction(1)];
+    if f.iter().all(|&x| x < PERIOD_TWO) {
+        return;
+    }
+    d.push(Block::Note(format!(
+        "{} sits in a period-2 cycle on the median plant: its torque's change reverses sign at {} (joint 1) and {} (joint 2) of {} control ticks. The switching term alternates between its extremes from tick to tick and averages out over two ticks, so the tracking error is set by the rest of the law, and a larger switching gain moves the torque (`tau.rms`, `tv`), hardly the error.",
+        cs.name,
+        pct(f[0]),
+        pct(f[1]),
+        sw.ticks
+    )));
 }
 
 /// What the spec and sensitivity tables count and how far their intervals hold, when that
