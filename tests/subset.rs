@@ -475,6 +475,18 @@ fn subset_estimate_reaches_summary_json_and_the_report() {
         md.contains(&afsmc::report::subset::headline(r)),
         "headline in the report"
     );
+    // The level table's thresholds in mm, as the rest of the report (it was in m).
+    assert!(
+        md.contains("| level | conditioned on metric > [mm] | next threshold [mm] |"),
+        "{md}"
+    );
+    let level0 = &r.estimate.levels[0];
+    let row = format!(
+        "| 0 | — (direct MC) | {} |",
+        afsmc::report::format::mval("task.pos.max", level0.threshold)
+    );
+    assert!(md.contains(&row), "{row}");
+    assert!(level0.threshold < 0.01 && level0.threshold * 1e3 > 0.01);
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("Rare failures: subset simulation"));
     let _ = std::fs::remove_dir_all(&dir);

@@ -82,9 +82,13 @@ pub fn section(results: &[SubsetResult]) -> Vec<Piece> {
             d.push(Piece::Note(format!(
                 "The level cap ({}) was reached before the threshold {}: the estimate is the product up to the last level times its fraction above the threshold, and may be far too low (or 0). Raise max_levels.",
                 r.config.max_levels,
-                g(r.max)
+                crate::report::format::mval_u(&r.metric, r.max)
             )));
         }
+        // Thresholds in the metric's report unit (mm, mrad, …), as everywhere else.
+        let m = r.metric.as_str();
+        let unit = crate::results::units::metric_unit(m).1;
+        let th = |x: f64| crate::report::format::mval(m, x);
         let rows = r
             .estimate
             .levels
@@ -92,8 +96,8 @@ pub fn section(results: &[SubsetResult]) -> Vec<Piece> {
             .map(|l| {
                 vec![
                     l.level.to_string(),
-                    l.conditioned_on.map_or("— (direct MC)".into(), g),
-                    g(l.threshold),
+                    l.conditioned_on.map_or("— (direct MC)".into(), th),
+                    th(l.threshold),
                     g(l.probability),
                     l.runs.to_string(),
                     l.acceptance.map_or("—".into(), |a| format!("{a:.2}")),
@@ -103,19 +107,25 @@ pub fn section(results: &[SubsetResult]) -> Vec<Piece> {
                 ]
             })
             .collect();
+        let with = |h: &str| {
+            if unit.is_empty() {
+                h.to_string()
+            } else {
+                format!("{h} [{unit}]")
+            }
+        };
         d.push(Piece::Table {
             head: [
-                "level",
-                "conditioned on metric >",
-                "next threshold",
-                "fraction above",
-                "runs",
-                "acceptance",
-                "λ",
-                "γ",
-                "level CoV",
+                "level".to_string(),
+                with("conditioned on metric >"),
+                with("next threshold"),
+                "fraction above".into(),
+                "runs".into(),
+                "acceptance".into(),
+                "λ".into(),
+                "γ".into(),
+                "level CoV".into(),
             ]
-            .map(String::from)
             .to_vec(),
             rows,
         });
