@@ -82,6 +82,9 @@ pub struct CaseReplay {
     /// How often the applied torque reversed over the replay: a law in a period-2 cycle
     /// flips at nearly every control tick.
     pub switching: crate::sim::Switching,
+    /// Every step of a 10 ms window from the middle of the horizon (the zoom figure).
+    #[serde(skip)]
+    pub zoom: Vec<TracePoint>,
     // Why the plant is replayed, and where its replay diverged.
     /// Why this plant is replayed: `"headline"`, `"spec: <label>"` for each spec it is the
     /// worst plant of, `"diverged"` (one of the first diverged plants); empty for the median

@@ -10,7 +10,7 @@ use crate::results::replay::{
 };
 use crate::results::summary::StudySummary;
 use crate::sim::cpu::Precision;
-use crate::sim::{run_single, run_traced, Batch, Metrics, Switching, TracePoint, TraceSampling};
+use crate::sim::{run_single, run_traced, Batch, Metrics, TracePoint, TraceSampling, Traced};
 use crate::study::Study;
 use anyhow::Context;
 use rayon::prelude::*;
@@ -43,12 +43,13 @@ pub fn run_in(
     batch: &Batch,
     i: usize,
     sampling: Option<TraceSampling>,
-) -> (Metrics, Vec<TracePoint>, Switching) {
+    zoom: Option<std::ops::Range<u64>>,
+) -> Traced {
     match p {
-        Precision::F64 => run_traced::<f64>(batch, i, sampling),
-        Precision::F32 => run_traced::<f32>(batch, i, sampling),
-        Precision::F32x8 => run_traced::<f32x8>(batch, i, sampling),
-        Precision::F32x16 => run_traced::<f32x16>(batch, i, sampling),
+        Precision::F64 => run_traced::<f64>(batch, i, sampling, zoom),
+        Precision::F32 => run_traced::<f32>(batch, i, sampling, zoom),
+        Precision::F32x8 => run_traced::<f32x8>(batch, i, sampling, zoom),
+        Precision::F32x16 => run_traced::<f32x16>(batch, i, sampling, zoom),
     }
 }
 
@@ -129,8 +130,18 @@ pub fn replay_worst(
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
-            let (m, mut trace, switching) =
-                run_in(arith, &batch, 0, Some(TraceSampling::Peaks(every)));
+            let Traced {
+                metrics: m,
+                mut trace,
+                switching,
+                zoom,
+            } = run_in(
+                arith,
+                &batch,
+                0,
+                Some(TraceSampling::Peaks(every)),
+                Some(zoom_window(study)),
+            );
             trace.truncate(finite_prefix(&trace));
             let divergence = if m.diverged {
                 divergence_in(arith, &batch, 0)
@@ -190,6 +201,7 @@ pub fn replay_worst(
                 diverged_at: finite_opt(m.diverged_at),
                 trace,
                 switching,
+                zoom,
                 labels: labels.to_vec(),
                 divergence,
             }
@@ -208,6 +220,20 @@ pub fn replay_worst(
         }
     }
     Ok(out)
+}
+
+/// The steps of a replay's zoom window: 10 ms (at least 20 steps) from the middle of the
+/// horizon, starting on a control tick, so the figure shows the torque tick by tick where a
+/// law switches.
+pub fn zoom_window(study: &Study) -> std::ops::Range<u64> {
+    let steps = study.sim.steps;
+    let every = match study.sim.mode {
+        crate::sim::Mode::Sampled { every } => u64::from(every.max(1)),
+        crate::sim::Mode::Continuous => 1,
+    };
+    let len = ((0.01 / study.sim.dt).round() as u64).max(20).min(steps);
+    let start = ((steps / 2) / every * every).min(steps - len);
+    start + 1..start + len + 1
 }
 
 /// The length of the leading part of `trace` in which every value is finite.
@@ -276,8 +302,10 @@ trace_every = 10
             reference,
         );
         let (m_all, all) = run_single::<f64>(&batch, 0, Some(1));
-        let (m_reg, reg, _) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Every(10)));
-        let (m_pk, pk, _) = run_traced::<f64>(&batch, 0, Some(TraceSampling::Peaks(10)));
+        let r = run_traced::<f64>(&batch, 0, Some(TraceSampling::Every(10)), None);
+        let (m_reg, reg) = (r.metrics, r.trace);
+        let r = run_traced::<f64>(&batch, 0, Some(TraceSampling::Peaks(10)), None);
+        let (m_pk, pk) = (r.metrics, r.trace);
         // The same run whatever is traced.
         assert_eq!(m_all, m_reg);
         assert_eq!(m_all, m_pk);
@@ -381,6 +409,22 @@ worst = 1
         let fraction = |ci: usize| replays[ci].median_plant.switching.fraction(0);
         assert!(fraction(0) < 0.05, "afsmc: {}", fraction(0));
         assert!(fraction(1) > 0.99, "smc-fixed: {}", fraction(1));
+        // The zoom: every step of 10 ms from mid-horizon, and a figure of it for the law that
+        // switches only.
+        assert_eq!(zoom_window(&study), 1501..1601);
+        for r in &replays {
+            let z = &r.median_plant.zoom;
+            assert_eq!(z.len(), 100);
+            assert!((z[0].t - 0.1501).abs() < 1e-12, "{}", z[0].t);
+            assert!(z.windows(2).all(|w| (w[1].t - w[0].t - 1e-4).abs() < 1e-12));
+        }
+        let stems: Vec<String> =
+            crate::report::study::figures::plan_figures(&study, &run, &summary, &replays)
+                .into_iter()
+                .map(|p| p.stem)
+                .filter(|s| s.ends_with("-zoom"))
+                .collect();
+        assert_eq!(stems, ["c1-smc-fixed-k-15-zoom"]);
         let prov = crate::results::provenance::Provenance::collect("test");
         let doc = crate::report::study::build_doc(
             &study,

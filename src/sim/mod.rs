@@ -803,8 +803,18 @@ pub fn run_single<T: Real>(
     i: usize,
     trace_every: Option<u64>,
 ) -> (Metrics, Vec<TracePoint>) {
-    let (m, trace, _) = run_traced::<T>(batch, i, trace_every.map(TraceSampling::Every));
-    (m, trace)
+    let r = run_traced::<T>(batch, i, trace_every.map(TraceSampling::Every), None);
+    (r.metrics, r.trace)
+}
+
+/// What [`run_traced`] returns.
+#[derive(Debug, Clone)]
+pub struct Traced {
+    pub metrics: Metrics,
+    pub trace: Vec<TracePoint>,
+    pub switching: Switching,
+    /// Every step of the zoom window (the steps ending in it), up to a divergence.
+    pub zoom: Vec<TracePoint>,
 }
 
 /// How often the applied torque reverses: per joint, the control ticks at which the
@@ -843,12 +853,14 @@ pub enum TraceSampling {
     Peaks(u64),
 }
 
-/// [`run_single`] with the trace's sampling chosen, and how often the torque reversed.
+/// [`run_single`] with the trace's sampling chosen, how often the torque reversed, and every
+/// step whose end lies in `zoom` (step indices `k + 1`).
 pub fn run_traced<T: Real>(
     batch: &Batch,
     i: usize,
     sampling: Option<TraceSampling>,
-) -> (Metrics, Vec<TracePoint>, Switching) {
+    zoom: Option<std::ops::Range<u64>>,
+) -> Traced {
     let c = StepConsts::<T>::of(batch);
     let plant = batch.plant::<T>(i);
     let gains = batch.controller_for(i).to::<T>();
@@ -871,9 +883,13 @@ pub fn run_traced<T: Real>(
     let mut switching = Switching::default();
     let mut last = [0.0_f64; 2];
     let mut sign = [0.0_f64; 2];
+    let mut zoomed = Vec::new();
     for k in 0..batch.steps {
         step_on(&c, &plant, &gains, &mut st, refs, k);
         let live = st.diverged.lane(0) < 0.5;
+        if live && zoom.as_ref().is_some_and(|z| z.contains(&(k + 1))) {
+            push(&mut zoomed, &st, k + 1);
+        }
         if live && k % tick == 0 {
             switching.ticks += 1;
             for j in 0..2 {
@@ -923,14 +939,13 @@ pub fn run_traced<T: Real>(
             _ => {}
         }
     }
-    (
-        {
-            let g = &batch.controller_for(i).gains;
-            Metrics::from_state(&st, 0, batch.steps, batch.dt, &g.theta0, g.mu0)
-        },
+    let g = &batch.controller_for(i).gains;
+    Traced {
+        metrics: Metrics::from_state(&st, 0, batch.steps, batch.dt, &g.theta0, g.mu0),
         trace,
         switching,
-    )
+        zoom: zoomed,
+    }
 }
 
 /// `g64`: the plant's controller in f64, built once per run from the batch's spec.

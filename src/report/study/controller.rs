@@ -474,6 +474,7 @@ fn push_worst_cases(
         push_replay_check(d, summary, cs, rp, h);
     }
     fig(d, format!("{sl}-worst"));
+    fig(d, format!("{sl}-zoom"));
     // Each spec's worst plant and the first diverged plants.
     push_pieces(d, crate::report::worst::section(study, cs, replay, sl), fig);
 }

@@ -330,6 +330,36 @@ fn replay_figures(
             ),
         });
     }
+    // A law that switches: its torque tick by tick over 10 ms.
+    let sw = &rp.median_plant.switching;
+    if sw.fraction(0).max(sw.fraction(1)) >= ZOOM_SWITCHING && rp.median_plant.zoom.len() > 1 {
+        let cases: Vec<&CaseReplay> = ok
+            .iter()
+            .copied()
+            .filter(|w| w.zoom.len() > 1)
+            .take(1)
+            .collect();
+        let (t0, t1) = (
+            rp.median_plant.zoom[0].t,
+            rp.median_plant.zoom[rp.median_plant.zoom.len() - 1].t,
+        );
+        plans.push(FigPlan {
+            stem: format!("{sl}-zoom"),
+            caption: format!(
+                "{}: the applied torque at every step from t = {} s to {} s (each control period's held value as a step), where the law switches: its torque's change reverses at {} (joint 1) and {} (joint 2) of the median plant's control ticks.",
+                cs.name,
+                num(t0),
+                num(t1),
+                crate::report::format::pct(sw.fraction(0)),
+                crate::report::format::pct(sw.fraction(1))
+            ),
+            figure: zoom_figure(
+                &format!("{}: 10 ms of the torque, tick by tick", cs.name),
+                &rp.median_plant,
+                &cases,
+            ),
+        });
+    }
     if !div.is_empty() {
         plans.push(FigPlan {
             stem: format!("{sl}-diverged"),
@@ -489,6 +519,41 @@ fn case_label(w: &CaseReplay) -> String {
     } else {
         format!("{name} ({})", tags.join(", "))
     }
+}
+
+/// The switching share of control ticks (the median plant's, either joint) from which a
+/// controller gets the zoom figure of its torque.
+pub const ZOOM_SWITCHING: f64 = 0.5;
+
+/// The torques of the median plant and the cases over the zoom window, as steps (ms).
+fn zoom_figure(title: &str, median: &CaseReplay, cases: &[&CaseReplay]) -> Figure {
+    let mut panels = vec![
+        Panel::new("joint 1 torque τ₁", "t (ms)", "N·m"),
+        Panel::new("joint 2 torque τ₂", "t (ms)", "N·m"),
+    ];
+    let mut add = |label: String, tr: &[TracePoint]| {
+        // A point's torque was applied over the step that ends at it, from t − dt to t: the
+        // staircase holds each value from its step's start.
+        let dt = if tr.len() > 1 { tr[1].t - tr[0].t } else { 0.0 };
+        let t: Vec<f64> = tr.iter().map(|p| 1e3 * (p.t - dt)).collect();
+        for (j, panel) in panels.iter_mut().enumerate() {
+            panel.series.push(Series::new(
+                label.clone(),
+                t.clone(),
+                tr.iter().map(|p| p.tau[j]).collect(),
+                Style::Step,
+            ));
+        }
+    };
+    add(case_label(median), &median.zoom);
+    for w in cases {
+        add(case_label(w), &w.zoom);
+    }
+    let mut f = Figure::new(title, panels, 2);
+    f.width = 1300;
+    f.height = 460;
+    f.shared_legend = true;
+    f
 }
 
 /// Traces of replayed plants (solid) against the median plant (dashed): the task-space
