@@ -108,6 +108,8 @@ struct Plant {
     tone_freq: array<f32, 16>,
     tone_shape: array<f32, 16>,
     tone_phase: array<array<f32, 16>, 2>,
+    // The real robot's link lengths minus the model's (twin: `model::Plant::dl`).
+    dl: array<f32, 2>,
 }
 
 // Twin: `control::Gains<f32>`.
@@ -424,7 +426,7 @@ fn accel(p: Plant, dn: Dyn, pose: Pose, qdot: array<f32, 2>, tau: array<f32, 2>,
 // Kinematics (`src/model/kinematics.rs`).
 
 // Twin: `kinematics::task_error`: `([Δx, Δy], [Δẋ, Δẏ])` packed as vec4 (dx, dy, dvx, dvy).
-fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2>) -> vec4<f32> {
+fn task_error(l1: f32, l2: f32, dl: array<f32, 2>, r: RefSample, e: array<f32, 2>, ed: array<f32, 2>) -> vec4<f32> {
     let half = 0.5;
     let two = 2.0;
     let sr1 = r.trig[0];
@@ -457,7 +459,14 @@ fn task_error(l1: f32, l2: f32, r: RefSample, e: array<f32, 2>, ed: array<f32, 2
     let ca12 = cr12 + dc12;
     let dvx = -fma(l1, fma(sa1, we1, ds1 * wd1), l2 * fma(sa12, we12, ds12 * wd12));
     let dvy = fma(l1, fma(ca1, we1, dc1 * wd1), l2 * fma(ca12, we12, dc12 * wd12));
-    return vec4<f32>(dx, dy, dvx, dvy);
+    // The real robot's lengths (twin: the end of `model::kinematics::task_error`).
+    let w1 = wd1 + we1;
+    let w12 = wd12 + we12;
+    let xl = fma(dl[0], ca1, dl[1] * ca12);
+    let yl = fma(dl[0], sa1, dl[1] * sa12);
+    let vxl = -fma(dl[0], sa1 * w1, dl[1] * (sa12 * w12));
+    let vyl = fma(dl[0], ca1 * w1, dl[1] * (ca12 * w12));
+    return vec4<f32>(dx + xl, dy + yl, dvx + vxl, dvy + vyl);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1037,7 +1046,7 @@ fn metric_quantities(
     let zero = 0.0;
     let e = array<f32, 2>(y1[0], y1[1]);
     let ed = array<f32, 2>(y1[2], y1[3]);
-    let te = task_error(c.l1, c.l2, r1, e, ed);
+    let te = task_error(c.l1, c.l2, plant.dl, r1, e, ed);
     let dp = te.xy;
     let dv = te.zw;
     let first = k == 0u;

@@ -243,6 +243,53 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
+// The link lengths of the real robot could not be perturbed: the task error of a robot whose
+// links are longer than the model's is its true tip against the reference path.
+#[test]
+fn task_error_of_a_real_robot_with_other_link_lengths_is_its_true_tip_against_the_reference() {
+    let path = CosinePath::paper();
+    let mut rng = StdRng::seed_from_u64(21);
+    let real = Geometry {
+        l1: 0.25 * 1.03,
+        l2: 0.25 * 0.98,
+    };
+    let dl = [real.l1 - GEO.l1, real.l2 - GEO.l2];
+    let mut worst: f64 = 0.0;
+    for _ in 0..500 {
+        let t = rng.random_range(0.0..10.0);
+        let r = reference_at(&GEO, &path, t, 0.05).unwrap();
+        let e = [rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01)];
+        let ed = [rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1)];
+        let q = [r.q[0] + e[0], r.q[1] + e[1]];
+        let qd = [r.qd[0] + ed[0], r.qd[1] + ed[1]];
+        // Brute force: the real FK and Jacobian at q against the model's at q_d.
+        let a = fk(&real, q);
+        let b = fk(&GEO, r.q);
+        let ja = jacobian(&real, q);
+        let jb = jacobian(&GEO, r.q);
+        let p = [a[0] - b[0], a[1] - b[1]];
+        let v = [
+            ja[0][0] * qd[0] + ja[0][1] * qd[1] - (jb[0][0] * r.qd[0] + jb[0][1] * r.qd[1]),
+            ja[1][0] * qd[0] + ja[1][1] * qd[1] - (jb[1][0] * r.qd[0] + jb[1][1] * r.qd[1]),
+        ];
+        let (p64, v64) = task_error(0.25, 0.25, dl, &RefSample::<f64>::from_point(&r), e, ed);
+        worst = worst.max(dist(p64, p)).max(dist(v64, v));
+        // A length error moves the tip by about |δl| even at e = 0.
+        let (p0, _) = task_error(
+            0.25,
+            0.25,
+            dl,
+            &RefSample::<f64>::from_point(&r),
+            [0.0; 2],
+            [0.0; 2],
+        );
+        let n0 = p0[0].hypot(p0[1]);
+        assert!(n0 > 1e-3 && n0 < 0.0075 + 0.005 + 1e-9, "{n0}");
+    }
+    // Rounding of the brute force's own difference of ~0.5 m terms.
+    assert!(worst < 1e-14, "{worst:e}");
+}
+
 #[test]
 fn task_error_matches_fk_difference_in_f32_and_f64() {
     let path = CosinePath::paper();
@@ -265,7 +312,14 @@ fn task_error_matches_fk_difference_in_f32_and_f64() {
                 + 0.5 * (ed[0].abs() + ed[1].abs())
                 + 0.5 * (e[0].abs() + e[1].abs()) * (r.qd[0].abs() + r.qd[1].abs());
             // f64: the reference difference itself has rounding ~ε·0.5 m absolute, ~ε·|J q̇|.
-            let (p64, v64) = task_error(0.25, 0.25, &RefSample::<f64>::from_point(&r), e, ed);
+            let (p64, v64) = task_error(
+                0.25,
+                0.25,
+                [0.0; 2],
+                &RefSample::<f64>::from_point(&r),
+                e,
+                ed,
+            );
             let fp = 4.0 * f64::EPSILON * 0.5;
             let fv = 4.0 * f64::EPSILON * (1.0 + r.qd[0].abs() + r.qd[1].abs());
             let er64 = (dist(p64, p) / (np + fp / tol64)).max(dist(v64, v) / (nv + fv / tol64));
@@ -276,7 +330,7 @@ fn task_error_matches_fk_difference_in_f32_and_f64() {
             let r32 = RefSample::<f32>::from_point(&r);
             let e32 = e.map(|x| x as f32);
             let ed32 = ed.map(|x| x as f32);
-            let (p32, v32) = task_error(0.25f32, 0.25f32, &r32, e32, ed32);
+            let (p32, v32) = task_error(0.25f32, 0.25f32, [0.0; 2], &r32, e32, ed32);
             let up = |x: [f32; 2]| x.map(|y| y as f64);
             let er32 = (dist(up(p32), p) / np).max(dist(up(v32), v) / nv);
             w32 = w32.max(er32);

@@ -76,7 +76,9 @@ fn plant_layout() {
             delay, noise_key,
             // Loads
             bias, step_load, step_time, carry, pick_time, drop_time, tone_count, tone_rms,
-            tone_freq, tone_shape, tone_phase),
+            tone_freq, tone_shape, tone_phase,
+            // The real robot's lengths
+            dl),
     );
 }
 

@@ -757,3 +757,83 @@ fn a_reference_that_needs_more_than_the_torque_limit_is_a_warning() {
     let s = Study::from_toml(&study_with(slow, "tau_max1 = 30.0\n")).unwrap();
     assert!(s.warnings().is_empty(), "{:?}", s.warnings());
 }
+
+// The link lengths of the real robot could not be perturbed, although a calibration error
+// is one of the first uncertainties of a real arm.
+#[test]
+fn link_lengths_of_the_real_robot_vary_and_the_task_error_is_its_true_tip() {
+    let src = r#"
+name = "lengths"
+description = "±5 % link lengths"
+[sim]
+horizon = 0.5
+dt = 1e-4
+[plant]
+l1 = { pct = 5 }
+l2 = { uniform = [0.24, 0.26] }
+[controller]
+kind = "afsmc"
+[monte_carlo]
+samples = 6
+seed = 4
+"#;
+    let study = Study::from_toml(src).unwrap_or_else(|e| panic!("{e}"));
+    let j1 = afsmc::study::PARAMS
+        .iter()
+        .position(|p| p.0 == "l1")
+        .unwrap();
+    let rows = study.sample_matrix(6);
+    assert!(rows.iter().all(|r| (0.2375..=0.2625).contains(&r[j1])));
+    assert!(rows.iter().any(|r| (r[j1] - 0.25).abs() > 1e-3));
+    // The resolved study writes them, and reads back the same.
+    let echo = study.resolved_toml();
+    assert!(echo.contains("l1 = ") && echo.contains("l2 = "), "{echo}");
+    assert_eq!(Study::from_toml(&echo).unwrap().dists, study.dists);
+    // Not perturbed: not written (fingerprints of existing studies unchanged).
+    let plain = Study::from_toml(&src.replace(
+        "l1 = { pct = 5 }\nl2 = { uniform = [0.24, 0.26] }\n",
+        "m1 = { pct = 5 }\n",
+    ))
+    .unwrap();
+    assert!(!plain.resolved_toml().contains("length of the real robot"));
+    assert!(echo.contains("link 1 length of the real robot"));
+    // Each plant's task error is its true tip (its own lengths at q) against the reference
+    // (the model's at q_d): the batch metric against a brute force over every step.
+    let plants: Vec<PlantSpec> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| study.plant(i, r))
+        .collect();
+    let reference = Arc::new(study.reference().unwrap());
+    let batch = study.batch(&study.controllers[0], plants.clone(), reference);
+    let be = CpuBackend::new(Precision::F64);
+    let metrics = be.run(&batch, &|_| {}).unwrap();
+    let model = afsmc::model::kinematics::Geometry { l1: 0.25, l2: 0.25 };
+    for (i, p) in plants.iter().enumerate() {
+        let real = afsmc::model::kinematics::Geometry {
+            l1: p.arm.l1,
+            l2: p.arm.l2,
+        };
+        let (m, trace) = afsmc::sim::run_single::<f64>(&batch, i, Some(1));
+        let brute = trace
+            .iter()
+            .map(|t| {
+                let a = afsmc::model::kinematics::fk(&real, t.q);
+                let b = afsmc::model::kinematics::fk(&model, t.q_ref);
+                (a[0] - b[0]).hypot(a[1] - b[1])
+            })
+            .fold(0.0, f64::max);
+        let got = metrics[i].get("task.pos.max").unwrap();
+        assert_eq!(got, m.get("task.pos.max").unwrap());
+        assert!(
+            (got - brute).abs() <= 1e-12 + 1e-9 * brute,
+            "plant {i}: {got} vs {brute}"
+        );
+        // A longer or shorter link shows in the tip error: at least the joint error's share
+        // plus most of the length error (the model's IK puts the real tip off the path).
+        let dl = (p.arm.l1 - 0.25).abs().max((p.arm.l2 - 0.25).abs());
+        if dl > 2e-3 {
+            assert!(got > 0.3 * dl, "plant {i}: δl {dl}, task.pos.max {got}");
+        }
+    }
+}

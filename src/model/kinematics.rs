@@ -365,12 +365,15 @@ impl<T: Real> RefSample<T> {
 /// written with `cos(a+e) − cos a = −2 sin(a + e/2) sin(e/2)` (and the sine twin) so the
 /// error keeps its relative precision in f32. The trigonometric functions of the reference
 /// angles `a` come with the sample; those of `a + e/2` follow from `sin_cos(e/2)` by the sum
-/// formulas: two `sin_cos` per call. Returns `([Δx, Δy], [Δẋ, Δẏ])`.
+/// formulas: two `sin_cos` per call. Returns `([Δx, Δy], [Δẋ, Δẏ])`. `dl` is the real
+/// robot's link lengths minus the model's `l1`, `l2`: the true tip is the real lengths'
+/// at `q`, the reference the model's at `q_d`.
 /// Twin: `task_error` in the shader.
 #[inline(always)]
 pub fn task_error<T: Real>(
     l1: T,
     l2: T,
+    dl: [T; 2],
     r: &RefSample<T>,
     e: [T; 2],
     ed: [T; 2],
@@ -412,5 +415,12 @@ pub fn task_error<T: Real>(
         ca1.mul_add(we1, dc1 * wd1),
         l2 * ca12.mul_add(we12, dc12 * wd12),
     );
-    ([dx, dy], [dvx, dvy])
+    // The real robot's lengths l + δl: the true tip's extra offset δl·(cos q, sin q) and its
+    // rate (exactly 0 when δl = 0, so the model's robot is unchanged bit for bit).
+    let (w1, w12) = (wd1 + we1, wd12 + we12);
+    let xl = dl[0].mul_add(ca1, dl[1] * ca12);
+    let yl = dl[0].mul_add(sa1, dl[1] * sa12);
+    let vxl = -dl[0].mul_add(sa1 * w1, dl[1] * (sa12 * w12));
+    let vyl = dl[0].mul_add(ca1 * w1, dl[1] * (ca12 * w12));
+    ([dx + xl, dy + yl], [dvx + vxl, dvy + vyl])
 }

@@ -390,6 +390,10 @@ pub struct Plant<T> {
     pub tone_shape: [T; MAX_TONES],
     /// Phase of each tone per joint, cycles.
     pub tone_phase: [[T; MAX_TONES]; 2],
+    // ---- The real robot's link lengths against the model's.
+    /// `l_i − l_i,model`, m: the true tip is the real lengths' (0: the model's robot; set
+    /// by [`crate::sim::Batch::plant`], which knows the model).
+    pub dl: [T; 2],
 }
 
 impl<T: Real> Plant<T> {
@@ -575,6 +579,7 @@ impl PlantSpec {
             tone_freq: freq.map(T::c),
             tone_shape: shape.map(T::c),
             tone_phase: l.tone_phase.map(|p| p.map(T::c)),
+            dl: [T::c(0.0), T::c(0.0)],
         }
     }
 

@@ -140,7 +140,13 @@ impl Batch {
             Mode::Continuous => 0.0,
             Mode::Sampled { every } => every as f64 * self.dt,
         };
-        self.plants[i].to_at(t_ctrl)
+        let mut p: Plant<T> = self.plants[i].to_at(t_ctrl);
+        let arm = &self.plants[i].arm;
+        p.dl = [
+            T::c(arm.l1 - self.geometry.l1),
+            T::c(arm.l2 - self.geometry.l2),
+        ];
+        p
     }
 
     pub fn plant_steps(&self) -> u64 {
@@ -246,7 +252,7 @@ impl<T: Real> State<T> {
         let mut st = State::initial(plant, gains);
         let e = [st.y[0], st.y[1]];
         let ed = [st.y[2], st.y[3]];
-        let (dp, dv) = task_error(c.l1, c.l2, r0, e, ed);
+        let (dp, dv) = task_error(c.l1, c.l2, plant.dl, r0, e, ed);
         let seed = [
             (metrics::q::E1, e[0].abs()),
             (metrics::q::E2, e[1].abs()),
@@ -652,7 +658,7 @@ fn metric_quantities<T: Real>(
     let zero = T::c(0.0);
     let e = [y1[0], y1[1]];
     let ed = [y1[2], y1[3]];
-    let (dp, dv) = task_error(c.l1, c.l2, r1, e, ed);
+    let (dp, dv) = task_error(c.l1, c.l2, plant.dl, r1, e, ed);
     let first = k == 0;
     let dtau = |i: usize| {
         if first {
@@ -868,8 +874,14 @@ pub fn run_traced<T: Real>(
     let refs = &batch.reference;
     let mut st = State::initial_at(&plant, &gains, &c, &refs.sample(0));
     let mut trace = Vec::new();
+    // The true tip is the real robot's (its link lengths may differ from the model's).
+    let arm = &batch.plants[i].arm;
+    let real = Geometry {
+        l1: arm.l1,
+        l2: arm.l2,
+    };
     let push = |trace: &mut Vec<TracePoint>, st: &State<T>, k: u64| {
-        trace.push(trace_point(batch, &g64, st, k));
+        trace.push(trace_point(batch, &g64, &real, st, k));
     };
     if sampling.is_some() {
         push(&mut trace, &st, 0);
@@ -949,7 +961,13 @@ pub fn run_traced<T: Real>(
 }
 
 /// `g64`: the plant's controller in f64, built once per run from the batch's spec.
-fn trace_point<T: Real>(batch: &Batch, g64: &Gains<f64>, st: &State<T>, k: u64) -> TracePoint {
+fn trace_point<T: Real>(
+    batch: &Batch,
+    g64: &Gains<f64>,
+    real: &Geometry,
+    st: &State<T>,
+    k: u64,
+) -> TracePoint {
     let r = batch.reference.points[2 * k as usize];
     let l = |x: T| x.lane(0);
     let e = [l(st.y[0]), l(st.y[1])];
@@ -980,7 +998,7 @@ fn trace_point<T: Real>(batch: &Batch, g64: &Gains<f64>, st: &State<T>, k: u64) 
         xi,
         theta: ad.theta,
         mu: ad.mu,
-        x: crate::model::kinematics::fk(geo, q),
+        x: crate::model::kinematics::fk(real, q),
         x_ref: crate::model::kinematics::fk(geo, r.q),
     }
 }

@@ -162,11 +162,23 @@ pub const PARAMS: &[(&str, &str, &str)] = &[
         "Levant differentiator's bound on |q̈| (velocity = levant)",
         "rad/s²",
     ),
+    // ---- The real robot's link lengths (a calibration error: its dynamics and the true
+    // tip); the controller keeps the [model]'s. Last, for the same reason as the trackers;
+    // left out of the resolved study while at the model's value.
+    ("l1", "link 1 length of the real robot", "m"),
+    ("l2", "link 2 length of the real robot", "m"),
 ];
 
 /// The entries of [`PARAMS`] that the resolved study writes only when set (added after
 /// studies were fingerprinted: a study without them keeps its fingerprint).
-pub const OPTIONAL_PARAMS: &[&str] = &["vel_bandwidth", "vel_alpha", "vel_beta", "vel_lipschitz"];
+pub const OPTIONAL_PARAMS: &[&str] = &[
+    "vel_bandwidth",
+    "vel_alpha",
+    "vel_beta",
+    "vel_lipschitz",
+    "l1",
+    "l2",
+];
 
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -404,8 +416,8 @@ impl Study {
             arm: ArmParams {
                 m1: v("m1"),
                 m2: v("m2"),
-                l1: self.model.l1,
-                l2: self.model.l2,
+                l1: v("l1"),
+                l2: v("l2"),
                 s1: v("s1"),
                 s2: v("s2"),
                 i1: v("I1"),

@@ -69,7 +69,15 @@ impl Study {
         );
         let _ = writeln!(s, "[plant]");
         for (j, (name, what, unit)) in PARAMS.iter().enumerate() {
-            if OPTIONAL_PARAMS.contains(name) && !self.param_on(name) {
+            // Unset: a tracker setting at 0, a link length at the model's.
+            let unset = match *name {
+                "l1" | "l2" => {
+                    let model = if *name == "l1" { m.l1 } else { m.l2 };
+                    self.dists[j].is_fixed() && self.dists[j].inverse_cdf(0.5) == model
+                }
+                _ => !self.param_on(name),
+            };
+            if OPTIONAL_PARAMS.contains(name) && unset {
                 continue;
             }
             let _ = writeln!(s, "{name} = {}    # {what}, {unit}", self.dists[j]);

@@ -90,6 +90,8 @@ fn plant_dists(
             "s2" => model.s2,
             "I1" => model.i1,
             "I2" => model.i2,
+            "l1" => model.l1,
+            "l2" => model.l2,
             "dist_amp1" => paper.dist_amp[0],
             "dist_amp2" => paper.dist_amp[1],
             "dist_freq1" => paper.dist_freq[0],
@@ -407,7 +409,7 @@ fn whole_delay(d: &Dist, field: &str) -> Result<(), crate::study::dist::DistErro
 /// The physical range of each perturbable parameter.
 fn plant_range(name: &str, d: &Dist, field: &str) -> Result<(), StudyError> {
     let r = match name {
-        "m1" | "m2" | "s1" | "s2" | "I1" | "I2" => {
+        "m1" | "m2" | "s1" | "s2" | "I1" | "I2" | "l1" | "l2" => {
             d.validate_range(field, 0.0, f64::INFINITY, false)
         }
         "payload" | "viscous1" | "viscous2" | "coulomb1" | "coulomb2" | "dist_amp1"
