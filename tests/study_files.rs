@@ -62,27 +62,37 @@ fn every_shipped_study_parses() {
     }
 }
 
-#[test]
-fn shipped_studies_warn_only_where_expected() {
-    // Every study in studies/ (a tune study's base study too): its input warnings.
-    let mut warned = vec![];
+/// Every study in studies/, by file name, in name order (a tune study's base study).
+fn shipped_studies() -> Vec<(String, std::path::PathBuf, Study)> {
     let mut paths: Vec<_> = std::fs::read_dir("studies")
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     paths.sort();
-    for p in &paths {
-        let s = match Study::from_file(p) {
-            Ok(s) => s,
-            Err(_) => {
-                afsmc::tune::TuneStudy::from_file(p)
-                    .unwrap_or_else(|e| panic!("{e}"))
-                    .study
-            }
-        };
+    paths
+        .into_iter()
+        .map(|p| {
+            let s = match Study::from_file(&p) {
+                Ok(s) => s,
+                Err(_) => {
+                    afsmc::tune::TuneStudy::from_file(&p)
+                        .unwrap_or_else(|e| panic!("{e}"))
+                        .study
+                }
+            };
+            (p.file_name().unwrap().to_string_lossy().to_string(), p, s)
+        })
+        .collect()
+}
+
+#[test]
+fn shipped_studies_warn_only_where_expected() {
+    // Every study in studies/ (a tune study's base study too): its input warnings.
+    let mut warned = vec![];
+    for (name, _, s) in shipped_studies() {
         for w in s.warnings() {
-            warned.push(format!("{}: {w}", p.file_name().unwrap().to_string_lossy()));
+            warned.push(format!("{name}: {w}"));
         }
     }
     // The 1 kHz twin of digital.toml keeps its 500 Hz low-pass, at the 1 kHz Nyquist
@@ -97,24 +107,9 @@ fn shipped_studies_warn_only_where_expected() {
 // neither said why.
 #[test]
 fn every_shipped_study_passes_its_own_step_check_or_says_why_not() {
-    let mut paths: Vec<_> = std::fs::read_dir("studies")
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    paths.sort();
     let mut explained = Vec::new();
-    for p in &paths {
-        let text = std::fs::read_to_string(p).unwrap();
-        let name = p.file_name().unwrap().to_string_lossy().to_string();
-        let s = match Study::from_file(p) {
-            Ok(s) => s,
-            Err(_) => {
-                afsmc::tune::TuneStudy::from_file(p)
-                    .unwrap_or_else(|e| panic!("{e}"))
-                    .study
-            }
-        };
+    for (name, p, s) in shipped_studies() {
+        let text = std::fs::read_to_string(&p).unwrap();
         // The self-check as `afsmc run` performs it (its default of 2 samples).
         let sc = afsmc::mc::step_check::self_check(&s, 2).unwrap();
         let says_why = text.contains("self-check says NOT converged");
@@ -126,9 +121,6 @@ fn every_shipped_study_passes_its_own_step_check_or_says_why_not() {
                 .map(|r| format!("{} {} {:.1e}", r.controller, r.metric, r.rel))
                 .collect();
             eprintln!("{name}: NOT converged: {metrics:?}");
-            if std::env::var("AFSMC_LIST_STEP_CHECKS").is_ok() {
-                continue;
-            }
             assert!(
                 says_why,
                 "{name}: NOT converged ({metrics:?}) and its comment does not say why"
