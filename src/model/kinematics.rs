@@ -416,7 +416,8 @@ pub fn task_error<T: Real>(
         l2 * ca12.mul_add(we12, dc12 * wd12),
     );
     // The real robot's lengths l + δl: the true tip's extra offset δl·(cos q, sin q) and its
-    // rate (exactly 0 when δl = 0, so the model's robot is unchanged bit for bit).
+    // rate (exactly 0 when δl = 0, so the model's robot is unchanged bit for bit). Always
+    // added: a test of δl per call measured slower than the eight operations it saves.
     let (w1, w12) = (wd1 + we1, wd12 + we12);
     let xl = dl[0].mul_add(ca1, dl[1] * ca12);
     let yl = dl[0].mul_add(sa1, dl[1] * sa12);
