@@ -458,6 +458,36 @@ fn specs_and_spearman_of_a_saltelli_design_count_only_rows_a_and_b() {
         checked += 1;
     }
     assert!(checked >= 6, "{checked}");
+    // The means' intervals: each base row's d + 2 rows are one cluster.
+    let m = cs
+        .metrics
+        .iter()
+        .find(|m| m.metric == "task.pos.max")
+        .and_then(|m| m.summary.as_ref())
+        .unwrap();
+    let blocks: Vec<Vec<f64>> = (0..32)
+        .map(|k| {
+            (design_index(Matrix::A, k, d)..=design_index(Matrix::B, k, d))
+                .map(|r| recs[r].get("task.pos.max").unwrap())
+                .collect()
+        })
+        .collect();
+    let clustered = afsmc::stats::replicates::clustered_mean_ci(&blocks).unwrap();
+    assert_eq!(m.mean_ci95, Some(clustered));
+    assert!(((clustered[0] + clustered[1]) / 2.0 - m.mean).abs() < 1e-12);
+    // Wider than Student's t over every row as if independent.
+    let all: Vec<f64> = (0..run.samples())
+        .map(|k| recs[k].get("task.pos.max").unwrap())
+        .collect();
+    let naive = afsmc::stats::summarize(&all).unwrap().mean_ci95.unwrap();
+    eprintln!(
+        "task.pos.max mean's 95 % interval: clustered by base row {clustered:?}, naive {naive:?} ({:.2}× as wide)",
+        (clustered[1] - clustered[0]) / (naive[1] - naive[0])
+    );
+    assert!(
+        clustered[1] - clustered[0] > 1.5 * (naive[1] - naive[0]),
+        "clustered {clustered:?}, naive {naive:?}"
+    );
     // The report says which rows it counted.
     let out = std::env::temp_dir().join(format!("afsmc-sobol-ab-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);

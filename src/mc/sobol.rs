@@ -76,6 +76,20 @@ pub fn independent_samples(study: &Study, run: &StudyRun) -> Option<Vec<usize>> 
     Some(out)
 }
 
+/// The samples of a Saltelli design grouped by base row: row `k`'s `A`, `A_B^(i)` and `B`
+/// (`d + 2` contiguous samples). A block, not a row, is an independent draw: the clusters of
+/// the means' intervals. `None` when the run is not a Saltelli design.
+pub fn design_blocks(study: &Study, run: &StudyRun) -> Option<Vec<Vec<usize>>> {
+    independent_samples(study, run)?;
+    let d = study.varying().len();
+    let n = study.sensitivity.as_ref()?.base;
+    Some(
+        (0..n)
+            .map(|k| (design_index(Matrix::A, k, d)..=design_index(Matrix::B, k, d)).collect())
+            .collect(),
+    )
+}
+
 pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
     let spec = study.sensitivity.as_ref()?;
     let varying = study.varying();

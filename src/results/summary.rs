@@ -407,7 +407,8 @@ fn controller_summary(
     let diverged_runs: Vec<usize> = (0..run.runs()).filter(|&k| recs[k].diverged).collect();
     let mut diverged_ids: Vec<usize> = diverged_runs.iter().map(|&k| run.sample_of(k)).collect();
     diverged_ids.dedup();
-    let metrics = metric_stats(run, ci, &alive);
+    let blocks = crate::mc::sobol::design_blocks(study, run);
+    let metrics = metric_stats(run, ci, &alive, blocks.as_deref());
     let specs = spec_results(study, run, ci, counted);
     let sensitivities = sensitivities(run, ci, varying, keys, counted);
     let worst = headline_worst(study, run, recs, &alive, varying);
@@ -463,16 +464,37 @@ fn groups(run: &StudyRun, ci: usize, metric: &str) -> Vec<Vec<f64>> {
 }
 
 /// Statistics of every metric over the non-diverged runs; with replicates, each mean's
-/// interval counts a plant as the unit.
-fn metric_stats(run: &StudyRun, ci: usize, alive: &[usize]) -> Vec<MetricStats> {
+/// interval counts a plant as the unit; on a Saltelli design (`blocks`: the samples of each
+/// base row), a base row's block, whose `d + 2` rows share all but one parameter.
+fn metric_stats(
+    run: &StudyRun,
+    ci: usize,
+    alive: &[usize],
+    blocks: Option<&[Vec<usize>]>,
+) -> Vec<MetricStats> {
     let recs = &run.records[ci];
     crate::sim::metrics::METRIC_NAMES
         .iter()
         .map(|m| {
             let mut summary = stats::summarize(&column(recs, alive, m));
-            if let Some(s) = summary.as_mut().filter(|_| run.replicates > 1) {
-                s.mean_ci95 = stats::replicates::clustered_mean_ci(&groups(run, ci, m));
-                s.mean_ci95_note = s.mean_ci95.is_none().then_some(NO_INTERVAL_ONE_PLANT);
+            if let Some(s) = summary.as_mut() {
+                let clusters = match blocks {
+                    Some(b) => Some(
+                        b.iter()
+                            .map(|samples| {
+                                samples
+                                    .iter()
+                                    .flat_map(|&i| run.replicate_values(ci, i, m))
+                                    .collect()
+                            })
+                            .collect::<Vec<Vec<f64>>>(),
+                    ),
+                    None => (run.replicates > 1).then(|| groups(run, ci, m)),
+                };
+                if let Some(g) = clusters {
+                    s.mean_ci95 = stats::replicates::clustered_mean_ci(&g);
+                    s.mean_ci95_note = s.mean_ci95.is_none().then_some(NO_INTERVAL_ONE_PLANT);
+                }
             }
             MetricStats {
                 metric: m.to_string(),

@@ -288,7 +288,7 @@ fn push_period_two_note(d: &mut Vec<Block>, cs: &ControllerSummary, median: &Cas
 fn basis_sentence(basis: &StatisticsBasis) -> Option<String> {
     let rows = (basis.rows == "saltelli-a-b").then(|| {
         format!(
-            "Counted over the {} rows of matrices A and B of the Saltelli design, not all {} plants: an A_B^(i) row repeats all but one parameter of its base row in A, so it is not a further independent robot (the Sobol indices use every row).",
+            "Counted over the {} rows of matrices A and B of the Saltelli design, not all {} plants: an A_B^(i) row repeats all but one parameter of its base row in A, so it is not a further independent robot (the Sobol indices use every row; the key metrics use every row, and their means' intervals take each base row's rows as one cluster).",
             basis.samples, basis.of
         )
     });
