@@ -157,6 +157,18 @@ pub struct SelfCheck {
     pub not_converged: Vec<CheckRow>,
 }
 
+impl SelfCheck {
+    /// The largest relative change over the rows of `controller` (every row: `None`); a
+    /// row that cannot be compared (NaN) counts as ∞.
+    pub fn worst(&self, controller: Option<&str>) -> f64 {
+        self.rows
+            .iter()
+            .filter(|r| controller.is_none_or(|c| r.controller == c))
+            .map(|r| if r.rel.is_nan() { f64::INFINITY } else { r.rel })
+            .fold(0.0, f64::max)
+    }
+}
+
 /// Run the self-check on the first `samples` samples of `study` (see [`check_step_metrics`]).
 pub fn self_check(study: &Study, samples: usize) -> anyhow::Result<SelfCheck> {
     let mut metrics: Vec<&str> = CHECK_METRICS.to_vec();

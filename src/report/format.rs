@@ -106,6 +106,11 @@ pub fn pct(p: f64) -> String {
     format!("{} %", trim_num(num(100.0 * p)))
 }
 
+/// A proportion and its interval as percentages: "5.2 % [3.908 %, 6.764 %]".
+pub fn pct_interval(p: &crate::stats::Proportion) -> String {
+    format!("{} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi))
+}
+
 /// A probability for a reader: a percentage ("5.2 %") from 0.1 %, scientific below
 /// ("4.247e-6"), "0" for zero.
 pub fn prob(p: f64) -> String {

@@ -284,7 +284,7 @@ pub struct StudySummary {
 /// independent draws and are then approximate.
 #[derive(Debug, Clone, Serialize)]
 pub struct StatisticsBasis {
-    /// `"all"` or `"saltelli-a-b"`.
+    /// `"all"` or [`SALTELLI_A_B`].
     pub rows: &'static str,
     /// Samples counted (before replicates).
     pub samples: usize,
@@ -299,14 +299,22 @@ pub const APPROXIMATE_STRATIFIED: &str = "approximate: the rows are a Latin hype
 /// The interval note of a scrambled Sobol design (and of a Saltelli design's A and B rows).
 pub const APPROXIMATE_QMC: &str = "approximate: the rows are scrambled Sobol points, not independent draws, and the exact intervals assume independent draws; for a smooth metric's mean the true spread is smaller, for a failure rate no such bound is guaranteed";
 
+/// [`StatisticsBasis::rows`] of a Saltelli design: only matrices A and B count.
+pub const SALTELLI_A_B: &str = "saltelli-a-b";
+
 impl StatisticsBasis {
+    /// Whether only a Saltelli design's A and B rows are counted.
+    pub fn saltelli(&self) -> bool {
+        self.rows == SALTELLI_A_B
+    }
+
     fn of(study: &Study, run: &StudyRun) -> (Self, Vec<usize>) {
         use crate::study::sample::Method;
         let n = run.samples();
         match crate::mc::sobol::independent_samples(study, run) {
             Some(ab) => (
                 StatisticsBasis {
-                    rows: "saltelli-a-b",
+                    rows: SALTELLI_A_B,
                     samples: ab.len(),
                     of: n,
                     intervals: Some(APPROXIMATE_QMC),

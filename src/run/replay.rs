@@ -227,10 +227,7 @@ pub fn replay_worst(
 /// law switches.
 pub fn zoom_window(study: &Study) -> std::ops::Range<u64> {
     let steps = study.sim.steps;
-    let every = match study.sim.mode {
-        crate::sim::Mode::Sampled { every } => u64::from(every.max(1)),
-        crate::sim::Mode::Continuous => 1,
-    };
+    let every = u64::from(study.sim.mode.code().max(1));
     let len = ((0.01 / study.sim.dt).round() as u64).max(20).min(steps);
     let start = ((steps / 2) / every * every).min(steps - len);
     start + 1..start + len + 1

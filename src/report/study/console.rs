@@ -1,8 +1,7 @@
 //! What the terminal shows after a run ([`console_summary`]) and the warnings a reader must
 //! see before trusting the numbers ([`trust_warnings`]; the report puts them at its top).
 
-use crate::mc::step_check::CheckRow;
-use crate::report::format::{mval_u, pct, plain};
+use crate::report::format::{mval_u, pct, pct_interval, plain};
 use crate::results::summary::StudySummary;
 use crate::sim::stability::StepCheck;
 use crate::sim::Mode;
@@ -37,14 +36,7 @@ pub fn trust_warnings(study: &Study, summary: &StudySummary) -> Vec<String> {
             continue;
         };
         let measured = summary.step_check.as_ref().map(|sc| {
-            let rows: Vec<&CheckRow> = sc.rows.iter().filter(|r| r.controller == c.name).collect();
-            let worst = rows.iter().map(|r| r.rel).fold(0.0_f64, |a, b| {
-                if b.is_nan() || a.is_nan() {
-                    f64::NAN
-                } else {
-                    a.max(b)
-                }
-            });
+            let worst = sc.worst(Some(&c.name));
             (worst, worst <= sc.tolerance, sc.tolerance, sc.samples)
         });
         w.push(match measured {
@@ -90,13 +82,7 @@ pub(crate) fn step_check_line(summary: &StudySummary) -> String {
     match &summary.step_check {
         None => "not performed".into(),
         Some(sc) => {
-            let worst = sc.rows.iter().map(|r| r.rel).fold(0.0_f64, |a, b| {
-                if b.is_nan() {
-                    f64::INFINITY
-                } else {
-                    a.max(b)
-                }
-            });
+            let worst = sc.worst(None);
             format!(
                 "{}: largest relative change of {} metric(s) × {} controller(s) between dt = {} s and dt/2 is {:.1e} on {} sample(s) in f64 (tolerance {:.0e})",
                 if sc.converged { "converged" } else { "NOT converged" },
@@ -203,7 +189,7 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
         }
         for sp in &cs.specs {
             let p = match &sp.probability {
-                Some(p) => format!("P(fail) = {} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi)),
+                Some(p) => format!("P(fail) = {}", pct_interval(p)),
                 None => "P(fail) = n/a".into(),
             };
             let _ = writeln!(
@@ -212,7 +198,7 @@ pub fn console_summary(study: &Study, summary: &StudySummary) -> String {
                 sp.label,
                 sp.failures,
                 sp.runs,
-                if summary.statistics.rows == "saltelli-a-b" {
+                if summary.statistics.saltelli() {
                     ", Saltelli rows A and B"
                 } else {
                     ""

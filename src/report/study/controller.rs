@@ -286,7 +286,7 @@ fn push_period_two_note(d: &mut Vec<Block>, cs: &ControllerSummary, median: &Cas
 /// What the spec and sensitivity tables count and how far their intervals hold, when that
 /// is not simply every sample drawn independently.
 fn basis_sentence(basis: &StatisticsBasis) -> Option<String> {
-    let rows = (basis.rows == "saltelli-a-b").then(|| {
+    let rows = basis.saltelli().then(|| {
         format!(
             "Counted over the {} rows of matrices A and B of the Saltelli design, not all {} plants: an A_B^(i) row repeats all but one parameter of its base row in A, so it is not a further independent robot (the Sobol indices use every row; the key metrics use every row, and their means' intervals take each base row's rows as one cluster).",
             basis.samples, basis.of
@@ -325,7 +325,7 @@ fn push_sensitivity(
         d.push(Block::P(format!(
             "Spearman rank correlation ρ of each varying parameter with `{h}`{}{}, strongest first (a phase is cyclic, so a rank of it means nothing: phases get Mardia's circular–linear correlation R in [0, 1] instead, which has no sign){}:",
             if cs.replicates > 1 { " (each plant's mean over its replicates)" } else { "" },
-            if basis.rows == "saltelli-a-b" { format!(" over the {} independent rows A and B of the Saltelli design", basis.samples) } else { String::new() },
+            if basis.saltelli() { format!(" over the {} independent rows A and B of the Saltelli design", basis.samples) } else { String::new() },
             if cs.replicates > 1 { "; the last row is the sensor noise's share of a run's variance" } else { "" }
         )));
         let mut table = ranked_sensitivity_table(&sens);

@@ -24,7 +24,9 @@ pub(crate) mod tests;
 use self::console::{step_check_line, trust_warnings};
 use self::controller::controller_section;
 use crate::render::doc::{push_pieces, Block, FigOut};
-use crate::report::format::{mode_text, mval, mval_u, num, p_is, pct, plain, pval, tidy_numbers};
+use crate::report::format::{
+    mode_text, mval, mval_u, num, p_is, pct, pct_interval, plain, pval, tidy_numbers,
+};
 use crate::results::provenance::Provenance;
 use crate::results::replay::ControllerReplay;
 use crate::results::summary::{Comparison, StudySummary};
@@ -149,7 +151,7 @@ fn push_at_a_glance(d: &mut Vec<Block>, summary: &StudySummary) {
                 format!("{} / {}", cs.diverged, cs.samples * cs.replicates),
             ];
             row.extend(cs.specs.iter().map(|sp| match &sp.probability {
-                Some(p) => format!("{} [{}, {}]", pct(p.p_hat), pct(p.lo), pct(p.hi)),
+                Some(p) => pct_interval(p),
                 None => "n/a".into(),
             }));
             for m in &keys {
