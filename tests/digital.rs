@@ -1,7 +1,7 @@
 //! The digital implementation: torque saturation and rate limit, encoder
 //! quantization, measurement noise, velocity estimate and computation delay, each off by
 //! default and then bit-identical to the runs before the stage existed. CPU only; the
-//! GPU twin is checked in `tests/parity.rs` (section "digital implementation").
+//! GPU twin is checked in `tests/parity/digital.rs`.
 
 use afsmc::control::ControllerKind;
 use afsmc::model::digital::{DigitalSpec, VelocityEstimate};
@@ -28,7 +28,7 @@ fn batch(kind: ControllerKind, mode: Mode, horizon: f64) -> Batch {
 }
 
 /// A sampled batch whose loop is stable at `every` (the paper's gains softened as in
-/// `tests/parity.rs::parity_sampled`: fast mode ≈ 1200/s).
+/// `tests/parity/main.rs::parity_sampled`: fast mode ≈ 1200/s).
 fn soft(every: u32, horizon: f64) -> Batch {
     let mut b = batch(ControllerKind::Afsmc, Mode::Sampled { every }, horizon);
     let g = &mut b.controllers[0].gains;

@@ -462,7 +462,7 @@ fn multitone_phases_are_a_function_of_seed_and_sample() {
     );
     // A batch split does not change a plant's result: the SIMD lanes regrouped (sample 3
     // moves from lane 3 to lane 0) give the same bits (GPU against CPU, f32 against f64 with
-    // these loads: tests/parity.rs parity_loads and cpu_f32_vs_f64_with_loads).
+    // these loads: tests/parity/main.rs parity_loads and cpu_f32_vs_f64_with_loads).
     let mut b = small_batch(&s, a.clone());
     b.steps = 3000;
     let simd = CpuBackend::new(Precision::F32x8).run(&b, &|_| {}).unwrap();

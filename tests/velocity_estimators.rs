@@ -12,7 +12,7 @@
 //! - Levant: the differentiator's accuracy laws: the error of exact samples scales with
 //!   `L·T`, the error under noise of size `ε` with `√(ε L)`.
 //!
-//! The trackers' GPU twin is compared with the CPU in `tests/parity.rs`, their study keys
+//! The trackers' GPU twin is compared with the CPU in `tests/parity/digital.rs`, their study keys
 //! in `tests/digital.rs`.
 
 use afsmc::control::Gains;
