@@ -155,6 +155,9 @@ struct State {
     meas_prev: array<f32, 2>,
     vel_filt: array<f32, 2>,
     delay_line: array<f32, 8>,
+    // The torque's reversals (twin: `sim::State::rev_sign`, `flips`).
+    rev_sign: array<f32, 2>,
+    flips: array<f32, 2>,
 }
 
 // Twin: `model::kinematics::RefSample<f32>`.
@@ -915,8 +918,9 @@ fn step(
     (*st).t_div = select((*st).t_div, t1, newly);
 
     let qv = metric_quantities(c, plant, (*st).prev_tau, k, r1, end.y, end.tau);
+    let rev = reversals((*st).prev_tau, (*st).rev_sign, end.tau, k == 0u);
     let flush = (k + 1u) % BLOCK == 0u;
-    let next = StepEnd(end.y, qv, end.tau, held, end.dist, meas_q, meas_v, line);
+    let next = StepEnd(end.y, qv, end.tau, held, end.dist, meas_q, meas_v, line, rev);
     commit(st, next, keep, flush);
 }
 
@@ -1074,6 +1078,39 @@ fn metric_quantities(
     return qv;
 }
 
+// Twin: `sim::Reversals`.
+struct Reversals {
+    sign: array<f32, 2>,
+    flip: array<f32, 2>,
+}
+
+// Twin: `sim::REV_RESOLUTION`: the smallest torque change `reversals` counts, relative to
+// the torque (floor 1 N·m); below it a change is rounding, not a direction.
+const REV_RESOLUTION: f32 = 1.52587890625e-5;
+
+// Twin: `sim::reversals`: per joint, the sign of the applied torque's last significant
+// change and whether this step's change flipped it (1) or not (0); nothing at the first step.
+fn reversals(
+    prev_tau: array<f32, 2>,
+    sign: array<f32, 2>,
+    tau: array<f32, 2>,
+    first: bool,
+) -> Reversals {
+    var r = Reversals(sign, array<f32, 2>(0.0, 0.0));
+    if (first) {
+        return r;
+    }
+    for (var i = 0u; i < 2u; i = i + 1u) {
+        let d = tau[i] - prev_tau[i];
+        let scale = rmax(rmax(abs(tau[i]), abs(prev_tau[i])), 1.0);
+        let significant = abs(d) > scale * REV_RESOLUTION;
+        let s = select(0.0, sgn(d), significant);
+        r.flip[i] = select(0.0, 1.0, s * sign[i] < 0.0);
+        r.sign[i] = select(sign[i], s, significant);
+    }
+    return r;
+}
+
 // Twin: `sim::StepEnd`: what a step hands to `commit`, the state at `t_{k+1}` and its
 // metric quantities.
 struct StepEnd {
@@ -1085,6 +1122,7 @@ struct StepEnd {
     meas_q: array<f32, 2>,
     meas_v: array<f32, 2>,
     line: array<f32, 8>,
+    rev: Reversals,
 }
 
 // Twin: `sim::commit`: accumulate the metric quantities and store the new state, in a plant
@@ -1118,6 +1156,8 @@ fn commit(st: ptr<function, State>, n: StepEnd, keep: bool, flush: bool) {
         (*st).dist[i] = select((*st).dist[i], n.dist[i], keep);
         (*st).meas_prev[i] = select((*st).meas_prev[i], n.meas_q[i], keep);
         (*st).vel_filt[i] = select((*st).vel_filt[i], n.meas_v[i], keep);
+        (*st).rev_sign[i] = select((*st).rev_sign[i], n.rev.sign[i], keep);
+        (*st).flips[i] = select((*st).flips[i], (*st).flips[i] + n.rev.flip[i], keep);
     }
     for (var j = 0u; j < 2u * MAX_DELAY; j = j + 1u) {
         (*st).delay_line[j] = select((*st).delay_line[j], n.line[j], keep);

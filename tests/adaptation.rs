@@ -231,6 +231,12 @@ fn the_wgsl_twin_modifies_the_adaptation_as_the_cpu_does() {
         for (x, y) in cpu.iter().zip(&gpu) {
             assert_eq!(x.diverged, y.diverged);
             for ((n, a), (_, c)) in x.all().into_iter().zip(y.all()) {
+                if n.ends_with("switching") {
+                    // A count of reversals: an absolute share of the ticks.
+                    let tol = afsmc::sim::metrics::SWITCHING_TOLERANCE;
+                    assert!((a - c).abs() <= tol, "{name}: {n} cpu {a} gpu {c}");
+                    continue;
+                }
                 let d = (a - c).abs() / a.abs().max(c.abs()).max(1e-12);
                 if d > worst {
                     worst = d;

@@ -140,7 +140,16 @@ fn halving_dt_changes_no_headline_metric() {
     assert_alive(&coarse, "dt 1e-4");
     assert_alive(&fine, "dt 5e-5");
     let (wh, nh) = worst(&coarse, &fine, HEADLINE);
-    let (wa, na) = worst(&coarse, &fine, METRIC_NAMES);
+    // The switching metrics are per tick, and in continuous mode a tick is a plant step:
+    // halving dt halves them at the same reversals (checked here instead).
+    let continuum: Vec<&'static str> = METRIC_NAMES
+        .iter()
+        .copied()
+        .filter(|n| !n.ends_with("switching"))
+        .collect();
+    let (wa, na) = worst(&coarse, &fine, &continuum);
+    assert_eq!(coarse.switching.flips, fine.switching.flips);
+    assert_eq!(2 * coarse.switching.ticks, fine.switching.ticks);
     println!("afsmc dt 1e-4 vs 5e-5: headline {wh:.2e} ({nh}), every metric {wa:.2e} ({na})");
     // The contract of the step-size self-check: 1e-3 on the headline metrics. Measured
     // 3.5e-6 (task.vel.rms; dt·λ_fast = 0.92 at 1e-4, and the fast mode is barely excited

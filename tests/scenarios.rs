@@ -209,7 +209,29 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
         .collect();
     let b = study.batch(&study.controllers[0], plants, reference);
     let m = CpuBackend::new(p).run(&b, &|_| {}).unwrap();
-    fnv(&format!("{m:?}"))
+    fnv(&without_switching(&format!("{m:?}")))
+}
+
+/// The `Debug` text without the switching metrics' fields (`, switching: 0.01` of each
+/// joint, `, switching: Switching { … }` of the record): the fingerprints predate them and
+/// pin every other metric; `tests/switching.rs` checks the reversal counts.
+fn without_switching(text: &str) -> String {
+    let key = ", switching: ";
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(i) = rest.find(key) {
+        out.push_str(&rest[..i]);
+        let value = &rest[i + key.len()..];
+        let end = if value.starts_with("Switching {") {
+            value.find('}').map(|j| j + 1)
+        } else {
+            value.find([',', ' ', '}'])
+        };
+        rest = &value[end.expect("a field value ends")..];
+    }
+    out.push_str(rest);
+    assert!(!out.contains("switching"), "{out}");
+    out
 }
 
 /// Minted at f86a973 (before scenarios) with this same function: the `Debug` text of every
@@ -232,6 +254,8 @@ fn fingerprint(src: &str, mode: Mode, p: Precision) -> u64 {
 /// Re-minted in the speed work's fourth round (K̂ in set order, the factorized basis' `exp2`; both
 /// studies run afsmc, so all 12 move; `tests/digital.rs` shows smc-fixed untouched), and
 /// for the lanes' `sin_turns` disturbance (3 of the 4 f32x8 values moved, no scalar one).
+/// The switching metrics' fields are left out of the hashed text (`without_switching`), so
+/// the values above still pin every metric that existed before them.
 #[test]
 fn default_path_results_are_bit_identical_to_before_scenarios() {
     // In the minting loop's order: study × mode × precision.

@@ -133,7 +133,6 @@ pub fn replay_worst(
             let Traced {
                 metrics: m,
                 mut trace,
-                switching,
                 zoom,
             } = run_in(
                 arith,
@@ -200,7 +199,7 @@ pub fn replay_worst(
                 diverged: m.diverged,
                 diverged_at: finite_opt(m.diverged_at),
                 trace,
-                switching,
+                switching: m.switching,
                 zoom,
                 labels: labels.to_vec(),
                 divergence,
@@ -378,30 +377,9 @@ worst = 1
 "#;
         let (study, run, summary) = run(src);
         let replays = replay_worst(&study, &run, &summary).unwrap();
-        // The count against a brute-force one over a trace of every step.
-        for (ci, r) in replays.iter().enumerate() {
-            let reference = Arc::new(study.reference().unwrap());
-            let batch = study.batch(
-                &study.controllers[ci],
-                vec![study.nominal_plant()],
-                reference,
-            );
-            let (_, all) = run_single::<f32>(&batch, 0, Some(1));
-            let mut flips = [0u64; 2];
-            for (j, f) in flips.iter_mut().enumerate() {
-                let d: Vec<f64> = all[1..]
-                    .windows(2)
-                    .map(|w| w[1].tau[j] - w[0].tau[j])
-                    .filter(|d| *d != 0.0)
-                    .collect();
-                *f = d
-                    .windows(2)
-                    .filter(|w| w[0].signum() != w[1].signum())
-                    .count() as u64;
-            }
-            let sw = r.median_plant.switching;
-            assert_eq!(sw.ticks, 3000);
-            assert_eq!(sw.flips, flips, "{}", r.controller);
+        // The count itself is checked against a brute-force one in tests/switching.rs.
+        for r in &replays {
+            assert_eq!(r.median_plant.switching.ticks, 3000, "{}", r.controller);
         }
         let fraction = |ci: usize| replays[ci].median_plant.switching.fraction(0);
         assert!(fraction(0) < 0.05, "afsmc: {}", fraction(0));

@@ -501,6 +501,7 @@ fn blank_metrics(diverged: bool, diverged_at: Option<f64>) -> Metrics {
         diverged,
         diverged_at,
         steps: 0,
+        switching: Default::default(),
     }
 }
 
@@ -546,8 +547,10 @@ fn set_metric(m: &mut Metrics, name: &str, v: f64) -> Result<(), String> {
         "mu" => &mut m.mu,
         "joint1.sat" => &mut j[0].sat,
         "joint2.sat" => &mut j[1].sat,
+        "joint1.switching" => &mut j[0].switching,
+        "joint2.switching" => &mut j[1].switching,
         // Derived from the per-joint columns (`Metrics::get`).
-        "tau.max" | "tau.rms" | "tv" | "sat" => return Ok(()),
+        "tau.max" | "tau.rms" | "tv" | "sat" | "switching" => return Ok(()),
         other => {
             return Err(format!(
                 "metric column '{other}' is not known to this afsmc"

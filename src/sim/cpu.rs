@@ -129,7 +129,15 @@ pub fn run_scalar<T: Real>(batch: &Batch, progress: &(dyn Fn(u64) + Sync)) -> Ve
             progress(d);
             {
                 let g = &batch.controller_for(i).gains;
-                Metrics::from_state(&st, 0, batch.steps, batch.dt, &g.theta0, g.mu0)
+                Metrics::from_state(
+                    &st,
+                    0,
+                    batch.steps,
+                    batch.dt,
+                    batch.mode.code().max(1),
+                    &g.theta0,
+                    g.mu0,
+                )
             }
         })
         .collect()
@@ -247,7 +255,15 @@ where
             (0..live)
                 .map(|l| {
                     let gs = &batch.controller_for(idx[l]).gains;
-                    Metrics::from_state(&st, l, batch.steps, batch.dt, &gs.theta0, gs.mu0)
+                    Metrics::from_state(
+                        &st,
+                        l,
+                        batch.steps,
+                        batch.dt,
+                        batch.mode.code().max(1),
+                        &gs.theta0,
+                        gs.mu0,
+                    )
                 })
                 .collect()
         })

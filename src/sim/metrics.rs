@@ -5,7 +5,8 @@
 //! of each joint's position and velocity error, of each task-space axis's position and
 //! velocity error (and of the Euclidean norm), torque RMS and max |τ| per joint, and the
 //! chattering index: the total variation per second of the torque actually applied; and the
-//! fraction of time each joint's torque sits at its saturation limit.
+//! fraction of time each joint's torque sits at its saturation limit; and the fraction of
+//! control ticks at which its change reverses (the switching rate; see `reversals`).
 //!
 //! Which samples each statistic covers (with `N` steps, `t_k = k·dt`):
 //! - **max** of an error (position, velocity, joint or task space) is over `t_0 … t_N`: the
@@ -64,6 +65,9 @@ pub struct JointMetrics {
     pub tv: f64,
     /// Fraction of the time the applied torque sits at the saturation limit (0 without one).
     pub sat: f64,
+    /// Fraction of the control ticks at which the applied torque's change reversed its sign
+    /// (1: a period-2 cycle, the torque alternating every tick; 0 with fewer than 3 ticks).
+    pub switching: f64,
 }
 
 /// Metrics of one task-space axis (x, y, or the Euclidean norm).
@@ -88,6 +92,39 @@ pub struct Metrics {
     pub diverged_at: Option<f64>,
     /// Steps accumulated (all of them unless diverged).
     pub steps: u64,
+    /// The torque's reversals over those steps (see [`JointMetrics::switching`]).
+    pub switching: Switching,
+}
+
+/// How closely two runs of one plant in different arithmetic (f32 and f64, CPU and GPU)
+/// agree on the switching metrics: an absolute share of the control ticks. A reversal is a
+/// sign, and where a torque change is near [`crate::sim::REV_RESOLUTION`] of the torque,
+/// rounding decides it; measured differences are up to 0.3 % of the ticks on the parity
+/// batches, so 1 %.
+pub const SWITCHING_TOLERANCE: f64 = 0.01;
+
+/// How often the applied torque reverses: per joint, the control ticks at which the
+/// torque's change has the opposite sign of its previous nonzero change. A law in a
+/// period-2 cycle (K·sgn(s) alternating ±K every tick) flips at nearly every tick; a smooth
+/// law rarely.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Switching {
+    /// Control ticks run (plant steps in continuous mode), up to a divergence.
+    pub ticks: u64,
+    /// Reversals of the torque's change, per joint.
+    pub flips: [u64; 2],
+}
+
+impl Switching {
+    /// The fraction of ticks at which joint `j`'s torque change reversed: of `ticks − 2`,
+    /// since the first tick has no change and the second none to reverse (0 with < 3 ticks).
+    pub fn fraction(&self, j: usize) -> f64 {
+        if self.ticks < 3 {
+            0.0
+        } else {
+            self.flips[j] as f64 / (self.ticks - 2) as f64
+        }
+    }
 }
 
 /// The names of the scalar metrics a study can put a spec on or rank by.
@@ -132,16 +169,22 @@ pub const METRIC_NAMES: &[&str] = &[
     "joint1.sat",
     "joint2.sat",
     "sat",
+    // --- How often the torque reverses (a period-2 cycle at 1).
+    "joint1.switching",
+    "joint2.switching",
+    "switching",
 ];
 
 impl Metrics {
     /// Finalize the accumulators of lane `lane` of a state after `steps` requested steps.
-    /// `theta0`, `mu0`: the controller's initial adaptive states (the state holds deviations).
+    /// `every`: plant steps per control tick (1 in continuous mode). `theta0`, `mu0`: the
+    /// controller's initial adaptive states (the state holds deviations).
     pub fn from_state<T: Real>(
         st: &State<T>,
         lane: usize,
         steps: u64,
         dt: f64,
+        every: u32,
         theta0: &[[f64; NSETS]; 2],
         mu0: f64,
     ) -> Metrics {
@@ -164,12 +207,18 @@ impl Metrics {
             }
         };
         let tv = |j: usize| (l(st.sum_hi[j]) + l(st.sum_lo[j])) / (nf * dt);
+        // Ticks at k = 0, every, 2·every, … of the n steps run.
+        let switching = Switching {
+            ticks: n.div_ceil(u64::from(every.max(1))),
+            flips: [l(st.flips[0]) as u64, l(st.flips[1]) as u64],
+        };
         let joint = |i: usize| JointMetrics {
             pos: stat(q::E1 + i),
             vel: stat(q::ED1 + i),
             tau: stat(q::TAU1 + i),
             tv: tv(q::DTAU1 + i),
             sat: stat(q::SAT1 + i).mean,
+            switching: switching.fraction(i),
         };
         let axis = |p: usize, v: usize| AxisMetrics {
             pos: stat(p),
@@ -189,6 +238,7 @@ impl Metrics {
             diverged,
             diverged_at: diverged.then_some(t_div),
             steps: n,
+            switching,
         }
     }
 
@@ -236,6 +286,9 @@ impl Metrics {
             "joint1.sat" => j[0].sat,
             "joint2.sat" => j[1].sat,
             "sat" => j[0].sat.max(j[1].sat),
+            "joint1.switching" => j[0].switching,
+            "joint2.switching" => j[1].switching,
+            "switching" => j[0].switching.max(j[1].switching),
             _ => return None,
         })
     }

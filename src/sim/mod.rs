@@ -26,9 +26,9 @@ use crate::model::digital::MAX_DELAY;
 use crate::model::kinematics::{task_error, Geometry, RefSample, Reference};
 use crate::model::{ArmParams, Dyn, Plant, PlantSpec, Pose};
 use crate::real::Real;
-pub use metrics::{Metrics, NQ};
+pub use metrics::{Metrics, Switching, NQ};
 use serde::{Deserialize, Serialize};
-pub use single::{run_single, run_traced, step_on, Switching, TracePoint, TraceSampling, Traced};
+pub use single::{run_single, run_traced, step_on, TracePoint, TraceSampling, Traced};
 use std::sync::Arc;
 
 /// Number of integrated components: e (2), ė (2), Δθ (2 × 5), Δμ̂ (1). The adaptive states
@@ -208,6 +208,11 @@ pub struct State<T> {
     pub vel_filt: [T; 2],
     /// Commands waiting to be applied: `[2j + i]` was computed `j + 1` ticks ago, N·m.
     pub delay_line: [T; 2 * MAX_DELAY],
+    // --- The torque's reversals (the switching metrics).
+    /// The sign of the applied torque's last nonzero change per joint (0 before any).
+    pub rev_sign: [T; 2],
+    /// How often that sign has flipped, per joint (an exact integer in f32 to 2²⁴ ticks).
+    pub flips: [T; 2],
 }
 
 impl<T: Real> State<T> {
@@ -235,6 +240,8 @@ impl<T: Real> State<T> {
             meas_prev: [z; 2],
             vel_filt: [z; 2],
             delay_line: [z; 2 * MAX_DELAY],
+            rev_sign: [z; 2],
+            flips: [z; 2],
         }
     }
 
@@ -454,6 +461,7 @@ pub fn step<T: Real>(
     st.t_div = T::select(newly, t1, st.t_div);
 
     let qv = metric_quantities(c, plant, &st.prev_tau, k, r1, &y1, tau);
+    let rev = reversals(&st.prev_tau, &st.rev_sign, tau, k == 0);
     let flush = (k + 1) % BLOCK == 0;
     // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
     // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
@@ -470,6 +478,7 @@ pub fn step<T: Real>(
         dist: end.dist,
         meas,
         line: &line,
+        rev,
     };
     // While every lane is alive (nearly every step) the writes need no lane selects: the
     // same values with the `keep` blends compiled out.
@@ -690,6 +699,55 @@ fn metric_quantities<T: Real>(
     ]
 }
 
+/// The smallest torque change [`reversals`] counts, relative to the torque (`2⁻¹⁶`, about
+/// 500 f32 ulps), with a floor of 1 N·m under the torque: below it a change is rounding,
+/// not a direction. Around a smooth extremum the per-step change passes through zero at
+/// the size of f32's rounding, and its sign there is noise; without the threshold a smooth
+/// law would "reverse" a few times at every extremum, differently on every backend.
+///
+/// Twin: `REV_RESOLUTION` in `shaders/afsmc.wgsl`.
+pub const REV_RESOLUTION: f64 = 1.0 / 65536.0;
+
+/// The torque's reversals at a step: per joint, the sign of the applied torque's last
+/// significant change and whether this step's change `τ_k − τ_(k−1)` flipped it (1) or not
+/// (0). A change is significant when it exceeds [`REV_RESOLUTION`] of the larger of
+/// `|τ_k|`, `|τ_(k−1)|` and 1 N·m. No change at the first step (there is no `τ_(−1)`) nor
+/// while the torque is held: in sampled mode the torque only changes at control ticks, so
+/// the flips count the ticks at which the change reversed. A law in a period-2 cycle
+/// (K·sgn(s) alternating every tick) flips at nearly every tick, a smooth law rarely.
+///
+/// Twin: `fn reversals` in `shaders/afsmc.wgsl`.
+#[inline(always)]
+fn reversals<T: Real>(prev_tau: &[T; 2], sign: &[T; 2], tau: [T; 2], first: bool) -> Reversals<T> {
+    let zero = T::c(0.0);
+    let mut r = Reversals {
+        sign: *sign,
+        flip: [zero; 2],
+    };
+    if first {
+        return r;
+    }
+    for i in 0..2 {
+        let d = tau[i] - prev_tau[i];
+        let scale = tau[i].abs().max(prev_tau[i].abs()).max(T::c(1.0));
+        let significant = d.abs().gt(scale * T::c(REV_RESOLUTION));
+        let s = T::select(significant, d.sgn(), zero);
+        // A flip: both signs nonzero and opposite.
+        r.flip[i] = T::select((s * sign[i]).lt(zero), T::c(1.0), zero);
+        r.sign[i] = T::select(significant, s, sign[i]);
+    }
+    r
+}
+
+/// What [`reversals`] returns.
+///
+/// Twin: `struct Reversals` in `shaders/afsmc.wgsl`.
+#[derive(Clone, Copy)]
+struct Reversals<T> {
+    sign: [T; 2],
+    flip: [T; 2],
+}
+
 /// What a step hands to [`commit`]: the state at `t_{k+1}` and its metric quantities.
 ///
 /// Twin: `struct StepEnd` in `shaders/afsmc.wgsl`.
@@ -701,6 +759,7 @@ struct StepEnd<'a, T> {
     dist: [T; 2],
     meas: ([T; 2], [T; 2]),
     line: &'a [T; 2 * MAX_DELAY],
+    rev: Reversals<T>,
 }
 
 /// Accumulate the first `nq` metric quantities and store the new state, in the lanes of
@@ -743,6 +802,8 @@ fn commit<T: Real>(
     for i in 0..2 {
         st.prev_tau[i] = sel(n.tau[i], st.prev_tau[i]);
         st.dist[i] = sel(n.dist[i], st.dist[i]);
+        st.rev_sign[i] = sel(n.rev.sign[i], st.rev_sign[i]);
+        st.flips[i] = sel(st.flips[i] + n.rev.flip[i], st.flips[i]);
     }
     if !sampled {
         return;

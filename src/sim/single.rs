@@ -1,7 +1,6 @@
 //! One plant stepped alone, outside the batch backends: the replays of picked plants, the
 //! step-size check and subset simulation's single runs. [`run_traced`] records a trace
-//! (regular or peak-detecting), counts the applied torque's reversals ([`Switching`]) and
-//! keeps every step of a zoom window.
+//! (regular or peak-detecting), and keeps every step of a zoom window.
 
 use super::{adapt_of, step, Batch, Metrics, State, StepConsts};
 use crate::control::{control_law, Gains, NSETS};
@@ -74,32 +73,8 @@ pub fn run_single<T: Real>(
 pub struct Traced {
     pub metrics: Metrics,
     pub trace: Vec<TracePoint>,
-    pub switching: Switching,
     /// Every step of the zoom window (the steps ending in it), up to a divergence.
     pub zoom: Vec<TracePoint>,
-}
-
-/// How often the applied torque reverses: per joint, the control ticks at which the
-/// torque's change has the opposite sign of its previous nonzero change. A law in a
-/// period-2 cycle (K·sgn(s) alternating ±K every tick) flips at nearly every tick; a smooth
-/// law rarely.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct Switching {
-    /// Control ticks run (plant steps in continuous mode), up to a divergence.
-    pub ticks: u64,
-    /// Reversals of the torque's change, per joint.
-    pub flips: [u64; 2],
-}
-
-impl Switching {
-    /// The fraction of ticks at which joint `j`'s torque change reversed (0 with < 3 ticks).
-    pub fn fraction(&self, j: usize) -> f64 {
-        if self.ticks < 3 {
-            0.0
-        } else {
-            self.flips[j] as f64 / (self.ticks - 2) as f64
-        }
-    }
 }
 
 /// How [`run_traced`] picks the steps it traces.
@@ -145,33 +120,12 @@ pub fn run_traced<T: Real>(
     // Peak detection: per joint, the bin's (torque, step, state) at its lowest and highest.
     type Extreme<T> = Option<(f64, u64, State<T>)>;
     let mut peaks: [Extreme<T>; 4] = [None; 4];
-    // The torque's reversals: the torque of the previous tick and the sign of its last
-    // nonzero change, per joint.
-    let tick = u64::from(c.every.max(1));
-    let mut switching = Switching::default();
-    let mut last = [0.0_f64; 2];
-    let mut sign = [0.0_f64; 2];
     let mut zoomed = Vec::new();
     for k in 0..batch.steps {
         step_on(&c, &plant, &gains, &mut st, refs, k);
         let live = st.diverged.lane(0) < 0.5;
         if live && zoom.as_ref().is_some_and(|z| z.contains(&(k + 1))) {
             push(&mut zoomed, &st, k + 1);
-        }
-        if live && k % tick == 0 {
-            switching.ticks += 1;
-            for j in 0..2 {
-                let tau = st.prev_tau[j].lane(0);
-                let d = tau - last[j];
-                if k > 0 && d != 0.0 {
-                    let s = d.signum();
-                    if sign[j] != 0.0 && s != sign[j] {
-                        switching.flips[j] += 1;
-                    }
-                    sign[j] = s;
-                }
-                last[j] = tau;
-            }
         }
         match sampling {
             Some(TraceSampling::Every(n)) if (k + 1) % n.max(1) == 0 && live => {
@@ -209,9 +163,16 @@ pub fn run_traced<T: Real>(
     }
     let g = &batch.controller_for(i).gains;
     Traced {
-        metrics: Metrics::from_state(&st, 0, batch.steps, batch.dt, &g.theta0, g.mu0),
+        metrics: Metrics::from_state(
+            &st,
+            0,
+            batch.steps,
+            batch.dt,
+            c.every.max(1),
+            &g.theta0,
+            g.mu0,
+        ),
         trace,
-        switching,
         zoom: zoomed,
     }
 }

@@ -8,7 +8,9 @@
 //! Comparison: `|a − b| ≤ tol · max(|a|, |b|) + FLOOR` on every metric of `Metrics::all()`,
 //! every θ entry and μ̂, with `FLOOR = 1e-12` (absolute, in the metric's unit: only
 //! quantities that are zero on one side, such as a diverged plant's empty sums, lean on it).
-//! The worst relative difference `|a − b| / max(|a|, |b|)` is printed on success too.
+//! The worst relative difference `|a − b| / max(|a|, |b|)` is printed on success too. The
+//! switching metrics (a count of the torque's reversals, which rounding moves by a few) are
+//! compared absolutely, within `SWITCHING_TOLERANCE` of the ticks.
 //!
 //! `digital.rs`: the digital implementation's effects (saturation, rate limit, encoders,
 //! noise, velocity estimators, delay) one by one.
@@ -18,6 +20,7 @@ use afsmc::model::{ArmParams, PlantSpec};
 use afsmc::results::summary::{summarize, ControllerSummary};
 use afsmc::sim::cpu::{CpuBackend, Precision};
 use afsmc::sim::gpu::{GpuContext, GpuError, GpuOptions};
+use afsmc::sim::metrics::SWITCHING_TOLERANCE;
 use afsmc::sim::{Backend, Batch, Bounds, ControllerSpec, Metrics, Mode};
 use std::sync::{Arc, OnceLock};
 use std::time::Instant;
@@ -238,7 +241,12 @@ fn compare(label: &str, batch: &Batch, a: &[Metrics], b: &[Metrics], tol: f64) -
             let y = *y;
             let d = (x - y).abs();
             let rel = if s > 0.0 { d / s } else { 0.0 };
-            let ok = d <= tol * s + FLOOR;
+            // A reversal count: an absolute share of the ticks (see SWITCHING_TOLERANCE).
+            let ok = if name.ends_with("switching") {
+                d <= SWITCHING_TOLERANCE
+            } else {
+                d <= tol * s + FLOOR
+            };
             if !ok {
                 failures += 1;
                 first_fail.get_or_insert((i, name.clone(), *x, y));
@@ -248,7 +256,7 @@ fn compare(label: &str, batch: &Batch, a: &[Metrics], b: &[Metrics], tol: f64) -
             } else {
                 &mut w
             };
-            if rel > slot.rel && (d > FLOOR || !ok) {
+            if rel > slot.rel && (d > FLOOR || !ok) && !name.ends_with("switching") {
                 *slot = Worst {
                     rel,
                     metric: name.clone(),

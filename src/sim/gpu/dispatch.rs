@@ -409,7 +409,15 @@ fn metrics_of(batch: &Batch, states: &[State<f32>]) -> Vec<Metrics> {
         .enumerate()
         .map(|(i, st)| {
             let g = &batch.controller_for(i).gains;
-            Metrics::from_state(st, 0, batch.steps, batch.dt, &g.theta0, g.mu0)
+            Metrics::from_state(
+                st,
+                0,
+                batch.steps,
+                batch.dt,
+                batch.mode.code().max(1),
+                &g.theta0,
+                g.mu0,
+            )
         })
         .collect()
 }
