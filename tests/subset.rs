@@ -29,10 +29,15 @@ fn phi_minus(x: f64) -> f64 {
     0.5 * statrs::function::erf::erfc(x / std::f64::consts::SQRT_2)
 }
 
-/// Run 20 seeds; check the mean against `truth` (within 2 standard errors) and the mean
-/// reported CoV against the spread of the estimates (within a factor 1.5).
-fn check_twenty_seeds(name: &str, truth: f64, run: impl Fn(u64) -> SubsetEstimate) {
-    let est: Vec<SubsetEstimate> = (0..20).map(|s| run(1000 + s)).collect();
+/// Seed sets of the CoV check. The estimate's spread is heavy-tailed (one low-probability
+/// run dominates the sample standard deviation of 20), so the empirical CoV of 20 seeds
+/// moves by ±50 % from one set of seeds to the next; of 100, by about ±12 %.
+const SEED_SETS: u64 = 100;
+
+/// Run [`SEED_SETS`] seeds; check the mean against `truth` (within 2 standard errors) and
+/// the mean reported CoV against the empirical CoV of the estimates (within ±30 %).
+fn check_seed_sets(name: &str, truth: f64, run: impl Fn(u64) -> SubsetEstimate) {
+    let est: Vec<SubsetEstimate> = (0..SEED_SETS).map(|s| run(1000 + s)).collect();
     let p: Vec<f64> = est.iter().map(|e| e.probability).collect();
     let n = p.len() as f64;
     let mean = p.iter().sum::<f64>() / n;
@@ -52,9 +57,12 @@ fn check_twenty_seeds(name: &str, truth: f64, run: impl Fn(u64) -> SubsetEstimat
         "{name}: mean {mean:e} vs truth {truth:e}, 2 se = {:e}",
         2.0 * se
     );
+    // Au & Beck's CoV treats the levels as uncorrelated, a lower bound; with adaptive
+    // conditional sampling it sits at 0.73–0.96 of the empirical CoV over five sets of 100
+    // seeds on both cases (the modified Metropolis chains: 0.68–0.85).
     let ratio = reported / observed;
     assert!(
-        (1.0 / 1.5..=1.5).contains(&ratio),
+        (0.7..=1.3).contains(&ratio),
         "{name}: reported CoV {reported} vs observed {observed}"
     );
     // The acceptance rates of the chain levels sit near the adaptation's target.
@@ -70,7 +78,7 @@ fn linear_limit_state_beta_4_75_in_ten_dimensions() {
     let d = 10;
     let truth = phi_minus(4.75);
     assert!((truth - 1.017e-6).abs() < 1e-9);
-    check_twenty_seeds("linear β = 4.75, d = 10", truth, |seed| {
+    check_seed_sets("linear β = 4.75, d = 10", truth, |seed| {
         subset_simulation::<()>(d, 4.75, &cfg(seed), |u| {
             Ok(u.iter()
                 .map(|x| x.iter().sum::<f64>() / (d as f64).sqrt())
@@ -99,7 +107,7 @@ fn nonlinear_limit_state_parabola() {
         "{truth}"
     );
     let d = 10;
-    check_twenty_seeds("parabola v₁ − 0.15 v₂² > 4, d = 10", truth, |seed| {
+    check_seed_sets("parabola v₁ − 0.15 v₂² > 4, d = 10", truth, |seed| {
         subset_simulation::<()>(d, b, &cfg(seed), |u| {
             Ok(u.iter()
                 .map(|x| {
@@ -163,7 +171,7 @@ fn noise_drawn_afresh_per_chain_state_gives_the_probability_over_parameters_and_
     // Unbiased for the probability over parameters and noise. (The chains mix more slowly
     // as the noise, redrawn whole at each proposal, must land in its tail too: acceptance
     // falls level by level, and the estimator's CoV, which assumes independent levels,
-    // understates the observed spread, 1.7× here.)
+    // understates the observed spread, 1.8× here.)
     assert!(est.iter().all(|e| e.reached));
     assert!(
         (mean - truth).abs() <= 2.0 * sd / 20f64.sqrt(),
@@ -199,15 +207,26 @@ fn estimator_reproducible_from_seed_and_reports_levels() {
     assert_eq!(a.all_samples, b.all_samples);
     assert_eq!(a.probability, b.probability);
     assert_ne!(a.all_samples, c.all_samples);
-    // Thresholds increase; every intermediate level keeps p0 of its samples.
+    // Thresholds increase; every intermediate level keeps p0 of its samples, or a few
+    // fewer where a chain's repeated state ties at the threshold (both copies then lie
+    // on it, not above).
     let th: Vec<f64> = a.levels.iter().map(|l| l.threshold).collect();
     assert!(th.windows(2).all(|w| w[0] < w[1]), "{th:?}");
     assert_eq!(*th.last().unwrap(), 3.5);
     for l in &a.levels[..a.levels.len() - 1] {
-        assert!((l.probability - 0.1).abs() < 1e-12, "{l:?}");
+        assert!(
+            l.probability <= 0.1 + 1e-12 && l.probability >= 0.095,
+            "{l:?}"
+        );
     }
-    // Runs: 1000 at level 0, at most 900 per chain level.
-    assert!(a.runs >= 1000 && a.runs <= 1000 + 900 * (a.levels.len() - 1));
+    // Runs: 1000 at level 0, then one per chain step: the level's 1000 states less the
+    // seeds, the previous level's samples above its threshold.
+    assert_eq!(a.levels[0].runs, 1000);
+    for w in a.levels.windows(2) {
+        let seeds = (w[0].probability * 1000.0).round() as usize;
+        assert_eq!(w[1].runs, 1000 - seeds, "{:?}", w[1]);
+    }
+    assert_eq!(a.runs, a.levels.iter().map(|l| l.runs).sum::<usize>());
     // The interval contains the estimate; the design point fails.
     let [lo, hi] = a.interval.unwrap();
     assert!(lo < a.probability && a.probability < hi);

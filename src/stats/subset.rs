@@ -8,19 +8,23 @@
 //!
 //! - **Level 0**: `N` independent draws, `u_i` a function of `(seed, i)`.
 //! - **Level k ≥ 1**: the `N·p0` samples above `b_k` seed as many Markov chains, each run
-//!   to `1/p0` states (the seed is the first state), with the **modified Metropolis
-//!   algorithm** (component-wise proposal `ξ_j = u_j + σ_j ε`, component accepted with
-//!   probability `min(1, φ(ξ_j)/φ(u_j))`; the candidate replaces the state only if it lies
-//!   in `F_k`). Every chain advances one step at a time, **all chains of the level in one
-//!   batched call** of the limit-state function, so a level of `N` samples costs
-//!   `1/p0 − 1` batched calls of `N·p0` points.
-//! - **Proposal spread** (per-level scaling in the manner of Papaioannou et al. 2015,
-//!   "MCMC algorithms for subset simulation", adaptive conditional sampling): `σ_j =
-//!   min(1, λ·ŝ_j)` with `ŝ_j` the sample standard deviation of component `j` over the
-//!   level's seeds; after every batched step, `λ ← λ·exp((â − 0.44)/√t)` with `â` the
-//!   fraction of chains that moved in step `t` of the level, so the acceptance rate is
-//!   driven towards 0.44 (inside the 0.3–0.5 band). `λ` starts at 0.6 and carries over
-//!   from one level to the next.
+//!   to `1/p0` states (the seed is the first state), with **adaptive conditional sampling**
+//!   (Papaioannou, Betz, Zwirglmaier & Straub 2015, "MCMC algorithms for subset
+//!   simulation", Algorithm 5): the candidate `ξ_j = ρ_j u_j + σ_j ε_j`, `ρ_j = √(1 − σ_j²)`,
+//!   is a draw from the standard normal conditional on the state, so the chain keeps the
+//!   standard normal as its stationary law without a component-wise accept step, and the
+//!   candidate replaces the state exactly when it lies in `F_k`. Unlike the modified
+//!   Metropolis algorithm (Au & Beck 2001), whose components are accepted one by one and
+//!   stall in many dimensions, every component moves at every step. Every chain advances
+//!   one step at a time, **all chains of the level in one batched call** of the limit-state
+//!   function, so a level of `N` samples costs `1/p0 − 1` batched calls of `N·p0` points.
+//! - **Proposal spread**: `σ_j = min(1, λ·ŝ_j)` with `ŝ_j` the sample standard deviation of
+//!   component `j` over the level's seeds. Papaioannou et al. adapt `λ` after each group of
+//!   `p_a·N·p0` chains run one after the other; here, where the chains run side by side,
+//!   after every batched step: `λ ← λ·exp((â − 0.44)/√t)` with `â` the fraction of chains
+//!   that moved in step `t` of the level, which drives the acceptance rate towards 0.44
+//!   (their recommended target). `λ` starts at 0.6 and carries over from one level to the
+//!   next.
 //! - **Coefficient of variation** (Au & Beck 2001, eq. 27–29): level 0 has
 //!   `δ₀² = (1 − p)/(N p)`; a chain level has `δ_k² = (1 − p)/(N p)·(1 + γ_k)` with
 //!   `γ_k = 2 Σ_{τ=1}^{L−1} (1 − τ/L) ρ(τ)` and `ρ(τ)` the correlation at lag `τ` of the
@@ -63,8 +67,8 @@ pub struct Level {
     pub level: usize,
     /// Samples of this level (responses evaluated, seeds included).
     pub samples: usize,
-    /// Limit-state evaluations this level cost (chain steps that left the state unchanged
-    /// in every component are not evaluated).
+    /// Limit-state evaluations this level cost (one per chain step: every conditional
+    /// sample is a new point).
     pub runs: usize,
     /// The threshold this level's samples were conditioned on (`None` for level 0).
     pub conditioned_on: Option<f64>,
@@ -407,7 +411,7 @@ struct ChainLevel {
 }
 
 /// One level's MCMC: a chain from each seed (indices into `u`), `N` states in all, every
-/// chain one modified-Metropolis step at a time in one batched call, conditioned on
+/// chain one conditional-sampling step at a time in one batched call, conditioned on
 /// `y > bk`; `lambda` adapts after each step.
 #[allow(clippy::too_many_arguments)]
 fn run_chains<E>(
@@ -458,9 +462,7 @@ fn run_chains<E>(
                 c as u64,
                 t as u64,
             ]));
-            if let Some(xi) = propose(&states[c], &sigma, dim, &mut rng) {
-                cand.push((c, xi));
-            }
+            cand.push((c, propose(&states[c], &sigma, &mut rng)));
         }
         let pts: Vec<Vec<f64>> = cand.iter().map(|(_, x)| x.clone()).collect();
         let ys = if pts.is_empty() {
@@ -497,23 +499,19 @@ fn run_chains<E>(
     })
 }
 
-/// The modified-Metropolis candidate from `state`: each component `j` proposes
-/// `state_j + σ_j ε` and is accepted with probability `min(1, φ(ξ_j)/φ(state_j))`;
-/// `None` when no component moved.
-fn propose(state: &[f64], sigma: &[f64], dim: usize, rng: &mut StdRng) -> Option<Vec<f64>> {
-    let mut xi = state.to_vec();
-    let mut changed = false;
-    for j in 0..dim {
-        let eps: f64 = rng.sample(StandardNormal);
-        let r: f64 = rng.random();
-        let x = state[j] + sigma[j] * eps;
-        let ratio = (-0.5 * (x * x - state[j] * state[j])).exp();
-        if r < ratio {
-            xi[j] = x;
-            changed = true;
-        }
-    }
-    changed.then_some(xi)
+/// The conditional-sampling candidate from `state`: component `j` is
+/// `ρ_j·state_j + σ_j·ε_j` with `ρ_j = √(1 − σ_j²)` and `ε_j` standard normal, a draw from
+/// the standard normal's conditional law given the state (the proposal is reversible with
+/// respect to the standard normal, so no component-wise accept step is needed).
+fn propose(state: &[f64], sigma: &[f64], rng: &mut StdRng) -> Vec<f64> {
+    state
+        .iter()
+        .zip(sigma)
+        .map(|(&x, &s)| {
+            let eps: f64 = rng.sample(StandardNormal);
+            (1.0 - s * s).max(0.0).sqrt().mul_add(x, s * eps)
+        })
+        .collect()
 }
 
 #[cfg(test)]
