@@ -155,8 +155,8 @@ struct State {
     meas_prev: array<f32, 2>,
     vel_filt: array<f32, 2>,
     delay_line: array<f32, 8>,
-    // The torque's reversals (twin: `sim::State::rev_sign`, `flips`).
-    rev_sign: array<f32, 2>,
+    // The torque's reversals (twin: `sim::State::rev_last`, `flips`).
+    rev_last: array<f32, 2>,
     flips: array<f32, 2>,
 }
 
@@ -918,7 +918,7 @@ fn step(
     (*st).t_div = select((*st).t_div, t1, newly);
 
     let qv = metric_quantities(c, plant, (*st).prev_tau, k, r1, end.y, end.tau);
-    let rev = reversals((*st).prev_tau, (*st).rev_sign, end.tau, k == 0u);
+    let rev = reversals((*st).prev_tau, (*st).rev_last, end.tau, k == 0u);
     let flush = (k + 1u) % BLOCK == 0u;
     let next = StepEnd(end.y, qv, end.tau, held, end.dist, meas_q, meas_v, line, rev);
     commit(st, next, keep, flush);
@@ -1080,7 +1080,7 @@ fn metric_quantities(
 
 // Twin: `sim::Reversals`.
 struct Reversals {
-    sign: array<f32, 2>,
+    last: array<f32, 2>,
     flip: array<f32, 2>,
 }
 
@@ -1088,25 +1088,25 @@ struct Reversals {
 // the torque (floor 1 N·m); below it a change is rounding, not a direction.
 const REV_RESOLUTION: f32 = 1.52587890625e-5;
 
-// Twin: `sim::reversals`: per joint, the sign of the applied torque's last significant
-// change and whether this step's change flipped it (1) or not (0); nothing at the first step.
+// Twin: `sim::reversals`: per joint, the applied torque's last significant change and
+// whether this step's change reversed its sign (1) or not (0); nothing at the first step.
 fn reversals(
     prev_tau: array<f32, 2>,
-    sign: array<f32, 2>,
+    last: array<f32, 2>,
     tau: array<f32, 2>,
     first: bool,
 ) -> Reversals {
-    var r = Reversals(sign, array<f32, 2>(0.0, 0.0));
+    var r = Reversals(last, array<f32, 2>(0.0, 0.0));
     if (first) {
         return r;
     }
     for (var i = 0u; i < 2u; i = i + 1u) {
         let d = tau[i] - prev_tau[i];
-        let scale = rmax(rmax(abs(tau[i]), abs(prev_tau[i])), 1.0);
-        let significant = abs(d) > scale * REV_RESOLUTION;
-        let s = select(0.0, sgn(d), significant);
-        r.flip[i] = select(0.0, 1.0, s * sign[i] < 0.0);
-        r.sign[i] = select(sign[i], s, significant);
+        let floor_ = rmax(abs(tau[i]), 1.0) * REV_RESOLUTION;
+        let significant = abs(d) > floor_;
+        let against = d * last[i] < 0.0;
+        r.flip[i] = select(0.0, 1.0, significant && against);
+        r.last[i] = select(last[i], d, significant);
     }
     return r;
 }
@@ -1156,7 +1156,7 @@ fn commit(st: ptr<function, State>, n: StepEnd, keep: bool, flush: bool) {
         (*st).dist[i] = select((*st).dist[i], n.dist[i], keep);
         (*st).meas_prev[i] = select((*st).meas_prev[i], n.meas_q[i], keep);
         (*st).vel_filt[i] = select((*st).vel_filt[i], n.meas_v[i], keep);
-        (*st).rev_sign[i] = select((*st).rev_sign[i], n.rev.sign[i], keep);
+        (*st).rev_last[i] = select((*st).rev_last[i], n.rev.last[i], keep);
         (*st).flips[i] = select((*st).flips[i], (*st).flips[i] + n.rev.flip[i], keep);
     }
     for (var j = 0u; j < 2u * MAX_DELAY; j = j + 1u) {

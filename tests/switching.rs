@@ -74,13 +74,13 @@ fn brute_force(trace: &[afsmc::sim::TracePoint], every: usize) -> (u64, [u64; 2]
     let at_ticks: Vec<[f64; 2]> = trace[1..].iter().step_by(every).map(|p| p.tau).collect();
     let mut flips = [0u64; 2];
     for (j, f) in flips.iter_mut().enumerate() {
-        // A change counts when it is above 2⁻¹⁶ of the torque (1 N·m floor): below, it is
-        // rounding around a smooth extremum.
+        // A change counts when it is above 2⁻¹⁶ of the new torque (1 N·m floor): below, it
+        // is rounding around a smooth extremum.
         let changes: Vec<f64> = at_ticks
             .windows(2)
             .filter_map(|w| {
                 let d = w[1][j] - w[0][j];
-                let scale = w[1][j].abs().max(w[0][j].abs()).max(1.0);
+                let scale = w[1][j].abs().max(1.0);
                 (d.abs() > scale / 65536.0).then_some(d)
             })
             .collect();

@@ -134,7 +134,7 @@ pub fn metric_definition(metric: &str) -> String {
         (["sat"], _) => "max(joint1.sat, joint2.sat)".into(),
         ([_, "sat"], _) => "fraction of the steps with the applied torque at ±tau_max (0 without a limit)".into(),
         (["switching"], _) => "max(joint1.switching, joint2.switching)".into(),
-        ([_, "switching"], _) => "reversals of the applied torque's change (a change τ_k − τ_(k−1) of the opposite sign of the previous one; changes below 2⁻¹⁶ of |τ| (1 N·m floor) are rounding and do not count) per control tick, of the ticks after the second (the first two have no change to reverse); 1 is a period-2 cycle, the torque alternating every tick; in continuous mode every plant step is a tick".into(),
+        ([_, "switching"], _) => "reversals of the applied torque's change (a change τ_k − τ_(k−1) of the opposite sign of the previous one; changes below 2⁻¹⁶ of |τ_k| (1 N·m floor) are rounding and do not count) per control tick, of the ticks after the second (the first two have no change to reverse); 1 is a period-2 cycle, the torque alternating every tick; in continuous mode every plant step is a tick".into(),
         _ => return short,
     };
     if metric.starts_with("task.") {

@@ -209,8 +209,9 @@ pub struct State<T> {
     /// Commands waiting to be applied: `[2j + i]` was computed `j + 1` ticks ago, N·m.
     pub delay_line: [T; 2 * MAX_DELAY],
     // --- The torque's reversals (the switching metrics).
-    /// The sign of the applied torque's last nonzero change per joint (0 before any).
-    pub rev_sign: [T; 2],
+    /// The applied torque's last significant change per joint, N·m (0 before any; only
+    /// its sign is used, see `reversals`).
+    pub rev_last: [T; 2],
     /// How often that sign has flipped, per joint (an exact integer in f32 to 2²⁴ ticks).
     pub flips: [T; 2],
 }
@@ -240,7 +241,7 @@ impl<T: Real> State<T> {
             meas_prev: [z; 2],
             vel_filt: [z; 2],
             delay_line: [z; 2 * MAX_DELAY],
-            rev_sign: [z; 2],
+            rev_last: [z; 2],
             flips: [z; 2],
         }
     }
@@ -461,7 +462,7 @@ pub fn step<T: Real>(
     st.t_div = T::select(newly, t1, st.t_div);
 
     let qv = metric_quantities(c, plant, &st.prev_tau, k, r1, &y1, tau);
-    let rev = reversals(&st.prev_tau, &st.rev_sign, tau, k == 0);
+    let rev = reversals(&st.prev_tau, &st.rev_last, tau, k == 0);
     let flush = (k + 1) % BLOCK == 0;
     // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
     // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
@@ -708,20 +709,20 @@ fn metric_quantities<T: Real>(
 /// Twin: `REV_RESOLUTION` in `shaders/afsmc.wgsl`.
 pub const REV_RESOLUTION: f64 = 1.0 / 65536.0;
 
-/// The torque's reversals at a step: per joint, the sign of the applied torque's last
-/// significant change and whether this step's change `τ_k − τ_(k−1)` flipped it (1) or not
-/// (0). A change is significant when it exceeds [`REV_RESOLUTION`] of the larger of
-/// `|τ_k|`, `|τ_(k−1)|` and 1 N·m. No change at the first step (there is no `τ_(−1)`) nor
-/// while the torque is held: in sampled mode the torque only changes at control ticks, so
-/// the flips count the ticks at which the change reversed. A law in a period-2 cycle
-/// (K·sgn(s) alternating every tick) flips at nearly every tick, a smooth law rarely.
+/// The torque's reversals at a step: per joint, the applied torque's last significant
+/// change and whether this step's change `τ_k − τ_(k−1)` reversed its sign (1) or not (0).
+/// A change is significant when it exceeds [`REV_RESOLUTION`] of `max(|τ_k|, 1 N·m)`. No
+/// change at the first step (there is no `τ_(−1)`) nor while the torque is held: in sampled
+/// mode the torque only changes at control ticks, so the flips count the ticks at which the
+/// change reversed. A law in a period-2 cycle (K·sgn(s) alternating every tick) flips at
+/// nearly every tick, a smooth law rarely.
 ///
 /// Twin: `fn reversals` in `shaders/afsmc.wgsl`.
 #[inline(always)]
-fn reversals<T: Real>(prev_tau: &[T; 2], sign: &[T; 2], tau: [T; 2], first: bool) -> Reversals<T> {
+fn reversals<T: Real>(prev_tau: &[T; 2], last: &[T; 2], tau: [T; 2], first: bool) -> Reversals<T> {
     let zero = T::c(0.0);
     let mut r = Reversals {
-        sign: *sign,
+        last: *last,
         flip: [zero; 2],
     };
     if first {
@@ -729,12 +730,12 @@ fn reversals<T: Real>(prev_tau: &[T; 2], sign: &[T; 2], tau: [T; 2], first: bool
     }
     for i in 0..2 {
         let d = tau[i] - prev_tau[i];
-        let scale = tau[i].abs().max(prev_tau[i].abs()).max(T::c(1.0));
-        let significant = d.abs().gt(scale * T::c(REV_RESOLUTION));
-        let s = T::select(significant, d.sgn(), zero);
-        // A flip: both signs nonzero and opposite.
-        r.flip[i] = T::select((s * sign[i]).lt(zero), T::c(1.0), zero);
-        r.sign[i] = T::select(significant, s, sign[i]);
+        let floor = tau[i].abs().max(T::c(1.0)) * T::c(REV_RESOLUTION);
+        let significant = d.abs().gt(floor);
+        // A flip: a significant change against the last one (0 before any: no flip).
+        let against = (d * last[i]).lt(zero);
+        r.flip[i] = T::select(T::and(significant, against), T::c(1.0), zero);
+        r.last[i] = T::select(significant, d, last[i]);
     }
     r
 }
@@ -744,7 +745,7 @@ fn reversals<T: Real>(prev_tau: &[T; 2], sign: &[T; 2], tau: [T; 2], first: bool
 /// Twin: `struct Reversals` in `shaders/afsmc.wgsl`.
 #[derive(Clone, Copy)]
 struct Reversals<T> {
-    sign: [T; 2],
+    last: [T; 2],
     flip: [T; 2],
 }
 
@@ -802,7 +803,7 @@ fn commit<T: Real>(
     for i in 0..2 {
         st.prev_tau[i] = sel(n.tau[i], st.prev_tau[i]);
         st.dist[i] = sel(n.dist[i], st.dist[i]);
-        st.rev_sign[i] = sel(n.rev.sign[i], st.rev_sign[i]);
+        st.rev_last[i] = sel(n.rev.last[i], st.rev_last[i]);
         st.flips[i] = sel(st.flips[i] + n.rev.flip[i], st.flips[i]);
     }
     if !sampled {
