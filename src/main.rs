@@ -26,6 +26,10 @@ const NOMINAL_STUDY: (&str, &str) = (
     about = "Robustness of the AFSMC controller over perturbed two-link arms"
 )]
 struct Cli {
+    /// When another afsmc holds the output folder's lock (it is writing the same --out),
+    /// wait for it to finish instead of failing at once.
+    #[arg(long, global = true)]
+    wait: bool,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -201,7 +205,10 @@ fn main() {
     }
     let cli = Cli::parse();
     quiet_mesa();
-    if let Err(e) = run(cli) {
+    afsmc::run::outdir::set_wait(cli.wait);
+    let result = run(cli);
+    interrupt::remove_runtime_dir();
+    if let Err(e) = result {
         let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
         eprintln!("afsmc: {}", chain.join(": "));
         std::process::exit(1);
@@ -210,7 +217,8 @@ fn main() {
 
 /// Mesa's GL/EGL probing prints "XDG_RUNTIME_DIR is invalid or not set" on a headless
 /// machine; give it a private runtime directory so that line does not read like an error of
-/// ours. Done first, while the process has one thread.
+/// ours. Done first, while the process has one thread; the folder is removed at exit
+/// (also on SIGINT/SIGTERM), so none pile up in the system's temp folder.
 fn quiet_mesa() {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
         let dir = std::env::temp_dir().join(format!("afsmc-runtime-{}", std::process::id()));
@@ -220,6 +228,7 @@ fn quiet_mesa() {
                 use std::os::unix::fs::PermissionsExt;
                 let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
             }
+            interrupt::set_runtime_dir(&dir);
             std::env::set_var("XDG_RUNTIME_DIR", &dir);
         }
     }
@@ -410,17 +419,25 @@ fn cmd_run(
     let staged = afsmc::run::checkpoint::prepare(&study, &plan)?;
     let be = select_backend(b)?;
     let partial = afsmc::run::checkpoint::partial_dir(&out)?;
-    let again: Vec<String> = std::env::args()
-        .map(|a| shell_word(&a))
-        .filter(|a| a != "--resume")
-        .collect();
-    interrupt::on_interrupt(format!(
-        "\nafsmc: interrupted: {} was left as it was (the new run is not swapped in); \
-         finished checkpoint chunks, if any, are kept in {}; to continue: {} --resume\n",
-        out.display(),
-        partial.display(),
-        again.join(" ")
-    ));
+    let again = continue_command(shard);
+    let total_chunks = afsmc::run::checkpoint::chunk_count(&study, &plan);
+    let interrupted = |done: usize| {
+        let kept = if total_chunks == 0 {
+            format!(
+                "this run writes no checkpoints (it is one chunk; --checkpoint-every N splits a long one), so nothing of it is kept; run it again: {again}"
+            )
+        } else {
+            format!(
+                "{done} of {total_chunks} checkpoint chunks are finished and kept in {}; to continue: {again} --resume",
+                partial.display()
+            )
+        };
+        format!(
+            "\nafsmc: interrupted: {} was left as it was (the new run is not swapped in); {kept}\n",
+            out.display()
+        )
+    };
+    interrupt::on_interrupt(interrupted(0));
     let what = match shard {
         Some(s) => format!("{} shard {s} on {}", study.name, be.name()),
         None => format!("{} on {}", study.name, be.name()),
@@ -438,6 +455,15 @@ fn cmd_run(
         staged,
         &|d, t| bar.update(d, t),
         &log,
+        &|e| match e {
+            afsmc::run::checkpoint::RunEvent::Checkpoint { done, .. } => {
+                interrupt::on_interrupt(interrupted(done))
+            }
+            afsmc::run::checkpoint::RunEvent::Committed => interrupt::on_interrupt(format!(
+                "\nafsmc: interrupted after the new run was written: {} holds it, complete\n",
+                out.display()
+            )),
+        },
     )
     .with_context(|| format!("writing {}", out.display()))?;
     bar.finish();
@@ -470,6 +496,32 @@ fn cmd_run(
         (None, None) => unreachable!("a whole run has a summary"),
     }
     Ok(())
+}
+
+/// This process's command line, quoted for a shell, without `--resume`, and with a
+/// `--shard auto` (which reads the Slurm array's variables) replaced by the shard it
+/// resolved to, so that the line works where it is printed.
+fn continue_command(shard: Option<afsmc::run::plan::ShardId>) -> String {
+    let args: Vec<String> = std::env::args().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < args.len() {
+        let a = args[i].as_str();
+        let pair = |flag: &str| a == flag && i + 1 < args.len();
+        if a == "--resume" {
+        } else if pair("--shards") || a.starts_with("--shards=") {
+            i += usize::from(a == "--shards");
+        } else if (pair("--shard") && args[i + 1] == "auto") || a == "--shard=auto" {
+            if let Some(s) = shard {
+                out.push(format!("--shard {s}"));
+            }
+            i += usize::from(a == "--shard");
+        } else {
+            out.push(shell_word(a));
+        }
+        i += 1;
+    }
+    out.join(" ")
 }
 
 /// A command-line word quoted for a POSIX shell when it needs it.
@@ -511,16 +563,41 @@ mod interrupt {
     static MSG: AtomicPtr<u8> = AtomicPtr::new(std::ptr::null_mut());
     static LEN: AtomicUsize = AtomicUsize::new(0);
 
+    static RUNTIME: AtomicPtr<libc::c_char> = AtomicPtr::new(std::ptr::null_mut());
+
     extern "C" fn handler(sig: libc::c_int) {
         let p = MSG.load(Ordering::SeqCst);
         let n = LEN.load(Ordering::SeqCst);
-        // SAFETY: write(2) and _exit(2) are async-signal-safe; `p..p+n` is a leaked,
-        // never-freed buffer (or null with n = 0).
+        // SAFETY: write(2), rmdir(2) and _exit(2) are async-signal-safe; `p..p+n` is a
+        // leaked, never-freed buffer (or null with n = 0), as is the runtime path.
         unsafe {
             if !p.is_null() {
                 libc::write(2, p as *const libc::c_void, n);
             }
+            let r = RUNTIME.load(Ordering::SeqCst);
+            if !r.is_null() {
+                libc::rmdir(r);
+            }
             libc::_exit(128 + sig);
+        }
+    }
+
+    /// The private runtime folder to remove at exit (leaked: the handler may read it).
+    pub fn set_runtime_dir(dir: &std::path::Path) {
+        use std::os::unix::ffi::OsStrExt;
+        if let Ok(c) = std::ffi::CString::new(dir.as_os_str().as_bytes()) {
+            RUNTIME.store(c.into_raw(), Ordering::SeqCst);
+        }
+    }
+
+    /// Remove the runtime folder (empty: Mesa only checks the variable) at a normal exit.
+    pub fn remove_runtime_dir() {
+        let r = RUNTIME.load(Ordering::SeqCst);
+        if !r.is_null() {
+            // SAFETY: a valid NUL-terminated path, leaked by `set_runtime_dir`.
+            unsafe {
+                libc::rmdir(r);
+            }
         }
     }
 
@@ -572,6 +649,7 @@ fn cmd_tune(path: &Path, out: Option<PathBuf>, b: &BackendArgs, quiet: bool) -> 
             afsmc::tune::TUNED_FILE,
             afsmc::tune::EXIT_INFEASIBLE
         );
+        interrupt::remove_runtime_dir();
         std::process::exit(afsmc::tune::EXIT_INFEASIBLE);
     }
     if !quiet {

@@ -382,6 +382,8 @@ fn a_run_killed_between_any_two_files_leaves_one_run_in_its_folder() {
         let _ = std::fs::remove_dir_all(d.join("out.partial"));
         ok(run(&old, &out, &[]));
         std::fs::write(out.join("figures").join("stale.png"), "old").unwrap();
+        // (written by afsmc, as an older version's figure would be)
+        afsmc::run::outdir::stamp(&out).unwrap();
         // Kill the new run as soon as it reports file i.
         let mut child = afsmc()
             .args(["run", new.to_str().unwrap(), "--out", out.to_str().unwrap()])
@@ -431,8 +433,9 @@ fn a_run_killed_between_any_two_files_leaves_one_run_in_its_folder() {
     let names: Vec<String> = std::fs::read_dir(&d)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with('.') || n.ends_with(".partial"))
+        .filter(|n| (n.starts_with('.') && !n.ends_with(".lock")) || n.ends_with(".partial"))
         .collect();
+    // Only the folders' locks stay (outdir.rs says why).
     assert!(names.is_empty(), "leftovers: {names:?}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -6,8 +6,9 @@
 //! end the chunks are read back and joined by the same code as `afsmc merge`
 //! ([`shard::combine`]), the outputs are written into the staging folder by the one report
 //! writer ([`study_out::write_all`], or [`shard::write_shard`] for a shard) and swapped in, and
-//! `NAME.partial/` is removed. After a kill, `--resume` reruns only the chunks without a
-//! valid `shard.json`; since a chunk's records equal the same rows of an uninterrupted run
+//! `NAME.partial/` is removed (renamed aside first, so a kill there leaves no half-removed
+//! partial run). After a kill, `--resume` reruns only the chunks without a valid
+//! `shard.json` whose `samples.csv` has the size and hash it records; since a chunk's records equal the same rows of an uninterrupted run
 //! (every plant is simulated on its own), the result is the same run. A run of one chunk
 //! writes no checkpoint (nothing would follow it) and keeps its records in memory.
 
@@ -36,9 +37,10 @@ pub struct RunPlan {
     pub step_check: usize,
 }
 
-/// The checkpoint folder of a run into `out`: `out` + `.partial`.
+/// The checkpoint folder of a run into `out`: `out` + `.partial`, beside the folder a
+/// symlinked `out` points to.
 pub fn partial_dir(out: &Path) -> Result<PathBuf> {
-    outdir::sibling(out, "", ".partial")
+    outdir::sibling(&outdir::resolve_out(out)?, "", ".partial")
 }
 
 /// What a finished run did.
@@ -97,8 +99,30 @@ fn finished_chunks(partial: &Path, study: &Study) -> Result<usize> {
     Ok(n)
 }
 
+/// What [`run_to_folder`] has kept so far, for a message that must be true at any instant
+/// (the interrupt handler's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEvent {
+    /// `done` of the run's `total` checkpoint chunks are finished in the partial folder.
+    Checkpoint { done: usize, total: usize },
+    /// The new run is in place in the output folder.
+    Committed,
+}
+
+/// The checkpoint chunks a run of `plan` writes (0: one chunk, kept in memory, no
+/// checkpoint).
+pub fn chunk_count(study: &Study, plan: &RunPlan) -> usize {
+    let n = study.samples;
+    let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
+    match chunks(study, range, plan.chunk).len() {
+        1 if !plan.resume => 0,
+        k => k,
+    }
+}
+
 /// Run `study` (its `study.samples` samples, or one shard of them) on `backend` into
-/// `staged` (from [`prepare`]) with checkpoints, then swap the output in.
+/// `staged` (from [`prepare`]) with checkpoints, then swap the output in. `on_event` hears
+/// of every checkpoint and of the commit.
 pub fn run_to_folder(
     study: &Study,
     backend: &dyn Backend,
@@ -106,12 +130,14 @@ pub fn run_to_folder(
     staged: Staged,
     progress: mc::Progress,
     log: &dyn Fn(&str),
+    on_event: &dyn Fn(RunEvent),
 ) -> Result<RunDone> {
     let n = study.samples;
     let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
     let partial = partial_dir(&plan.out)?;
     let fp = fingerprint(study);
     let plan_chunks = chunks(study, range.clone(), plan.chunk);
+    let total_chunks = plan_chunks.len();
     let per_sample = study.sim.steps * study.controllers.len() as u64;
     let total = range.len() as u64 * per_sample;
     // One chunk: nothing would follow a checkpoint, so keep the run in memory (a kill loses
@@ -120,7 +146,8 @@ pub fn run_to_folder(
         let run = mc::run_range(study, n, range.clone(), backend, progress)
             .context("simulation failed")?;
         let summary = finish(study, backend, &run, range.start, plan, &staged, log)?;
-        staged.commit()?;
+        let _lock = staged.commit()?;
+        on_event(RunEvent::Committed);
         return Ok(RunDone {
             summary,
             chunks_run: 1,
@@ -132,11 +159,26 @@ pub fn run_to_folder(
     let (mut ran, mut kept) = (0, 0);
     for c in &plan_chunks {
         let dir = partial.join(format!("chunk-{}-{}", c.start, c.end));
-        let done = shard::read_manifest(&dir)
-            .ok()
-            .filter(|m| m.fingerprint == fp && m.range == [c.start, c.end]);
-        if done.is_some() {
+        let done = match shard::read_manifest(&dir) {
+            Ok(m) if m.fingerprint == fp && m.range == [c.start, c.end] => {
+                // A chunk counts only with its csv whole (a kill can leave the manifest of
+                // a chunk whose csv was being removed or rewritten).
+                match shard::verify_csv(&dir, &m) {
+                    Ok(()) => true,
+                    Err(e) => {
+                        log(&format!("checkpoint: {e}; running the chunk again"));
+                        false
+                    }
+                }
+            }
+            _ => false,
+        };
+        if done {
             kept += 1;
+            on_event(RunEvent::Checkpoint {
+                done: kept + ran,
+                total: total_chunks,
+            });
         } else {
             if dir.exists() {
                 std::fs::remove_dir_all(&dir)
@@ -155,13 +197,18 @@ pub fn run_to_folder(
                 dir.display()
             ));
             ran += 1;
+            on_event(RunEvent::Checkpoint {
+                done: kept + ran,
+                total: total_chunks,
+            });
         }
         dirs.push(dir);
     }
     let joined = shard::combine(&dirs, Some(range.clone())).map_err(anyhow::Error::msg)?;
     let summary = finish(study, backend, &joined.run, range.start, plan, &staged, log)?;
-    staged.commit()?;
-    std::fs::remove_dir_all(&partial).with_context(|| format!("removing {}", partial.display()))?;
+    let lock = staged.commit()?;
+    on_event(RunEvent::Committed);
+    outdir::remove_partial(&partial, &lock)?;
     Ok(RunDone {
         summary,
         chunks_run: ran,

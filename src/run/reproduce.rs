@@ -158,6 +158,7 @@ mod tests {
         std::fs::create_dir_all(dir.join("figures")).unwrap();
         std::fs::write(dir.join("report.md"), "old").unwrap();
         std::fs::write(dir.join("figures").join("stale.svg"), "old").unwrap();
+        crate::run::outdir::stamp(&dir).unwrap();
         // Every figure it writes, every axis: at least three labelled ticks, no empty panel.
         let (summary, ticks) = plot::tick_record(|| reproduce(&study, &dir, 5000.0));
         let summary = summary.expect("reproduce runs");

@@ -380,14 +380,8 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
     })
 }
 
-/// Append shard `dir`'s rows and records to `run` (checking its `samples.csv` against the
-/// manifest and the study).
-fn read_rows(
-    dir: &Path,
-    m: &ShardManifest,
-    study: &Study,
-    run: &mut StudyRun,
-) -> Result<(), String> {
+/// Shard `dir`'s `samples.csv`, checked against the size and hash its manifest `m` records.
+fn csv_checked(dir: &Path, m: &ShardManifest) -> Result<String, String> {
     let p = dir.join("samples.csv");
     let text = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
     if text.len() as u64 != m.samples_csv_bytes
@@ -400,6 +394,24 @@ fn read_rows(
             m.samples_csv_bytes
         ));
     }
+    Ok(text)
+}
+
+/// Check shard `dir`'s `samples.csv` against its manifest `m` (size and hash).
+pub fn verify_csv(dir: &Path, m: &ShardManifest) -> Result<(), String> {
+    csv_checked(dir, m).map(|_| ())
+}
+
+/// Append shard `dir`'s rows and records to `run` (checking its `samples.csv` against the
+/// manifest and the study).
+fn read_rows(
+    dir: &Path,
+    m: &ShardManifest,
+    study: &Study,
+    run: &mut StudyRun,
+) -> Result<(), String> {
+    let p = dir.join("samples.csv");
+    let text = csv_checked(dir, m)?;
     let bad = |line: usize, what: String| format!("{}:{}: {what}", p.display(), line + 1);
     let mut lines = text.lines().enumerate();
     let header = samples_csv_header(study);

@@ -249,6 +249,7 @@ fn out_is_checked_before_any_work_and_replaced_as_one_set() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("report.md"), "old").unwrap();
     std::fs::write(out.join("pareto.svg"), "old").unwrap();
+    crate::run::outdir::stamp(&out).unwrap();
     tune(&st, &backend, &out, &|_, _| {}, &quiet).unwrap();
     assert!(!out.join("pareto.svg").exists(), "stale file kept");
     assert!(out.join("figures/pareto.svg").is_file() && out.join("tuned.toml").is_file());
@@ -259,7 +260,7 @@ fn out_is_checked_before_any_work_and_replaced_as_one_set() {
     left.sort();
     assert_eq!(
         left,
-        ["a-file", "thesis", "tune"],
+        [".tune.lock", "a-file", "thesis", "tune"],
         "a staging folder left behind"
     );
     let _ = std::fs::remove_dir_all(&d);
