@@ -77,3 +77,30 @@ pub fn list_adapters(filter: Option<&str>) -> Vec<AdapterLine> {
         })
         .collect()
 }
+
+/// The CPU features this binary was compiled to use (`target-cpu=native` on the build
+/// machine, `.cargo/config.toml`) that the CPU running it lacks. A binary built on an
+/// AVX-512 login node would otherwise die with an illegal instruction on an older compute
+/// node; `main` checks this first and says what to do instead.
+pub fn missing_cpu_features() -> Vec<&'static str> {
+    #[allow(unused_mut)]
+    let mut missing = Vec::new();
+    #[cfg(target_arch = "x86_64")]
+    {
+        macro_rules! check {
+            ($($f:tt),*) => {
+                $(
+                    if cfg!(target_feature = $f) && !std::arch::is_x86_feature_detected!($f) {
+                        missing.push($f);
+                    }
+                )*
+            };
+        }
+        check!(
+            "sse3", "ssse3", "sse4.1", "sse4.2", "popcnt", "avx", "avx2", "fma", "bmi1",
+            "bmi2", "lzcnt", "f16c", "avx512f", "avx512bw", "avx512cd", "avx512dq",
+            "avx512vl"
+        );
+    }
+    missing
+}

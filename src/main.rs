@@ -203,6 +203,14 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    let missing = backend::missing_cpu_features();
+    if !missing.is_empty() {
+        eprintln!(
+            "afsmc: this binary was built for a CPU with {} (target-cpu=native where it was built), which this CPU lacks; build it on this machine, or for a baseline every node has: RUSTFLAGS='-C target-cpu=x86-64-v3' cargo build --release (AVX2 + FMA) or x86-64 (any)",
+            missing.join(", ")
+        );
+        std::process::exit(1);
+    }
     let cli = Cli::parse();
     quiet_mesa();
     afsmc::run::outdir::set_wait(cli.wait);

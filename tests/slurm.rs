@@ -138,32 +138,50 @@ fn a_failed_task_is_named_by_merge_and_rerunning_it_completes_the_study() {
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("missing shard 2 of 4"), "{err}");
-    // Rerun that one task (the array id is the shard number), then the merge job.
+    // Rerun that one task (the array id is the shard number), then the merge once it has
+    // succeeded: the README's recipe as typed (`--parsable`, `--dependency=afterok:$j`,
+    // logs into RUN/logs/).
     std::fs::remove_file(run.join("shards/2")).unwrap();
-    let o = with_env(&mut Command::new("sbatch"))
-        .args([
-            "--wait",
-            "--array=2",
-            "--export=ALL,AFSMC_SHARDS=4",
-            "--time=5",
-        ])
-        .arg(format!("--output={}/logs/rerun-%a.out", run.display()))
-        .arg(deploy("shard.sbatch"))
-        .args([&s, &run])
+    let script = format!(
+        r#"set -euo pipefail
+j=$(sbatch --parsable --array=2 --export=ALL,AFSMC_SHARDS=4 --time=5 \
+      --output={run}/logs/shard-%a.out {shard} {study} {run})
+sbatch --wait --dependency=afterok:${{j%%;*}} --kill-on-invalid-dep=yes \
+      --output={run}/logs/merge.out {merge} {run}
+"#,
+        run = run.display(),
+        shard = deploy("shard.sbatch").display(),
+        merge = deploy("merge.sbatch").display(),
+        study = s.display(),
+    );
+    let o = with_env(&mut Command::new("bash"))
+        .args(["-c", &script])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = with_env(&mut Command::new("sbatch"))
-        .args(["--wait", "--time=5"])
-        .arg(format!("--output={}/logs/merge-again.out", run.display()))
-        .arg(deploy("merge.sbatch"))
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(run.join("logs/merge.out").is_file());
     assert_eq!(
         std::fs::read(run.join("report/samples.csv")).unwrap(),
         unsharded(&d, &s)
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn submit_fails_before_submitting_without_a_binary() {
+    // No cluster needed: it stops before sbatch.
+    let d = tmp("nobin");
+    let s = study(&d);
+    let o = Command::new(deploy("submit.sh"))
+        .args([s.to_str().unwrap(), d.join("run").to_str().unwrap(), "2"])
+        .env("AFSMC", d.join("no-such-afsmc"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no afsmc binary") && err.contains("nothing was submitted"),
+        "{err}"
     );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -5,9 +5,18 @@
 # writes RUN/shards/K (one shard folder per task), RUN/report (the merged report) and
 # RUN/logs/. Prints "ARRAY_JOB_ID MERGE_JOB_ID". With AFSMC_WAIT=1 it waits for the merge
 # job to end and exits non-zero if it did not succeed (used by the tests).
-# Environment passed to the jobs: AFSMC (the binary), AFSMC_ARGS (more `afsmc run` options).
+# Environment passed to the jobs: AFSMC (the binary: default `afsmc` on PATH, else this
+# checkout's target/release/afsmc; checked before anything is submitted), AFSMC_ARGS (more
+# `afsmc run` options).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
+AFSMC=${AFSMC:-$(command -v afsmc || echo "$here/../../target/release/afsmc")}
+if ! [ -x "$AFSMC" ] && ! AFSMC=$(command -v "$AFSMC"); then
+  echo "submit.sh: no afsmc binary at '${AFSMC}': build it (cargo build --release) or set AFSMC=/path/to/afsmc; nothing was submitted" >&2
+  exit 2
+fi
+AFSMC=$(realpath "$AFSMC")
+export AFSMC
 STUDY=$(realpath "${1:?usage: submit.sh STUDY RUN N [sbatch options]}")
 mkdir -p "${2:?usage: submit.sh STUDY RUN N}"
 RUN=$(realpath "$2")

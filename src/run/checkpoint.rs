@@ -190,17 +190,18 @@ pub fn run_to_folder(
             })
             .context("simulation failed")?;
             shard::write_shard(&dir, study, &run, c.start, None, &|_| {})?;
+            ran += 1;
+            // Before the line: what a signal after it says must already count this chunk.
+            on_event(RunEvent::Checkpoint {
+                done: kept + ran,
+                total: total_chunks,
+            });
             log(&format!(
                 "checkpoint: samples {}..{} done ({})",
                 c.start,
                 c.end,
                 dir.display()
             ));
-            ran += 1;
-            on_event(RunEvent::Checkpoint {
-                done: kept + ran,
-                total: total_chunks,
-            });
         }
         dirs.push(dir);
     }
