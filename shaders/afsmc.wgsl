@@ -142,6 +142,9 @@ struct State {
     y: array<f32, 15>,
     held: array<f32, 2>,
     prev_tau: array<f32, 2>,
+    // The torque's reversals (twin: `sim::State::rev_last`, `flips`).
+    rev_last: array<f32, 2>,
+    flips: array<f32, 2>,
     diverged: f32,
     t_div: f32,
     max: array<f32, 16>,
@@ -155,9 +158,6 @@ struct State {
     meas_prev: array<f32, 2>,
     vel_filt: array<f32, 2>,
     delay_line: array<f32, 8>,
-    // The torque's reversals (twin: `sim::State::rev_last`, `flips`).
-    rev_last: array<f32, 2>,
-    flips: array<f32, 2>,
 }
 
 // Twin: `model::kinematics::RefSample<f32>`.

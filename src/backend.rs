@@ -97,9 +97,8 @@ pub fn missing_cpu_features() -> Vec<&'static str> {
             };
         }
         check!(
-            "sse3", "ssse3", "sse4.1", "sse4.2", "popcnt", "avx", "avx2", "fma", "bmi1",
-            "bmi2", "lzcnt", "f16c", "avx512f", "avx512bw", "avx512cd", "avx512dq",
-            "avx512vl"
+            "sse3", "ssse3", "sse4.1", "sse4.2", "popcnt", "avx", "avx2", "fma", "bmi1", "bmi2",
+            "lzcnt", "f16c", "avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"
         );
     }
     missing

@@ -101,8 +101,8 @@ fn state_layout() {
     check(
         "State",
         size_of::<State<f32>>(),
-        fields!(State<f32>; y, held, prev_tau, diverged, t_div, max, sum_hi, sum_lo, sq_hi,
-            sq_lo, dist, _pad, meas_prev, vel_filt, delay_line, rev_last, flips),
+        fields!(State<f32>; y, held, prev_tau, rev_last, flips, diverged, t_div, max, sum_hi, sum_lo, sq_hi,
+            sq_lo, dist, _pad, meas_prev, vel_filt, delay_line),
     );
 }
 

@@ -186,6 +186,14 @@ pub struct State<T> {
     pub held: [T; 2],
     /// The torque applied over the previous step (for the total variation).
     pub prev_tau: [T; 2],
+    // The torque's reversals (the switching metrics), beside the torque they follow: at
+    // the end of the struct they cost 12 % of the SIMD path's speed, here 5 %
+    // (BENCHMARKS.md).
+    /// The applied torque's last significant change per joint, N·m (0 before any; only
+    /// its sign is used, see `reversals`).
+    pub rev_last: [T; 2],
+    /// How often that sign has flipped, per joint (an exact integer in f32 to 2²⁴ ticks).
+    pub flips: [T; 2],
     /// 0 while alive, 1 once diverged.
     pub diverged: T,
     /// Time of divergence, s (0 while alive).
@@ -208,12 +216,6 @@ pub struct State<T> {
     pub vel_filt: [T; 2],
     /// Commands waiting to be applied: `[2j + i]` was computed `j + 1` ticks ago, N·m.
     pub delay_line: [T; 2 * MAX_DELAY],
-    // --- The torque's reversals (the switching metrics).
-    /// The applied torque's last significant change per joint, N·m (0 before any; only
-    /// its sign is used, see `reversals`).
-    pub rev_last: [T; 2],
-    /// How often that sign has flipped, per joint (an exact integer in f32 to 2²⁴ ticks).
-    pub flips: [T; 2],
 }
 
 impl<T: Real> State<T> {
@@ -229,6 +231,8 @@ impl<T: Real> State<T> {
             y,
             held: [z; 2],
             prev_tau: [z; 2],
+            rev_last: [z; 2],
+            flips: [z; 2],
             diverged: z,
             t_div: z,
             max: [z; NQ],
@@ -241,8 +245,6 @@ impl<T: Real> State<T> {
             meas_prev: [z; 2],
             vel_filt: [z; 2],
             delay_line: [z; 2 * MAX_DELAY],
-            rev_last: [z; 2],
-            flips: [z; 2],
         }
     }
 
