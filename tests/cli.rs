@@ -130,6 +130,19 @@ fn bad_input_is_one_line_and_exit_code_1() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
+    // The study file's cap holds on the command line (it was bypassed), before any work.
+    let o = afsmc()
+        .args(["run", "--samples", "10000001", "--backend", "cpu"])
+        .args(["--out", d.join("big").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.lines().count() == 1 && err.contains("--samples: must be ≤ 10000000"),
+        "{err}"
+    );
+    assert!(!d.join("big").exists());
     let o = afsmc()
         .args([
             "reproduce",

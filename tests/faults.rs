@@ -3,10 +3,12 @@
 //! Each case ends with nothing the user had lost and the folder holding one whole run (or
 //! none), with the message saying what happened.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::process::{finish, spawn_until};
 
 fn afsmc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_afsmc"))
@@ -53,51 +55,6 @@ fn names(d: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-/// Spawn `c` with stderr piped, read it until a line contains `until`, then send `sig`
-/// (none: leave it running); returns the child and the text read so far.
-fn spawn_until(
-    mut c: Command,
-    until: &str,
-    sig: Option<i32>,
-) -> (Child, BufReader<std::process::ChildStderr>, String) {
-    let mut child = c
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut text = String::new();
-    let mut line = String::new();
-    while err.read_line(&mut line).unwrap() > 0 {
-        text.push_str(&line);
-        if line.contains(until) {
-            if let Some(s) = sig {
-                // SAFETY: kill(2) on our own child's pid.
-                unsafe {
-                    libc::kill(child.id() as libc::pid_t, s);
-                }
-            }
-            return (child, err, text);
-        }
-        line.clear();
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    panic!("never saw '{until}': {text}");
-}
-
-/// The rest of a child's stderr and its exit code.
-fn finish(
-    mut child: Child,
-    mut err: BufReader<std::process::ChildStderr>,
-    mut text: String,
-) -> (Option<i32>, String) {
-    let mut rest = String::new();
-    let _ = std::io::Read::read_to_string(&mut err, &mut rest);
-    text.push_str(&rest);
-    (child.wait().unwrap().code(), text)
 }
 
 /// The run in `out` is whole: every file of a run, and samples.csv with every sample.

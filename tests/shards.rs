@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::process::{finish, spawn_until};
+
 fn afsmc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_afsmc"))
 }
@@ -495,33 +498,13 @@ fn resume_after_an_interrupt_equals_an_uninterrupted_run() {
     let args = ["--checkpoint-every", "8"];
     ok(run(&s, &full, &args));
     let out = d.join("out");
-    let mut child = afsmc()
-        .args(["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()])
+    let mut c = afsmc();
+    c.args(["run", s.to_str().unwrap(), "--out", out.to_str().unwrap()])
         .args(["--backend", "cpu", "--precision", "f32"])
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut text = String::new();
-    let mut line = String::new();
-    while err.read_line(&mut line).unwrap() > 0 {
-        text.push_str(&line);
-        if line.contains("checkpoint: samples 8..16 done") {
-            // SAFETY: kill(2) on our own child's pid.
-            unsafe {
-                libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-            }
-            break;
-        }
-        line.clear();
-    }
-    let mut rest = String::new();
-    let _ = std::io::Read::read_to_string(&mut err, &mut rest);
-    text.push_str(&rest);
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(130), "{text}");
+        .args(args);
+    let (child, err, text) = spawn_until(c, "checkpoint: samples 8..16 done", Some(libc::SIGINT));
+    let (code, text) = finish(child, err, text);
+    assert_eq!(code, Some(130), "{text}");
     assert!(
         text.contains("interrupted") && text.contains("--resume") && text.contains(".partial"),
         "{text}"

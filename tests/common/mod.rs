@@ -1,10 +1,14 @@
 //! Helpers shared by the integration tests (each test file that needs one says `mod common;`).
 
+#[allow(dead_code)]
+pub mod process;
+
 use afsmc::sim::gpu::{GpuContext, GpuError};
 use std::sync::Arc;
 
 /// The GPU context of the tests: `AFSMC_GPU_ADAPTER` picks the adapter; without one the
 /// test prints `SKIPPED` and passes, unless `AFSMC_REQUIRE_GPU=1` (as in CI), where it fails.
+#[allow(dead_code)]
 pub fn gpu() -> Option<Arc<GpuContext>> {
     let require = std::env::var("AFSMC_REQUIRE_GPU").is_ok_and(|v| v == "1");
     match GpuContext::new(std::env::var("AFSMC_GPU_ADAPTER").ok().as_deref()) {
