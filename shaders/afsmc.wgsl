@@ -153,7 +153,6 @@ struct State {
     sq_hi: array<f32, 16>,
     sq_lo: array<f32, 16>,
     dist: array<f32, 2>,
-    _pad: array<f32, 1>,
     // The digital implementation's state (twin: the last fields of `sim::State`).
     meas_prev: array<f32, 2>,
     vel_filt: array<f32, 2>,

@@ -102,7 +102,7 @@ fn state_layout() {
         "State",
         size_of::<State<f32>>(),
         fields!(State<f32>; y, held, prev_tau, rev_last, flips, diverged, t_div, max, sum_hi, sum_lo, sq_hi,
-            sq_lo, dist, _pad, meas_prev, vel_filt, delay_line),
+            sq_lo, dist, meas_prev, vel_filt, delay_line),
     );
 }
 

@@ -186,9 +186,8 @@ pub struct State<T> {
     pub held: [T; 2],
     /// The torque applied over the previous step (for the total variation).
     pub prev_tau: [T; 2],
-    // The torque's reversals (the switching metrics), beside the torque they follow: at
-    // the end of the struct they cost 12 % of the SIMD path's speed, here 5 %
-    // (BENCHMARKS.md).
+    // The torque's reversals (the switching metrics), beside the torque they follow: where
+    // fields sit in this struct moves the SIMD path's speed by several % (BENCHMARKS.md).
     /// The applied torque's last significant change per joint, N·m (0 before any; only
     /// its sign is used, see `reversals`).
     pub rev_last: [T; 2],
@@ -208,7 +207,6 @@ pub struct State<T> {
     /// The disturbance `d(t_k)` at the start of the next step: the previous step's value at
     /// its end, so each step evaluates `d` at two times (`t + dt/2`, `t + dt`), not four.
     pub dist: [T; 2],
-    pub _pad: [T; 1],
     // --- The digital implementation's state (`digital`).
     /// The previous tick's measured deviations `e_m = q_m − q_d`, rad.
     pub meas_prev: [T; 2],
@@ -241,7 +239,6 @@ impl<T: Real> State<T> {
             sq_hi: [z; NQ],
             sq_lo: [z; NQ],
             dist: [z; 2],
-            _pad: [z; 1],
             meas_prev: [z; 2],
             vel_filt: [z; 2],
             delay_line: [z; 2 * MAX_DELAY],
