@@ -63,7 +63,7 @@ enum Cmd {
     Run {
         /// Study file (default: the embedded studies/paper-mc.toml).
         study: Option<PathBuf>,
-        /// Output directory (default: runs/<study name>).
+        /// Output directory (default: runs/<study name>). Replaced as a whole at the end, and only if it is new, empty or an afsmc output with nothing added; locked while this command writes it (a second run into it fails, or waits with --wait).
         #[arg(long)]
         out: Option<PathBuf>,
         #[command(flatten)]
@@ -103,7 +103,7 @@ enum Cmd {
     Merge {
         /// Shard folders, or folders whose subfolders are shard folders.
         shards: Vec<PathBuf>,
-        /// Output directory.
+        /// Output directory. Replaced as a whole at the end, and only if it is new, empty or an afsmc output with nothing added; locked while this command writes it (a second run into it fails, or waits with --wait).
         #[arg(long)]
         out: PathBuf,
         /// No progress output.
@@ -114,7 +114,7 @@ enum Cmd {
     Tune {
         /// Tune study file (a study plus a [tune] section), e.g. studies/tune-afsmc.toml.
         study: PathBuf,
-        /// Output directory (default: runs/tune-<study name>).
+        /// Output directory (default: runs/tune-<study name>). Replaced as a whole at the end, and only if it is new, empty or an afsmc output with nothing added; locked while this command writes it (a second run into it fails, or waits with --wait).
         #[arg(long)]
         out: Option<PathBuf>,
         #[command(flatten)]
@@ -130,7 +130,7 @@ enum Cmd {
         /// The same as the positional STUDY (kept for older command lines).
         #[arg(long = "study", value_name = "STUDY", conflicts_with = "study")]
         study_flag: Option<PathBuf>,
-        /// Output directory (report.md, report.html, summary.json, figures/).
+        /// Output directory (report.md, report.html, summary.json, figures/). Replaced as a whole at the end, and only if it is new, empty or an afsmc output with nothing added; locked while this command writes it (a second run into it fails, or waits with --wait).
         #[arg(long)]
         out: PathBuf,
         /// Control rate of the sampled-mode chattering table, Hz.
