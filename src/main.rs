@@ -529,17 +529,18 @@ fn continue_command(shard: Option<afsmc::run::plan::ShardId>) -> String {
     let mut i = 0;
     while i < args.len() {
         let a = args[i].as_str();
-        let pair = |flag: &str| a == flag && i + 1 < args.len();
-        if a == "--resume" {
-        } else if pair("--shards") || a.starts_with("--shards=") {
-            i += usize::from(a == "--shards");
-        } else if (pair("--shard") && args[i + 1] == "auto") || a == "--shard=auto" {
-            if let Some(s) = shard {
-                out.push(format!("--shard {s}"));
+        let next = args.get(i + 1).map(String::as_str);
+        match (a, next) {
+            ("--resume", _) => {}
+            ("--shards", Some(_)) => i += 1,
+            (a, _) if a.starts_with("--shards=") => {}
+            ("--shard", Some("auto")) | ("--shard=auto", _) => {
+                if let Some(s) = shard {
+                    out.push(format!("--shard {s}"));
+                }
+                i += usize::from(a == "--shard");
             }
-            i += usize::from(a == "--shard");
-        } else {
-            out.push(shell_word(a));
+            _ => out.push(shell_word(a)),
         }
         i += 1;
     }

@@ -21,6 +21,7 @@ use crate::run::study_out;
 use crate::sim::Backend;
 use crate::study::Study;
 use anyhow::{bail, Context, Result};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// How a run is written.
@@ -109,15 +110,23 @@ pub enum RunEvent {
     Committed,
 }
 
+/// The samples a run of `plan` covers (the whole study or its shard) and the checkpoint
+/// chunks it writes: none for a run of one chunk, which nothing would follow, so it stays in
+/// memory (a kill loses it either way) unless resuming.
+fn checkpoint_chunks(study: &Study, plan: &RunPlan) -> (Range<usize>, Vec<Range<usize>>) {
+    let n = study.samples;
+    let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
+    let mut c = chunks(study, range.clone(), plan.chunk);
+    if c.len() <= 1 && !plan.resume {
+        c.clear();
+    }
+    (range, c)
+}
+
 /// The checkpoint chunks a run of `plan` writes (0: one chunk, kept in memory, no
 /// checkpoint).
 pub fn chunk_count(study: &Study, plan: &RunPlan) -> usize {
-    let n = study.samples;
-    let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
-    match chunks(study, range, plan.chunk).len() {
-        1 if !plan.resume => 0,
-        k => k,
-    }
+    checkpoint_chunks(study, plan).1.len()
 }
 
 /// Run `study` (its `study.samples` samples, or one shard of them) on `backend` into
@@ -133,16 +142,14 @@ pub fn run_to_folder(
     on_event: &dyn Fn(RunEvent),
 ) -> Result<RunDone> {
     let n = study.samples;
-    let range = plan.shard.map(|s| s.range(n)).unwrap_or(0..n);
+    let (range, plan_chunks) = checkpoint_chunks(study, plan);
     let partial = partial_dir(&plan.out)?;
     let fp = fingerprint(study);
-    let plan_chunks = chunks(study, range.clone(), plan.chunk);
     let total_chunks = plan_chunks.len();
     let per_sample = study.sim.steps * study.controllers.len() as u64;
     let total = range.len() as u64 * per_sample;
-    // One chunk: nothing would follow a checkpoint, so keep the run in memory (a kill loses
-    // it either way) and skip writing and rereading it.
-    if plan_chunks.len() <= 1 && !plan.resume {
+    // No checkpoints: the run stays in memory, nothing is written and read back.
+    if plan_chunks.is_empty() {
         let run = mc::run_range(study, n, range.clone(), backend, progress)
             .context("simulation failed")?;
         let summary = finish(study, backend, &run, range.start, plan, &staged, log)?;

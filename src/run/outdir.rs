@@ -357,7 +357,7 @@ impl Staged {
             // The staging path now holds the old run; the new one is in place.
             sync_parent(&self.out);
             let lock = self.lock.take().expect("held until the commit");
-            self.remove_old(&self.staging.clone());
+            self.remove_old(&self.staging);
             return Ok(lock);
         }
         let old = sibling(&self.out, ".", ".old")?;

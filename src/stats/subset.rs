@@ -451,7 +451,14 @@ fn run_chains<E>(
     let mut level_runs = 0;
     let steps = lens.iter().copied().max().unwrap_or(1);
     for t in 1..steps {
-        let sigma: Vec<f64> = sd.iter().map(|s| (*lambda * s).min(1.0)).collect();
+        // Per component: the spread σ_j and the correlation ρ_j = √(1 − σ_j²) of the step.
+        let spread: Vec<(f64, f64)> = sd
+            .iter()
+            .map(|s| {
+                let sigma = (*lambda * s).min(1.0);
+                (sigma, (1.0 - sigma * sigma).max(0.0).sqrt())
+            })
+            .collect();
         let active: Vec<usize> = (0..m).filter(|&c| lens[c] > t).collect();
         let mut cand: Vec<(usize, Vec<f64>)> = Vec::new();
         for &c in &active {
@@ -462,7 +469,7 @@ fn run_chains<E>(
                 c as u64,
                 t as u64,
             ]));
-            cand.push((c, propose(&states[c], &sigma, &mut rng)));
+            cand.push((c, propose(&states[c], &spread, &mut rng)));
         }
         let pts: Vec<Vec<f64>> = cand.iter().map(|(_, x)| x.clone()).collect();
         let ys = if pts.is_empty() {
@@ -500,16 +507,17 @@ fn run_chains<E>(
 }
 
 /// The conditional-sampling candidate from `state`: component `j` is
-/// `ρ_j·state_j + σ_j·ε_j` with `ρ_j = √(1 − σ_j²)` and `ε_j` standard normal, a draw from
-/// the standard normal's conditional law given the state (the proposal is reversible with
-/// respect to the standard normal, so no component-wise accept step is needed).
-fn propose(state: &[f64], sigma: &[f64], rng: &mut StdRng) -> Vec<f64> {
+/// `ρ_j·state_j + σ_j·ε_j` with `(σ_j, ρ_j)` from `spread` (`ρ_j = √(1 − σ_j²)`) and `ε_j`
+/// standard normal, a draw from the standard normal's conditional law given the state (the
+/// proposal is reversible with respect to the standard normal, so no component-wise accept
+/// step is needed).
+fn propose(state: &[f64], spread: &[(f64, f64)], rng: &mut StdRng) -> Vec<f64> {
     state
         .iter()
-        .zip(sigma)
-        .map(|(&x, &s)| {
+        .zip(spread)
+        .map(|(&x, &(sigma, rho))| {
             let eps: f64 = rng.sample(StandardNormal);
-            (1.0 - s * s).max(0.0).sqrt().mul_add(x, s * eps)
+            rho.mul_add(x, sigma * eps)
         })
         .collect()
 }
