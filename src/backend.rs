@@ -78,10 +78,11 @@ pub fn list_adapters(filter: Option<&str>) -> Vec<AdapterLine> {
         .collect()
 }
 
-/// The CPU features this binary was compiled to use (`target-cpu=native` on the build
-/// machine, `.cargo/config.toml`) that the CPU running it lacks. A binary built on an
-/// AVX-512 login node would otherwise die with an illegal instruction on an older compute
-/// node; `main` checks this first and says what to do instead.
+/// The CPU features this binary was compiled to use everywhere (the opt-in
+/// `RUSTFLAGS='-C target-cpu=native'`) that the CPU running it lacks. Such a binary built on
+/// an AVX-512 login node would otherwise die with an illegal instruction on an older compute
+/// node; `main` checks this first and says what to do instead. The default build enables
+/// no such feature: it picks its SIMD instructions at start (`real::Isa`).
 pub fn missing_cpu_features() -> Vec<&'static str> {
     #[allow(unused_mut)]
     let mut missing = Vec::new();

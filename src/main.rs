@@ -206,9 +206,13 @@ fn main() {
     let missing = backend::missing_cpu_features();
     if !missing.is_empty() {
         eprintln!(
-            "afsmc: this binary was built for a CPU with {} (target-cpu=native where it was built), which this CPU lacks; build it on this machine, or for a baseline every node has: RUSTFLAGS='-C target-cpu=x86-64-v3' cargo build --release (AVX2 + FMA) or x86-64 (any)",
+            "afsmc: this binary was built for a CPU with {} (RUSTFLAGS='-C target-cpu=native' where it was built), which this CPU lacks; build it without that flag: the default build runs on every x86-64 and picks its SIMD instructions at start",
             missing.join(", ")
         );
+        std::process::exit(1);
+    }
+    if let Err(e) = afsmc::real::Isa::detect() {
+        eprintln!("afsmc: {e}");
         std::process::exit(1);
     }
     let cli = Cli::parse();

@@ -33,6 +33,7 @@ fn run(b: &Batch, p: Precision, threads: usize) -> Vec<Metrics> {
     CpuBackend {
         precision: p,
         threads: Some(threads),
+        isa: None,
     }
     .run(b, &|_| {})
     .unwrap()

@@ -4,6 +4,13 @@
 use afsmc::control::{fuzzy_basis, GainSpec, NSETS};
 use afsmc::real::Real;
 
+// The lane functions are checked on the portable lanes; tests/lanes.rs checks that every
+// lane type this CPU runs gives their bits.
+#[allow(non_camel_case_types)]
+type f32x8 = afsmc::real::Portable<8>;
+#[allow(non_camel_case_types)]
+type f32x16 = afsmc::real::Portable<16>;
+
 /// Check finiteness, non-negativity and `Σ ξ = 1`; return the worst `|Σ − 1|`.
 fn check<T: Real + std::fmt::Debug>(s: T, centres: &[T; NSETS], inv_sigma: T, tol: f64) -> f64 {
     let xi = fuzzy_basis(s, centres, inv_sigma);
@@ -118,20 +125,20 @@ fn far_from_every_centre_the_nearest_end_set_fires() {
 }
 
 /// Lane `i` of a 16-lane pack built from `f32` values.
-fn pack16(xs: &[f32]) -> afsmc::real::f32x16 {
-    afsmc::real::f32x16::from(<[f32; 16]>::try_from(xs).unwrap())
+fn pack16(xs: &[f32]) -> f32x16 {
+    f32x16::from(<[f32; 16]>::try_from(xs).unwrap())
 }
 
 /// A lane function on a chunk of 16 values at both widths: f32x8 on the first half must give
 /// f32x16's bits. Returns the f32x16 results.
 fn at_both_widths(
     chunk: &[f32],
-    wide16: impl Fn(afsmc::real::f32x16) -> afsmc::real::f32x16,
-    wide8: impl Fn(afsmc::real::f32x8) -> afsmc::real::f32x8,
+    wide16: impl Fn(f32x16) -> f32x16,
+    wide8: impl Fn(f32x8) -> f32x8,
 ) -> [f32; 16] {
     let v16 = wide16(pack16(chunk)).to_array();
     let half: [f32; 8] = chunk[..8].try_into().unwrap();
-    let v8 = wide8(afsmc::real::f32x8::from(half)).to_array();
+    let v8 = wide8(f32x8::from(half)).to_array();
     for l in 0..8 {
         assert_eq!(
             v8[l].to_bits(),
@@ -145,7 +152,6 @@ fn at_both_widths(
 
 #[test]
 fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
-    use afsmc::real::f32x16;
     // Every f32 step of 2⁻¹² over [−130, 0], every half-integer neighbourhood (where the
     // rounding of r changes) and the edges: within 2 ulp of the f64 exp2 where the result is
     // normal, held at 2⁻¹²⁶ below −126 (never subnormal), exactly 1 at 0, NaN for NaN,
@@ -169,7 +175,7 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
         f32::NEG_INFINITY,
     ]);
     xs.retain(|x| *x <= 0.0);
-    while xs.len() % 16 != 0 {
+    while !xs.len().is_multiple_of(16) {
         xs.push(-1.5);
     }
     let mut worst_ulp = 0.0f64;
@@ -199,10 +205,9 @@ fn lane_exp2_of_the_factorized_basis_is_within_2_ulp() {
 }
 
 #[test]
-fn lane_exp_of_the_softmax_matches_wide_and_f64() {
-    use afsmc::real::f32x16;
-    // Every f32 step of 2⁻¹⁰ over [−90, 0] and the edges: bit-identical to wide's full `exp`
-    // where the result is normal, within 2 ulp of the f64 exp, 0 below −87, NaN for NaN.
+fn lane_exp_of_the_softmax_is_within_2_ulp_of_f64() {
+    // Every f32 step of 2⁻¹⁰ over [−90, 0] and the edges: within 2 ulp of the f64 exp where
+    // the result is normal, 0 below −87, NaN for NaN.
     let mut xs: Vec<f32> = (0..=90 * 1024).map(|i| -(i as f32) / 1024.0).collect();
     xs.extend([
         -0.0,
@@ -213,23 +218,17 @@ fn lane_exp_of_the_softmax_matches_wide_and_f64() {
         -1e30,
         f32::NEG_INFINITY,
     ]);
-    while xs.len() % 16 != 0 {
+    while !xs.len().is_multiple_of(16) {
         xs.push(-1.5);
     }
     let mut worst_ulp = 0.0f64;
     for chunk in xs.chunks(16) {
         let lean = at_both_widths(chunk, |v| v.exp_nonpos(), |v| v.exp_nonpos());
-        let full = f32x16::exp(pack16(chunk)).to_array();
         for (l, &x) in chunk.iter().enumerate() {
             if x < -87.0 {
                 assert_eq!(lean[l], 0.0, "exp({x})");
                 continue;
             }
-            assert_eq!(
-                lean[l].to_bits(),
-                full[l].to_bits(),
-                "lean vs wide exp at {x}"
-            );
             let exact = (x as f64).exp();
             let ulp = (lean[l] as f64 - exact).abs() / (exact * f32::EPSILON as f64);
             worst_ulp = worst_ulp.max(ulp);
@@ -247,15 +246,15 @@ fn lane_basis_matches_the_scalar_basis() {
     let d = GainSpec::paper_defaults();
     let c32 = d.centres.map(|x| x as f32);
     let inv = (1.0 / d.sigma) as f32;
-    let cw = c32.map(afsmc::real::f32x16::splat);
+    let cw = c32.map(f32x16::splat);
     let mut s: Vec<f32> = (0..=4000).map(|i| -0.2 + i as f32 * 1e-4).collect();
     s.extend([1.0, -1.0, 1e6, -1e30, f32::MAX, 0.011]);
-    while s.len() % 16 != 0 {
+    while !s.len().is_multiple_of(16) {
         s.push(0.0);
     }
     let mut worst = 0.0f64;
     for chunk in s.chunks(16) {
-        let xi = fuzzy_basis(pack16(chunk), &cw, afsmc::real::f32x16::splat(inv));
+        let xi = fuzzy_basis(pack16(chunk), &cw, f32x16::splat(inv));
         for (l, &x) in chunk.iter().enumerate() {
             let sc = fuzzy_basis(x, &c32, inv);
             for j in 0..NSETS {
@@ -352,14 +351,13 @@ fn equal_basis_is_the_gaussian_ratio_in_f64() {
 
 #[test]
 fn equal_basis_in_f32_and_lanes() {
-    use afsmc::real::{f32x16, f32x8};
     let g = GainSpec::paper_defaults();
     let g32 = gains::<f32>(&g);
     let g8 = gains::<f32x8>(&g);
     let g16 = gains::<f32x16>(&g);
     let mut s: Vec<f32> = (0..=8000).map(|i| -0.25 + i as f32 * 6.25e-5).collect();
     s.extend([1.0, -1.0, 1e6, -1e30, f32::MAX, -f32::MAX, 0.011, -0.0, 0.0]);
-    while s.len() % 16 != 0 {
+    while !s.len().is_multiple_of(16) {
         s.push(0.0);
     }
     let (mut w32, mut wl) = (0.0f64, 0.0f64);
@@ -436,7 +434,6 @@ fn equal_basis_far_from_the_centres_and_at_the_middle() {
 
 #[test]
 fn a_pack_mixing_both_bases_keeps_each_lanes_bits() {
-    use afsmc::real::{f32x16, f32x8};
     // Lanes 0..8 use the factorized basis (the paper's sets), lanes 8..16 the general one
     // (σ = 0.008: δ² = 6.25 > 4). Each lane of the mixed f32x16 pack has the bits of the
     // f32x8 pack that holds only its kind, and the general lanes the bits of `fuzzy_basis`.
@@ -479,11 +476,11 @@ fn a_pack_mixing_both_bases_keeps_each_lanes_bits() {
 }
 
 #[test]
-fn lane_sin_cos_matches_wide_and_f64() {
-    use afsmc::real::{f32x16, f32x8, Real};
-    // The lanes' sin_cos (the quadrant from a magic-number sum, no overflow branch)
-    // against wide's: bit-identical wherever |x|·2/π < 2²², within 2 ulp of 1 of the f64
-    // functions on the angles a plant sees, NaN for NaN and ±∞, and f32x8 = f32x16.
+fn lane_sin_cos_is_within_2_ulp_of_f64() {
+    use afsmc::real::Real;
+    // The lanes' sin_cos (the quadrant from a magic-number sum, no overflow branch): within
+    // 2 ulp of 1 of the f64 functions on the angles a plant sees, NaN for NaN and ±∞, and
+    // f32x8 = f32x16 up to |x| = 6.5·10⁶.
     let mut xs: Vec<f32> = (-64 * 1024..=64 * 1024)
         .map(|i| i as f32 / 1024.0)
         .collect();
@@ -501,21 +498,18 @@ fn lane_sin_cos_matches_wide_and_f64() {
         ]);
     }
     xs.extend([0.0, -0.0, 1e-30, -1e-30, 1e-45, 6.5e6, -6.5e6]);
-    while xs.len() % 16 != 0 {
+    while !xs.len().is_multiple_of(16) {
         xs.push(0.5);
     }
     let mut worst = 0.0f64;
     for chunk in xs.chunks(16) {
         let v = pack16(chunk);
         let (s, c) = <f32x16 as Real>::sin_cos(v);
-        let (ws, wc) = f32x16::sin_cos(v);
         let half: [f32; 8] = chunk[..8].try_into().unwrap();
         let (ns, nc) = <f32x8 as Real>::sin_cos(f32x8::from(half));
-        let (s, c, ws, wc) = (s.to_array(), c.to_array(), ws.to_array(), wc.to_array());
+        let (s, c) = (s.to_array(), c.to_array());
         let (ns, nc) = (ns.to_array(), nc.to_array());
         for (l, &x) in chunk.iter().enumerate() {
-            assert_eq!(s[l].to_bits(), ws[l].to_bits(), "sin({x:e}) vs wide");
-            assert_eq!(c[l].to_bits(), wc[l].to_bits(), "cos({x:e}) vs wide");
             if l < 8 {
                 assert_eq!(ns[l].to_bits(), s[l].to_bits(), "f32x8 sin({x:e})");
                 assert_eq!(nc[l].to_bits(), c[l].to_bits(), "f32x8 cos({x:e})");
@@ -541,7 +535,7 @@ fn lane_sin_cos_matches_wide_and_f64() {
 
 #[test]
 fn lane_max_min_are_the_scalar_selects() {
-    use afsmc::real::{f32x8, Real};
+    use afsmc::real::Real;
     // The lanes' max/min are one maxps/minps; they must be the scalar path's
     // `select(a > b, a, b)` / `select(a < b, a, b)` for every pair, NaN and signed zeros
     // included, at both widths.
@@ -589,7 +583,7 @@ fn lane_max_min_are_the_scalar_selects() {
 
 #[test]
 fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
-    use afsmc::real::{f32x16, Real};
+    use afsmc::real::Real;
     // The loads' sin(2π u) of a phase in turns: every f32 step of 2⁻¹⁶ over
     // [0, 1) and of 2⁻¹² over [−1, 0), the quadrant boundaries and their neighbours: within
     // 2 ulp of 1 of the f64 sin(2π u) of the same f32 phase, f32x8 = f32x16 bit for bit, and
@@ -605,7 +599,7 @@ fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
         ]);
     }
     us.extend([0.999_999_94, 1e-30, -1e-30]);
-    while us.len() % 16 != 0 {
+    while !us.len().is_multiple_of(16) {
         us.push(0.3);
     }
     let mut worst = 0.0f64;
@@ -629,14 +623,14 @@ fn lane_sin_turns_is_within_2_ulp_of_sin_2pi_u() {
 
 #[test]
 fn lane_sin_cos_small_is_sin_cos_to_the_bit() {
-    use afsmc::real::{f32x8, Real};
+    use afsmc::real::Real;
     // sin_cos_small skips the range reduction when every lane has |x| < 0.78 (< π/4): it
     // must give sin_cos's bits there, and (through the fallback) for packs with a large lane.
     let mut xs: Vec<f32> = (-80_000..=80_000)
         .map(|i| i as f32 * 0.78 / 80_000.0)
         .collect();
     xs.extend([0.0, -0.0, 1e-30, -1e-30, 0.779_999_9, -0.779_999_9]);
-    while xs.len() % 16 != 0 {
+    while !xs.len().is_multiple_of(16) {
         xs.push(0.25);
     }
     let mut mixed = xs.clone();

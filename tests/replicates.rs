@@ -97,6 +97,7 @@ fn a_split_of_the_design_leaves_every_replicated_run_as_it_was() {
     let simd = CpuBackend {
         precision: Precision::F32x8,
         threads: Some(1),
+        isa: None,
     };
     let a = run(&s, &simd);
     let b = run(
@@ -104,6 +105,7 @@ fn a_split_of_the_design_leaves_every_replicated_run_as_it_was() {
         &CpuBackend {
             precision: Precision::F32x8,
             threads: Some(2),
+            isa: None,
         },
     );
     for (x, y) in a.records[0].iter().zip(&b.records[0]) {

@@ -44,6 +44,7 @@ fn run_with(src: &str, threads: usize, precision: Precision) -> (Study, StudyRun
     let be = CpuBackend {
         precision,
         threads: Some(threads),
+        isa: None,
     };
     let run = run_study(&study, study.samples, &be, &|_, _| {}).expect("run");
     let summary = summarize(&study, &run);

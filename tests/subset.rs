@@ -362,6 +362,7 @@ fn plant_chains_reproducible_across_backends_and_batch_splits() {
     let one_thread = CpuBackend {
         precision: Precision::F32x8,
         threads: Some(1),
+        isa: None,
     };
     let mut runs = vec![
         (

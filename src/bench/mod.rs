@@ -208,7 +208,10 @@ pub fn run_effects(
                     let s = t.elapsed().as_secs_f64();
                     BenchRecord {
                         backend: b.clone(),
-                        adapter: format!("{threads} CPU threads"),
+                        adapter: format!(
+                            "{threads} CPU threads, {}",
+                            crate::real::Isa::current().name()
+                        ),
                         controller: kind.name().into(),
                         precision: p.to_string(),
                         plants: n,

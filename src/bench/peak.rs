@@ -3,8 +3,9 @@
 //! and what it implies for plant-steps/s given the counted work of one step.
 
 use super::opcount::Ops;
-use crate::real::{f32x16, f32x8};
-use crate::sim::cpu::Precision;
+#[cfg(target_arch = "x86_64")]
+use crate::real::x86::{f32x16, f32x8};
+use crate::real::{Isa, Portable};
 use std::time::Instant;
 
 /// Independent FMA chains per thread: enough to cover the FMA latency (4 cycles) on two
@@ -24,46 +25,60 @@ pub fn flop_equivalents(o: &Ops) -> u64 {
 }
 
 macro_rules! fma_chains {
-    ($name:ident, $t:ident, $lanes:expr) => {
+    ($name:ident, $t:ty, $lanes:expr, $($feat:literal)?) => {
         /// `iters` rounds of `CHAINS` dependent-chain FMAs; returns a value so nothing is
         /// optimized away.
+        ///
+        /// # Safety
+        /// The CPU must have the function's target features.
         #[inline(never)]
-        fn $name(iters: u64) -> f32 {
-            let m = std::hint::black_box($t::splat(0.999_999_9));
-            let c = std::hint::black_box($t::splat(1e-7));
-            let mut a = [$t::splat(1.0); CHAINS];
+        $(#[target_feature(enable = $feat)])?
+        unsafe fn $name(iters: u64) -> f32 {
+            let m = std::hint::black_box(<$t>::splat(0.999_999_9));
+            let c = std::hint::black_box(<$t>::splat(1e-7));
+            let mut a = [<$t>::splat(1.0); CHAINS];
             for _ in 0..iters {
                 for x in a.iter_mut() {
                     *x = x.mul_add(m, c);
                 }
             }
-            a.iter().fold($t::splat(0.0), |s, x| s + *x).reduce_add()
+            a.iter().fold(<$t>::splat(0.0), |s, x| s + *x).reduce_add()
         }
     };
 }
-fma_chains!(chains16, f32x16, 16);
-fma_chains!(chains8, f32x8, 8);
+#[cfg(target_arch = "x86_64")]
+fma_chains!(chains16, f32x16, 16, "avx512f,avx2,fma");
+#[cfg(target_arch = "x86_64")]
+fma_chains!(chains8, f32x8, 8, "avx2,fma");
+fma_chains!(chains_portable, Portable<8>, 8,);
 
-/// Peak f32 rate of the widest lanes ([`Precision::simd`]: `f32x16` with AVX-512, else
-/// `f32x8`), GFLOP/s, with `threads` threads running at once (best of three).
+/// [`CHAINS`] FMA chains of `iters` rounds on the widest lanes of `isa`, and their lanes.
+fn chains(isa: Isa, iters: u64) -> (f32, usize) {
+    assert!(isa <= Isa::hardware());
+    match isa {
+        // SAFETY: the CPU has the instructions (asserted above).
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => (unsafe { chains16(iters) }, 16),
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => (unsafe { chains8(iters) }, 8),
+        // SAFETY: no target features.
+        _ => (unsafe { chains_portable(iters) }, 8),
+    }
+}
+
+/// Peak f32 rate of the widest lanes this CPU runs ([`Isa::current`]: sixteen lanes with
+/// AVX-512, else eight), GFLOP/s, with `threads` threads running at once (best of three).
 pub fn peak_gflops(threads: usize) -> f64 {
-    let lanes = Precision::simd().lanes();
-    let wide16 = lanes == 16;
+    let isa = Isa::current();
+    let lanes = chains(isa, 1).1;
     let iters: u64 = 50_000_000;
     let mut best = 0.0f64;
     for _ in 0..3 {
         let t = Instant::now();
         let sum: f32 = std::thread::scope(|s| {
             let hs: Vec<_> = (0..threads)
-                .map(|_| {
-                    s.spawn(move || {
-                        if wide16 {
-                            chains16(iters)
-                        } else {
-                            chains8(iters)
-                        }
-                    })
-                })
+                .map(|_| s.spawn(move || chains(isa, iters).0))
                 .collect();
             hs.into_iter().map(|h| h.join().unwrap_or(0.0)).sum()
         });
@@ -82,10 +97,15 @@ mod tests {
     #[test]
     fn chains_compute_the_fixed_point() {
         // x ← 0.9999999 x + 1e-7 stays at 1 from 1: the loop really runs the arithmetic.
-        let v = chains16(1000) / (CHAINS as f32 * 16.0);
-        assert!((v - 1.0).abs() < 1e-5, "{v}");
-        let v = chains8(1000) / (CHAINS as f32 * 8.0);
-        assert!((v - 1.0).abs() < 1e-5, "{v}");
+        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+            if isa > Isa::hardware() {
+                println!("skipped on this CPU: {}", isa.name());
+                continue;
+            }
+            let (v, lanes) = chains(isa, 1000);
+            let v = v / (CHAINS as f32 * lanes as f32);
+            assert!((v - 1.0).abs() < 1e-5, "{}: {v}", isa.name());
+        }
     }
 
     #[test]

@@ -451,7 +451,12 @@ impl<T: Real> FuzzyTerms<T> {
     /// The normalized firing strengths `ξ` in set order.
     #[inline(always)]
     pub fn xi(&self) -> [T; NSETS] {
-        self.order(&self.w.map(|x| x * self.inv))
+        // A loop, not `map` with a closure (see `per_joint!`).
+        let mut xi = self.w;
+        for x in &mut xi {
+            *x *= self.inv;
+        }
+        self.order(&xi)
     }
 
     /// The fuzzy switching gain `K̂ = ξᵀθ` for consequents `theta` in set order, as
@@ -493,7 +498,10 @@ pub fn fuzzy_basis_terms<T: Real>(s: T, centres: &[T; NSETS], inv_sigma: T) -> F
     let lost = T::and(T::not(zmax.finite()), s.finite());
     if T::any(lost) {
         let sc = s.max(centres[0]).min(centres[NSETS - 1]);
-        let d = centres.map(|c| (sc - c).abs());
+        let mut d = *centres;
+        for d in &mut d {
+            *d = (sc - *d).abs();
+        }
         let dmin = d[0].min(d[1]).min(d[2]).min(d[3]).min(d[4]);
         for l in 0..NSETS {
             let near = T::select(d[l].gt(dmin), T::c(0.0), T::c(1.0));
@@ -583,8 +591,13 @@ pub fn fuzzy_terms<T: Real>(s: T, g: &Gains<T>) -> FuzzyTerms<T> {
         return general;
     }
     let f = equal();
+    // A loop, not `from_fn` with a closure (see `per_joint!`).
+    let mut w = general.w;
+    for (w, fw) in w.iter_mut().zip(f.w) {
+        *w = T::select(fast, fw, *w);
+    }
     FuzzyTerms {
-        w: std::array::from_fn(|l| T::select(fast, f.w[l], general.w[l])),
+        w,
         inv: T::select(fast, f.inv, general.inv),
         up: T::and(fast, f.up),
     }
@@ -640,7 +653,9 @@ pub fn control_law<T: Real>(
                 let w = f.weights();
                 k[i] = f.gain(&w, &ad.theta[i]);
                 let rate = g.eta * s[i] * f.inv;
-                dtheta[i] = w.map(|x| rate * x);
+                for (d, x) in dtheta[i].iter_mut().zip(&w) {
+                    *d = rate * *x;
+                }
                 if opts {
                     for (l, d) in dtheta[i].iter_mut().enumerate() {
                         let th = ad.theta[i][l];

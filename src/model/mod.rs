@@ -413,11 +413,10 @@ impl<T: Real> Plant<T> {
             return [self.viscous[0] * qdot[0], self.viscous[1] * qdot[1]];
         }
         let vs2 = self.coulomb_vs * self.coulomb_vs;
-        let f = |i: usize| {
+        crate::per_joint!(|i| {
             let c = self.coulomb[i] * qdot[i] / qdot[i].mul_add(qdot[i], vs2).sqrt();
             self.viscous[i].mul_add(qdot[i], c)
-        };
-        [f(0), f(1)]
+        })
     }
 
     /// The disturbance `d(t)`; the phase is reduced with `fract` before the `2π` so f32 and
@@ -426,14 +425,11 @@ impl<T: Real> Plant<T> {
     /// Twin: `fn disturbance` in `shaders/afsmc.wgsl`.
     #[inline(always)]
     pub fn disturbance(&self, t: T) -> [T; 2] {
-        let d = |i: usize| {
-            self.dist_amp[i]
-                * self.dist_freq[i]
-                    .mul_add(t, self.dist_phase[i])
-                    .fract()
-                    .sin_turns()
-        };
-        [d(0), d(1)]
+        crate::per_joint!(|i| self.dist_amp[i]
+            * self.dist_freq[i]
+                .mul_add(t, self.dist_phase[i])
+                .fract()
+                .sin_turns())
     }
 
     /// Joint acceleration `q̈ = M⁻¹ (τ + d − C q̇ − G − F)`, `d` = [`Self::disturbance`] at

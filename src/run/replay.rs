@@ -5,6 +5,7 @@
 //! They feed summary.json's `worst_replay` and the report's worst-case tables and figures.
 
 use crate::mc::{key_metrics, StudyRun};
+use crate::real::Portable;
 use crate::results::replay::{
     trace_step, CaseReplay, ControllerReplay, MetricCheck, ROUND_OFF_SENSITIVE,
 };
@@ -15,7 +16,6 @@ use crate::study::Study;
 use anyhow::Context;
 use rayon::prelude::*;
 use std::sync::Arc;
-use wide::{f32x16, f32x8};
 
 fn finite_opt(x: Option<f64>) -> Option<f64> {
     x.filter(|v| v.is_finite())
@@ -48,8 +48,8 @@ pub fn run_in(
     match p {
         Precision::F64 => run_traced::<f64>(batch, i, sampling, zoom),
         Precision::F32 => run_traced::<f32>(batch, i, sampling, zoom),
-        Precision::F32x8 => run_traced::<f32x8>(batch, i, sampling, zoom),
-        Precision::F32x16 => run_traced::<f32x16>(batch, i, sampling, zoom),
+        Precision::F32x8 => run_traced::<Portable<8>>(batch, i, sampling, zoom),
+        Precision::F32x16 => run_traced::<Portable<16>>(batch, i, sampling, zoom),
     }
 }
 
@@ -59,8 +59,8 @@ fn divergence_in(p: Precision, batch: &Batch, i: usize) -> Option<crate::sim::di
     match p {
         Precision::F64 => divergence::<f64>(batch, i),
         Precision::F32 => divergence::<f32>(batch, i),
-        Precision::F32x8 => divergence::<f32x8>(batch, i),
-        Precision::F32x16 => divergence::<f32x16>(batch, i),
+        Precision::F32x8 => divergence::<Portable<8>>(batch, i),
+        Precision::F32x16 => divergence::<Portable<16>>(batch, i),
     }
 }
 

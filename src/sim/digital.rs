@@ -55,8 +55,7 @@ pub fn saturate<T: Real>(p: &Plant<T>, tau: [T; 2]) -> [T; 2] {
     if !limited(p) {
         return tau;
     }
-    let s = |i: usize| T::select(p.tau_max[i].gt(z), clamp_sym(tau[i], p.tau_max[i]), tau[i]);
-    [s(0), s(1)]
+    crate::per_joint!(|i| T::select(p.tau_max[i].gt(z), clamp_sym(tau[i], p.tau_max[i]), tau[i]))
 }
 
 /// 1 where joint `i`'s applied torque sits at its limit, else 0 (the saturation-time metric).
@@ -279,8 +278,9 @@ fn model_acceleration<T: Real>(
     st: &State<T>,
     r0: &RefSample<T>,
 ) -> [T; 2] {
-    let q = |i: usize| r0.q[i] + (-p.t_ctrl).mul_add(r0.qd_diff[i], st.meas_prev[i]);
-    let pose = Pose::new([q(0), q(1)]);
+    let pose = Pose::new(crate::per_joint!(
+        |i| r0.q[i] + (-p.t_ctrl).mul_add(r0.qd_diff[i], st.meas_prev[i])
+    ));
     let bias = g.model.bias(&pose, st.vel_filt);
     g.model
         .solve_mass(pose.c2, [st.held[0] - bias[0], st.held[1] - bias[1]])

@@ -441,7 +441,7 @@ pub fn step<T: Real>(
     let mut meas = (st.meas_prev, st.vel_filt);
     let mut sampled = None;
     if c.every > 0 {
-        if k % c.every == 0 {
+        if k.is_multiple_of(c.every) {
             let tick = controller_tick(c, plant, gains, st, k, r0, &mut y0, &mut line);
             held = tick.held;
             meas = tick.meas;
@@ -462,7 +462,7 @@ pub fn step<T: Real>(
 
     let qv = metric_quantities(c, plant, &st.prev_tau, k, r1, &y1, tau);
     let rev = reversals(&st.prev_tau, &st.rev_last, tau, k == 0);
-    let flush = (k + 1) % BLOCK == 0;
+    let flush = (k + 1).is_multiple_of(BLOCK);
     // Without a torque limit in the pack the two saturation quantities are 0 in every lane,
     // and accumulating them leaves their max, sums and squares at 0: skipped (the same bits).
     let nq = if digital::limited(plant) {

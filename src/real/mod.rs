@@ -241,25 +241,43 @@ macro_rules! impl_real_float {
 impl_real_float!(f32);
 impl_real_float!(f64);
 
-/// SIMD lanes of f32 (`wide`): AVX for `f32x8` and AVX-512 for `f32x16` when the build
-/// enables them (`target-cpu=native`), narrower halves otherwise. One pack steps `LANES`
-/// plants at once through the same generic code. Masks are lane-wise all-ones / all-zeros
-/// values of the same type.
-pub use wide::{f32x16, f32x8};
-use wide::{u32x16, u32x8};
+/// `[e(0), e(1)]`: the expression `$e` written out for each joint, `$i` bound to its
+/// index. A closure called twice would do the same, but the compiler may keep a closure
+/// out of line, compiled for the baseline CPU instead of the SIMD instructions of the
+/// function it serves (`sim::cpu`); an expression has no such line.
+#[macro_export]
+macro_rules! per_joint {
+    (|$i:ident| $e:expr) => {
+        [
+            {
+                let $i: usize = 0;
+                $e
+            },
+            {
+                let $i: usize = 1;
+                $e
+            },
+        ]
+    };
+}
+
+mod lanes;
+#[cfg(target_arch = "x86_64")]
+pub use lanes::x86;
+pub use lanes::{Isa, Portable, PortableMask, PortableU};
 
 /// `1.5·2²³`: adding it to a float of magnitude below 2²² rounds that float to an integer
 /// (to nearest, ties to even), which the sum's low mantissa bits then hold.
 const ROUND_MAGIC: f32 = 12_582_912.0;
 
 macro_rules! impl_real_lanes {
-    ($t:ident, $u:ident, $n:expr, $kern:ident) => {
+    ($t:ty, $u:ty, $m:ty, $n:expr, $kern:ident) => {
         /// `(sin x, cos x)` on `[−π/4, π/4]`: `wide`'s degree-7/8 polynomials in its order
         /// (the kernel of `sin_cos` and `sin_turns`).
         #[allow(clippy::excessive_precision)]
         #[inline(always)]
         fn $kern(x: $t) -> ($t, $t) {
-            let c = |x: f32| $t::splat(x);
+            let c = |x: f32| <$t>::splat(x);
             let x2 = x * x;
             let x4 = x2 * x2;
             let ps = x4.mul_add(
@@ -277,11 +295,11 @@ macro_rules! impl_real_lanes {
         }
 
         impl Real for $t {
-            type Mask = $t;
+            type Mask = $m;
             const LANES: usize = $n;
             #[inline(always)]
             fn c(x: f64) -> Self {
-                $t::splat(x as f32)
+                <$t>::splat(x as f32)
             }
             #[inline(always)]
             fn sin(self) -> Self {
@@ -305,14 +323,14 @@ macro_rules! impl_real_lanes {
             #[allow(clippy::excessive_precision)]
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
-                let c = |x: f32| $t::splat(x);
+                let c = |x: f32| <$t>::splat(x);
                 let xa = self.abs();
                 // The magic sum rounds to the nearest integer, ties to even, as
                 // `round_ties_even` does (the product is rounded first in both).
                 let ym = xa * c(std::f32::consts::FRAC_2_PI) + c(ROUND_MAGIC);
                 let y = ym - c(ROUND_MAGIC);
                 // The low bits of the sum are the quadrant's (1.5·2²³ has zero low bits).
-                let q: $u = bytemuck::cast(ym);
+                let q = ym.to_bits();
                 let x = y.mul_neg_add(
                     c(3.774_894_977_445_941e-8 * 2.0),
                     y.mul_neg_add(
@@ -321,13 +339,15 @@ macro_rules! impl_real_lanes {
                     ),
                 );
                 let (s, cc) = $kern(x);
-                let one = $u::splat(1);
-                let swap: $t = bytemuck::cast(!(q & one).simd_eq($u::splat(0)));
-                let sign = $u::splat(0x8000_0000);
-                let bits: $u = bytemuck::cast(self);
-                let sin_sign: $t = bytemuck::cast(((q << 30u32) ^ bits) & sign);
-                let cos_sign: $t = bytemuck::cast(((q + one) & $u::splat(2)) << 30u32);
-                (swap.select(cc, s) ^ sin_sign, swap.select(s, cc) ^ cos_sign)
+                let one = <$u>::splat(1);
+                let swap = !(q & one).eq(<$u>::splat(0));
+                let sign = <$u>::splat(0x8000_0000);
+                let sin_sign = ((q << 30u32) ^ self.to_bits()) & sign;
+                let cos_sign = ((q + one) & <$u>::splat(2)) << 30u32;
+                (
+                    <$t>::from_bits(swap.select(cc, s).to_bits() ^ sin_sign),
+                    <$t>::from_bits(swap.select(s, cc).to_bits() ^ cos_sign),
+                )
             }
             #[inline(always)]
             fn sin_cos_small(self) -> (Self, Self) {
@@ -335,7 +355,7 @@ macro_rules! impl_real_lanes {
                 // reduction subtracts exact zeros, so `sin_cos` is `$kern(|x|)` with the sign
                 // of x on the sine; the kernel's sine is odd to the bit (its cosine even), so
                 // `$kern(x)` is the same.
-                if self.abs().simd_lt($t::splat(0.78)).all() {
+                if self.abs().lt(<$t>::splat(0.78)).all() {
                     $kern(self)
                 } else {
                     <Self as Real>::sin_cos(self)
@@ -343,7 +363,7 @@ macro_rules! impl_real_lanes {
             }
             #[inline(always)]
             fn sin_turns(self) -> Self {
-                let c = |x: f32| $t::splat(x);
+                let c = |x: f32| <$t>::splat(x);
                 // q = round(4u) from the magic-number sum (its low bits: q mod 4, two's
                 // complement for u < 0); u − q/4 is exact, and 2π times it lies in [−π/4, π/4].
                 let ym = self.mul_add(c(4.0), c(ROUND_MAGIC));
@@ -351,25 +371,25 @@ macro_rules! impl_real_lanes {
                 let x = y.mul_neg_add(c(0.25), self) * c(std::f32::consts::TAU);
                 let (s, cc) = $kern(x);
                 // sin(x + q·π/2): q odd takes the cosine, q ≡ 2, 3 (mod 4) the sign.
-                let q: $u = bytemuck::cast(ym);
-                let one = $u::splat(1);
-                let swap: $t = bytemuck::cast(!(q & one).simd_eq($u::splat(0)));
-                let sign: $t = bytemuck::cast((q & $u::splat(2)) << 30u32);
-                swap.select(cc, s) ^ sign
+                let q = ym.to_bits();
+                let one = <$u>::splat(1);
+                let swap = !(q & one).eq(<$u>::splat(0));
+                let sign = (q & <$u>::splat(2)) << 30u32;
+                <$t>::from_bits(swap.select(cc, s).to_bits() ^ sign)
             }
             #[inline(always)]
             fn exp(self) -> Self {
-                $t::exp(self)
+                <$t>::exp(self)
             }
             #[inline(always)]
             fn exp_nonpos(self) -> Self {
-                let c = |x: f32| $t::splat(x);
+                let c = |x: f32| <$t>::splat(x);
                 // exp(x) = 2^r · e^f, r = round(x / ln 2), f = x − r ln 2 (ln 2 split in two).
-                let under = self.simd_lt(c(-87.0));
+                let under = self.lt(c(-87.0));
                 let x = under.select(c(0.0), self);
                 // round(x/ln 2), ties to even, from the magic-number sum (as in `sin_cos`): the
                 // same integer as `round_ties_even`, and its bits give 2^r below.
-                let rm = x * $t::LOG2_E + c(ROUND_MAGIC);
+                let rm = x * c(std::f32::consts::LOG2_E) + c(ROUND_MAGIC);
                 let r = rm - c(ROUND_MAGIC);
                 let f = r.mul_neg_add(c(355.0 / 512.0), x);
                 let f = r.mul_neg_add(c(-2.121_944_4e-4), f);
@@ -388,16 +408,15 @@ macro_rules! impl_real_lanes {
                 // are 2²² + r; shifted up, the rest shifts out): the same bits as multiplying
                 // by 2^r, since e^f·2^r stays normal for x ≥ −87, and one integer add instead
                 // of a multiply on the path.
-                let bits: $u = bytemuck::cast(rm);
-                let m: $u = bytemuck::cast(em1 + c(1.0));
-                let y: $t = bytemuck::cast(m + (bits << 23u32));
+                let m = (em1 + c(1.0)).to_bits();
+                let y = <$t>::from_bits(m + (rm.to_bits() << 23u32));
                 under.select(c(0.0), y)
             }
             // Cephes' exp2f coefficients as it writes them.
             #[allow(clippy::excessive_precision)]
             #[inline(always)]
             fn exp2_nonpos(self) -> Self {
-                let c = |x: f32| $t::splat(x);
+                let c = |x: f32| <$t>::splat(x);
                 // max(−126, x) as `Real::max` (x when NaN): the magic sum below needs
                 // |x| < 2²², and 2^−126 is the smallest normal.
                 let x = <Self as Real>::max(c(-126.0), self);
@@ -412,78 +431,77 @@ macro_rules! impl_real_lanes {
                     .mul_add(g, c(5.550_332_471_162_809e-2))
                     .mul_add(g, c(2.402_264_791_363_012e-1))
                     .mul_add(g, c(6.931_472_028_550_421e-1));
-                let m: $u = bytemuck::cast(g.mul_add(p, c(1.0)));
+                let m = g.mul_add(p, c(1.0)).to_bits();
                 // · 2^r by an exponent add, as in `exp_nonpos` (2^g·2^r stays normal for
                 // x ≥ −126: r = −126 only with g ≥ 0). NaN: r's bits shift out, NaN stays.
-                let bits: $u = bytemuck::cast(rm);
-                bytemuck::cast(m + (bits << 23u32))
+                <$t>::from_bits(m + (rm.to_bits() << 23u32))
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
-                $t::sqrt(self)
+                <$t>::sqrt(self)
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
-                $t::mul_add(self, a, b)
+                <$t>::mul_add(self, a, b)
             }
             #[inline(always)]
             fn abs(self) -> Self {
-                $t::abs(self)
+                <$t>::abs(self)
             }
             #[inline(always)]
             fn floor(self) -> Self {
-                $t::floor(self)
+                <$t>::floor(self)
             }
             /// `select(self > o, self, o)` in one instruction: x86's `maxps` is defined as
             /// exactly that (`o` when either is NaN or both are zeros), and `wide`'s
             /// `fast_max` is `maxps` (one vector op instead of a compare and a blend).
             #[inline(always)]
             fn max(self, o: Self) -> Self {
-                self.fast_max(o)
+                self.max_ps(o)
             }
             /// `select(self < o, self, o)` as `minps` (see `max`).
             #[inline(always)]
             fn min(self, o: Self) -> Self {
-                self.fast_min(o)
+                self.min_ps(o)
             }
             #[inline(always)]
-            fn lt(self, o: Self) -> $t {
-                self.simd_lt(o)
+            fn lt(self, o: Self) -> $m {
+                <$t>::lt(self, o)
             }
             #[inline(always)]
-            fn gt(self, o: Self) -> $t {
-                self.simd_gt(o)
+            fn gt(self, o: Self) -> $m {
+                <$t>::gt(self, o)
             }
             #[inline(always)]
-            fn ge(self, o: Self) -> $t {
-                self.simd_ge(o)
+            fn ge(self, o: Self) -> $m {
+                <$t>::ge(self, o)
             }
             #[inline(always)]
-            fn select(m: $t, a: Self, b: Self) -> Self {
+            fn select(m: $m, a: Self, b: Self) -> Self {
                 m.select(a, b)
             }
             #[inline(always)]
-            fn finite(self) -> $t {
-                self.is_finite()
+            fn finite(self) -> $m {
+                <$t>::is_finite(self)
             }
             #[inline(always)]
-            fn and(a: $t, b: $t) -> $t {
+            fn and(a: $m, b: $m) -> $m {
                 a & b
             }
             #[inline(always)]
-            fn or(a: $t, b: $t) -> $t {
+            fn or(a: $m, b: $m) -> $m {
                 a | b
             }
             #[inline(always)]
-            fn not(a: $t) -> $t {
+            fn not(a: $m) -> $m {
                 !a
             }
             #[inline(always)]
-            fn all(m: $t) -> bool {
+            fn all(m: $m) -> bool {
                 m.all()
             }
             #[inline(always)]
-            fn any(m: $t) -> bool {
+            fn any(m: $m) -> bool {
                 m.any()
             }
             #[inline(always)]
@@ -496,10 +514,26 @@ macro_rules! impl_real_lanes {
                 for (o, x) in a.iter_mut().zip(xs) {
                     *o = *x as f32;
                 }
-                $t::from(a)
+                <$t>::from(a)
             }
         }
     };
 }
-impl_real_lanes!(f32x8, u32x8, 8, sin_cos_kernel8);
-impl_real_lanes!(f32x16, u32x16, 16, sin_cos_kernel16);
+impl_real_lanes!(
+    Portable<8>,
+    PortableU<8>,
+    PortableMask<8>,
+    8,
+    sin_cos_kernel_p8
+);
+impl_real_lanes!(
+    Portable<16>,
+    PortableU<16>,
+    PortableMask<16>,
+    16,
+    sin_cos_kernel_p16
+);
+#[cfg(target_arch = "x86_64")]
+impl_real_lanes!(x86::f32x8, x86::u32x8, x86::m32x8, 8, sin_cos_kernel8);
+#[cfg(target_arch = "x86_64")]
+impl_real_lanes!(x86::f32x16, x86::u32x16, x86::m32x16, 16, sin_cos_kernel16);
