@@ -98,6 +98,25 @@ enum Cmd {
         #[arg(long, value_name = "SAMPLES")]
         checkpoint_every: Option<usize>,
     },
+    /// The batched model as a function: run a study's controllers on the plants of a table of
+    /// parameter rows (a SALib, OpenTURNS or Optuna design) and write one samples.csv row per
+    /// row and controller. Row i is sample i of the study (its noise and phases), so the
+    /// study's own rows give `afsmc run`'s samples.
+    Simulate {
+        /// Study file: the controllers, the horizon, the fixed parameters and the seed.
+        study: PathBuf,
+        /// CSV of parameter rows: a header of parameter names (samples.csv's, e.g. m1,m2,I1,
+        /// in any order), one row per plant. Every parameter the study varies must be a
+        /// column; the others keep the study's value.
+        #[arg(long)]
+        params: PathBuf,
+        /// Output file, with samples.csv's columns (samples.columns.json describes them),
+        /// written whole or not at all; default: standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        backend: BackendArgs,
+    },
     /// Merge shard folders of one study (from `afsmc run --shard`) into the output `afsmc
     /// run` writes for the whole study.
     Merge {
@@ -269,6 +288,12 @@ fn run(cli: Cli) -> Result<()> {
             step_check,
             (shard.as_deref(), shards, resume, checkpoint_every),
         ),
+        Cmd::Simulate {
+            study,
+            params,
+            out,
+            backend,
+        } => cmd_simulate(&study, &params, out.as_deref(), &backend),
         Cmd::Merge { shards, out, quiet } => cmd_merge(&shards, &out, quiet),
         Cmd::Tune {
             study,
@@ -381,6 +406,39 @@ fn precision(p: PrecisionArg) -> Precision {
         PrecisionArg::F32 => Precision::F32,
         PrecisionArg::F64 => Precision::F64,
     }
+}
+
+fn cmd_simulate(path: &Path, params: &Path, out: Option<&Path>, b: &BackendArgs) -> Result<()> {
+    check_precision(b)?;
+    let mut study = load_study(Some(path), DEFAULT_STUDY)?;
+    // The rows are the caller's: no Saltelli design columns.
+    study.sensitivity = None;
+    let text = std::fs::read_to_string(params)
+        .with_context(|| format!("--params {}", params.display()))?;
+    let rows = afsmc::mc::simulate::read_params(&study, &text)
+        .map_err(|e| anyhow::anyhow!("--params {}: {e}", params.display()))?;
+    study.samples = rows.len();
+    let be = select_backend(b)?;
+    let run = afsmc::mc::simulate::simulate(&study, rows, be.as_ref(), &|_, _| {})?;
+    let csv = afsmc::results::samples::samples_csv(&study, &run);
+    match out {
+        Some(o) => afsmc::atomic::write_atomic_str(o, &csv)
+            .with_context(|| format!("--out {}", o.display()))?,
+        None => {
+            use std::io::Write;
+            let mut so = std::io::stdout().lock();
+            so.write_all(csv.as_bytes())?;
+            so.flush()?;
+        }
+    }
+    eprintln!(
+        "afsmc: {} rows × {} controllers in {:.2} s on {}",
+        run.samples(),
+        study.controllers.len(),
+        run.seconds,
+        run.backend
+    );
+    Ok(())
 }
 
 fn cmd_run(

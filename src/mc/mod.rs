@@ -18,6 +18,8 @@ use crate::study::Study;
 use std::ops::Range;
 use std::sync::Arc;
 
+// The batched model at parameter rows the caller gives (`afsmc simulate`).
+pub mod simulate;
 // Sobol indices of a [sensitivity] study.
 pub mod sobol;
 // Subset simulation of rare failures (`[[spec]] estimate = "subset"`).
@@ -122,7 +124,6 @@ pub fn run_range(
     backend: &dyn Backend,
     progress: Progress,
 ) -> Result<StudyRun, SimError> {
-    let t0 = std::time::Instant::now();
     // A [sensitivity] study runs its whole Saltelli design.
     if let Some(sp) = &study.sensitivity {
         let size = sp.design_size(&study.dists);
@@ -134,6 +135,19 @@ pub fn run_range(
     }
     let first = range.start;
     let rows = rows_in(study, n, range);
+    run_rows(study, first, rows, backend, progress)
+}
+
+/// Run the given rows of the sample matrix (sample ids `first`, `first + 1`, … : they key
+/// the measurement noise and the multi-tone phases) under every controller on `backend`.
+pub fn run_rows(
+    study: &Study,
+    first: usize,
+    rows: Vec<Vec<f64>>,
+    backend: &dyn Backend,
+    progress: Progress,
+) -> Result<StudyRun, SimError> {
+    let t0 = std::time::Instant::now();
     let reps = study.replicates.max(1);
     // Sample ids are global (first + i), so keyed noise does not depend on the split.
     let mut plants: Vec<PlantSpec> = Vec::with_capacity(rows.len() * reps);

@@ -1,0 +1,197 @@
+//! `afsmc simulate`: the batched model at the caller's parameter rows. The study's own rows,
+//! taken from a run's samples.csv, give that run's samples.csv byte for byte; a table that
+//! does not fit the study is one line naming where.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn afsmc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_afsmc"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("afsmc-simulate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// studies/digital.toml (sampled control, noisy quantized sensors, eight noise replicates)
+/// with 12 samples over 0.1 s.
+fn study_file(dir: &Path) -> PathBuf {
+    let src = include_str!("../studies/digital.toml")
+        .replace("horizon = 2.0", "horizon = 0.1")
+        .replace("samples = 200", "samples = 12");
+    let p = dir.join("small.toml");
+    std::fs::write(&p, src).unwrap();
+    p
+}
+
+/// The columns `names` of samples.csv's replicate-0 rows of its first controller, as a
+/// parameter table.
+fn params_of(samples: &str, names: &[&str]) -> String {
+    let mut lines = samples.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (c0, rep) = (col("controller"), col("replicate"));
+    let idx: Vec<usize> = names.iter().map(|n| col(n)).collect();
+    let mut first = None;
+    let mut out = names.join(",") + "\n";
+    for l in lines {
+        let cells: Vec<&str> = l.split(',').collect();
+        if *first.get_or_insert(cells[c0].to_string()) != cells[c0] || cells[rep] != "0" {
+            continue;
+        }
+        let row: Vec<&str> = idx.iter().map(|&j| cells[j]).collect();
+        out += &(row.join(",") + "\n");
+    }
+    out
+}
+
+#[test]
+fn the_studys_own_rows_give_its_samples_byte_for_byte() {
+    let d = tmp("same");
+    let study = study_file(&d);
+    let out = d.join("run");
+    let o = afsmc()
+        .args([
+            "run",
+            study.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want = std::fs::read_to_string(out.join("samples.csv")).unwrap();
+    // Every parameter, in another order than samples.csv's.
+    let mut names: Vec<&str> = afsmc::study::PARAMS.iter().map(|p| p.0).collect();
+    names.reverse();
+    // And only the varying ones (the rest keep the study's fixed values).
+    let s = afsmc::study::Study::from_file(&study).unwrap();
+    let varying: Vec<&str> = s
+        .varying()
+        .iter()
+        .map(|&j| afsmc::study::PARAMS[j].0)
+        .collect();
+    assert!(varying.len() >= 5 && varying.len() < names.len());
+    for (label, cols) in [("all", names), ("varying", varying)] {
+        let p = d.join(format!("{label}.csv"));
+        std::fs::write(&p, params_of(&want, &cols)).unwrap();
+        let m = d.join(format!("{label}-metrics.csv"));
+        let o = afsmc()
+            .args(["simulate", study.to_str().unwrap(), "--backend", "cpu"])
+            .arg("--params")
+            .arg(&p)
+            .arg("--out")
+            .arg(&m)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("12 rows × 2 controllers"), "{err}");
+        let got = std::fs::read_to_string(&m).unwrap();
+        assert!(
+            got == want,
+            "simulate ({label} columns) differs from run's samples.csv"
+        );
+    }
+    // Standard output when no --out is given.
+    let o = afsmc()
+        .args([
+            "simulate",
+            study.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--params",
+        ])
+        .arg(d.join("all.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8(o.stdout).unwrap() == want);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_table_that_does_not_fit_is_one_line() {
+    let d = tmp("bad");
+    let study = study_file(&d);
+    let s = afsmc::study::Study::from_file(&study).unwrap();
+    let varying: Vec<&str> = s
+        .varying()
+        .iter()
+        .map(|&j| afsmc::study::PARAMS[j].0)
+        .collect();
+    let nominal: Vec<String> = s
+        .varying()
+        .iter()
+        .map(|&j| {
+            let (lo, hi) = s.dists[j].support();
+            let m = s.dists[j].mean();
+            if m.is_finite() { m } else { (lo + hi) / 2.0 }.to_string()
+        })
+        .collect();
+    let head = varying.join(",");
+    let good = nominal.join(",");
+    let m1 = varying.iter().position(|n| *n == "m1").expect("m1 varies");
+    let mut negative = nominal.clone();
+    negative[m1] = "-1".into();
+    let mut word = nominal.clone();
+    word[m1] = "heavy".into();
+    let missing = format!("the study varies `{}`", varying[0]);
+    let cases: Vec<(String, &str)> = vec![
+        (String::new(), "the table is empty"),
+        (format!("{head}\n"), "a header but no rows"),
+        (
+            format!("{head},mass\n{good},1\n"),
+            "line 1: `mass` is not a parameter",
+        ),
+        (
+            format!("{head},m1\n{good},1\n"),
+            "line 1: `m1` is given twice",
+        ),
+        (
+            format!("{}\n{}\n", varying[1..].join(","), nominal[1..].join(",")),
+            &missing,
+        ),
+        (format!("{head}\n{good}\n{good},3\n"), "line 3: "),
+        (
+            format!("{head}\n{}\n", word.join(",")),
+            "line 2: m1: `heavy` is not a number",
+        ),
+        (
+            format!("{head}\n{good}\n{}\n", negative.join(",")),
+            "sample 1.m1: must be",
+        ),
+    ];
+    for (table, want) in &cases {
+        let p = d.join("params.csv");
+        std::fs::write(&p, table).unwrap();
+        let out = d.join("m.csv");
+        let o = afsmc()
+            .args([
+                "simulate",
+                study.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--params",
+            ])
+            .arg(&p)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        let lines: Vec<&str> = err.lines().filter(|l| !l.contains("warning")).collect();
+        assert_eq!(o.status.code(), Some(1), "{table:?}: {err}");
+        assert_eq!(lines.len(), 1, "{table:?}: {err}");
+        assert!(lines[0].starts_with("afsmc: "), "{err}");
+        assert!(lines[0].contains(want), "{table:?}: {err} (wanted {want})");
+        assert!(!out.exists(), "{table:?}: an output was written");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
