@@ -1,8 +1,8 @@
 //! The scalar the physics and the control law are written over.
 //!
 //! One generic implementation of the plant, the law and the RK4 step serves `f64` (the
-//! reference), `f32` (the twin of the WGSL kernel) and SIMD lanes (`wide::f32x8`, eight
-//! plants at once). Branches are written as lane-wise selects so the same code vectorizes;
+//! reference), `f32` (the twin of the WGSL kernel) and SIMD lanes (`x86::f32x8`, eight
+//! plants at once; [`lanes`] has every lane type and how the CPU picks one). Branches are written as lane-wise selects so the same code vectorizes;
 //! constants come in through [`Real::c`].
 
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -261,7 +261,7 @@ macro_rules! per_joint {
     };
 }
 
-mod lanes;
+pub mod lanes;
 #[cfg(target_arch = "x86_64")]
 pub use lanes::x86;
 pub use lanes::{Isa, Portable, PortableMask, PortableU};
@@ -311,8 +311,9 @@ macro_rules! impl_real_lanes {
             }
             /// `wide`'s `sin_cos` (Agner Fog's VCL: quadrant `y = round(|x|·2/π)`, a three-part
             /// Cody–Waite reduction, degree-7/8 polynomials on [−π/4, π/4]) in the same
-            /// operations and order, so it gives the same bits wherever `|x|·2/π < 2²²`
-            /// (`|x| < 6.5·10⁶` rad; tested). Two things are leaner (14 of the 22
+            /// operations and order, so it gave `wide`'s bits (with FMA) wherever
+            /// `|x|·2/π < 2²²` (`|x| < 6.5·10⁶` rad; tested while afsmc's lanes were
+            /// `wide`'s; now within 2 ulp of f64, tests/fuzzy_basis.rs). Two things are leaner (14 of the 22
             /// special functions of an afsmc step are these): the quadrant comes from the bits of
             /// the magic-number sum `|x|·2/π + 1.5·2²³` instead of a rounding instruction plus
             /// a guarded float-to-int conversion, and `wide`'s branches for `|x| ≥ 2²⁵` and

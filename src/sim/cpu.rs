@@ -89,7 +89,8 @@ impl CpuBackend {
 
 /// One plant (or one SIMD pack) from `k = 0` over `steps` steps of a reference table
 /// (sampled at every half step); `at` turns an entry into the sample in `T`. Inlined
-/// whole into [`run_plant_on`]'s functions, so that it is compiled for their instructions.
+/// whole into the functions of `run_plant_for!`, so that it is compiled for their
+/// instructions.
 #[inline(always)]
 fn run_plant<T: Real, R>(
     c: &StepConsts<T>,
