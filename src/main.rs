@@ -97,6 +97,11 @@ enum Cmd {
         /// Samples per checkpoint chunk (default: about 2·10¹⁰ plant-steps per chunk).
         #[arg(long, value_name = "SAMPLES")]
         checkpoint_every: Option<usize>,
+        /// Say what the run would take (samples.csv's size, peak memory, stepping time, from
+        /// a short calibration run on the backend) and stop. A run of 10⁶ records or more
+        /// says it anyway before it starts.
+        #[arg(long)]
+        estimate: bool,
     },
     /// The batched model as a function: run a study's controllers on the plants of a table of
     /// parameter rows (a SALib, OpenTURNS or Optuna design) and write one samples.csv row per
@@ -279,11 +284,12 @@ fn run(cli: Cli) -> Result<()> {
             shards,
             resume,
             checkpoint_every,
+            estimate,
         } => cmd_run(
             study.as_deref(),
             out,
             &backend,
-            (samples, seed),
+            (samples, seed, estimate),
             quiet,
             step_check,
             (shard.as_deref(), shards, resume, checkpoint_every),
@@ -445,7 +451,7 @@ fn cmd_run(
     path: Option<&Path>,
     out: Option<PathBuf>,
     b: &BackendArgs,
-    (samples, seed): (Option<usize>, Option<u64>),
+    (samples, seed, estimate): (Option<usize>, Option<u64>, bool),
     quiet: bool,
     step_check: usize,
     (shard, shards, resume, chunk): (Option<&str>, Option<usize>, bool, Option<usize>),
@@ -491,6 +497,18 @@ fn cmd_run(
     if let Some(w) = afsmc::study::sampling_warning(&study, n) {
         eprintln!("afsmc: warning: {w}");
     }
+    // What it will take: asked for, or a large run.
+    let here = shard.map_or(n, |s| s.range(n).len());
+    let records = here as u64 * study.replicates.max(1) as u64 * study.controllers.len() as u64;
+    let say_estimate = |be: &dyn afsmc::sim::Backend| -> Result<()> {
+        let e = afsmc::run::estimate::estimate(&study, here, be)?;
+        let avail = afsmc::run::estimate::available_memory();
+        eprintln!("afsmc: {}", e.line(&be.name(), avail));
+        Ok(())
+    };
+    if estimate {
+        return say_estimate(select_backend(b)?.as_ref());
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(&study.name));
     let plan = afsmc::run::checkpoint::RunPlan {
         out: out.clone(),
@@ -502,6 +520,9 @@ fn cmd_run(
     // Before any work: --out usable, no partial run in the way.
     let staged = afsmc::run::checkpoint::prepare(&study, &plan)?;
     let be = select_backend(b)?;
+    if records >= afsmc::run::estimate::ESTIMATE_ABOVE {
+        say_estimate(be.as_ref())?;
+    }
     let partial = afsmc::run::checkpoint::partial_dir(&out)?;
     let again = continue_command(shard);
     let total_chunks = afsmc::run::checkpoint::chunk_count(&study, &plan);

@@ -4,6 +4,7 @@
 //!
 //! - [`plan`]: which slice of the sample range a shard runs, checkpoint chunks, fingerprint.
 //! - [`checkpoint`]: `afsmc run` (whole study or one `--shard`) and `afsmc merge`.
+//! - [`estimate`]: what a run will take (csv size, peak memory, time), said before it starts.
 //! - [`shard`]: writing and reading shard folders, joining them.
 //! - [`outdir`]: the output folder, staged and swapped in whole.
 //! - [`study_out`]: a study's output folder: every file written, the figures rendered.
@@ -13,6 +14,7 @@
 //! - [`tune`]: `afsmc tune`, the search, the validation and the tune folder.
 
 pub mod checkpoint;
+pub mod estimate;
 pub mod outdir;
 pub mod plan;
 pub mod progress;

@@ -1,0 +1,186 @@
+//! What a run will take, said before it starts: the size of its `samples.csv`, its peak
+//! memory and the time its stepping takes. `afsmc run` prints it before a run of at least
+//! [`ESTIMATE_ABOVE`] records, and `afsmc run --estimate` prints it and stops.
+
+use crate::mc::{run_rows, StudyRun};
+use crate::sim::{Backend, SimError};
+use crate::study::sample::sample_row;
+use crate::study::Study;
+
+/// Records (runs × controllers) from which `afsmc run` says what it will take first.
+pub const ESTIMATE_ABOVE: u64 = 1_000_000;
+
+/// Peak resident memory per record (run × controller), bytes: measured, `afsmc run` of
+/// 10⁶ samples of paper-mc at 100 steps peaked at 2.52 GB (BENCHMARKS.md, "Shards and merge
+/// at 10⁶ samples"). What is held per record does not depend on the horizon.
+pub const PEAK_BYTES_PER_RECORD: f64 = 2520.0;
+
+/// Samples of the calibration runs, and their steps at most.
+const CALIBRATION_SAMPLES: usize = 1024;
+const CALIBRATION_STEPS: u64 = 400;
+
+/// What a run of `records` records will take.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Runs × controllers.
+    pub records: u64,
+    /// Plant-steps of the whole run.
+    pub plant_steps: f64,
+    /// `samples.csv`, bytes.
+    pub csv_bytes: f64,
+    /// Peak resident memory, bytes.
+    pub peak_bytes: f64,
+    /// Plant-steps per second of the whole run, its per-record costs included.
+    pub rate: f64,
+    /// The run's batches, seconds (the report and the replays come on top).
+    pub seconds: f64,
+}
+
+/// The estimate for `samples` samples of `study` on `backend`, from calibration runs of
+/// [`CALIBRATION_SAMPLES`] random rows (their csv bytes per record do not depend on the
+/// design). The time is `a · records + b · plant-steps`: the cost per record (building the
+/// plant, its metrics) and per plant-step, from runs of the same rows over
+/// [`CALIBRATION_STEPS`] / 8 and [`CALIBRATION_STEPS`] steps (fewer when the study has
+/// fewer), after a small run that takes the one-off costs (thread pool, GPU pipeline).
+pub fn estimate(
+    study: &Study,
+    samples: usize,
+    backend: &dyn Backend,
+) -> Result<Estimate, SimError> {
+    let k = samples.clamp(1, CALIBRATION_SAMPLES);
+    let timed = |steps: u64, k: usize| -> Result<(StudyRun, f64, f64), SimError> {
+        let mut cal = study.clone();
+        cal.sim.steps = steps;
+        cal.sim.horizon = steps as f64 * cal.sim.dt;
+        cal.sensitivity = None;
+        let rows = (0..k)
+            .map(|i| sample_row(&cal.dists, i, cal.seed))
+            .collect();
+        let t = std::time::Instant::now();
+        let run = run_rows(&cal, 0, rows, backend, &|_, _| {})?;
+        let records = (run.plants.len() * cal.controllers.len()) as f64;
+        Ok((run, records, t.elapsed().as_secs_f64()))
+    };
+    let long = study.sim.steps.clamp(1, CALIBRATION_STEPS);
+    let short = (long / 8).max(1);
+    timed(short, k.min(16))?;
+    let (_, records, t_short) = timed(short, k)?;
+    let (run, _, t_long) = timed(long, k)?;
+    // Per plant-step and per record; a negative difference (noise) falls back to the long run
+    // as one rate.
+    let (per_step, per_record) = if long > short && t_long > t_short {
+        let b = (t_long - t_short) / (records * (long - short) as f64);
+        (b, (t_short / records - b * short as f64).max(0.0))
+    } else {
+        (t_long / (records * long as f64), 0.0)
+    };
+    Ok(from_calibration(study, samples, &run, per_step, per_record))
+}
+
+/// [`estimate`] from a calibration run `cal` of the study and the measured seconds per
+/// plant-step and per record.
+pub fn from_calibration(
+    study: &Study,
+    samples: usize,
+    cal: &StudyRun,
+    per_step: f64,
+    per_record: f64,
+) -> Estimate {
+    let controllers = study.controllers.len() as u64;
+    let records = samples as u64 * study.replicates.max(1) as u64 * controllers;
+    let mut csv = String::new();
+    for ci in 0..study.controllers.len() {
+        crate::results::samples::samples_csv_rows(study, cal, ci, 0, &mut csv);
+    }
+    let per_row = csv.len() as f64 / (cal.runs() * study.controllers.len()).max(1) as f64;
+    let plant_steps = records as f64 * study.sim.steps as f64;
+    let seconds = per_step * plant_steps + per_record * records as f64;
+    Estimate {
+        records,
+        plant_steps,
+        csv_bytes: per_row * records as f64,
+        peak_bytes: PEAK_BYTES_PER_RECORD * records as f64,
+        rate: plant_steps / seconds.max(1e-12),
+        seconds,
+    }
+}
+
+/// Available memory (`MemAvailable` of /proc/meminfo), bytes, where the system says.
+pub fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// `1.2 GB`, `340 MB`.
+fn bytes(b: f64) -> String {
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else {
+        format!("{:.0} MB", (b / 1e6).max(1.0))
+    }
+}
+
+/// `45 s`, `12 min`, `3.5 h`.
+fn duration(s: f64) -> String {
+    if s < 120.0 {
+        format!("{:.0} s", s.max(1.0))
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+impl Estimate {
+    /// One line for the terminal; with `available` memory, a warning when the peak exceeds it.
+    pub fn line(&self, backend: &str, available: Option<f64>) -> String {
+        let mut s = format!(
+            "this run holds {} records (runs × controllers): samples.csv about {}, peak memory about {}, its batches about {} ({:.2e} plant-steps at {:.2e}/s on {backend}, from short runs just now)",
+            self.records,
+            bytes(self.csv_bytes),
+            bytes(self.peak_bytes),
+            duration(self.seconds),
+            self.plant_steps,
+            self.rate,
+        );
+        if let Some(a) = available.filter(|a| *a < self.peak_bytes) {
+            s += &format!(
+                "; warning: that is more memory than is available here ({}): run it in shards (--shard K/N)",
+                bytes(a)
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_line_says_sizes_and_times_in_units_a_reader_takes_in() {
+        let e = Estimate {
+            records: 10_000_000,
+            plant_steps: 1e9,
+            csv_bytes: 1.216e10,
+            peak_bytes: 2.52e10,
+            rate: 3.6e7,
+            seconds: 1e9 / 3.6e7,
+        };
+        let l = e.line("cpu-f32x8", Some(2.3e10));
+        assert!(l.contains("10000000 records"), "{l}");
+        assert!(l.contains("samples.csv about 12.2 GB"), "{l}");
+        assert!(l.contains("peak memory about 25.2 GB"), "{l}");
+        assert!(l.contains("its batches about 28 s"), "{l}");
+        assert!(
+            l.contains("more memory than is available here (23.0 GB)"),
+            "{l}"
+        );
+        assert!(!e.line("cpu", Some(3e10)).contains("warning"));
+        assert_eq!(duration(7200.0 * 1.75), "3.5 h");
+        assert_eq!(duration(600.0), "10 min");
+        assert_eq!(bytes(3.4e8), "340 MB");
+    }
+}
