@@ -2,18 +2,14 @@
 //! interrupted run that leaves complete files or none.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-fn afsmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_afsmc"))
-}
+mod common;
+use common::afsmc;
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("afsmc-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp("cli", name)
 }
 
 /// A small study file (paper-mc at `horizon` s).

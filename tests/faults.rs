@@ -8,17 +8,11 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
+use common::afsmc;
 use common::process::{finish, spawn_until};
 
-fn afsmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_afsmc"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("afsmc-faults-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> std::path::PathBuf {
+    common::tmp("faults", name)
 }
 
 /// paper-mc with `samples` samples at `horizon` s.

@@ -5,21 +5,15 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
+use common::afsmc;
 use common::process::{finish, spawn_until};
 
-fn afsmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_afsmc"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("afsmc-shards-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> std::path::PathBuf {
+    common::tmp("shards", name)
 }
 
 /// paper-mc at `horizon` s with `samples` samples; `lhs` switches the method; `compare`

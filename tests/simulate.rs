@@ -3,17 +3,25 @@
 //! does not fit the study is one line naming where.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn afsmc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_afsmc"))
+mod common;
+use common::afsmc;
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    common::tmp("simulate", name)
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("afsmc-simulate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// `afsmc simulate STUDY --backend cpu --params PARAMS [--out OUT]`.
+fn simulate(study: &Path, params: &Path, out: Option<&Path>) -> std::process::Output {
+    let mut c = afsmc();
+    c.arg("simulate")
+        .arg(study)
+        .args(["--backend", "cpu", "--params"]);
+    c.arg(params);
+    if let Some(o) = out {
+        c.arg("--out").arg(o);
+    }
+    c.output().unwrap()
 }
 
 /// studies/digital.toml (sampled control, noisy quantized sensors, eight noise replicates)
@@ -82,14 +90,7 @@ fn the_studys_own_rows_give_its_samples_byte_for_byte() {
         let p = d.join(format!("{label}.csv"));
         std::fs::write(&p, params_of(&want, &cols)).unwrap();
         let m = d.join(format!("{label}-metrics.csv"));
-        let o = afsmc()
-            .args(["simulate", study.to_str().unwrap(), "--backend", "cpu"])
-            .arg("--params")
-            .arg(&p)
-            .arg("--out")
-            .arg(&m)
-            .output()
-            .unwrap();
+        let o = simulate(&study, &p, Some(&m));
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "{err}");
         assert!(err.contains("12 rows × 2 controllers"), "{err}");
@@ -100,17 +101,7 @@ fn the_studys_own_rows_give_its_samples_byte_for_byte() {
         );
     }
     // Standard output when no --out is given.
-    let o = afsmc()
-        .args([
-            "simulate",
-            study.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--params",
-        ])
-        .arg(d.join("all.csv"))
-        .output()
-        .unwrap();
+    let o = simulate(&study, &d.join("all.csv"), None);
     assert!(o.status.success());
     assert!(String::from_utf8(o.stdout).unwrap() == want);
     let _ = std::fs::remove_dir_all(&d);
@@ -172,19 +163,7 @@ fn a_table_that_does_not_fit_is_one_line() {
         let p = d.join("params.csv");
         std::fs::write(&p, table).unwrap();
         let out = d.join("m.csv");
-        let o = afsmc()
-            .args([
-                "simulate",
-                study.to_str().unwrap(),
-                "--backend",
-                "cpu",
-                "--params",
-            ])
-            .arg(&p)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = simulate(&study, &p, Some(&out));
         let err = String::from_utf8_lossy(&o.stderr);
         let lines: Vec<&str> = err.lines().filter(|l| !l.contains("warning")).collect();
         assert_eq!(o.status.code(), Some(1), "{table:?}: {err}");

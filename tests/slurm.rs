@@ -10,6 +10,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+
 fn cluster_up() -> bool {
     let up = Command::new("scontrol")
         .arg("ping")
@@ -27,11 +29,8 @@ fn cluster_up() -> bool {
     up
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("afsmc-slurm-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> std::path::PathBuf {
+    common::tmp("slurm", name)
 }
 
 fn study(dir: &Path) -> PathBuf {
