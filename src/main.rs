@@ -499,7 +499,7 @@ fn cmd_run(
     }
     // What it will take: asked for, or a large run.
     let here = shard.map_or(n, |s| s.range(n).len());
-    let records = here as u64 * study.replicates.max(1) as u64 * study.controllers.len() as u64;
+    let records = afsmc::run::estimate::records(&study, here);
     let say_estimate = |be: &dyn afsmc::sim::Backend| -> Result<()> {
         let e = afsmc::run::estimate::estimate(&study, here, be)?;
         let avail = afsmc::run::estimate::available_memory();

@@ -86,8 +86,7 @@ pub fn from_calibration(
     per_step: f64,
     per_record: f64,
 ) -> Estimate {
-    let controllers = study.controllers.len() as u64;
-    let records = samples as u64 * study.replicates.max(1) as u64 * controllers;
+    let records = records(study, samples);
     let mut csv = String::new();
     for ci in 0..study.controllers.len() {
         crate::results::samples::samples_csv_rows(study, cal, ci, 0, &mut csv);
@@ -103,6 +102,11 @@ pub fn from_calibration(
         rate: plant_steps / seconds.max(1e-12),
         seconds,
     }
+}
+
+/// Records (runs × controllers) of `samples` samples of `study`.
+pub fn records(study: &Study, samples: usize) -> u64 {
+    samples as u64 * study.replicates.max(1) as u64 * study.controllers.len() as u64
 }
 
 /// Available memory (`MemAvailable` of /proc/meminfo), bytes, where the system says.
