@@ -3,7 +3,7 @@
 //! Every plant is stepped from `k = 0` to the horizon independently, so results do not
 //! depend on the thread count or on how rayon splits the batch.
 
-use super::{step, Backend, Batch, Metrics, SimError, State, StepConsts};
+use super::{step, stop, Backend, Batch, Metrics, SimError, State, StepConsts};
 use crate::control::Gains;
 use crate::model::kinematics::RefSample;
 use crate::model::Plant;
@@ -225,7 +225,7 @@ fn run_scalar<T: Compiled>(
     batch: &Batch,
     isa: Isa,
     progress: &(dyn Fn(u64) + Sync),
-) -> Vec<Metrics> {
+) -> Option<Vec<Metrics>> {
     let c = StepConsts::<T>::of(batch);
     let refs: Vec<RefSample<T>> = batch
         .reference
@@ -234,23 +234,24 @@ fn run_scalar<T: Compiled>(
     (0..batch.plants.len())
         .into_par_iter()
         .map(|i| {
+            if stop::requested() {
+                return None;
+            }
             let plant = batch.plant::<T>(i);
             let gains = batch.controller_for(i).to::<T>();
             let st = T::run_plant_on(isa, &c, &plant, &gains, &refs, |r| *r, batch.steps);
             let d = done.fetch_add(batch.steps, Ordering::Relaxed) + batch.steps;
             progress(d);
-            {
-                let g = &batch.controller_for(i).gains;
-                Metrics::from_state(
-                    &st,
-                    0,
-                    batch.steps,
-                    batch.dt,
-                    batch.mode.code().max(1),
-                    &g.theta0,
-                    g.mu0,
-                )
-            }
+            let g = &batch.controller_for(i).gains;
+            Some(Metrics::from_state(
+                &st,
+                0,
+                batch.steps,
+                batch.dt,
+                batch.mode.code().max(1),
+                &g.theta0,
+                g.mu0,
+            ))
         })
         .collect()
 }
@@ -291,14 +292,15 @@ impl Backend for CpuBackend {
             }
             Precision::F32x16 => run_simd::<Portable<16>>(batch, isa, progress),
         };
-        Ok(match self.threads {
+        let out = match self.threads {
             None => go(),
             Some(n) => rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
                 .map_err(|e| SimError::Invalid(format!("thread pool: {e}")))?
                 .install(go),
-        })
+        };
+        out.ok_or(SimError::Interrupted)
     }
 }
 
@@ -362,7 +364,11 @@ unsafe impl<W: Wide> Lanes<W> for Gains<f32> {
 /// it is read.
 /// `isa`: the instructions the step is compiled for (those `W` needs, or more).
 #[allow(private_bounds)]
-fn run_simd<W: Wide>(batch: &Batch, isa: Isa, progress: &(dyn Fn(u64) + Sync)) -> Vec<Metrics>
+fn run_simd<W: Wide>(
+    batch: &Batch,
+    isa: Isa,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Option<Vec<Metrics>>
 where
     Plant<f32>: Lanes<W, Out = Plant<W>>,
     Gains<f32>: Lanes<W, Out = Gains<W>>,
@@ -374,9 +380,12 @@ where
         .table(batch.reference.points.len(), batch.mode.code());
     let n = batch.plants.len();
     let done = AtomicU64::new(0);
-    let packs: Vec<Vec<Metrics>> = (0..n.div_ceil(lanes))
+    let packs: Option<Vec<Vec<Metrics>>> = (0..n.div_ceil(lanes))
         .into_par_iter()
         .map(|g| {
+            if stop::requested() {
+                return None;
+            }
             let idx: Vec<usize> = (0..lanes).map(|l| (g * lanes + l).min(n - 1)).collect();
             let ps: Vec<Plant<f32>> = idx.iter().map(|&i| batch.plant::<f32>(i)).collect();
             let gs: Vec<Gains<f32>> = idx
@@ -389,7 +398,7 @@ where
             let live = (n - g * lanes).min(lanes);
             let d = done.fetch_add(batch.steps * live as u64, Ordering::Relaxed);
             progress(d + batch.steps * live as u64);
-            (0..live)
+            let records = (0..live)
                 .map(|l| {
                     let gs = &batch.controller_for(idx[l]).gains;
                     Metrics::from_state(
@@ -402,8 +411,9 @@ where
                         gs.mu0,
                     )
                 })
-                .collect()
+                .collect();
+            Some(records)
         })
         .collect();
-    packs.into_iter().flatten().collect()
+    Some(packs?.into_iter().flatten().collect())
 }

@@ -164,6 +164,34 @@ pub enum SimError {
     Invalid(String),
     #[error("GPU: {0}")]
     Gpu(String),
+    /// [`stop::request`] was called while the batch ran (Ctrl-C in the Python module).
+    #[error("interrupted")]
+    Interrupted,
+}
+
+/// A request to stop the batches running in this process: the backends look at it between
+/// packs of plants (CPU) and between dispatches (GPU) and return [`SimError::Interrupted`].
+/// The CLI ends the process on a signal instead; the Python module, which must return to
+/// the interpreter with a `KeyboardInterrupt`, asks through this.
+pub mod stop {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    static STOP: AtomicBool = AtomicBool::new(false);
+
+    /// Ask every running batch to stop.
+    pub fn request() {
+        STOP.store(true, Ordering::Relaxed);
+    }
+
+    /// Let batches run again (after the interrupted call has returned).
+    pub fn clear() {
+        STOP.store(false, Ordering::Relaxed);
+    }
+
+    /// True while a stop is requested.
+    pub fn requested() -> bool {
+        STOP.load(Ordering::Relaxed)
+    }
 }
 
 /// A backend maps a batch to one metrics record per plant, in order.

@@ -329,6 +329,9 @@ impl GpuContext {
         let mut k0 = 0u32;
         let mut dispatches_here = 0;
         while k0 < steps {
+            if crate::sim::stop::requested() {
+                return Err(GpuError::Interrupted);
+            }
             let ns = plan.chunk.min(steps - k0);
             let p = Params::new(&plan.c, k0, ns, m as u32, plan.per_plant);
             self.queue

@@ -99,11 +99,17 @@ pub enum GpuError {
     /// ([`guard::check_progress`]).
     #[error("GPU dispatch incomplete: {0}")]
     Incomplete(String),
+    /// [`crate::sim::stop::request`] between two dispatches.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 impl From<GpuError> for SimError {
     fn from(e: GpuError) -> Self {
-        SimError::Gpu(e.to_string())
+        match e {
+            GpuError::Interrupted => SimError::Interrupted,
+            e => SimError::Gpu(e.to_string()),
+        }
     }
 }
 
