@@ -462,24 +462,7 @@ fn cmd_run(
         study.seed = s;
     }
     let n = samples.unwrap_or(study.samples);
-    if n == 0 {
-        bail!("--samples: must be ≥ 1");
-    }
-    // The study file's caps hold for the command line too.
-    let cap = afsmc::study::spec::MAX_SAMPLES;
-    if n > cap {
-        bail!(
-            "--samples: must be ≤ {cap} (got {n}); split a larger study into runs with other seeds"
-        );
-    }
-    if (n as u64).saturating_mul(study.replicates.max(1) as u64) > cap as u64 {
-        bail!(
-            "--samples: {n} × noise_replicates {} = {} runs per controller exceeds {cap}; lower one of them",
-            study.replicates,
-            n as u64 * study.replicates as u64
-        );
-    }
-    study.samples = n;
+    afsmc::run::plan::set_samples(&mut study, n).map_err(anyhow::Error::msg)?;
     if chunk == Some(0) {
         bail!("--checkpoint-every: must be ≥ 1");
     }

@@ -174,3 +174,54 @@ fn a_table_that_does_not_fit_is_one_line() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The typed table (`results::table`, what the Python module hands to numpy) is samples.csv
+/// cell for cell, but for what a typed table writes as missing: samples.csv's 1e30 ("never")
+/// load times. On a sampled, noisy two-controller study and on a Saltelli design (its
+/// `matrix` and `base` columns).
+#[test]
+fn typed_columns_are_samples_csv() {
+    use afsmc::results::table::{sample_columns, to_csv};
+    use afsmc::sim::cpu::{CpuBackend, Precision};
+    let digital = include_str!("../studies/digital.toml")
+        .replace("horizon = 2.0", "horizon = 0.02")
+        .replace("samples = 200", "samples = 6");
+    let sobol = include_str!("../studies/sensitivity.toml")
+        .replace("horizon = 10.0", "horizon = 0.02")
+        .replace("base = 1024", "base = 4");
+    for text in [digital, sobol] {
+        let study = afsmc::study::Study::from_toml(&text).unwrap();
+        let n = match &study.sensitivity {
+            Some(sp) => sp.design_size(&study.dists),
+            None => study.samples,
+        };
+        let be = CpuBackend::new(Precision::simd());
+        let run = afsmc::mc::run_study(&study, n, &be, &|_, _| {}).unwrap();
+        let csv = afsmc::results::samples::samples_csv(&study, &run);
+        let cols = sample_columns(&study, &run, 0);
+        assert_eq!(cols.len(), csv.lines().next().unwrap().split(',').count());
+        let never: Vec<usize> = cols
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| ["step_time", "pick_time", "drop_time"].contains(&c.name.as_str()))
+            .map(|(j, _)| j)
+            .collect();
+        assert_eq!(never.len(), 3);
+        let mut blanked = 0;
+        let expected: String = csv
+            .lines()
+            .map(|l| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                for &j in &never {
+                    if cells[j] == "1e30" {
+                        cells[j] = "";
+                        blanked += 1;
+                    }
+                }
+                cells.join(",") + "\n"
+            })
+            .collect();
+        assert!(blanked > 0, "the studies' load times are never");
+        assert_eq!(to_csv(&cols), expected);
+    }
+}

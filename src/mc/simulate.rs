@@ -8,39 +8,36 @@ use super::{run_rows, Progress, StudyRun};
 use crate::sim::{Backend, SimError};
 use crate::study::{Study, PARAMS};
 
-/// The full rows of the sample matrix (one value per [`PARAMS`] entry) from a parameter
-/// table: CSV with a header of parameter names (any of [`PARAMS`], in any order) and one row
-/// per plant. A parameter the table does not give keeps the study's fixed value; one the
-/// study varies must be given. Errors name the line and column.
-pub fn read_params(study: &Study, text: &str) -> Result<Vec<Vec<f64>>, String> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
-        return Err("the table is empty (it needs a header of parameter names)".into());
-    };
+/// The [`PARAMS`] columns that a table's header names (any of them, in any order): one the
+/// study varies must be among them.
+pub fn param_columns<S: AsRef<str>>(study: &Study, names: &[S]) -> Result<Vec<usize>, String> {
     let mut cols = Vec::new();
-    for name in header.split(',').map(|c| c.trim().trim_matches('"')) {
+    for name in names.iter().map(|n| n.as_ref()) {
         let Some(j) = PARAMS.iter().position(|p| p.0 == name) else {
             let known: Vec<&str> = PARAMS.iter().map(|p| p.0).collect();
             return Err(format!(
-                "line 1: `{name}` is not a parameter (one of {})",
+                "`{name}` is not a parameter (one of {})",
                 known.join(", ")
             ));
         };
         if cols.contains(&j) {
-            return Err(format!("line 1: `{name}` is given twice"));
+            return Err(format!("`{name}` is given twice"));
         }
         cols.push(j);
     }
     if let Some(&j) = study.varying().iter().find(|j| !cols.contains(j)) {
         return Err(format!(
-            "line 1: the study varies `{}`, which the table does not give",
+            "the study varies `{}`, which the table does not give",
             PARAMS[j].0
         ));
     }
-    let base: Vec<f64> = study
+    Ok(cols)
+}
+
+/// A full row of the sample matrix: the study's fixed values, with `values` at the columns
+/// `cols` ([`param_columns`]).
+pub fn full_row(study: &Study, cols: &[usize], values: &[f64]) -> Vec<f64> {
+    let mut row: Vec<f64> = study
         .dists
         .iter()
         .map(|d| {
@@ -51,6 +48,29 @@ pub fn read_params(study: &Study, text: &str) -> Result<Vec<Vec<f64>>, String> {
             }
         })
         .collect();
+    for (&j, &v) in cols.iter().zip(values) {
+        row[j] = v;
+    }
+    row
+}
+
+/// The full rows of the sample matrix (one value per [`PARAMS`] entry) from a parameter
+/// table: CSV with a header of parameter names ([`param_columns`]) and one row per plant. A
+/// parameter the table does not give keeps the study's fixed value. Errors name the line and
+/// column.
+pub fn read_params(study: &Study, text: &str) -> Result<Vec<Vec<f64>>, String> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        return Err("the table is empty (it needs a header of parameter names)".into());
+    };
+    let names: Vec<&str> = header
+        .split(',')
+        .map(|c| c.trim().trim_matches('"'))
+        .collect();
+    let cols = param_columns(study, &names).map_err(|e| format!("line 1: {e}"))?;
     let mut rows = Vec::new();
     for (ln, line) in lines {
         let cells: Vec<&str> = line.split(',').collect();
@@ -62,7 +82,7 @@ pub fn read_params(study: &Study, text: &str) -> Result<Vec<Vec<f64>>, String> {
                 cols.len()
             ));
         }
-        let mut row = base.clone();
+        let mut values = Vec::with_capacity(cols.len());
         for (&j, cell) in cols.iter().zip(&cells) {
             let v: f64 = cell.trim().parse().map_err(|_| {
                 format!(
@@ -79,9 +99,9 @@ pub fn read_params(study: &Study, text: &str) -> Result<Vec<Vec<f64>>, String> {
                     PARAMS[j].0
                 ));
             }
-            row[j] = v;
+            values.push(v);
         }
-        rows.push(row);
+        rows.push(full_row(study, &cols, &values));
     }
     if rows.is_empty() {
         return Err("the table has a header but no rows".into());

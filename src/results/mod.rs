@@ -4,6 +4,7 @@
 //! - [`summary`]: the summary of a run ([`summary::StudySummary`]) and [`summary::summarize`].
 //! - [`samples`]: `samples.csv`, one row per (controller, sample).
 //! - [`columns`]: `samples.columns.json`, the unit and meaning of each csv column.
+//! - [`table`]: the same table (and a replayed plant's trace) as typed columns.
 //! - [`json`]: `summary.json` (summary, replays, provenance; `null` for a missing statistic).
 //! - [`replay`]: the f64 replays of the picked plants as summary.json stores them.
 //! - [`units`]: a metric's and a parameter's unit and meaning (SI and the report's).
@@ -16,5 +17,6 @@ pub mod provenance;
 pub mod replay;
 pub mod samples;
 pub mod summary;
+pub mod table;
 pub mod units;
 pub mod verdict;

@@ -10,6 +10,31 @@
 use crate::study::Study;
 use std::ops::Range;
 
+/// Set the study's sample count to `n` (`--samples`, the Python module's `samples=`),
+/// within the caps a study file has: at least 1, at most
+/// [`MAX_SAMPLES`](crate::study::spec::MAX_SAMPLES) samples and as many runs per controller
+/// (samples × noise replicates).
+pub fn set_samples(study: &mut Study, n: usize) -> Result<(), String> {
+    let cap = crate::study::spec::MAX_SAMPLES;
+    if n == 0 {
+        return Err("--samples: must be ≥ 1".into());
+    }
+    if n > cap {
+        return Err(format!(
+            "--samples: must be ≤ {cap} (got {n}); split a larger study into runs with other seeds"
+        ));
+    }
+    let reps = study.replicates.max(1) as u64;
+    if (n as u64).saturating_mul(reps) > cap as u64 {
+        return Err(format!(
+            "--samples: {n} × noise_replicates {reps} = {} runs per controller exceeds {cap}; lower one of them",
+            n as u64 * reps
+        ));
+    }
+    study.samples = n;
+    Ok(())
+}
+
 /// Shard `k` of `n` (0-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ShardId {

@@ -53,6 +53,67 @@ pub fn run_in(
     }
 }
 
+/// Run `replicate` of sample `sample` of the study's design (of `study.samples` samples, or
+/// the Saltelli design of a `[sensitivity]` study) alone under controller `ci`, in precision
+/// `p` (a batch's own precision replays it bit for bit), with every `every`-th step traced.
+/// With `row` (a full row of the sample matrix, as `mc::simulate` takes), that plant
+/// instead, as sample `sample` (its noise and tone phases): `simulate`'s row `sample`.
+/// A diverged run's trace ends before its first non-finite point.
+pub fn trace_sample(
+    study: &Study,
+    sample: usize,
+    row: Option<Vec<f64>>,
+    replicate: usize,
+    ci: usize,
+    p: Precision,
+    every: u64,
+) -> Result<Traced, String> {
+    let n = match &study.sensitivity {
+        Some(sp) => sp.design_size(&study.dists),
+        None => study.samples,
+    };
+    if row.is_none() && sample >= n {
+        return Err(format!(
+            "sample: {sample} is not a sample of this study (0 to {})",
+            n - 1
+        ));
+    }
+    let reps = study.replicates.max(1);
+    if replicate >= reps {
+        return Err(format!(
+            "replicate: {replicate} is not a replicate of this study (0 to {})",
+            reps - 1
+        ));
+    }
+    let Some(c) = study.controllers.get(ci) else {
+        return Err(format!(
+            "controller: the study has {} controllers",
+            study.controllers.len()
+        ));
+    };
+    if every == 0 {
+        return Err("every: must be ≥ 1".into());
+    }
+    let row = match row {
+        Some(r) if r.len() == crate::study::PARAMS.len() => r,
+        Some(r) => {
+            return Err(format!(
+                "params: {} values for {} parameters",
+                r.len(),
+                crate::study::PARAMS.len()
+            ))
+        }
+        None => crate::mc::rows_in(study, n, sample..sample + 1).remove(0),
+    };
+    let plant = study.run_plants(sample, &row)[replicate];
+    plant.validate(&format!("sample {sample}"))?;
+    let reference = Arc::new(study.reference().map_err(|e| e.to_string())?);
+    let batch = study.batch(c, vec![plant], reference);
+    let mut t = run_in(p, &batch, 0, Some(TraceSampling::Every(every)), None);
+    t.trace.truncate(finite_prefix(&t.trace));
+    Ok(t)
+}
+
 /// Where plant `i` of `batch` diverges in precision `p`.
 fn divergence_in(p: Precision, batch: &Batch, i: usize) -> Option<crate::sim::diverge::Divergence> {
     use crate::sim::diverge::divergence;
