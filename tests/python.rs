@@ -1,8 +1,11 @@
 //! The Python tests (tests/python/, pytest): afsmc's Sobol indices against SALib's on the
-//! same design, and SALib's design run through `afsmc simulate`. They need a Python with
-//! SALib, pandas and pytest (`AFSMC_PYTHON`, default `python3`); without one they say they
-//! were skipped, unless `AFSMC_REQUIRE_PYTHON=1` (CI, which installs them) makes that a
-//! failure.
+//! same design, SALib's design run through `afsmc simulate`, and the Python module
+//! (python/: run, load, simulate, trace, errors, Ctrl-C) against the command line and
+//! itself. They need a Python with SALib, pandas and pytest (`AFSMC_PYTHON`, default
+//! `python3`), and for the module's tests the module installed in it (`pip install
+//! ./python`, which builds it from this tree: install it again after a change to the Rust
+//! code). Without them the tests say they were skipped, unless `AFSMC_REQUIRE_PYTHON=1` (CI,
+//! which installs them) makes that a failure.
 
 use std::process::Command;
 
@@ -29,7 +32,8 @@ fn python_peer_tests() {
     }
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python");
     let o = Command::new(&py)
-        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider", dir])
+        // -rs: the reason of each skip in the output.
+        .args(["-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", dir])
         .env("AFSMC", env!("CARGO_BIN_EXE_afsmc"))
         .output()
         .unwrap();
