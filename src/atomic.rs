@@ -19,10 +19,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 }
 
 /// [`write_atomic`] of what `fill` writes (through a buffer), for a file too large to hold
-/// in memory as a whole.
+/// in memory as a whole. (The buffered file, not a `dyn Write`: a writer that must be
+/// `Send`, as Parquet's is, can take it.)
 pub fn write_atomic_with(
     path: &Path,
-    fill: &mut dyn FnMut(&mut dyn Write) -> io::Result<()>,
+    fill: &mut dyn FnMut(&mut io::BufWriter<fs::File>) -> io::Result<()>,
 ) -> io::Result<()> {
     let name = path.file_name().ok_or_else(|| {
         io::Error::new(

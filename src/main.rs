@@ -3,6 +3,7 @@
 //! 2 usage error (clap), 3 a study whose specs failed is still exit 0 (the report says so).
 
 use afsmc::backend::{self, BackendChoice};
+use afsmc::run::study_out::SamplesFormat;
 use afsmc::sim::cpu::Precision;
 use afsmc::study::Study;
 use anyhow::{bail, Context, Result};
@@ -102,6 +103,11 @@ enum Cmd {
         /// says it anyway before it starts.
         #[arg(long)]
         estimate: bool,
+        /// The table of samples: samples.csv, samples.parquet (typed columns, null for a
+        /// missing value, the resolved study, seed, version and provenance in its metadata)
+        /// or both.
+        #[arg(long, default_value = "csv")]
+        format: SamplesFormat,
     },
     /// The batched model as a function: run a study's controllers on the plants of a table of
     /// parameter rows (a SALib, OpenTURNS or Optuna design) and write one samples.csv row per
@@ -122,6 +128,29 @@ enum Cmd {
         #[command(flatten)]
         backend: BackendArgs,
     },
+    /// One plant of a study's design alone, traced: a CSV of its time series (t, q, e, τ,
+    /// s, θ̂, μ̂, the tip; SI units), in the arithmetic of a CPU batch (`simd`: the run a CPU
+    /// study counted, to the bit).
+    Trace {
+        study: PathBuf,
+        /// Sample id (samples.csv's `sample`).
+        #[arg(long)]
+        sample: usize,
+        /// Noise replicate of the sample.
+        #[arg(long, default_value_t = 0)]
+        replicate: usize,
+        /// Controller name (default: the study's first).
+        #[arg(long)]
+        controller: Option<String>,
+        /// Trace every N-th step.
+        #[arg(long, default_value_t = 1)]
+        every: u64,
+        #[arg(long, value_enum, default_value = "simd")]
+        precision: PrecisionArg,
+        /// Output file, written whole or not at all; default: standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Merge shard folders of one study (from `afsmc run --shard`) into the output `afsmc
     /// run` writes for the whole study.
     Merge {
@@ -133,6 +162,11 @@ enum Cmd {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// The table of samples: samples.csv, samples.parquet (typed columns, null for a
+        /// missing value, the resolved study, seed, version and provenance in its metadata)
+        /// or both.
+        #[arg(long, default_value = "csv")]
+        format: SamplesFormat,
     },
     /// Tune the fuzzy and robust gains over a study's uncertainty set.
     Tune {
@@ -285,11 +319,12 @@ fn run(cli: Cli) -> Result<()> {
             resume,
             checkpoint_every,
             estimate,
+            format,
         } => cmd_run(
             study.as_deref(),
             out,
             &backend,
-            (samples, seed, estimate),
+            (samples, seed, estimate, format),
             quiet,
             step_check,
             (shard.as_deref(), shards, resume, checkpoint_every),
@@ -300,7 +335,27 @@ fn run(cli: Cli) -> Result<()> {
             out,
             backend,
         } => cmd_simulate(&study, &params, out.as_deref(), &backend),
-        Cmd::Merge { shards, out, quiet } => cmd_merge(&shards, &out, quiet),
+        Cmd::Trace {
+            study,
+            sample,
+            replicate,
+            controller,
+            every,
+            precision: p,
+            out,
+        } => cmd_trace(
+            &study,
+            (sample, replicate, controller.as_deref()),
+            every,
+            precision(p),
+            out.as_deref(),
+        ),
+        Cmd::Merge {
+            shards,
+            out,
+            quiet,
+            format,
+        } => cmd_merge(&shards, &out, quiet, format),
         Cmd::Tune {
             study,
             out,
@@ -427,16 +482,7 @@ fn cmd_simulate(path: &Path, params: &Path, out: Option<&Path>, b: &BackendArgs)
     let be = select_backend(b)?;
     let run = afsmc::mc::simulate::simulate(&study, rows, be.as_ref(), &|_, _| {})?;
     let csv = afsmc::results::samples::samples_csv(&study, &run);
-    match out {
-        Some(o) => afsmc::atomic::write_atomic_str(o, &csv)
-            .with_context(|| format!("--out {}", o.display()))?,
-        None => {
-            use std::io::Write;
-            let mut so = std::io::stdout().lock();
-            so.write_all(csv.as_bytes())?;
-            so.flush()?;
-        }
-    }
+    write_or_print(out, &csv)?;
     eprintln!(
         "afsmc: {} rows × {} controllers in {:.2} s on {}",
         run.samples(),
@@ -447,11 +493,50 @@ fn cmd_simulate(path: &Path, params: &Path, out: Option<&Path>, b: &BackendArgs)
     Ok(())
 }
 
+fn cmd_trace(
+    path: &Path,
+    (sample, replicate, controller): (usize, usize, Option<&str>),
+    every: u64,
+    p: Precision,
+    out: Option<&Path>,
+) -> Result<()> {
+    let study = load_study(Some(path), DEFAULT_STUDY)?;
+    let names: Vec<&str> = study.controllers.iter().map(|c| c.name.as_str()).collect();
+    let ci = match controller {
+        None => 0,
+        Some(c) => names.iter().position(|n| *n == c).ok_or_else(|| {
+            anyhow::anyhow!("--controller: `{c}` is not one of {}", names.join(", "))
+        })?,
+    };
+    let t = afsmc::run::replay::trace_sample(&study, sample, None, replicate, ci, p, every)
+        .map_err(anyhow::Error::msg)?;
+    let csv = afsmc::results::table::to_csv(&afsmc::results::table::trace_columns(&t.trace));
+    write_or_print(out, &csv)?;
+    if t.metrics.diverged {
+        eprintln!("afsmc: the plant diverged; the trace ends before its first non-finite point");
+    }
+    Ok(())
+}
+
+/// `text` into `out` atomically, or to standard output.
+fn write_or_print(out: Option<&Path>, text: &str) -> Result<()> {
+    match out {
+        Some(o) => afsmc::atomic::write_atomic_str(o, text)
+            .with_context(|| format!("--out {}", o.display())),
+        None => {
+            use std::io::Write;
+            let mut so = std::io::stdout().lock();
+            so.write_all(text.as_bytes())?;
+            Ok(so.flush()?)
+        }
+    }
+}
+
 fn cmd_run(
     path: Option<&Path>,
     out: Option<PathBuf>,
     b: &BackendArgs,
-    (samples, seed, estimate): (Option<usize>, Option<u64>, bool),
+    (samples, seed, estimate, format): (Option<usize>, Option<u64>, bool, SamplesFormat),
     quiet: bool,
     step_check: usize,
     (shard, shards, resume, chunk): (Option<&str>, Option<usize>, bool, Option<usize>),
@@ -499,6 +584,7 @@ fn cmd_run(
         resume,
         chunk,
         step_check,
+        format,
     };
     // Before any work: --out usable, no partial run in the way.
     let staged = afsmc::run::checkpoint::prepare(&study, &plan)?;
@@ -625,13 +711,13 @@ fn shell_word(a: &str) -> String {
     }
 }
 
-fn cmd_merge(shards: &[PathBuf], out: &Path, quiet: bool) -> Result<()> {
+fn cmd_merge(shards: &[PathBuf], out: &Path, quiet: bool, format: SamplesFormat) -> Result<()> {
     let log = |m: &str| {
         if !quiet {
             eprintln!("afsmc: {m}")
         }
     };
-    let (study, summary, what) = afsmc::run::checkpoint::merge(shards, out, &log)
+    let (study, summary, what) = afsmc::run::checkpoint::merge(shards, out, format, &log)
         .with_context(|| format!("merge into {}", out.display()))?;
     if !quiet {
         println!("merged {what}");

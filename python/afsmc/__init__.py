@@ -169,21 +169,37 @@ def _columns_dict(doc: Dict[str, Any]) -> Dict[str, Dict[str, Any]]:
     return {c["name"]: {k: v for k, v in c.items() if k != "name"} for c in doc["columns"]}
 
 
+def _has_pyarrow() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def load(folder: Union[str, "os.PathLike[str]"]) -> Run:
     """The results in a folder that ``afsmc run`` or ``afsmc merge`` wrote. The samples have
-    the same types as ``simulate``'s (``diverged`` boolean, NaN for "never")."""
+    the same types as ``simulate``'s (``diverged`` boolean, NaN for "never"), read from
+    samples.parquet when there is one and pyarrow is installed, else from samples.csv."""
     folder = Path(folder)
-    need = ["samples.csv", "samples.columns.json", "summary.json"]
+    csv, parquet = folder / "samples.csv", folder / "samples.parquet"
+    need = ["samples.columns.json", "summary.json"]
     missing = [n for n in need if not (folder / n).is_file()]
+    if not csv.is_file() and not parquet.is_file():
+        missing.insert(0, "samples.csv or samples.parquet")
     if missing:
         raise StudyError(f"{folder}: not a folder of afsmc run or merge (no {', '.join(missing)})")
     columns = _columns_dict(json.loads((folder / "samples.columns.json").read_text()))
-    samples = pd.read_csv(folder / "samples.csv", dtype={"controller": str, "matrix": str})
-    if "diverged" in samples:
-        samples["diverged"] = samples["diverged"].astype(bool)
-    for c in _NEVER_COLUMNS:
-        if c in samples:
-            samples[c] = samples[c].where(samples[c] < _NEVER)
+    if parquet.is_file() and (_has_pyarrow() or not csv.is_file()):
+        # Typed already: nulls are NaN here.
+        samples = pd.read_parquet(parquet)
+    else:
+        samples = pd.read_csv(csv, dtype={"controller": str, "matrix": str})
+        if "diverged" in samples:
+            samples["diverged"] = samples["diverged"].astype(bool)
+        for c in _NEVER_COLUMNS:
+            if c in samples:
+                samples[c] = samples[c].where(samples[c] < _NEVER)
     summary = json.loads((folder / "summary.json").read_text())
     return Run(samples, summary, columns, folder)
 
@@ -191,7 +207,7 @@ def load(folder: Union[str, "os.PathLike[str]"]) -> Run:
 def run(study: StudyLike, samples: Optional[int] = None, seed: Optional[int] = None,
         backend: str = "auto", out: Optional[Union[str, "os.PathLike[str]"]] = None,
         precision: str = "simd", step_check: Optional[int] = None, resume: bool = False,
-        progress: Optional[bool] = None) -> Run:
+        format: str = "csv", progress: Optional[bool] = None) -> Run:
     """Run a study as ``afsmc run`` does, into ``out`` (kept: report.html, figures, csv)
     or into a temporary folder that is removed once its results are read.
 
@@ -199,7 +215,9 @@ def run(study: StudyLike, samples: Optional[int] = None, seed: Optional[int] = N
     one, else the CPU), ``cpu`` or ``gpu``; ``precision``: the CPU's ``simd``, ``f32`` or
     ``f64``. ``step_check``: samples of the step-size self-check (0 skips it).
     ``resume``: continue the checkpoints of a run into ``out`` that was interrupted
-    (Ctrl-C keeps its finished chunks in ``OUT.partial``, as the command line does)."""
+    (Ctrl-C keeps its finished chunks in ``OUT.partial``, as the command line does).
+    ``format``: the table in ``out`` as ``csv`` (samples.csv), ``parquet`` (samples.parquet)
+    or ``both``."""
     st = _as_study(study)
     kwargs = {} if step_check is None else {"step_check": int(step_check)}
     if resume:
@@ -216,7 +234,7 @@ def run(study: StudyLike, samples: Optional[int] = None, seed: Optional[int] = N
         console, notice = _with_bar(
             st.name, progress,
             lambda bar: _afsmc.run(st, str(target), samples=samples, seed=seed, backend=backend,
-                                   precision=precision, progress=bar, **kwargs))
+                                   precision=precision, format=format, progress=bar, **kwargs))
         _notice(notice)
         r = load(target)
         r.console = console

@@ -326,10 +326,11 @@ fn columns_to_py<'py>(py: Python<'py>, cols: Vec<Column>) -> PyResult<Bound<'py,
 }
 
 /// Run `study` (as `afsmc run`: the step-size check, the replays, the report) into the
-/// folder `out`; `resume` continues an interrupted run's checkpoints (`OUT.partial`).
+/// folder `out`; `resume` continues an interrupted run's checkpoints (`OUT.partial`);
+/// `format`: the table of samples as `csv`, `parquet` or `both`.
 /// Returns the console summary and the backend's notice, if any.
 #[pyfunction]
-#[pyo3(signature = (study, out, samples=None, seed=None, backend="auto", precision="simd", step_check=afsmc::mc::step_check::RUN_SAMPLES, resume=false, progress=None))]
+#[pyo3(signature = (study, out, samples=None, seed=None, backend="auto", precision="simd", step_check=afsmc::mc::step_check::RUN_SAMPLES, resume=false, format="csv", progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -341,6 +342,7 @@ fn run(
     precision: &str,
     step_check: usize,
     resume: bool,
+    format: &str,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(String, Option<String>)> {
     let mut study = study.inner.clone();
@@ -356,6 +358,7 @@ fn run(
         resume,
         chunk: None,
         step_check,
+        format: format.parse().map_err(study_error)?,
     };
     let (be_name, precision) = (backend.to_string(), precision.to_string());
     detached(py, progress, move |report| {

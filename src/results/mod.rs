@@ -5,6 +5,7 @@
 //! - [`samples`]: `samples.csv`, one row per (controller, sample).
 //! - [`columns`]: `samples.columns.json`, the unit and meaning of each csv column.
 //! - [`table`]: the same table (and a replayed plant's trace) as typed columns.
+//! - [`parquet`]: `samples.parquet`, those columns in a Parquet file.
 //! - [`json`]: `summary.json` (summary, replays, provenance; `null` for a missing statistic).
 //! - [`replay`]: the f64 replays of the picked plants as summary.json stores them.
 //! - [`units`]: a metric's and a parameter's unit and meaning (SI and the report's).
@@ -13,6 +14,7 @@
 
 pub mod columns;
 pub mod json;
+pub mod parquet;
 pub mod provenance;
 pub mod replay;
 pub mod samples;

@@ -63,10 +63,26 @@ pub fn param_cell(v: f64) -> f64 {
 /// samples.csv's columns, in its order and with its names, one row per (controller, run),
 /// sample ids counted from `first`.
 pub fn sample_columns(study: &Study, run: &StudyRun, first: usize) -> Vec<Column> {
-    let nc = study.controllers.len();
-    let rows = nc * run.runs();
-    // (controller, run) of each row, controller-major as in samples.csv.
-    let each = || (0..nc).flat_map(|ci| (0..run.runs()).map(move |k| (ci, k)));
+    sample_columns_of(study, run, first, &sample_rows(study, run))
+}
+
+/// The (controller, run) of each of samples.csv's rows, controller-major as it has them.
+pub fn sample_rows(study: &Study, run: &StudyRun) -> Vec<(usize, usize)> {
+    (0..study.controllers.len())
+        .flat_map(|ci| (0..run.runs()).map(move |k| (ci, k)))
+        .collect()
+}
+
+/// [`sample_columns`] of the rows `pairs` only ((controller, run) each): a slice of the
+/// table, for a writer that goes through it a part at a time.
+pub fn sample_columns_of(
+    study: &Study,
+    run: &StudyRun,
+    first: usize,
+    pairs: &[(usize, usize)],
+) -> Vec<Column> {
+    let rows = pairs.len();
+    let each = || pairs.iter().copied();
     let mut cols = vec![
         column(
             "controller",

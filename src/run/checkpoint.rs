@@ -36,6 +36,8 @@ pub struct RunPlan {
     pub chunk: Option<usize>,
     /// Samples of the step-size self-check of a whole run (0 skips it; the report says so).
     pub step_check: usize,
+    /// The files of the table of samples (a shard always writes its csv, for the merge).
+    pub format: super::study_out::SamplesFormat,
 }
 
 /// The checkpoint folder of a run into `out`: `out` + `.partial`, beside the folder a
@@ -242,7 +244,7 @@ fn finish(
         }
         None => {
             let summary = summarize_checked(study, run, plan.step_check, backend, log)?;
-            study_out::write_all(study, run, &summary, staged.dir(), log)?;
+            study_out::write_all_as(study, run, &summary, staged.dir(), plan.format, log)?;
             Some(summary)
         }
     })
@@ -253,6 +255,7 @@ fn finish(
 pub fn merge(
     args: &[PathBuf],
     out: &Path,
+    format: super::study_out::SamplesFormat,
     log: &dyn Fn(&str),
 ) -> Result<(Study, StudySummary, String)> {
     let dirs = shard::shard_dirs(args).map_err(anyhow::Error::msg)?;
@@ -283,7 +286,14 @@ pub fn merge(
         &cpu,
         log,
     )?;
-    study_out::write_all(&joined.study, &joined.run, &summary, staged.dir(), log)?;
+    study_out::write_all_as(
+        &joined.study,
+        &joined.run,
+        &summary,
+        staged.dir(),
+        format,
+        log,
+    )?;
     staged.commit()?;
     Ok((joined.study, summary, what))
 }

@@ -5,8 +5,9 @@
 //!
 //! 1. `study.resolved.toml`: the study with every default filled in (re-runnable as is);
 //! 2. `samples.csv`: one row per (controller, sample): parameters and every metric
-//!    ([`crate::results::samples`]), and `samples.columns.json`, its column dictionary
-//!    ([`crate::results::columns`]);
+//!    ([`crate::results::samples`]), and/or `samples.parquet`, the same table typed
+//!    ([`crate::results::parquet`]; [`SamplesFormat`]), and `samples.columns.json`, its
+//!    column dictionary ([`crate::results::columns`]);
 //! 3. `summary.json`: `{"schema", "study_toml", "summary", "worst_replay", "nulls",
 //!    "provenance"}` ([`crate::results::json`]) — the [`StudySummary`] and the f64 replay of
 //!    the worst cases ([`super::replay`]). **`null`** marks a statistic that does not exist
@@ -52,6 +53,51 @@ pub fn write_all(
     out: &Path,
     log: &dyn Fn(&str),
 ) -> anyhow::Result<()> {
+    write_all_as(study, run, summary, out, SamplesFormat::Csv, log)
+}
+
+/// Which files hold the table of samples: samples.csv (the default), samples.parquet
+/// ([`crate::results::parquet`]), or both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SamplesFormat {
+    #[default]
+    Csv,
+    Parquet,
+    Both,
+}
+
+impl SamplesFormat {
+    pub fn csv(self) -> bool {
+        self != SamplesFormat::Parquet
+    }
+
+    pub fn parquet(self) -> bool {
+        self != SamplesFormat::Csv
+    }
+}
+
+impl std::str::FromStr for SamplesFormat {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "csv" => Ok(SamplesFormat::Csv),
+            "parquet" => Ok(SamplesFormat::Parquet),
+            "both" => Ok(SamplesFormat::Both),
+            _ => Err(format!("format: `{s}` is not csv, parquet or both")),
+        }
+    }
+}
+
+/// [`write_all`] with the table of samples in `format`.
+pub fn write_all_as(
+    study: &Study,
+    run: &StudyRun,
+    summary: &StudySummary,
+    out: &Path,
+    format: SamplesFormat,
+    log: &dyn Fn(&str),
+) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let put = |name: &str, text: &str| -> anyhow::Result<()> {
         let p = out.join(name);
@@ -61,11 +107,20 @@ pub fn write_all(
     };
     let toml = study.resolved_toml();
     put("study.resolved.toml", &toml)?;
-    {
+    let provenance = Provenance::collect(&run.backend);
+    if format.csv() {
         // Streamed: at 10⁶ samples the text is about 1 GB.
         let p = out.join("samples.csv");
         crate::atomic::write_atomic_with(&p, &mut |w| write_samples_csv(study, run, w))
             .with_context(|| format!("writing {}", p.display()))?;
+        log(&format!("wrote {}", p.display()));
+    }
+    if format.parquet() {
+        let p = out.join("samples.parquet");
+        crate::atomic::write_atomic_with(&p, &mut |w| {
+            crate::results::parquet::write_samples_parquet(study, run, &provenance, w)
+        })
+        .with_context(|| format!("writing {}", p.display()))?;
         log(&format!("wrote {}", p.display()));
     }
     put("samples.columns.json", &samples_columns_json(study)?)?;
@@ -79,7 +134,6 @@ pub fn write_all(
             bad.join(", ")
         ));
     }
-    let provenance = Provenance::collect(&run.backend);
     put(
         "summary.json",
         &summary_json(&toml, summary, &replays, &provenance)?,

@@ -119,6 +119,12 @@ def test_trace_is_the_counted_run(digital):
     np.testing.assert_allclose(tr["e1"], tr["q1"] - tr["q_ref1"], atol=1e-12)
     f64 = afsmc.trace(st, 5, controller=1, replicate=1, every=10, precision="f64")
     assert f64.attrs["metrics"]["task.pos.max"] == pytest.approx(row["task.pos.max"], rel=1e-3)
+    # `afsmc trace` writes the same table.
+    out = digital["dir"] / "trace.csv"
+    subprocess.run([AFSMC, "trace", str(digital["study"]), "--sample", "5", "--replicate", "1",
+                    "--controller", name, "--every", "10", "--out", str(out)],
+                   check=True, capture_output=True)
+    pd.testing.assert_frame_equal(pd.read_csv(out), tr, check_exact=True)
     # A row of the table is traced as itself: its parameters, sample, replicate, controller.
     same = afsmc.trace(st, row, every=10)
     pd.testing.assert_frame_equal(same, tr, check_exact=True)
@@ -171,8 +177,11 @@ def test_progress_reaches_the_end(capfd):
 def test_ctrl_c_stops_the_batch_and_the_module_runs_again():
     """SIGINT during a long simulate raises KeyboardInterrupt within a second; the next
     call runs normally."""
+    # Python leaves SIGINT ignored when its parent ignored it (a background job of a
+    # script, as CI may run this); the interpreter's own handler is what is under test.
     script = textwrap.dedent(f"""
-        import sys, time, numpy as np, afsmc
+        import signal, sys, time, numpy as np, afsmc
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         st = afsmc.Study.from_file({str(ROOT / "studies" / "paper-mc.toml")!r})
         x = np.array([[lo for _, _, (lo, _) in st.distributions()]] * 4096)
         print("start", flush=True)
@@ -231,3 +240,44 @@ def test_to_polars(digital):
     for c in ("step_time", "task.pos.max"):
         assert pl[c].null_count() == int(r.samples[c].isna().sum())
     np.testing.assert_array_equal(pl["task.pos.rms"].to_numpy(), r.samples["task.pos.rms"].to_numpy())
+
+
+def test_parquet_is_the_csv_typed(digital, tmp_path):
+    """--format both: pyarrow reads samples.parquet with typed columns, nulls for the
+    missing values, the study, seed, version and provenance in its metadata, units on its
+    fields; pandas and polars read it as the same table as samples.csv."""
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+    import json
+    out = tmp_path / "both"
+    st = afsmc.Study.from_file(str(digital["study"]))
+    afsmc.run(st, backend="cpu", out=out, step_check=0, format="both", progress=False)
+    t = pq.read_table(out / "samples.parquet")
+    types = {f.name: f.type for f in t.schema}
+    assert types["controller"] == pa.string() and types["sample"] == pa.int64()
+    assert types["diverged"] == pa.bool_() and types["task.pos.max"] == pa.float64()
+    assert not t.schema.field("sample").nullable and t.schema.field("diverged_at").nullable
+    assert t.schema.field("task.pos.max").metadata[b"unit"] == b"m"
+    meta = t.schema.metadata
+    assert meta[b"afsmc.study_toml"].decode() == (out / "study.resolved.toml").read_text()
+    assert meta[b"afsmc.seed"].decode() == str(st.seed)
+    assert meta[b"afsmc.version"].decode() == afsmc.__version__
+    assert json.loads(meta[b"afsmc.provenance"])["backend"].startswith("cpu-")
+    # "never" and "did not diverge" are nulls, not numbers.
+    n = t.num_rows
+    assert t.column("step_time").null_count == n and t.column("diverged_at").null_count == n
+    # The same table as samples.csv (the digital fixture's run: same study, seed, backend).
+    from_parquet = afsmc.load(out).samples
+    pd.testing.assert_frame_equal(from_parquet, digital["run"].samples, check_exact=True,
+                                  check_dtype=False)
+    assert from_parquet["diverged"].dtype == bool and from_parquet["sample"].dtype == np.int64
+    pl = pytest.importorskip("polars")
+    frame = pl.read_parquet(out / "samples.parquet")
+    assert frame.shape == from_parquet.shape and frame["step_time"].null_count() == n
+    # Only parquet: the folder loads from it.
+    only = tmp_path / "parquet"
+    afsmc.run(st, backend="cpu", out=only, step_check=0, format="parquet", progress=False)
+    assert not (only / "samples.csv").exists()
+    pd.testing.assert_frame_equal(afsmc.load(only).samples, from_parquet, check_exact=True)
+    with pytest.raises(afsmc.StudyError, match="format: `xml`"):
+        afsmc.run(st, out=tmp_path / "x", format="xml", progress=False)
