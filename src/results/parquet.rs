@@ -8,7 +8,7 @@
 //! - Missing values are null: a diverged plant's metrics, `diverged_at` of a plant that did
 //!   not diverge, a load time that never comes (samples.csv's 1e30).
 //! - Each field's metadata holds its `unit` and `meaning` (samples.columns.json's); the
-//!   file's key-value metadata holds the resolved study (`afsmc.study_toml`), the seed
+//!   schema's metadata and the file's key-value list both hold the resolved study (`afsmc.study_toml`), the seed
 //!   (`afsmc.seed`), the version (`afsmc.version`) and the provenance (`afsmc.provenance`,
 //!   JSON).
 //! - Snappy-compressed, written in row groups of [`ROW_GROUP`] rows, one group's columns

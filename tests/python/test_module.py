@@ -259,6 +259,10 @@ def test_parquet_is_the_csv_typed(digital, tmp_path):
     assert not t.schema.field("sample").nullable and t.schema.field("diverged_at").nullable
     assert t.schema.field("task.pos.max").metadata[b"unit"] == b"m"
     meta = t.schema.metadata
+    # The file's own key-value list has them too (for a reader without Arrow).
+    kv = pq.read_metadata(out / "samples.parquet").metadata
+    for k in (b"afsmc.study_toml", b"afsmc.seed", b"afsmc.version", b"afsmc.provenance"):
+        assert kv[k] == meta[k], k
     assert meta[b"afsmc.study_toml"].decode() == (out / "study.resolved.toml").read_text()
     assert meta[b"afsmc.seed"].decode() == str(st.seed)
     assert meta[b"afsmc.version"].decode() == afsmc.__version__
