@@ -85,23 +85,32 @@ pub fn write_samples_parquet(
             ]))
         })
         .collect();
-    let schema = Arc::new(Schema::new(fields));
-    let meta = vec![
-        KeyValue::new("afsmc.study_toml".into(), study.resolved_toml()),
-        KeyValue::new("afsmc.seed".into(), study.seed.to_string()),
-        KeyValue::new(
-            "afsmc.version".into(),
-            env!("CARGO_PKG_VERSION").to_string(),
-        ),
-        KeyValue::new(
-            "afsmc.provenance".into(),
+    let meta = [
+        ("afsmc.study_toml", study.resolved_toml()),
+        ("afsmc.seed", study.seed.to_string()),
+        ("afsmc.version", env!("CARGO_PKG_VERSION").to_string()),
+        (
+            "afsmc.provenance",
             serde_json::to_string(provenance).map_err(other)?,
         ),
     ];
+    // Twice: in the Arrow schema (what pyarrow, pandas and polars show as the schema's
+    // metadata) and in the file's own key-value list (what a Parquet reader without Arrow
+    // sees; the writer puts only the encoded schema there).
+    let schema = Arc::new(Schema::new_with_metadata(
+        fields,
+        meta.iter()
+            .map(|(k, v)| (k.to_string(), v.clone()))
+            .collect::<HashMap<String, String>>(),
+    ));
     let props = WriterProperties::builder()
         .set_compression(Compression::SNAPPY)
         .set_max_row_group_row_count(Some(ROW_GROUP))
-        .set_key_value_metadata(Some(meta))
+        .set_key_value_metadata(Some(
+            meta.into_iter()
+                .map(|(k, v)| KeyValue::new(k.to_string(), v))
+                .collect(),
+        ))
         .build();
     let mut writer = ArrowWriter::try_new(w, schema.clone(), Some(props)).map_err(other)?;
     for part in pairs.chunks(ROW_GROUP) {
