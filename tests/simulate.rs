@@ -56,6 +56,14 @@ fn params_of(samples: &str, names: &[&str]) -> String {
     out
 }
 
+/// The names of the parameters `s` varies.
+fn varying_names(s: &afsmc::study::Study) -> Vec<&'static str> {
+    s.varying()
+        .iter()
+        .map(|&j| afsmc::study::PARAMS[j].0)
+        .collect()
+}
+
 #[test]
 fn the_studys_own_rows_give_its_samples_byte_for_byte() {
     let d = tmp("same");
@@ -80,11 +88,7 @@ fn the_studys_own_rows_give_its_samples_byte_for_byte() {
     names.reverse();
     // And only the varying ones (the rest keep the study's fixed values).
     let s = afsmc::study::Study::from_file(&study).unwrap();
-    let varying: Vec<&str> = s
-        .varying()
-        .iter()
-        .map(|&j| afsmc::study::PARAMS[j].0)
-        .collect();
+    let varying = varying_names(&s);
     assert!(varying.len() >= 5 && varying.len() < names.len());
     for (label, cols) in [("all", names), ("varying", varying)] {
         let p = d.join(format!("{label}.csv"));
@@ -112,11 +116,7 @@ fn a_table_that_does_not_fit_is_one_line() {
     let d = tmp("bad");
     let study = study_file(&d);
     let s = afsmc::study::Study::from_file(&study).unwrap();
-    let varying: Vec<&str> = s
-        .varying()
-        .iter()
-        .map(|&j| afsmc::study::PARAMS[j].0)
-        .collect();
+    let varying = varying_names(&s);
     let nominal: Vec<String> = s
         .varying()
         .iter()

@@ -218,12 +218,7 @@ fn backend(name: &str, precision: &str) -> Result<(Box<dyn Backend>, Option<Stri
         "gpu" => BackendChoice::Gpu,
         _ => return Err(format!("backend: `{name}` is not auto, cpu or gpu")),
     };
-    let p = match precision {
-        "simd" => Precision::simd(),
-        "f32" => Precision::F32,
-        "f64" => Precision::F64,
-        _ => return Err(format!("precision: `{precision}` is not simd, f32 or f64")),
-    };
+    let p = precision_of(precision)?;
     let choice = match (choice, p) {
         (BackendChoice::Gpu, Precision::F64) => {
             return Err(
@@ -235,6 +230,16 @@ fn backend(name: &str, precision: &str) -> Result<(Box<dyn Backend>, Option<Stri
         (c, _) => c,
     };
     afsmc::backend::select(choice, None, p).map_err(|e| format!("backend: {e:#}"))
+}
+
+/// The CPU precision a call names: `simd`, `f32` or `f64`.
+fn precision_of(name: &str) -> Result<Precision, String> {
+    match name {
+        "simd" => Ok(Precision::simd()),
+        "f32" => Ok(Precision::F32),
+        "f64" => Ok(Precision::F64),
+        _ => Err(format!("precision: `{name}` is not simd, f32 or f64")),
+    }
 }
 
 /// Progress of the worker: plant-steps done and the total.
@@ -473,16 +478,7 @@ fn trace<'py>(
     precision: &str,
     params: Option<(Vec<String>, Vec<f64>)>,
 ) -> PyResult<(Bound<'py, PyList>, MetricValues)> {
-    let p = match precision {
-        "simd" => Precision::simd(),
-        "f32" => Precision::F32,
-        "f64" => Precision::F64,
-        _ => {
-            return Err(study_error(format!(
-                "precision: `{precision}` is not simd, f32 or f64"
-            )))
-        }
-    };
+    let p = precision_of(precision).map_err(study_error)?;
     let study = &study.inner;
     let row = match params {
         None => None,
