@@ -102,12 +102,39 @@ fn mean_sd(xs: &[f64]) -> Option<(f64, f64)> {
 }
 
 /// Quantile `p` of Student's t with `dof` degrees of freedom; `None` if undefined.
-fn t_quantile(p: f64, dof: f64) -> Option<f64> {
+pub(crate) fn t_quantile(p: f64, dof: f64) -> Option<f64> {
     if !(p > 0.0 && p < 1.0) {
         return None;
     }
-    let t = StudentsT::new(0.0, 1.0, dof).ok()?.inverse_cdf(p);
+    if !(dof > 0.0) {
+        return None;
+    }
+    let t = if dof < T_EXPANSION_FROM {
+        StudentsT::new(0.0, 1.0, dof).ok()?.inverse_cdf(p)
+    } else {
+        t_quantile_expansion(p, dof)
+    };
     t.is_finite().then_some(t)
+}
+
+/// Degrees of freedom from which [`t_quantile`] takes the Cornish–Fisher expansion:
+/// statrs' Student-t quantile drifts there (off by 1.2·10⁻⁴ at 10⁶ degrees of freedom,
+/// 0.13 at 10⁷, and no answer at 10⁸: a run of 10⁷ samples got a mean's interval 7 %
+/// too narrow), while the expansion's four terms agree with statrs to 5·10⁻¹³ at 10³.
+const T_EXPANSION_FROM: f64 = 1000.0;
+
+/// Student's t quantile `p` for `dof` degrees of freedom by its Cornish–Fisher expansion
+/// in 1/dof about the normal quantile z (Abramowitz & Stegun 26.7.5), to the 1/dof⁴
+/// term: the error is of order 1/dof⁵, below 10⁻¹⁴ for dof ≥ 1000.
+pub(crate) fn t_quantile_expansion(p: f64, dof: f64) -> f64 {
+    let z = statrs::distribution::Normal::standard().inverse_cdf(p);
+    let z2 = z * z;
+    let g1 = z * (z2 + 1.0) / 4.0;
+    let g2 = z * ((5.0 * z2 + 16.0) * z2 + 3.0) / 96.0;
+    let g3 = z * (((3.0 * z2 + 19.0) * z2 + 17.0) * z2 - 15.0) / 384.0;
+    let g4 = z * ((((79.0 * z2 + 776.0) * z2 + 1482.0) * z2 - 1920.0) * z2 - 945.0) / 92160.0;
+    let v = 1.0 / dof;
+    z + v * (g1 + v * (g2 + v * (g3 + v * g4)))
 }
 
 /// Two-sided p-value `P(|T| ≥ |t|)` for Student's t with `dof` degrees of freedom.
@@ -176,5 +203,38 @@ mod tests {
         assert_eq!(t_two_sided_p(1e300, 5.0), Some(0.0));
         assert_eq!(t_two_sided_p(f64::NAN, 5.0), None);
         assert_eq!(t_quantile(0.975, 0.0), None);
+        assert_eq!(t_quantile(0.975, f64::NAN), None);
+    }
+
+    #[test]
+    fn t_quantiles_of_large_runs_against_the_t_cdf_and_the_normal_limit() {
+        // Where statrs' quantile still holds, the expansion is it.
+        for p in [0.9, 0.975, 0.995] {
+            let q = StudentsT::new(0.0, 1.0, T_EXPANSION_FROM)
+                .unwrap()
+                .inverse_cdf(p);
+            assert!(
+                (t_quantile_expansion(p, T_EXPANSION_FROM) - q).abs() < 1e-11,
+                "{p}"
+            );
+        }
+        // Beyond: the t CDF gives p back, and the quantiles fall
+        // to the normal one, z + (z³ + z)/(4·dof) to first order.
+        let z = 1.959_963_984_540_054;
+        let mut last = f64::INFINITY;
+        for dof in [1e4, 1e5, 1e6, 1e7, 1e8] {
+            let t = t_quantile(0.975, dof).unwrap();
+            let cdf = StudentsT::new(0.0, 1.0, dof).unwrap().cdf(t);
+            // (statrs' CDF holds to about 4·10⁻¹⁰ at 10⁷ degrees of freedom; its quantile
+            // was 0.13 off.)
+            assert!((cdf - 0.975).abs() < 1e-8, "{dof}: P(T ≤ {t}) = {cdf}");
+            let first = z + (z * z * z + z) / (4.0 * dof);
+            assert!(
+                (t - first).abs() < 5.0 / (dof * dof),
+                "{dof}: {t} vs {first}"
+            );
+            assert!(t < last && t > z);
+            last = t;
+        }
     }
 }

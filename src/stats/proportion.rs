@@ -1,6 +1,6 @@
 //! Exact (Clopper–Pearson) confidence interval of a binomial proportion.
 
-use statrs::distribution::{Beta, ContinuousCDF};
+use statrs::function::beta::checked_beta_reg;
 
 /// A proportion `k/n` with its confidence interval `[lo, hi]`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -47,22 +47,53 @@ pub(crate) fn clopper_pearson_real(kf: f64, nf: f64, confidence: f64) -> Option<
         return None;
     }
     let half_alpha = (1.0 - confidence) / 2.0;
+    // k = 0 and k = n have closed forms: I_x(1, n) = 1 − (1 − x)ⁿ and I_x(n, 1) = xⁿ, so
+    // hi = 1 − (α/2)^(1/n) and lo = (α/2)^(1/n), exact where I_x's own precision (a few
+    // 10⁻⁹ relative at n = 10⁷) is not.
+    let root = (half_alpha.ln() / nf).exp_m1();
     let lo = if kf == 0.0 {
         0.0
+    } else if kf == nf {
+        1.0 + root
     } else {
-        Beta::new(kf, nf - kf + 1.0).ok()?.inverse_cdf(half_alpha)
+        beta_quantile(kf, nf - kf + 1.0, half_alpha)?
     };
-    // Upper bound through the symmetry B⁻¹(1 − q; a, b) = 1 − B⁻¹(q; b, a), which keeps
-    // the small tail probability α/2 exact instead of rounding 1 − α/2.
+    // Solved for directly (not as 1 − a quantile near 1, which would keep only the
+    // absolute precision of a number near 1 for a bound near 0).
     let hi = if kf == nf {
         1.0
+    } else if kf == 0.0 {
+        -root
     } else {
-        1.0 - Beta::new(nf - kf, kf + 1.0).ok()?.inverse_cdf(half_alpha)
+        beta_quantile(kf + 1.0, nf - kf, 1.0 - half_alpha)?
     };
     if !(lo.is_finite() && hi.is_finite()) {
         return None;
     }
     Some((lo.clamp(0.0, 1.0), hi.clamp(0.0, 1.0)))
+}
+
+/// The `q` quantile of Beta(a, b): the `x` in [0, 1] where the regularized incomplete beta
+/// function `I_x(a, b)` reaches `q`, by bisection on `I_x` down to adjacent floats (about 60
+/// to 80 evaluations for a bound between 10⁻¹⁰ and 1). statrs' own Beta quantile did not
+/// return for Beta(10⁷, 1), the upper bound of a run of 10⁷ plants without a failure; its
+/// `I_x` is fast and accurate there.
+fn beta_quantile(a: f64, b: f64, q: f64) -> Option<f64> {
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    // Each halving either shrinks the bracket or ends it; the bracket of [0, 1] reaches
+    // adjacent floats in at most about 1100 of them (at the subnormals).
+    for _ in 0..1200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if checked_beta_reg(a, b, mid).ok()? < q {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
 }
 
 #[cfg(test)]
@@ -157,5 +188,29 @@ mod tests {
         // Large n stays finite and ordered.
         let p = clopper_pearson(1, 1_000_000, 0.95).unwrap();
         assert!(0.0 < p.lo && p.lo < p.p_hat && p.p_hat < p.hi && p.hi < 1e-5);
+    }
+
+    #[test]
+    fn large_runs_get_their_bounds_quickly_and_exactly() {
+        // 10⁷ and 10⁸ plants without a failure: hi = 1 − (α/2)^(1/n) in closed form.
+        for n in [10_000_000u64, 100_000_000] {
+            let p = clopper_pearson(0, n, 0.95).unwrap();
+            let closed = -(0.025_f64.ln() / n as f64).exp_m1();
+            assert!(
+                (p.hi / closed - 1.0).abs() < 1e-12,
+                "{n}: {} vs {closed}",
+                p.hi
+            );
+            let p = clopper_pearson(n, n, 0.95).unwrap();
+            assert!(((1.0 - p.lo) / closed - 1.0).abs() < 1e-8, "{n}: {}", p.lo);
+        }
+        // A few failures in 10⁷: against the binomial tails.
+        for k in [1, 5, 40] {
+            let n = 10_000_000;
+            let p = clopper_pearson(k, n, 0.95).unwrap();
+            let (rlo, rhi) = reference(k, n, 0.95);
+            assert!((p.lo / rlo - 1.0).abs() < 1e-6, "{k}: lo {} vs {rlo}", p.lo);
+            assert!((p.hi / rhi - 1.0).abs() < 1e-6, "{k}: hi {} vs {rhi}", p.hi);
+        }
     }
 }

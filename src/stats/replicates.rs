@@ -22,7 +22,6 @@ use super::descriptive::quantile_sorted;
 use super::proportion::{clopper_pearson_real, Proportion};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// A metric's variance split between the plants' parameters and the measurement noise.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -168,10 +167,7 @@ pub fn clustered_mean_ci(groups: &[Vec<f64>]) -> Option<[f64; 2]> {
         return None;
     }
     let (mean, v, _) = cluster_variance(&groups)?;
-    let half = StudentsT::new(0.0, 1.0, n as f64 - 1.0)
-        .ok()?
-        .inverse_cdf(0.975)
-        * (n as f64 / (n as f64 - 1.0) * v).sqrt();
+    let half = super::t_quantile(0.975, n as f64 - 1.0)? * (n as f64 / (n as f64 - 1.0) * v).sqrt();
     let out = [mean - half, mean + half];
     (out[0].is_finite() && out[1].is_finite()).then_some(out)
 }
