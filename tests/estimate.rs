@@ -3,7 +3,8 @@
 //! and does no work.
 
 use afsmc::mc::run_study;
-use afsmc::run::estimate::{estimate, PEAK_BYTES_PER_RECORD};
+use afsmc::mc::store::{resident_metrics, store_of, Keep};
+use afsmc::run::estimate::{estimate, peak_bytes, store_bytes, BASE_BYTES};
 use afsmc::sim::cpu::{CpuBackend, Precision};
 use afsmc::study::Study;
 
@@ -23,7 +24,7 @@ fn the_csv_estimate_is_the_real_runs_size_within_10_percent() {
     let records = (n * s.replicates * s.controllers.len()) as u64;
     assert_eq!(e.records, records);
     assert_eq!(e.plant_steps, records as f64 * s.sim.steps as f64);
-    assert_eq!(e.peak_bytes, PEAK_BYTES_PER_RECORD * records as f64);
+    assert_eq!(e.peak_bytes, peak_bytes(&s, n));
     assert!(e.rate > 0.0 && e.seconds > 0.0);
     let run = run_study(&s, n, &be, &|_, _| {}).unwrap();
     let csv = afsmc::results::samples::samples_csv(&s, &run);
@@ -34,6 +35,52 @@ fn the_csv_estimate_is_the_real_runs_size_within_10_percent() {
         e.csv_bytes
     );
     assert!((r - 1.0).abs() < 0.1, "ratio {r}");
+}
+
+#[test]
+fn the_store_estimate_is_what_a_store_holds() {
+    let mut s = study();
+    let n = 30;
+    s.samples = n;
+    let be = CpuBackend::new(Precision::F32);
+    let run = run_study(&s, n, &be, &|_, _| {}).unwrap();
+    let all = store_of(&s, &run, 0, &Keep::All).unwrap();
+    assert_eq!(all.resident_bytes() as f64, store_bytes(&s, n));
+    // Past the spill threshold only the resident metrics stay.
+    let dir = std::env::temp_dir().join(format!("afsmc-estimate-spill-{}", std::process::id()));
+    let resident = resident_metrics(&s);
+    let spilled = store_of(
+        &s,
+        &run,
+        0,
+        &Keep::Spill {
+            dir,
+            resident: resident.clone(),
+        },
+    )
+    .unwrap();
+    let records = (n * s.replicates * s.controllers.len()) as f64;
+    let varying = s.varying().len() as f64;
+    assert_eq!(
+        spilled.resident_bytes() as f64,
+        records * (1.0 + 8.0 * resident.len() as f64) + n as f64 * 8.0 * varying
+    );
+}
+
+#[test]
+fn the_peak_of_a_long_run_is_bounded_by_its_chunk_and_its_store() {
+    // paper-mc at 100 steps: 10⁷ samples hold a chunk of 2¹⁸ records and the resident
+    // columns, not 10⁷ records whole.
+    let s = Study::from_toml(
+        &include_str!("../studies/paper-mc.toml").replace("horizon = 10.0", "horizon = 0.01"),
+    )
+    .unwrap();
+    let (p6, p7) = (peak_bytes(&s, 1_000_000), peak_bytes(&s, 10_000_000));
+    println!("paper-mc at 100 steps: peak about {p6:.3e} B at 10⁶ samples, {p7:.3e} B at 10⁷");
+    assert!(p7 < 2.0e9, "{p7}");
+    // Ten times the samples, well under ten times the memory: the chunk does not grow.
+    assert!(p7 - BASE_BYTES < 5.0 * (p6 - BASE_BYTES), "{p6} {p7}");
+    assert!(store_bytes(&s, 10_000_000) < p7);
 }
 
 #[test]

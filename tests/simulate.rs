@@ -198,7 +198,7 @@ fn typed_columns_are_samples_csv() {
         let be = CpuBackend::new(Precision::simd());
         let run = afsmc::mc::run_study(&study, n, &be, &|_, _| {}).unwrap();
         let csv = afsmc::results::samples::samples_csv(&study, &run);
-        let cols = sample_columns(&study, &run, 0);
+        let cols = sample_columns(&study, &run, 0).unwrap();
         assert_eq!(cols.len(), csv.lines().next().unwrap().split(',').count());
         let never: Vec<usize> = cols
             .iter()

@@ -450,7 +450,7 @@ fn simulate<'py>(
         let run =
             afsmc::mc::simulate::simulate(&study, rows, be.as_ref(), report).map_err(sim_error)?;
         Ok((
-            afsmc::results::table::sample_columns(&study, &run, 0),
+            afsmc::results::table::sample_columns(&study, &run, 0).map_err(|e| e.to_string())?,
             notice,
         ))
     })?;

@@ -10,6 +10,10 @@
 
 pub mod reproduce;
 pub mod step_check;
+// What the statistics read of a run, and the compact store of a large one.
+pub mod store;
+
+pub use store::{RunData, StoredRun};
 
 use crate::model::PlantSpec;
 use crate::sim::{Backend, Metrics, SimError};
@@ -76,27 +80,20 @@ impl StudyRun {
         &self.rows[self.sample_of(k)]
     }
 
-    /// Controller `ci`'s values of `metric` on sample `i`, one per replicate that did not
-    /// diverge and has a finite value.
+    /// Controller `ci`'s values of `metric` on sample `i` ([`RunData::replicate_values`]).
     pub fn replicate_values(&self, ci: usize, i: usize, metric: &str) -> Vec<f64> {
-        self.runs_of(i)
-            .map(|k| &self.records[ci][k])
-            .filter(|r| !r.diverged)
-            .filter_map(|r| r.get(metric).filter(|v| v.is_finite()))
-            .collect()
+        RunData::replicate_values(self, ci, i, metric)
     }
 
-    /// The plant mean of `metric` under controller `ci` on sample `i`: the mean over its
-    /// replicates that did not diverge (the value itself without replicates); `None` when
-    /// every replicate diverged or lacks the metric.
+    /// The plant mean of `metric` under controller `ci` on sample `i`
+    /// ([`RunData::plant_mean`]).
     pub fn plant_mean(&self, ci: usize, i: usize, metric: &str) -> Option<f64> {
-        let v = self.replicate_values(ci, i, metric);
-        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        RunData::plant_mean(self, ci, i, metric)
     }
 
     /// True when some replicate of sample `i` diverged under controller `ci`.
     pub fn sample_diverged(&self, ci: usize, i: usize) -> bool {
-        self.runs_of(i).any(|k| self.records[ci][k].diverged)
+        RunData::sample_diverged(self, ci, i)
     }
 }
 

@@ -13,7 +13,7 @@
 //! the indices are those of the parameters on the noise-averaged metric; the noise's own
 //! share of a run's variance is the summary's variance split.
 
-use super::{key_metrics, StudyRun};
+use super::{key_metrics, RunData};
 use crate::rng::key;
 use crate::stats::sobol::{sobol_indices, SobolIndices};
 use crate::study::sobol::{design_index, Matrix};
@@ -63,10 +63,10 @@ pub struct SobolSummary {
 /// repeat all but one column of their base row's A, so counting them as further plants
 /// would narrow every interval as if the design held N·(d + 2) independent robots. `None`
 /// when the run is not a Saltelli design.
-pub fn independent_samples(study: &Study, run: &StudyRun) -> Option<Vec<usize>> {
+pub fn independent_samples(study: &Study, run: &dyn RunData) -> Option<Vec<usize>> {
     let spec = study.sensitivity.as_ref()?;
     let d = study.varying().len();
-    if d == 0 || run.rows.len() != spec.base * (d + 2) {
+    if d == 0 || run.samples() != spec.base * (d + 2) {
         return None;
     }
     let mut out: Vec<usize> = (0..spec.base)
@@ -79,7 +79,7 @@ pub fn independent_samples(study: &Study, run: &StudyRun) -> Option<Vec<usize>> 
 /// The samples of a Saltelli design grouped by base row: row `k`'s `A`, `A_B^(i)` and `B`
 /// (`d + 2` contiguous samples). A block, not a row, is an independent draw: the clusters of
 /// the means' intervals. `None` when the run is not a Saltelli design.
-pub fn design_blocks(study: &Study, run: &StudyRun) -> Option<Vec<Vec<usize>>> {
+pub fn design_blocks(study: &Study, run: &dyn RunData) -> Option<Vec<Vec<usize>>> {
     independent_samples(study, run)?;
     let d = study.varying().len();
     let n = study.sensitivity.as_ref()?.base;
@@ -90,12 +90,12 @@ pub fn design_blocks(study: &Study, run: &StudyRun) -> Option<Vec<Vec<usize>>> {
     )
 }
 
-pub fn sobol_summary(study: &Study, run: &StudyRun) -> Option<SobolSummary> {
+pub fn sobol_summary(study: &Study, run: &dyn RunData) -> Option<SobolSummary> {
     let spec = study.sensitivity.as_ref()?;
     let varying = study.varying();
     let d = varying.len();
     let n = spec.base;
-    if run.rows.len() != n * (d + 2) {
+    if run.samples() != n * (d + 2) {
         return None;
     }
     let keys = key_metrics(&study.headline);

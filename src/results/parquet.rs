@@ -17,7 +17,7 @@
 use super::columns::samples_columns;
 use super::provenance::Provenance;
 use super::table::{sample_columns_of, sample_rows, Values};
-use crate::mc::StudyRun;
+use crate::mc::RunData;
 use crate::study::Study;
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema};
@@ -59,13 +59,13 @@ fn other(e: impl std::fmt::Display) -> std::io::Error {
 /// Write the run's table as Parquet to `w` (see the module docs).
 pub fn write_samples_parquet(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     provenance: &Provenance,
     w: &mut (dyn Write + Send),
 ) -> std::io::Result<()> {
     let pairs = sample_rows(study, run);
     // The schema from the first rows' columns (their types do not depend on the rows).
-    let probe = sample_columns_of(study, run, 0, &pairs[..pairs.len().min(1)]);
+    let probe = sample_columns_of(study, run, 0, &pairs[..pairs.len().min(1)])?;
     let described: HashMap<String, (String, String)> = samples_columns(study)
         .into_iter()
         .map(|c| (c.name, (c.unit, c.meaning)))
@@ -114,7 +114,7 @@ pub fn write_samples_parquet(
         .build();
     let mut writer = ArrowWriter::try_new(w, schema.clone(), Some(props)).map_err(other)?;
     for part in pairs.chunks(ROW_GROUP) {
-        let arrays: Vec<ArrayRef> = sample_columns_of(study, run, 0, part)
+        let arrays: Vec<ArrayRef> = sample_columns_of(study, run, 0, part)?
             .into_iter()
             .map(|c| array(c.values))
             .collect();

@@ -3,11 +3,12 @@
 //! [`super::columns`]). Written whole ([`samples_csv`]), streamed ([`write_samples_csv`]),
 //! or a shard's rows with their ids in the whole study ([`samples_csv_rows`]).
 
-use crate::mc::{sobol, StudyRun};
+use crate::mc::sobol;
+use crate::mc::store::{Block, RunData};
 use crate::study::{Study, PARAMS};
 
 /// `samples.csv`: one row per (controller, sample) with the parameters and every metric.
-pub fn samples_csv(study: &Study, run: &StudyRun) -> String {
+pub fn samples_csv(study: &Study, run: &dyn RunData) -> String {
     let mut v = Vec::new();
     write_samples_csv(study, run, &mut v).expect("writing to a Vec cannot fail");
     String::from_utf8(v).expect("the csv is UTF-8")
@@ -34,48 +35,67 @@ pub fn samples_csv_header(study: &Study) -> String {
     s
 }
 
-/// The `samples.csv` rows of controller `ci`, sample ids counted from `first` (a shard
-/// writes its rows with their ids in the whole study).
-pub fn samples_csv_rows(study: &Study, run: &StudyRun, ci: usize, first: usize, s: &mut String) {
-    for k in 0..run.runs() {
-        samples_csv_row(study, run, ci, k, first, s);
-    }
-}
-
 /// [`samples_csv`] streamed to `w` (a few MB buffered at a time, not the whole text).
 pub fn write_samples_csv(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     w: &mut dyn std::io::Write,
 ) -> std::io::Result<()> {
     let mut s = samples_csv_header(study);
     for ci in 0..study.controllers.len() {
-        for k in 0..run.runs() {
-            samples_csv_row(study, run, ci, k, 0, &mut s);
+        samples_csv_rows(study, run, ci, 0, &mut s, &mut |s| {
             if s.len() > 1 << 22 {
                 w.write_all(s.as_bytes())?;
                 s.clear();
             }
-        }
+            Ok(())
+        })?;
     }
     w.write_all(s.as_bytes())
 }
 
-/// Run `k` (sample `first + k / R`, replicate `k % R`) of controller `ci`.
+/// Runs read from a store at a time.
+const BLOCK: usize = 1 << 16;
+
+/// Append the `samples.csv` rows of controller `ci` to `s`, sample ids counted from `first`
+/// (a shard writes its rows with their ids in the whole study), a block of runs at a time,
+/// calling `drain` after each row (to write out and clear what `s` holds).
+pub fn samples_csv_rows(
+    study: &Study,
+    run: &dyn RunData,
+    ci: usize,
+    first: usize,
+    s: &mut String,
+    drain: &mut dyn FnMut(&mut String) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let n = run.runs();
+    let mut k0 = 0;
+    while k0 < n {
+        let k1 = (k0 + BLOCK).min(n);
+        let block = run.block(ci, k0..k1)?;
+        for k in k0..k1 {
+            samples_csv_row(study, run, &block, ci, k, first, s);
+            drain(s)?;
+        }
+        k0 = k1;
+    }
+    Ok(())
+}
+
+/// Run `k` (sample `first + k / R`, replicate `k % R`) of controller `ci`; its metrics from
+/// `block`.
 fn samples_csv_row(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
+    block: &Block,
     ci: usize,
     k: usize,
     first: usize,
     s: &mut String,
 ) {
     use std::fmt::Write;
-    let names = crate::sim::metrics::METRIC_NAMES;
     let c = &study.controllers[ci];
     let i = run.sample_of(k);
-    let row = &run.rows[i];
-    let r = &run.records[ci][k];
     let _ = write!(
         s,
         "{},{},{}",
@@ -83,20 +103,23 @@ fn samples_csv_row(
         first + i,
         run.replicate_of(k)
     );
-    for v in row {
-        let _ = write!(s, ",{v:e}");
+    for j in 0..PARAMS.len() {
+        let _ = write!(s, ",{:e}", run.param(i, j));
     }
+    let diverged = run.diverged(ci, k);
     let _ = write!(
         s,
         ",{},{}",
-        r.diverged as u8,
-        r.diverged_at.map(|t| format!("{t}")).unwrap_or_default()
+        diverged as u8,
+        run.diverged_at(ci, k)
+            .map(|t| format!("{t}"))
+            .unwrap_or_default()
     );
-    for m in names {
-        if r.diverged {
+    for m in 0..crate::sim::metrics::METRIC_NAMES.len() {
+        if diverged {
             s.push(',');
         } else {
-            let _ = write!(s, ",{:e}", r.get(m).unwrap_or(f64::NAN));
+            let _ = write!(s, ",{:e}", block.get(k, m));
         }
     }
     // The Saltelli matrix and base row of the (global) sample id.

@@ -4,8 +4,7 @@
 //! sensitivities (Spearman; circular–linear for phases), paired comparisons, the worst cases
 //! and the plants to replay with traces.
 
-use crate::mc::{key_metrics, sobol, step_check, subset, StudyRun};
-use crate::sim::Metrics;
+use crate::mc::{key_metrics, sobol, step_check, subset, RunData};
 use crate::stats::{self, Correlation, PairedDiff, Proportion, Summary};
 use crate::study::{Study, PARAMS};
 use serde::Serialize;
@@ -186,14 +185,14 @@ pub fn spec_label(label: &str) -> String {
 /// The runs to replay, in order, each once with all its labels (see
 /// [`ControllerSummary::replay`]). Cases are keyed by run (sample, replicate).
 fn replay_picks(
-    run: &StudyRun,
+    run: &dyn RunData,
     headline: &[WorstCase],
     specs: &[SpecWorst],
     diverged: &[usize],
     k: usize,
     describe: &dyn Fn(usize) -> (Option<f64>, Vec<(String, f64)>),
 ) -> Vec<ReplayPick> {
-    let reps = run.replicates;
+    let reps = run.replicates();
     let mut out: Vec<ReplayPick> = Vec::new();
     let mut add = |kr: usize, label: String| {
         let (sample, replicate) = (kr / reps, kr % reps);
@@ -308,7 +307,7 @@ impl StatisticsBasis {
         self.rows == SALTELLI_A_B
     }
 
-    fn of(study: &Study, run: &StudyRun) -> (Self, Vec<usize>) {
+    fn of(study: &Study, run: &dyn RunData) -> (Self, Vec<usize>) {
         use crate::study::sample::Method;
         let n = run.samples();
         match crate::mc::sobol::independent_samples(study, run) {
@@ -342,7 +341,7 @@ impl StatisticsBasis {
 pub const SUMMARY_SCHEMA: &str = "afsmc.summary/1";
 
 /// Reduce a run to its summary.
-pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
+pub fn summarize(study: &Study, run: &dyn RunData) -> StudySummary {
     let n = run.samples();
     let varying = study.varying();
     let keys = key_metrics(&study.headline);
@@ -360,11 +359,11 @@ pub fn summarize(study: &Study, run: &StudyRun) -> StudySummary {
         verdict: None,
         verdicts: Vec::new(),
         samples: n,
-        replicates: run.replicates,
+        replicates: run.replicates(),
         seed: study.seed,
         method: format!("{}", study.method),
-        backend: run.backend.clone(),
-        seconds: run.seconds,
+        backend: run.backend().to_string(),
+        seconds: run.seconds(),
         headline: study.headline.clone(),
         varying_parameters: varying.iter().map(|&j| PARAMS[j].0.to_string()).collect(),
         statistics,
@@ -403,25 +402,24 @@ impl StudySummary {
 /// samples ([`StatisticsBasis`]), the sensitivities over their plant means.
 fn controller_summary(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     ci: usize,
     varying: &[usize],
     keys: &[String],
     counted: &[usize],
 ) -> ControllerSummary {
     let c = &study.controllers[ci];
-    let recs = &run.records[ci];
-    let alive: Vec<usize> = (0..run.runs()).filter(|&k| !recs[k].diverged).collect();
-    let diverged_runs: Vec<usize> = (0..run.runs()).filter(|&k| recs[k].diverged).collect();
+    let alive: Vec<usize> = (0..run.runs()).filter(|&k| !run.diverged(ci, k)).collect();
+    let diverged_runs: Vec<usize> = (0..run.runs()).filter(|&k| run.diverged(ci, k)).collect();
     let mut diverged_ids: Vec<usize> = diverged_runs.iter().map(|&k| run.sample_of(k)).collect();
     diverged_ids.dedup();
     let blocks = crate::mc::sobol::design_blocks(study, run);
     let metrics = metric_stats(run, ci, &alive, blocks.as_deref());
     let specs = spec_results(study, run, ci, counted);
     let sensitivities = sensitivities(run, ci, varying, keys, counted);
-    let worst = headline_worst(study, run, recs, &alive, varying);
-    let spec_worst = spec_worst(study, run, recs, &alive, varying);
-    let describe = |k: usize| (recs[k].diverged_at, parameters(run, varying, k));
+    let worst = headline_worst(study, run, ci, &alive, varying);
+    let spec_worst = spec_worst(study, run, ci, &alive, varying);
+    let describe = |k: usize| (run.diverged_at(ci, k), parameters(run, varying, k));
     let replay = replay_picks(
         run,
         &worst,
@@ -434,7 +432,7 @@ fn controller_summary(
         name: c.name.clone(),
         kind: c.kind.name().to_string(),
         samples: run.samples(),
-        replicates: run.replicates,
+        replicates: run.replicates(),
         diverged: diverged_runs.len(),
         diverged_ids,
         metrics,
@@ -447,25 +445,25 @@ fn controller_summary(
     }
 }
 
-/// The values of metric `name` over the runs `alive` (NaN where a record lacks it).
-fn column(recs: &[Metrics], alive: &[usize], name: &str) -> Vec<f64> {
-    alive
-        .iter()
-        .map(|&k| recs[k].get(name).unwrap_or(f64::NAN))
-        .collect()
+/// Controller `ci`'s values of metric `name` over every run (NaN where one diverged or
+/// lacks it), read a column at a time. A store that cannot read a spilled column back (an
+/// I/O error) gives NaN, which no statistic averages in: it reports the metric as missing.
+fn column(run: &dyn RunData, ci: usize, name: &str) -> Vec<f64> {
+    run.column(ci, name)
+        .unwrap_or_else(|_| vec![f64::NAN; run.runs()])
 }
 
 /// The varying parameters of run `k`, by name.
-fn parameters(run: &StudyRun, varying: &[usize], k: usize) -> Vec<(String, f64)> {
-    let row = run.row_of_run(k);
+fn parameters(run: &dyn RunData, varying: &[usize], k: usize) -> Vec<(String, f64)> {
+    let i = run.sample_of(k);
     varying
         .iter()
-        .map(|&j| (PARAMS[j].0.to_string(), row[j]))
+        .map(|&j| (PARAMS[j].0.to_string(), run.param(i, j)))
         .collect()
 }
 
 /// Controller `ci`'s values of `metric` grouped by sample (the non-diverged replicates).
-fn groups(run: &StudyRun, ci: usize, metric: &str) -> Vec<Vec<f64>> {
+fn groups(run: &dyn RunData, ci: usize, metric: &str) -> Vec<Vec<f64>> {
     (0..run.samples())
         .map(|i| run.replicate_values(ci, i, metric))
         .collect()
@@ -475,16 +473,18 @@ fn groups(run: &StudyRun, ci: usize, metric: &str) -> Vec<Vec<f64>> {
 /// interval counts a plant as the unit; on a Saltelli design (`blocks`: the samples of each
 /// base row), a base row's block, whose `d + 2` rows share all but one parameter.
 fn metric_stats(
-    run: &StudyRun,
+    run: &dyn RunData,
     ci: usize,
     alive: &[usize],
     blocks: Option<&[Vec<usize>]>,
 ) -> Vec<MetricStats> {
-    let recs = &run.records[ci];
     crate::sim::metrics::METRIC_NAMES
         .iter()
         .map(|m| {
-            let mut summary = stats::summarize(&column(recs, alive, m));
+            let all = column(run, ci, m);
+            let values: Vec<f64> = alive.iter().map(|&k| all[k]).collect();
+            drop(all);
+            let mut summary = stats::summarize(&values);
             if let Some(s) = summary.as_mut() {
                 let clusters = match blocks {
                     Some(b) => Some(
@@ -497,7 +497,7 @@ fn metric_stats(
                             })
                             .collect::<Vec<Vec<f64>>>(),
                     ),
-                    None => (run.replicates > 1).then(|| groups(run, ci, m)),
+                    None => (run.replicates() > 1).then(|| groups(run, ci, m)),
                 };
                 if let Some(g) = clusters {
                     s.mean_ci95 = stats::replicates::clustered_mean_ci(&g);
@@ -517,8 +517,8 @@ pub const NO_INTERVAL_ONE_PLANT: &str =
     "one plant: with the plant as the independent unit, no confidence interval exists";
 
 /// The noise share of every key metric's variance (none without replicates).
-fn noise_splits(study: &Study, run: &StudyRun, ci: usize, keys: &[String]) -> Vec<NoiseSplit> {
-    if run.replicates < 2 {
+fn noise_splits(study: &Study, run: &dyn RunData, ci: usize, keys: &[String]) -> Vec<NoiseSplit> {
+    if run.replicates() < 2 {
         return Vec::new();
     }
     keys.iter()
@@ -539,22 +539,21 @@ const TAG_NOISE_BOOT: u64 = 9;
 
 /// Each spec's failures over all runs (a diverged run fails) and their probability; with
 /// replicates, per plant and with the clustered interval.
-fn spec_results(study: &Study, run: &StudyRun, ci: usize, counted: &[usize]) -> Vec<SpecResult> {
-    let recs = &run.records[ci];
-    let fails =
-        |s: &crate::study::SpecLine, k: usize| recs[k].diverged || s.fails(recs[k].get(&s.metric));
+fn spec_results(study: &Study, run: &dyn RunData, ci: usize, counted: &[usize]) -> Vec<SpecResult> {
     let runs: Vec<usize> = counted.iter().flat_map(|&i| run.runs_of(i)).collect();
     study
         .specs
         .iter()
         .map(|s| {
             let n = runs.len() as u64;
-            let failed: Vec<bool> = runs.iter().map(|&k| fails(s, k)).collect();
+            let col = column(run, ci, &s.metric);
+            let fails = |k: usize| run.diverged(ci, k) || s.fails(Some(col[k]));
+            let failed: Vec<bool> = runs.iter().map(|&k| fails(k)).collect();
             let failures = failed.iter().filter(|&&f| f).count() as u64;
-            let (probability, plants) = if run.replicates < 2 {
+            let (probability, plants) = if run.replicates() < 2 {
                 (stats::clopper_pearson(failures, n, 0.95), None)
             } else {
-                let per = stats::replicates::plant_failures(&failed, run.replicates);
+                let per = stats::replicates::plant_failures(&failed, run.replicates());
                 match stats::replicates::clustered_proportion(&per, 0.95) {
                     None => (None, None),
                     Some(c) => {
@@ -592,7 +591,7 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize, counted: &[usize]) -> 
                     &study.controllers[ci].name,
                     s,
                     &failed,
-                    run.replicates,
+                    run.replicates(),
                 ),
             }
         })
@@ -603,7 +602,7 @@ fn spec_results(study: &Study, run: &StudyRun, ci: usize, counted: &[usize]) -> 
 /// circular–linear R of a phase), over the `counted` plants: with replicates, each plant's
 /// mean over its non-diverged replicates.
 fn sensitivities(
-    run: &StudyRun,
+    run: &dyn RunData,
     ci: usize,
     varying: &[usize],
     keys: &[String],
@@ -614,12 +613,12 @@ fn sensitivities(
         let means: Vec<(usize, f64)> = counted
             .iter()
             .copied()
-            .filter(|&i| run.runs_of(i).any(|k| !run.records[ci][k].diverged))
+            .filter(|&i| run.runs_of(i).any(|k| !run.diverged(ci, k)))
             .map(|i| (i, run.plant_mean(ci, i, m).unwrap_or(f64::NAN)))
             .collect();
         let y: Vec<f64> = means.iter().map(|p| p.1).collect();
         for &j in varying {
-            let x: Vec<f64> = means.iter().map(|&(i, _)| run.rows[i][j]).collect();
+            let x: Vec<f64> = means.iter().map(|&(i, _)| run.param(i, j)).collect();
             let (correlation, measure) = match param_period(j) {
                 Some(p) => {
                     let theta: Vec<f64> = x.iter().map(|v| std::f64::consts::TAU * v / p).collect();
@@ -642,13 +641,14 @@ fn sensitivities(
 /// smallest run id).
 fn headline_worst(
     study: &Study,
-    run: &StudyRun,
-    recs: &[Metrics],
+    run: &dyn RunData,
+    ci: usize,
     alive: &[usize],
     varying: &[usize],
 ) -> Vec<WorstCase> {
     let mut order: Vec<usize> = alive.to_vec();
-    let hv = |k: usize| recs[k].get(&study.headline).unwrap_or(f64::NAN);
+    let col = column(run, ci, &study.headline);
+    let hv = |k: usize| col[k];
     order.sort_by(|&a, &b| hv(b).total_cmp(&hv(a)).then(a.cmp(&b)));
     order
         .iter()
@@ -665,8 +665,8 @@ fn headline_worst(
 /// Each spec's worst run (ties: the smallest run id).
 fn spec_worst(
     study: &Study,
-    run: &StudyRun,
-    recs: &[Metrics],
+    run: &dyn RunData,
+    ci: usize,
     alive: &[usize],
     varying: &[usize],
 ) -> Vec<SpecWorst> {
@@ -674,7 +674,8 @@ fn spec_worst(
         .specs
         .iter()
         .filter_map(|s| {
-            let v = |i: usize| recs[i].get(&s.metric).filter(|x| x.is_finite());
+            let col = column(run, ci, &s.metric);
+            let v = |i: usize| Some(col[i]).filter(|x| x.is_finite());
             let i = alive
                 .iter()
                 .copied()
@@ -703,18 +704,18 @@ fn spec_worst(
 /// Paired comparisons of the first controller with each other one on every key metric, over
 /// the plants: with replicates, each plant's mean over the replicates where neither diverged
 /// (the same noise streams under both controllers).
-fn comparisons(study: &Study, run: &StudyRun, keys: &[String]) -> Vec<Comparison> {
+fn comparisons(study: &Study, run: &dyn RunData, keys: &[String]) -> Vec<Comparison> {
     let mut comparisons = Vec::new();
     if study.controllers.len() > 1 {
         let a = 0;
-        let value = |c: usize, k: usize, m: &str| run.records[c][k].get(m).unwrap_or(f64::NAN);
+        let value = |c: usize, k: usize, m: &str| run.value(c, k, m).unwrap_or(f64::NAN);
         for b in 1..study.controllers.len() {
             for m in keys {
                 let (mut xa, mut xb) = (Vec::new(), Vec::new());
                 for i in 0..run.samples() {
                     let both: Vec<usize> = run
                         .runs_of(i)
-                        .filter(|&k| !run.records[a][k].diverged && !run.records[b][k].diverged)
+                        .filter(|&k| !run.diverged(a, k) && !run.diverged(b, k))
                         .collect();
                     if both.is_empty() {
                         continue;

@@ -7,8 +7,10 @@
 //! of a number standing for it: a diverged plant's metrics, `diverged_at` of a plant that did
 //! not diverge, and a load time at [`NEVER`] ("never switches on").
 
-use crate::mc::{sobol, StudyRun};
+use crate::mc::sobol;
+use crate::mc::store::{Block, RunData};
 use crate::model::NEVER;
+use crate::sim::metrics::METRIC_NAMES;
 use crate::sim::TracePoint;
 use crate::study::{Study, PARAMS};
 
@@ -62,12 +64,16 @@ pub fn param_cell(v: f64) -> f64 {
 
 /// samples.csv's columns, in its order and with its names, one row per (controller, run),
 /// sample ids counted from `first`.
-pub fn sample_columns(study: &Study, run: &StudyRun, first: usize) -> Vec<Column> {
+pub fn sample_columns(
+    study: &Study,
+    run: &dyn RunData,
+    first: usize,
+) -> std::io::Result<Vec<Column>> {
     sample_columns_of(study, run, first, &sample_rows(study, run))
 }
 
 /// The (controller, run) of each of samples.csv's rows, controller-major as it has them.
-pub fn sample_rows(study: &Study, run: &StudyRun) -> Vec<(usize, usize)> {
+pub fn sample_rows(study: &Study, run: &dyn RunData) -> Vec<(usize, usize)> {
     (0..study.controllers.len())
         .flat_map(|ci| (0..run.runs()).map(move |k| (ci, k)))
         .collect()
@@ -77,10 +83,10 @@ pub fn sample_rows(study: &Study, run: &StudyRun) -> Vec<(usize, usize)> {
 /// table, for a writer that goes through it a part at a time.
 pub fn sample_columns_of(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     first: usize,
     pairs: &[(usize, usize)],
-) -> Vec<Column> {
+) -> std::io::Result<Vec<Column>> {
     let rows = pairs.len();
     let each = || pairs.iter().copied();
     let mut cols = vec![
@@ -110,40 +116,39 @@ pub fn sample_columns_of(
             p.0,
             Values::Float(
                 each()
-                    .map(|(_, k)| param_cell(run.row_of_run(k)[j]))
+                    .map(|(_, k)| param_cell(run.param(run.sample_of(k), j)))
                     .collect(),
             ),
         ));
     }
-    let record = |ci: usize, k: usize| &run.records[ci][k];
     cols.push(column(
         "diverged",
-        Values::Bool(each().map(|(ci, k)| record(ci, k).diverged).collect()),
+        Values::Bool(each().map(|(ci, k)| run.diverged(ci, k)).collect()),
     ));
     cols.push(column(
         "diverged_at",
         Values::Float(
             each()
-                .map(|(ci, k)| record(ci, k).diverged_at.unwrap_or(f64::NAN))
+                .map(|(ci, k)| run.diverged_at(ci, k).unwrap_or(f64::NAN))
                 .collect(),
         ),
     ));
-    for m in crate::sim::metrics::METRIC_NAMES {
-        cols.push(column(
-            m,
-            Values::Float(
-                each()
-                    .map(|(ci, k)| {
-                        let r = record(ci, k);
-                        if r.diverged {
-                            f64::NAN
-                        } else {
-                            r.get(m).unwrap_or(f64::NAN)
-                        }
-                    })
-                    .collect(),
-            ),
-        ));
+    // The metrics a block of runs at a time (a spilled store reads each column's block once).
+    let mut metrics: Vec<Vec<f64>> = vec![Vec::with_capacity(rows); METRIC_NAMES.len()];
+    let mut block: Option<(usize, Block)> = None;
+    for (ci, k) in each() {
+        let hit = matches!(&block, Some((c, b)) if *c == ci && (b.start..b.start + b.cols[0].len()).contains(&k));
+        if !hit {
+            let end = (k + BLOCK).min(run.runs());
+            block = Some((ci, run.block(ci, k..end)?));
+        }
+        let b = &block.as_ref().expect("a block").1;
+        for (m, col) in metrics.iter_mut().enumerate() {
+            col.push(b.get(k, m));
+        }
+    }
+    for (m, values) in METRIC_NAMES.iter().zip(metrics) {
+        cols.push(column(m, Values::Float(values)));
     }
     if study.sensitivity.is_some() {
         // samples.csv's two cells, split.
@@ -165,8 +170,11 @@ pub fn sample_columns_of(
         ));
     }
     debug_assert!(cols.iter().all(|c| c.values.len() == rows));
-    cols
+    Ok(cols)
 }
+
+/// Runs read from a store at a time.
+const BLOCK: usize = 1 << 16;
 
 /// A trace as columns: `t`, then per joint `q`, `q_ref`, `qd`, `qd_ref`, `e`, `ed`, `tau`
 /// (applied over the step ending at `t`), `s`, `k`, `tau_r`, `theta_<set>` and `xi_<set>`

@@ -13,6 +13,7 @@
 //! writes no checkpoint (nothing would follow it) and keeps its records in memory.
 
 use crate::mc;
+use crate::mc::store::{Keep, RunData};
 use crate::results::summary::{summarize, StudySummary};
 use crate::run::outdir::{self, Staged};
 use crate::run::plan::{chunks, fingerprint, ShardId};
@@ -214,7 +215,11 @@ pub fn run_to_folder(
         }
         dirs.push(dir);
     }
-    let joined = shard::combine(&dirs, Some(range.clone())).map_err(anyhow::Error::msg)?;
+    // A large run keeps only what its statistics read in memory, the rest in the partial
+    // folder (removed with it).
+    let spill = partial.join("spill");
+    let keep = |s: &Study, records: u64| Keep::for_records(s, records, spill.clone());
+    let joined = shard::combine(&dirs, Some(range.clone()), &keep).map_err(anyhow::Error::msg)?;
     let summary = finish(study, backend, &joined.run, range.start, plan, &staged, log)?;
     let lock = staged.commit()?;
     on_event(RunEvent::Committed);
@@ -231,7 +236,7 @@ pub fn run_to_folder(
 fn finish(
     study: &Study,
     backend: &dyn Backend,
-    run: &mc::StudyRun,
+    run: &dyn RunData,
     first: usize,
     plan: &RunPlan,
     staged: &Staged,
@@ -272,7 +277,15 @@ pub fn merge(
         }
     }
     let staged = Staged::begin(out)?;
-    let joined = shard::combine(&dirs, None).map_err(anyhow::Error::msg)?;
+    // A large merge keeps only what its statistics read in memory, the rest beside the
+    // output folder (removed when done).
+    let spill = outdir::sibling(
+        &outdir::resolve_out(out)?,
+        ".",
+        &format!(".spill-{}", std::process::id()),
+    )?;
+    let keep = |s: &Study, records: u64| Keep::for_records(s, records, spill.clone());
+    let joined = shard::combine(&dirs, None, &keep).map_err(anyhow::Error::msg)?;
     let what = shard::describe(&joined);
     // The self-check reruns samples 0..k in f64 on the CPU: the same numbers as the
     // unsharded run's, wherever the shards ran.
@@ -302,7 +315,7 @@ pub fn merge(
 /// the subset simulations of the `estimate = "subset"` specs (on `backend`).
 fn summarize_checked(
     study: &Study,
-    run: &mc::StudyRun,
+    run: &dyn RunData,
     k: usize,
     backend: &dyn Backend,
     log: &dyn Fn(&str),

@@ -10,10 +10,39 @@ use crate::study::Study;
 /// Records (runs × controllers) from which `afsmc run` says what it will take first.
 pub const ESTIMATE_ABOVE: u64 = 1_000_000;
 
-/// Peak resident memory per record (run × controller), bytes: measured, `afsmc run` of
-/// 10⁶ samples of paper-mc at 100 steps peaked at 2.52 GB (BENCHMARKS.md, "Shards and merge
-/// at 10⁶ samples"). What is held per record does not depend on the horizon.
-pub const PEAK_BYTES_PER_RECORD: f64 = 2520.0;
+/// Resident memory of a checkpoint chunk's batch per record (run × controller) while it
+/// steps and is written: its plants, metrics, rows and the chunk's samples.csv buffer,
+/// bytes. Measured: see [`BASE_BYTES`].
+pub const BATCH_BYTES_PER_RECORD: f64 = 1200.0;
+
+/// Resident memory of a run besides its batch and its store: the program, the thread pool,
+/// the report's figures and the summary's working columns, bytes. With
+/// [`BATCH_BYTES_PER_RECORD`] measured on `afsmc run` of paper-mc at 100 steps (10⁶ and
+/// 10⁷ samples, BENCHMARKS.md, "Shards and merge at 10⁶ and 10⁷ samples").
+pub const BASE_BYTES: f64 = 150e6;
+
+/// The bytes a run's joined store holds in memory ([`crate::mc::StoredRun`]) for `samples`
+/// samples of `study`: per record its divergence and the metrics it keeps (every one up to
+/// [`crate::mc::store::spill_above`] records, else only the resident ones), per sample its
+/// varying parameters.
+pub fn store_bytes(study: &Study, samples: usize) -> f64 {
+    let records = records(study, samples);
+    let kept = if records <= crate::mc::store::spill_above() {
+        crate::sim::metrics::METRIC_NAMES.len()
+    } else {
+        crate::mc::store::resident_metrics(study).len()
+    };
+    records as f64 * (1.0 + 8.0 * kept as f64) + samples as f64 * 8.0 * study.varying().len() as f64
+}
+
+/// The peak resident memory of `afsmc run` of `samples` samples of `study`: one checkpoint
+/// chunk's batch at a time, the joined store, the rest ([`BASE_BYTES`]).
+pub fn peak_bytes(study: &Study, samples: usize) -> f64 {
+    let chunk = crate::run::plan::chunks(study, 0..samples, None)
+        .first()
+        .map_or(0, |c| c.len());
+    BASE_BYTES + BATCH_BYTES_PER_RECORD * records(study, chunk) as f64 + store_bytes(study, samples)
+}
 
 /// Samples of the calibration runs, and their steps at most.
 const CALIBRATION_SAMPLES: usize = 1024;
@@ -89,7 +118,8 @@ pub fn from_calibration(
     let records = records(study, samples);
     let mut csv = String::new();
     for ci in 0..study.controllers.len() {
-        crate::results::samples::samples_csv_rows(study, cal, ci, 0, &mut csv);
+        crate::results::samples::samples_csv_rows(study, cal, ci, 0, &mut csv, &mut |_| Ok(()))
+            .expect("a batch's records are in memory");
     }
     let per_row = csv.len() as f64 / (cal.runs() * study.controllers.len()).max(1) as f64;
     let plant_steps = records as f64 * study.sim.steps as f64;
@@ -98,7 +128,7 @@ pub fn from_calibration(
         records,
         plant_steps,
         csv_bytes: per_row * records as f64,
-        peak_bytes: PEAK_BYTES_PER_RECORD * records as f64,
+        peak_bytes: peak_bytes(study, samples),
         rate: plant_steps / seconds.max(1e-12),
         seconds,
     }

@@ -151,12 +151,28 @@ pub fn fingerprint(study: &Study) -> String {
 
 /// FNV-1a, 64 bit.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    let mut h = Fnv1a64::default();
+    h.update(bytes);
+    h.0
+}
+
+/// [`fnv1a64`] over bytes that come a part at a time.
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv1a64(pub u64);
+
+impl Default for Fnv1a64 {
+    fn default() -> Self {
+        Fnv1a64(0xcbf2_9ce4_8422_2325)
     }
-    h
+}
+
+impl Fnv1a64 {
+    pub fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= u64::from(b);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
 }
 
 /// Plant-steps per checkpoint chunk of a long run (all controllers together): at a few
@@ -164,12 +180,23 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 /// chunks stay large enough to fill a GPU.
 pub const CHUNK_PLANT_STEPS: u64 = 20_000_000_000;
 
+/// Records (runs × controllers) per checkpoint chunk at most: a chunk's batch holds its
+/// records whole (plants, metrics, about 2.5 kB each), so a run of short horizons, whose
+/// chunks [`CHUNK_PLANT_STEPS`] alone would make millions of samples long, stays within
+/// about 650 MB while it steps.
+pub const CHUNK_RECORDS: u64 = 1 << 18;
+
 /// Split `range` into checkpoint chunks of `per` samples (the last one shorter); `per =
-/// None` picks it from [`CHUNK_PLANT_STEPS`].
+/// None` picks it from [`CHUNK_PLANT_STEPS`] and [`CHUNK_RECORDS`].
 pub fn chunks(study: &Study, range: Range<usize>, per: Option<usize>) -> Vec<Range<usize>> {
-    let cost = study.sim.steps.max(1) * study.controllers.len().max(1) as u64;
+    let records = study.replicates.max(1) as u64 * study.controllers.len().max(1) as u64;
+    let cost = study.sim.steps.max(1) * records;
     let per = per
-        .unwrap_or_else(|| (CHUNK_PLANT_STEPS / cost).max(1) as usize)
+        .unwrap_or_else(|| {
+            (CHUNK_PLANT_STEPS / cost)
+                .min(CHUNK_RECORDS / records)
+                .max(1) as usize
+        })
         .max(1);
     let mut v = Vec::new();
     let mut a = range.start;

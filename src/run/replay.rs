@@ -4,7 +4,7 @@
 //! counted, and checked against an f64 replay metric by metric (a diverged replay located).
 //! They feed summary.json's `worst_replay` and the report's worst-case tables and figures.
 
-use crate::mc::{key_metrics, StudyRun};
+use crate::mc::{key_metrics, RunData};
 use crate::real::Portable;
 use crate::results::replay::{
     trace_step, CaseReplay, ControllerReplay, MetricCheck, ROUND_OFF_SENSITIVE,
@@ -157,7 +157,7 @@ fn value(m: &Metrics, name: &str) -> Option<f64> {
 /// trace ends before its first non-finite point.
 pub fn replay_worst(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     summary: &StudySummary,
 ) -> anyhow::Result<Vec<ControllerReplay>> {
     let reference = Arc::new(
@@ -166,7 +166,7 @@ pub fn replay_worst(
             .context("building the reference for the replay")?,
     );
     let every = trace_step(study);
-    let (arith, exact) = replay_precision(&run.backend);
+    let (arith, exact) = replay_precision(run.backend());
     let mut checked = key_metrics(&study.headline);
     for s in &study.specs {
         if !checked.contains(&s.metric) {
@@ -179,7 +179,11 @@ pub fn replay_worst(
     for (ci, cs) in summary.controllers.iter().enumerate() {
         jobs.push((ci, None, &[]));
         for p in &cs.replay {
-            jobs.push((ci, Some(p.sample * run.replicates + p.replicate), &p.labels));
+            jobs.push((
+                ci,
+                Some(p.sample * run.replicates() + p.replicate),
+                &p.labels,
+            ));
         }
     }
     let nominal = study.nominal_plant();
@@ -187,7 +191,7 @@ pub fn replay_worst(
         .par_iter()
         .map(|&(ci, k, labels)| {
             let plant = match k {
-                Some(k) => run.plants[k],
+                Some(k) => run.plant(study, k),
                 None => nominal,
             };
             let batch = study.batch(&study.controllers[ci], vec![plant], reference.clone());
@@ -208,14 +212,16 @@ pub fn replay_worst(
             } else {
                 None
             };
-            let record = k.map(|k| &run.records[ci][k]);
+            // The batch's values of the pick (`None`: the median plant, no batch record).
+            let record = k.map(|k| (ci, k));
             // The f64 check of a pick (an f64 replay is its own check).
             let check = match (record, arith) {
                 (None, _) => None,
                 (Some(_), Precision::F64) => Some(m.clone()),
                 (Some(_), _) => Some(run_single::<f64>(&batch, 0, None).0),
             };
-            let batch_of = |name: &str| record.and_then(|r| value(r, name));
+            let batch_of =
+                |name: &str| record.and_then(|(ci, k)| finite_opt(run.value(ci, k, name)));
             let checks: Vec<MetricCheck> = match (&check, record) {
                 (Some(c), Some(_)) => checked
                     .iter()

@@ -16,14 +16,14 @@
 //! one, and the one report writer ([`crate::run::study_out::write_all`]) gives the same files.
 
 use crate::atomic::write_atomic_str;
-use crate::control::NSETS;
-use crate::mc::StudyRun;
+use crate::mc::store::{Keep, RunData, StoredRun};
 use crate::results::samples::{samples_csv_header, samples_csv_rows};
-use crate::run::plan::{fingerprint, fnv1a64, ShardId};
-use crate::sim::metrics::{Metrics, METRIC_NAMES};
+use crate::run::plan::{fingerprint, Fnv1a64, ShardId};
+use crate::sim::metrics::METRIC_NAMES;
 use crate::study::{Study, PARAMS};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
+use std::io::{BufRead, Write};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -78,12 +78,13 @@ pub fn precision_of(backend: &str) -> String {
     backend.strip_prefix("cpu-").unwrap_or("f32").to_string()
 }
 
-/// Write samples `first..first + run.rows.len()` of `study` (of `study.samples`) as a shard
-/// folder into `dir` (created if needed). `log` gets one line per file.
+/// Write samples `first..first + run.samples()` of `study` (of `study.samples`) as a shard
+/// folder into `dir` (created if needed). `log` gets one line per file. `samples.csv` is
+/// streamed (its size and hash counted on the way).
 pub fn write_shard(
     dir: &Path,
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     first: usize,
     shard: Option<ShardId>,
     log: &dyn Fn(&str),
@@ -96,11 +97,29 @@ pub fn write_shard(
         Ok(())
     };
     put("study.resolved.toml", &study.resolved_toml())?;
-    let mut csv = samples_csv_header(study);
-    for ci in 0..study.controllers.len() {
-        samples_csv_rows(study, run, ci, first, &mut csv);
-    }
-    put("samples.csv", &csv)?;
+    let (mut bytes, mut hash) = (0u64, Fnv1a64::default());
+    let p = dir.join("samples.csv");
+    crate::atomic::write_atomic_with(&p, &mut |w| {
+        let mut out = |text: &str| -> std::io::Result<()> {
+            bytes += text.len() as u64;
+            hash.update(text.as_bytes());
+            w.write_all(text.as_bytes())
+        };
+        out(&samples_csv_header(study))?;
+        let mut csv = String::new();
+        for ci in 0..study.controllers.len() {
+            samples_csv_rows(study, run, ci, first, &mut csv, &mut |s| {
+                if s.len() > 1 << 22 {
+                    out(s)?;
+                    s.clear();
+                }
+                Ok(())
+            })?;
+        }
+        out(&csv)
+    })
+    .with_context(|| format!("writing {}", p.display()))?;
+    log(&format!("wrote {}", p.display()));
     let m = ShardManifest {
         schema: SHARD_SCHEMA.into(),
         afsmc_version: env!("CARGO_PKG_VERSION").into(),
@@ -109,17 +128,17 @@ pub fn write_shard(
         seed: study.seed,
         total_samples: study.samples,
         shard: shard.map(|s| [s.k, s.n]),
-        range: [first, first + run.rows.len()],
+        range: [first, first + run.samples()],
         controllers: study.controllers.iter().map(|c| c.name.clone()).collect(),
-        backend: run.backend.clone(),
-        precision: precision_of(&run.backend),
-        seconds: run.seconds,
+        backend: run.backend().to_string(),
+        precision: precision_of(run.backend()),
+        seconds: run.seconds(),
         finished_unix: std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())
             .unwrap_or(0),
-        samples_csv_bytes: csv.len() as u64,
-        samples_csv_fnv1a64: format!("{:016x}", fnv1a64(csv.as_bytes())),
+        samples_csv_bytes: bytes,
+        samples_csv_fnv1a64: format!("{:016x}", hash.0),
     };
     put(MANIFEST, &(serde_json::to_string_pretty(&m)? + "\n"))?;
     Ok(m)
@@ -311,13 +330,18 @@ pub struct Combined {
     pub study: Study,
     pub range: Range<usize>,
     /// Indices relative to `range.start`.
-    pub run: StudyRun,
+    pub run: StoredRun,
     pub manifests: Vec<(PathBuf, ShardManifest)>,
 }
 
 /// Read, check ([`check_set`]) and join the shard folders `dirs` into the run of samples
-/// `expect` (`None`: the whole study). Reads one shard at a time.
-pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combined, String> {
+/// `expect` (`None`: the whole study). Reads one shard at a time, one line at a time, into
+/// a store that keeps what `keep` gives for the joined run's records (runs × controllers).
+pub fn combine(
+    dirs: &[PathBuf],
+    expect: Option<Range<usize>>,
+    keep: &dyn Fn(&Study, u64) -> Keep,
+) -> Result<Combined, String> {
     let mut shards = Vec::new();
     for d in dirs {
         shards.push((d.clone(), read_manifest(d)?));
@@ -338,15 +362,11 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
         ));
     }
     shards.sort_by_key(|(_, m)| m.range[0]);
-    let nc = study.controllers.len();
-    let mut run = StudyRun {
-        rows: Vec::with_capacity(expect.len()),
-        replicates: study.replicates.max(1),
-        plants: Vec::with_capacity(expect.len()),
-        records: vec![Vec::with_capacity(expect.len()); nc],
-        backend: String::new(),
-        seconds: 0.0,
-    };
+    let records = (expect.len() * study.replicates.max(1) * study.controllers.len()) as u64;
+    let keep = keep(&study, records);
+    let mut run = StoredRun::new(&study, expect.start, &keep)
+        .map_err(|e| format!("merge: the store of the joined run: {e}"))?;
+    run.reserve(expect.len());
     let mut where_: Vec<(String, Range<usize>)> = Vec::new();
     for (d, m) in &shards {
         read_rows(d, m, &study, &mut run)?;
@@ -356,13 +376,8 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
             _ => where_.push((m.backend.clone(), m.range())),
         }
     }
-    // Global sample ids, as in the run that wrote the shards (keyed noise depends on them).
-    run.plants = run
-        .rows
-        .iter()
-        .enumerate()
-        .flat_map(|(i, r)| study.run_plants(expect.start + i, r))
-        .collect();
+    run.finish()
+        .map_err(|e| format!("merge: the store of the joined run: {e}"))?;
     run.backend = if where_.len() == 1 {
         where_[0].0.clone()
     } else {
@@ -380,43 +395,81 @@ pub fn combine(dirs: &[PathBuf], expect: Option<Range<usize>>) -> Result<Combine
     })
 }
 
-/// Shard `dir`'s `samples.csv`, checked against the size and hash its manifest `m` records.
-fn csv_checked(dir: &Path, m: &ShardManifest) -> Result<String, String> {
-    let p = dir.join("samples.csv");
-    let text = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
-    if text.len() as u64 != m.samples_csv_bytes
-        || format!("{:016x}", fnv1a64(text.as_bytes())) != m.samples_csv_fnv1a64
-    {
+/// The size and hash of shard `dir`'s `samples.csv` against those its manifest `m` records.
+fn check_size_hash(dir: &Path, m: &ShardManifest, bytes: u64, hash: u64) -> Result<(), String> {
+    if bytes != m.samples_csv_bytes || format!("{hash:016x}") != m.samples_csv_fnv1a64 {
         return Err(format!(
-            "{}: truncated or altered ({} bytes, {MANIFEST} says {} with another hash)",
-            p.display(),
-            text.len(),
+            "{}: truncated or altered ({bytes} bytes, {MANIFEST} says {} with another hash)",
+            dir.join("samples.csv").display(),
             m.samples_csv_bytes
         ));
     }
-    Ok(text)
+    Ok(())
 }
 
-/// Check shard `dir`'s `samples.csv` against its manifest `m` (size and hash).
+/// Open shard `dir`'s `samples.csv` for reading.
+fn open_csv(dir: &Path) -> Result<std::io::BufReader<std::fs::File>, String> {
+    let p = dir.join("samples.csv");
+    let f = std::fs::File::open(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+    Ok(std::io::BufReader::with_capacity(1 << 20, f))
+}
+
+/// Check shard `dir`'s `samples.csv` against its manifest `m` (size and hash), streamed.
 pub fn verify_csv(dir: &Path, m: &ShardManifest) -> Result<(), String> {
-    csv_checked(dir, m).map(|_| ())
+    let mut r = open_csv(dir)?;
+    let (mut bytes, mut hash) = (0u64, Fnv1a64::default());
+    loop {
+        let buf = r
+            .fill_buf()
+            .map_err(|e| format!("{}: {e}", dir.join("samples.csv").display()))?;
+        if buf.is_empty() {
+            break;
+        }
+        let n = buf.len();
+        bytes += n as u64;
+        hash.update(buf);
+        r.consume(n);
+    }
+    check_size_hash(dir, m, bytes, hash.0)
 }
 
-/// Append shard `dir`'s rows and records to `run` (checking its `samples.csv` against the
-/// manifest and the study).
+/// Append shard `dir`'s rows and records to `run`, a line at a time (checking its
+/// `samples.csv` against the manifest's size and hash, and every line against the study).
 fn read_rows(
     dir: &Path,
     m: &ShardManifest,
     study: &Study,
-    run: &mut StudyRun,
+    run: &mut StoredRun,
 ) -> Result<(), String> {
     let p = dir.join("samples.csv");
-    let text = csv_checked(dir, m)?;
     let bad = |line: usize, what: String| format!("{}:{}: {what}", p.display(), line + 1);
-    let mut lines = text.lines().enumerate();
+    let mut reader = open_csv(dir)?;
+    let (mut bytes, mut hash) = (0u64, Fnv1a64::default());
+    let mut buf = String::new();
+    let mut ln = 0usize;
+    // The next line without its newline (`None` at the end of the file).
+    let mut next_line = |buf: &mut String| -> Result<Option<usize>, String> {
+        buf.clear();
+        let n = reader
+            .read_line(buf)
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        bytes += n as u64;
+        hash.update(buf.as_bytes());
+        if n == 0 {
+            return Ok(None);
+        }
+        if buf.ends_with('\n') {
+            buf.pop();
+            if buf.ends_with('\r') {
+                buf.pop();
+            }
+        }
+        ln += 1;
+        Ok(Some(ln - 1))
+    };
     let header = samples_csv_header(study);
-    match lines.next() {
-        Some((_, h)) if h == header.trim_end() => {}
+    match next_line(&mut buf)? {
+        Some(_) if buf == header.trim_end() => {}
         _ => {
             return Err(bad(
                 0,
@@ -425,15 +478,17 @@ fn read_rows(
         }
     }
     let np = PARAMS.len();
-    let reps = run.replicates;
+    let reps = study.replicates.max(1);
     let len = m.range[1] - m.range[0];
-    let first_row = run.rows.len();
+    let first_row = run.samples();
     let fields = 5 + np + METRIC_NAMES.len();
+    let mut row = vec![0.0; np];
+    let mut values = vec![0.0; METRIC_NAMES.len()];
     for (ci, c) in study.controllers.iter().enumerate() {
         let name = c.name.replace(',', ";");
         for kr in 0..len * reps {
             let (k, rep) = (kr / reps, kr % reps);
-            let (ln, line) = lines.next().ok_or_else(|| {
+            let ln = next_line(&mut buf)?.ok_or_else(|| {
                 bad(
                     0,
                     format!(
@@ -442,7 +497,7 @@ fn read_rows(
                     ),
                 )
             })?;
-            let f: Vec<&str> = line.split(',').collect();
+            let f: Vec<&str> = buf.split(',').collect();
             if f.len() != fields {
                 return Err(bad(ln, format!("{} fields, expected {fields}", f.len())));
             }
@@ -461,23 +516,18 @@ fn read_rows(
                 s.parse::<f64>()
                     .map_err(|_| bad(ln, format!("'{s}' is not a number")))
             };
+            for (j, s) in f[2..2 + np].iter().enumerate() {
+                row[j] = num(s)?;
+            }
             if ci == 0 && rep == 0 {
-                let row = f[2..2 + np]
-                    .iter()
-                    .map(|s| num(s))
-                    .collect::<Result<Vec<_>, _>>()?;
-                run.rows.push(row);
+                run.push_row(&row);
             } else {
-                let row = &run.rows[first_row + k];
-                for (j, s) in f[2..2 + np].iter().enumerate() {
-                    if num(s)?.to_bits() != row[j].to_bits() {
-                        return Err(bad(
-                            ln,
-                            format!(
-                                "parameters differ from controller 0's first row of sample {id}"
-                            ),
-                        ));
-                    }
+                let i = first_row + k;
+                if (0..np).any(|j| row[j].to_bits() != run.param(i, j).to_bits()) {
+                    return Err(bad(
+                        ln,
+                        format!("parameters differ from controller 0's first row of sample {id}"),
+                    ));
                 }
             }
             let diverged = match f[2 + np] {
@@ -489,88 +539,20 @@ fn read_rows(
                 "" => None,
                 s => Some(num(s)?),
             };
-            let mut rec = blank_metrics(diverged, diverged_at);
             if !diverged {
-                for (name, s) in METRIC_NAMES.iter().zip(&f[4 + np..]) {
-                    set_metric(&mut rec, name, num(s)?).map_err(|e| bad(ln, e))?;
+                for (v, s) in values.iter_mut().zip(&f[4 + np..]) {
+                    *v = num(s)?;
                 }
             }
-            run.records[ci].push(rec);
+            run.push_record(ci, diverged, diverged_at, &values)
+                .map_err(|e| format!("merge: the store of the joined run: {e}"))?;
         }
     }
-    if let Some((ln, _)) = lines.next() {
+    if let Some(ln) = next_line(&mut buf)? {
         return Err(bad(ln, "more rows than the manifest's range".into()));
     }
-    Ok(())
-}
-
-fn blank_metrics(diverged: bool, diverged_at: Option<f64>) -> Metrics {
-    Metrics {
-        joint: Default::default(),
-        task: Default::default(),
-        theta: [[0.0; NSETS]; 2],
-        mu: 0.0,
-        diverged,
-        diverged_at,
-        steps: 0,
-        switching: Default::default(),
-    }
-}
-
-/// The inverse of [`Metrics::get`] for the stored metrics; the combined ones (`tau.max`,
-/// `tau.rms`, `tv`) follow from their parts. A record read back this way gives every
-/// [`METRIC_NAMES`] value bit for bit (tested), which is all the summary and the reports use
-/// (the adaptive end states θ are not in `samples.csv`).
-fn set_metric(m: &mut Metrics, name: &str, v: f64) -> Result<(), String> {
-    let (j, t) = (&mut m.joint, &mut m.task);
-    let slot: &mut f64 = match name {
-        "task.pos.max" => &mut t[2].pos.max,
-        "task.pos.mean" => &mut t[2].pos.mean,
-        "task.pos.rms" => &mut t[2].pos.rms,
-        "task.x.pos.max" => &mut t[0].pos.max,
-        "task.x.pos.mean" => &mut t[0].pos.mean,
-        "task.x.pos.rms" => &mut t[0].pos.rms,
-        "task.y.pos.max" => &mut t[1].pos.max,
-        "task.y.pos.mean" => &mut t[1].pos.mean,
-        "task.y.pos.rms" => &mut t[1].pos.rms,
-        "task.vel.max" => &mut t[2].vel.max,
-        "task.vel.mean" => &mut t[2].vel.mean,
-        "task.vel.rms" => &mut t[2].vel.rms,
-        "task.x.vel.max" => &mut t[0].vel.max,
-        "task.x.vel.rms" => &mut t[0].vel.rms,
-        "task.y.vel.max" => &mut t[1].vel.max,
-        "task.y.vel.rms" => &mut t[1].vel.rms,
-        "joint1.pos.max" => &mut j[0].pos.max,
-        "joint1.pos.mean" => &mut j[0].pos.mean,
-        "joint1.pos.rms" => &mut j[0].pos.rms,
-        "joint2.pos.max" => &mut j[1].pos.max,
-        "joint2.pos.mean" => &mut j[1].pos.mean,
-        "joint2.pos.rms" => &mut j[1].pos.rms,
-        "joint1.vel.max" => &mut j[0].vel.max,
-        "joint1.vel.rms" => &mut j[0].vel.rms,
-        "joint2.vel.max" => &mut j[1].vel.max,
-        "joint2.vel.rms" => &mut j[1].vel.rms,
-        "joint1.tau.max" => &mut j[0].tau.max,
-        "joint1.tau.rms" => &mut j[0].tau.rms,
-        "joint2.tau.max" => &mut j[1].tau.max,
-        "joint2.tau.rms" => &mut j[1].tau.rms,
-        "joint1.tv" => &mut j[0].tv,
-        "joint2.tv" => &mut j[1].tv,
-        "mu" => &mut m.mu,
-        "joint1.sat" => &mut j[0].sat,
-        "joint2.sat" => &mut j[1].sat,
-        "joint1.switching" => &mut j[0].switching,
-        "joint2.switching" => &mut j[1].switching,
-        // Derived from the per-joint columns (`Metrics::get`).
-        "tau.max" | "tau.rms" | "tv" | "sat" | "switching" => return Ok(()),
-        other => {
-            return Err(format!(
-                "metric column '{other}' is not known to this afsmc"
-            ))
-        }
-    };
-    *slot = v;
-    Ok(())
+    drop(next_line);
+    check_size_hash(dir, m, bytes, hash.0)
 }
 
 /// Summary line of a combined set, for the console.
@@ -583,7 +565,7 @@ pub fn describe(c: &Combined) -> String {
         c.study.name,
         c.range.start,
         c.range.end,
-        c.run.backend
+        c.run.backend()
     );
     s
 }
@@ -613,22 +595,29 @@ seed = 11
         let study = Study::from_toml(TINY).unwrap();
         let run =
             crate::mc::run_study(&study, 9, &CpuBackend::new(Precision::F64), &|_, _| {}).unwrap();
-        for m in &run.records[0] {
-            let mut back = blank_metrics(m.diverged, m.diverged_at);
-            for name in METRIC_NAMES {
-                let v = m.get(name).unwrap();
-                let parsed: f64 = format!("{v:e}").parse().unwrap();
-                set_metric(&mut back, name, parsed).unwrap();
+        let dir =
+            std::env::temp_dir().join(format!("afsmc-shard-roundtrip-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        write_shard(&dir, &study, &run, 0, None, &|_| {}).unwrap();
+        let back = combine(&[dir.clone()], None, &|_, _| Keep::All)
+            .unwrap()
+            .run;
+        assert_eq!(back.samples(), 9);
+        for (k, m) in run.records[0].iter().enumerate() {
+            assert_eq!(back.diverged(0, k), m.diverged);
+            assert_eq!(back.diverged_at(0, k), m.diverged_at);
+            for j in 0..PARAMS.len() {
+                assert_eq!(back.param(k, j).to_bits(), run.rows[k][j].to_bits());
             }
             for name in METRIC_NAMES {
                 assert_eq!(
-                    back.get(name).unwrap().to_bits(),
+                    back.value(0, k, name).unwrap().to_bits(),
                     m.get(name).unwrap().to_bits(),
                     "{name}"
                 );
             }
         }
-        assert!(set_metric(&mut blank_metrics(false, None), "nope", 1.0).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     fn man(k: usize, n: usize, total: usize) -> (PathBuf, ShardManifest) {

@@ -21,7 +21,7 @@
 
 use super::replay::replay_worst;
 use crate::atomic::write_atomic_str;
-use crate::mc::StudyRun;
+use crate::mc::RunData;
 use crate::render::doc::{render_html, render_md, FigOut};
 use crate::render::plot;
 use crate::report::study::build_doc;
@@ -48,7 +48,7 @@ mod tests;
 /// the run; any I/O error on the other files is returned.
 pub fn write_all(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     summary: &StudySummary,
     out: &Path,
     log: &dyn Fn(&str),
@@ -92,7 +92,7 @@ impl std::str::FromStr for SamplesFormat {
 /// [`write_all`] with the table of samples in `format`.
 pub fn write_all_as(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     summary: &StudySummary,
     out: &Path,
     format: SamplesFormat,
@@ -107,7 +107,7 @@ pub fn write_all_as(
     };
     let toml = study.resolved_toml();
     put("study.resolved.toml", &toml)?;
-    let provenance = Provenance::collect(&run.backend);
+    let provenance = Provenance::collect(run.backend());
     if format.csv() {
         // Streamed: at 10⁶ samples the text is about 1 GB.
         let p = out.join("samples.csv");

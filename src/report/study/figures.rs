@@ -3,7 +3,7 @@
 //! the replayed traces; the comparison of several controllers; the Sobol indices).
 //! Rendering them into files is `run::study_out`'s.
 
-use crate::mc::StudyRun;
+use crate::mc::RunData;
 use crate::render::plot::{self, Figure, Panel, Series, Style};
 use crate::report::format::{num, with_unit};
 use crate::results::replay::{CaseReplay, ControllerReplay};
@@ -39,15 +39,16 @@ pub(crate) fn slug(ci: usize, name: &str) -> String {
 }
 
 /// Non-diverged run ids of controller `ci` and their values of `metric` (SI).
-fn alive_values(run: &StudyRun, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64>) {
+fn alive_values(run: &dyn RunData, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64>) {
     let mut ids = Vec::new();
     let mut vals = Vec::new();
-    for (i, r) in run.records[ci].iter().enumerate() {
-        if !r.diverged {
-            if let Some(v) = r.get(metric).filter(|v| v.is_finite()) {
-                ids.push(i);
-                vals.push(v);
-            }
+    let col = run
+        .column(ci, metric)
+        .unwrap_or_else(|_| vec![f64::NAN; run.runs()]);
+    for (k, v) in col.into_iter().enumerate() {
+        if v.is_finite() && !run.diverged(ci, k) {
+            ids.push(k);
+            vals.push(v);
         }
     }
     (ids, vals)
@@ -85,7 +86,7 @@ fn scaled(metric: &str, v: &[f64]) -> Vec<f64> {
 /// controllers; the Sobol figures.
 pub fn plan_figures(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     summary: &StudySummary,
     replays: &[ControllerReplay],
 ) -> Vec<FigPlan> {
@@ -174,7 +175,7 @@ fn headline_figure(
 /// Key metric histograms.
 fn key_metrics_figure(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     ci: usize,
     cs: &ControllerSummary,
     sl: &str,
@@ -211,7 +212,7 @@ fn key_metrics_figure(
 /// plants of `hvs`, the scaled headline values.
 fn sensitivity_figures(
     study: &Study,
-    run: &StudyRun,
+    run: &dyn RunData,
     cs: &ControllerSummary,
     sl: &str,
     ids: &[usize],
@@ -269,7 +270,10 @@ fn sensitivity_figures(
             .take(2)
             .map(|(p, rho, phase)| {
                 let j = PARAMS.iter().position(|q| q.0 == p).unwrap_or(0);
-                let xs: Vec<f64> = ids.iter().map(|&k| run.row_of_run(k)[j]).collect();
+                let xs: Vec<f64> = ids
+                    .iter()
+                    .map(|&k| run.param(run.sample_of(k), j))
+                    .collect();
                 let unit = param_unit(p);
                 scatter_panel_titled(
                     &format!("{p} ({} = {})", if *phase { "R" } else { "ρ" }, num(*rho)),
@@ -294,7 +298,7 @@ fn sensitivity_figures(
         f.height = 560;
         plans.push(FigPlan {
             stem: format!("{sl}-scatter"),
-            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|{}, one point per non-diverged {}.", cs.name, if any_phase { " (R for a phase)" } else { "" }, if run.replicates > 1 { "run (a plant's replicates share its x)" } else { "plant" }),
+            caption: format!("{}: {h} against the (up to) two parameters with the largest |ρ|{}, one point per non-diverged {}.{}", cs.name, if any_phase { " (R for a phase)" } else { "" }, if run.replicates() > 1 { "run (a plant's replicates share its x)" } else { "plant" }, thinned_note(hvs.len())),
             figure: f,
         });
     }
@@ -380,7 +384,11 @@ fn replay_figures(
 
 /// The empirical CDFs of the headline metric of every controller, overlaid (none when no
 /// controller has a non-diverged plant).
-fn compare_ecdf_figure(study: &Study, run: &StudyRun, summary: &StudySummary) -> Option<FigPlan> {
+fn compare_ecdf_figure(
+    study: &Study,
+    run: &dyn RunData,
+    summary: &StudySummary,
+) -> Option<FigPlan> {
     let h = study.headline.as_str();
     let hl = with_unit(h);
     let mut p = Panel::new(format!("Empirical CDF of {h}"), hl.clone(), "fraction ≤ x");
@@ -408,9 +416,10 @@ fn compare_ecdf_figure(study: &Study, run: &StudyRun, summary: &StudySummary) ->
 
 /// The paired differences of the headline metric, the first controller against each other
 /// one: a histogram and a scatter per pair (none when no pair has a plant).
-fn paired_figure(run: &StudyRun, summary: &StudySummary, h: &str) -> Option<FigPlan> {
+fn paired_figure(run: &dyn RunData, summary: &StudySummary, h: &str) -> Option<FigPlan> {
     let hl = with_unit(h);
     let mut panels = Vec::new();
+    let mut shown = 0;
     let a = 0;
     for b in 1..summary.controllers.len() {
         let (na, nb) = (&summary.controllers[a].name, &summary.controllers[b].name);
@@ -439,7 +448,10 @@ fn paired_figure(run: &StudyRun, summary: &StudySummary, h: &str) -> Option<FigP
             format!("{nb}: {hl}"),
             format!("{na}: {hl}"),
         );
+        let n = xa.len();
+        let (xb, xa) = thinned(&xb, &xa);
         sp.series.push(Series::new("plants", xb, xa, Style::Points));
+        shown = shown.max(n);
         sp.series.push(Series::new(
             "equal",
             vec![lo, hi],
@@ -461,7 +473,8 @@ fn paired_figure(run: &StudyRun, summary: &StudySummary, h: &str) -> Option<FigP
         return Some(FigPlan {
             stem: "compare-paired".into(),
             caption: format!(
-                "Paired differences of {h} on the plants where neither controller diverged: negative differences and points below the dashed line favour the first controller."
+                "Paired differences of {h} on the plants where neither controller diverged: negative differences and points below the dashed line favour the first controller.{}",
+                thinned_note(shown)
             ),
             figure: f,
         });
@@ -471,15 +484,11 @@ fn paired_figure(run: &StudyRun, summary: &StudySummary, h: &str) -> Option<FigP
 
 /// The headline values (display unit) of controllers `a` and `b` on the plants where
 /// neither diverged and both are finite.
-fn paired_values(run: &StudyRun, a: usize, b: usize, h: &str) -> (Vec<f64>, Vec<f64>) {
+fn paired_values(run: &dyn RunData, a: usize, b: usize, h: &str) -> (Vec<f64>, Vec<f64>) {
     let mut xa = Vec::new();
     let mut xb = Vec::new();
     for k in 0..run.runs() {
-        let (ra, rb) = (&run.records[a][k], &run.records[b][k]);
-        if ra.diverged || rb.diverged {
-            continue;
-        }
-        if let (Some(va), Some(vb)) = (ra.get(h), rb.get(h)) {
+        if let (Some(va), Some(vb)) = (run.value(a, k, h), run.value(b, k, h)) {
             if va.is_finite() && vb.is_finite() {
                 xa.push(va * metric_unit(h).0);
                 xb.push(vb * metric_unit(h).0);
@@ -490,7 +499,45 @@ fn paired_values(run: &StudyRun, a: usize, b: usize, h: &str) -> (Vec<f64>, Vec<
 }
 
 fn scatter_panel_titled(title: &str, x: &str, y: &str, xs: &[f64], ys: &[f64]) -> Panel {
-    plot::scatter_panel(title, x, y, xs, ys)
+    let (xs, ys) = thinned(xs, ys);
+    plot::scatter_panel(title, x, y, &xs, &ys)
+}
+
+/// Points a scatter draws at most: beyond, a figure (an SVG of one element per point, in
+/// the report) would grow by about 26 bytes a point, 26 MB at 10⁶ runs, and show no more.
+pub const SCATTER_POINTS: usize = 20_000;
+/// Of a thinned scatter, the points with the largest y always drawn (the tail a reader
+/// looks for).
+pub const SCATTER_TAIL: usize = 500;
+
+/// The points of a scatter of `xs.len()` points, at most about [`SCATTER_POINTS`]: every
+/// k-th (k the smallest stride that fits) and the [`SCATTER_TAIL`] largest `ys`, in the
+/// order they come. All of them when they fit.
+pub fn thinned(xs: &[f64], ys: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = xs.len().min(ys.len());
+    if n <= SCATTER_POINTS {
+        return (xs[..n].to_vec(), ys[..n].to_vec());
+    }
+    let stride = n.div_ceil(SCATTER_POINTS - SCATTER_TAIL);
+    let mut keep: Vec<bool> = (0..n).map(|i| i % stride == 0).collect();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.select_nth_unstable_by(SCATTER_TAIL, |&a, &b| ys[b].total_cmp(&ys[a]));
+    for &i in &order[..SCATTER_TAIL] {
+        keep[i] = true;
+    }
+    (0..n).filter(|&i| keep[i]).map(|i| (xs[i], ys[i])).unzip()
+}
+
+/// The caption's note on a scatter of `n` points: none when every point is drawn.
+fn thinned_note(n: usize) -> String {
+    if n <= SCATTER_POINTS {
+        String::new()
+    } else {
+        format!(
+            " Of its {n} points, every {}-th and the {SCATTER_TAIL} largest are drawn.",
+            n.div_ceil(SCATTER_POINTS - SCATTER_TAIL)
+        )
+    }
 }
 
 /// The legend label of a replayed plant: its sample id and why it is shown.
@@ -596,4 +643,37 @@ pub(crate) fn worst_figure(title: &str, median: &CaseReplay, cases: &[&CaseRepla
     // (every corner of a trace panel holds data), which doubled the y ranges.
     f.shared_legend = true;
     f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_large_scatter_is_thinned_to_a_stride_and_its_tail() {
+        // y a scrambled permutation of 0..n: the tail is the n − SCATTER_TAIL.. largest.
+        let n = 123_457;
+        let ys: Vec<f64> = (0..n).map(|i| ((i * 7919) % n) as f64).collect();
+        let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let (tx, ty) = thinned(&xs, &ys);
+        assert!(
+            tx.len() <= SCATTER_POINTS && tx.len() > SCATTER_POINTS / 2,
+            "{}",
+            tx.len()
+        );
+        let top = (n - SCATTER_TAIL) as f64;
+        assert_eq!(ty.iter().filter(|&&y| y >= top).count(), SCATTER_TAIL);
+        // In order, each point its own (x, y).
+        assert!(tx.windows(2).all(|w| w[0] < w[1]));
+        assert!(tx.iter().zip(&ty).all(|(&x, &y)| ys[x as usize] == y));
+        let stride = n.div_ceil(SCATTER_POINTS - SCATTER_TAIL);
+        assert!((0..n)
+            .step_by(stride)
+            .all(|i| tx.binary_search_by(|x| x.total_cmp(&(i as f64))).is_ok()));
+        assert!(thinned_note(n).contains(&format!("every {stride}-th")));
+        // A small one is drawn whole.
+        let (sx, sy) = thinned(&xs[..500], &ys[..500]);
+        assert_eq!((sx, sy), (xs[..500].to_vec(), ys[..500].to_vec()));
+        assert_eq!(thinned_note(500), "");
+    }
 }
