@@ -11,6 +11,12 @@
 //! `shard.json` whose `samples.csv` has the size and hash it records; since a chunk's records equal the same rows of an uninterrupted run
 //! (every plant is simulated on its own), the result is the same run. A run of one chunk
 //! writes no checkpoint (nothing would follow it) and keeps its records in memory.
+//!
+//! Memory stays bounded however long the run: a chunk holds at most
+//! [`crate::run::plan::CHUNK_RECORDS`] records while it steps, and the joined run is a
+//! [`mc::StoredRun`] that past [`crate::mc::store::spill_above`] records keeps in memory only
+//! the metrics its statistics read run by run, the other columns in `NAME.partial/spill`
+//! (a merge's beside its output folder), removed with the store.
 
 use crate::mc;
 use crate::mc::store::{Keep, RunData};
