@@ -92,17 +92,14 @@ fn assert_same(study: &Study, run: &StudyRun, tag: &str) {
         for ci in 0..study.controllers.len() {
             for m in METRIC_NAMES {
                 let col = store.column(ci, m).unwrap();
-                for k in 0..run.runs() {
+                assert_eq!(col.len(), run.runs());
+                for (k, got) in col.iter().enumerate() {
                     let want = RunData::value(run, ci, k, m);
                     assert_eq!(
                         store.value(ci, k, m).map(f64::to_bits),
                         want.map(f64::to_bits)
                     );
-                    assert_eq!(
-                        col[k].to_bits(),
-                        want.unwrap_or(f64::NAN).to_bits(),
-                        "{m} {k}"
-                    );
+                    assert_eq!(got.to_bits(), want.unwrap_or(f64::NAN).to_bits(), "{m} {k}");
                 }
             }
         }

@@ -481,23 +481,23 @@ fn metric_stats(
     crate::sim::metrics::METRIC_NAMES
         .iter()
         .map(|m| {
+            // The column read once (a spilled one from disk): the values and the clusters
+            // come from it, not run by run.
             let all = column(run, ci, m);
             let values: Vec<f64> = alive.iter().map(|&k| all[k]).collect();
-            drop(all);
             let mut summary = stats::summarize(&values);
+            drop(values);
+            // The non-diverged finite values of sample i's replicates (NaN marks the others).
+            let of_sample = |i: usize| run.runs_of(i).map(|k| all[k]).filter(|v| v.is_finite());
             if let Some(s) = summary.as_mut() {
                 let clusters = match blocks {
                     Some(b) => Some(
                         b.iter()
-                            .map(|samples| {
-                                samples
-                                    .iter()
-                                    .flat_map(|&i| run.replicate_values(ci, i, m))
-                                    .collect()
-                            })
+                            .map(|samples| samples.iter().flat_map(|&i| of_sample(i)).collect())
                             .collect::<Vec<Vec<f64>>>(),
                     ),
-                    None => (run.replicates() > 1).then(|| groups(run, ci, m)),
+                    None => (run.replicates() > 1)
+                        .then(|| (0..run.samples()).map(|i| of_sample(i).collect()).collect()),
                 };
                 if let Some(g) = clusters {
                     s.mean_ci95 = stats::replicates::clustered_mean_ci(&g);

@@ -11,15 +11,19 @@ use crate::study::Study;
 pub const ESTIMATE_ABOVE: u64 = 1_000_000;
 
 /// Resident memory of a checkpoint chunk's batch per record (run × controller) while it
-/// steps and is written: its plants, metrics, rows and the chunk's samples.csv buffer,
-/// bytes. Measured: see [`BASE_BYTES`].
-pub const BATCH_BYTES_PER_RECORD: f64 = 1200.0;
+/// steps and is written (its plants, metrics and rows), bytes.
+pub const BATCH_BYTES_PER_RECORD: f64 = 520.0;
 
-/// Resident memory of a run besides its batch and its store: the program, the thread pool,
-/// the report's figures and the summary's working columns, bytes. With
-/// [`BATCH_BYTES_PER_RECORD`] measured on `afsmc run` of paper-mc at 100 steps (10⁶ and
-/// 10⁷ samples, BENCHMARKS.md, "Shards and merge at 10⁶ and 10⁷ samples").
-pub const BASE_BYTES: f64 = 150e6;
+/// Resident memory per record of the summary's working columns at their largest (a metric's
+/// column, its non-diverged values and their order, the sensitivities' ranks), bytes.
+pub const SUMMARY_BYTES_PER_RECORD: f64 = 87.0;
+
+/// Resident memory of a run besides its batch, its store and its summary: the program, the
+/// thread pool, the report's figures, bytes. With [`BATCH_BYTES_PER_RECORD`] and
+/// [`SUMMARY_BYTES_PER_RECORD`] fitted to `afsmc run` of paper-mc at 100 steps, which
+/// peaked at 0.74 GB with 10⁶ samples and 2.39 GB with 10⁷ (BENCHMARKS.md, "Bounded
+/// memory at 10⁶ and 10⁷ samples").
+pub const BASE_BYTES: f64 = 100e6;
 
 /// The bytes a run's joined store holds in memory ([`crate::mc::StoredRun`]) for `samples`
 /// samples of `study`: per record its divergence and the metrics it keeps (every one up to
@@ -36,12 +40,16 @@ pub fn store_bytes(study: &Study, samples: usize) -> f64 {
 }
 
 /// The peak resident memory of `afsmc run` of `samples` samples of `study`: one checkpoint
-/// chunk's batch at a time, the joined store, the rest ([`BASE_BYTES`]).
+/// chunk's batch at a time, the joined store, the summary's working columns, the rest
+/// ([`BASE_BYTES`]).
 pub fn peak_bytes(study: &Study, samples: usize) -> f64 {
     let chunk = crate::run::plan::chunks(study, 0..samples, None)
         .first()
         .map_or(0, |c| c.len());
-    BASE_BYTES + BATCH_BYTES_PER_RECORD * records(study, chunk) as f64 + store_bytes(study, samples)
+    BASE_BYTES
+        + BATCH_BYTES_PER_RECORD * records(study, chunk) as f64
+        + store_bytes(study, samples)
+        + SUMMARY_BYTES_PER_RECORD * records(study, samples) as f64
 }
 
 /// Samples of the calibration runs, and their steps at most.

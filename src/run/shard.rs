@@ -551,7 +551,6 @@ fn read_rows(
     if let Some(ln) = next_line(&mut buf)? {
         return Err(bad(ln, "more rows than the manifest's range".into()));
     }
-    drop(next_line);
     check_size_hash(dir, m, bytes, hash.0)
 }
 
@@ -599,7 +598,7 @@ seed = 11
             std::env::temp_dir().join(format!("afsmc-shard-roundtrip-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         write_shard(&dir, &study, &run, 0, None, &|_| {}).unwrap();
-        let back = combine(&[dir.clone()], None, &|_, _| Keep::All)
+        let back = combine(std::slice::from_ref(&dir), None, &|_, _| Keep::All)
             .unwrap()
             .run;
         assert_eq!(back.samples(), 9);

@@ -106,7 +106,7 @@ pub(crate) fn t_quantile(p: f64, dof: f64) -> Option<f64> {
     if !(p > 0.0 && p < 1.0) {
         return None;
     }
-    if !(dof > 0.0) {
+    if dof.is_nan() || dof <= 0.0 {
         return None;
     }
     let t = if dof < T_EXPANSION_FROM {
