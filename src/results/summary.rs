@@ -609,22 +609,36 @@ fn sensitivities(
     counted: &[usize],
 ) -> Vec<Sensitivity> {
     let mut sensitivities = Vec::new();
+    // The samples with a run that did not diverge; each metric's plant means over them,
+    // ranked once for every parameter (at 10⁷ samples each of these is 80 MB).
+    let ids: Vec<usize> = counted
+        .iter()
+        .copied()
+        .filter(|&i| run.runs_of(i).any(|k| !run.diverged(ci, k)))
+        .collect();
     for m in keys {
-        let means: Vec<(usize, f64)> = counted
+        let y: Vec<f64> = ids
             .iter()
-            .copied()
-            .filter(|&i| run.runs_of(i).any(|k| !run.diverged(ci, k)))
-            .map(|i| (i, run.plant_mean(ci, i, m).unwrap_or(f64::NAN)))
+            .map(|&i| run.plant_mean(ci, i, m).unwrap_or(f64::NAN))
             .collect();
-        let y: Vec<f64> = means.iter().map(|p| p.1).collect();
+        let ry = stats::ranks(&y);
         for &j in varying {
-            let x: Vec<f64> = means.iter().map(|&(i, _)| run.param(i, j)).collect();
+            let mut x: Vec<f64> = ids.iter().map(|&i| run.param(i, j)).collect();
             let (correlation, measure) = match param_period(j) {
                 Some(p) => {
-                    let theta: Vec<f64> = x.iter().map(|v| std::f64::consts::TAU * v / p).collect();
-                    (stats::circular_linear(&theta, &y), CIRCULAR_LINEAR)
+                    // The phase as an angle, in place.
+                    x.iter_mut()
+                        .for_each(|v| *v = std::f64::consts::TAU * *v / p);
+                    (stats::circular_linear(&x, &y), CIRCULAR_LINEAR)
                 }
-                None => (stats::spearman(&x, &y), SPEARMAN),
+                None => {
+                    let rx = stats::ranks(&x);
+                    drop(x);
+                    let c = rx
+                        .zip(ry.as_deref())
+                        .and_then(|(rx, ry)| stats::spearman_ranked(&rx, ry));
+                    (c, SPEARMAN)
+                }
             };
             sensitivities.push(Sensitivity {
                 parameter: PARAMS[j].0.to_string(),

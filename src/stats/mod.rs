@@ -59,7 +59,7 @@ pub use descriptive::{
 };
 pub use paired::{paired_difference, PairedDiff};
 pub use proportion::{clopper_pearson, Proportion};
-pub use rank::{ranks, spearman, Correlation};
+pub use rank::{ranks, spearman, spearman_ranked, Correlation};
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 

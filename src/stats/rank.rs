@@ -51,9 +51,17 @@ pub fn spearman(x: &[f64], y: &[f64]) -> Option<Correlation> {
     if n != y.len() || n < 3 {
         return None;
     }
-    let rx = ranks(x)?;
-    let ry = ranks(y)?;
-    let rho = pearson(&rx, &ry)?;
+    spearman_ranked(&ranks(x)?, &ranks(y)?)
+}
+
+/// [`spearman`] of samples already ranked ([`ranks`]): one sample's ranks computed once and
+/// paired with many others (a metric against every parameter).
+pub fn spearman_ranked(rx: &[f64], ry: &[f64]) -> Option<Correlation> {
+    let n = rx.len();
+    if n != ry.len() || n < 3 {
+        return None;
+    }
+    let rho = pearson(rx, ry)?;
     let p_value = if rho.abs() == 1.0 {
         0.0
     } else {
