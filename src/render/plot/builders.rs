@@ -65,16 +65,39 @@ pub fn ecdf_panel(
         return panel;
     }
     let n = vals.len() as f64;
-    let mut xs = Vec::with_capacity(vals.len() + 1);
-    let mut ys = Vec::with_capacity(vals.len() + 1);
+    let steps = ecdf_steps(vals.len());
+    let mut xs = Vec::with_capacity(steps.len() + 1);
+    let mut ys = Vec::with_capacity(steps.len() + 1);
     xs.push(vals[0]);
     ys.push(0.0);
-    for (i, v) in vals.iter().enumerate() {
-        xs.push(*v);
+    for i in steps {
+        xs.push(vals[i]);
         ys.push((i + 1) as f64 / n);
     }
     panel.series.push(Series::new("", xs, ys, Style::Step));
     panel
+}
+
+/// Steps an ECDF draws at most: beyond, one in every n / `ECDF_STEPS` (a step of under
+/// 1/8192 in y, far below a pixel) and the [`ECDF_TAIL`] largest values each. A figure then
+/// holds a few hundred kB whatever the run's size, not 160 MB at 10⁷ runs.
+pub const ECDF_STEPS: usize = 8192;
+/// The largest values an ECDF always draws one by one (the tail a spec is read from).
+pub const ECDF_TAIL: usize = 500;
+
+/// The sorted values' indices an ECDF of `n` values steps at: every one up to
+/// [`ECDF_STEPS`], else evenly spaced ones (the first and the last among them) and the last
+/// [`ECDF_TAIL`].
+pub fn ecdf_steps(n: usize) -> Vec<usize> {
+    if n <= ECDF_STEPS {
+        return (0..n).collect();
+    }
+    let spaced = ECDF_STEPS - ECDF_TAIL;
+    let tail = n - ECDF_TAIL;
+    let mut v: Vec<usize> = (0..spaced).map(|k| k * (tail - 1) / (spaced - 1)).collect();
+    v.dedup();
+    v.extend(tail..n);
+    v
 }
 
 /// A scatter plot of `(xs[i], ys[i])`.

@@ -654,3 +654,32 @@ fn a_combining_mark_is_a_problem() {
     assert_eq!(bad.len(), 1, "{bad:#?}");
     assert!(bad[0].contains("combining marks"), "{bad:#?}");
 }
+
+#[test]
+fn a_large_ecdf_steps_evenly_and_through_its_tail() {
+    use super::builders::{ecdf_steps, ECDF_STEPS, ECDF_TAIL};
+    assert_eq!(ecdf_steps(5), vec![0, 1, 2, 3, 4]);
+    for n in [ECDF_STEPS + 1, 1_000_003] {
+        let s = ecdf_steps(n);
+        assert!(s.len() <= ECDF_STEPS, "{n}: {}", s.len());
+        assert_eq!((s[0], *s.last().unwrap()), (0, n - 1));
+        assert!(s.windows(2).all(|w| w[0] < w[1]));
+        // The tail one by one; elsewhere no step skips more than n / (ECDF_STEPS − TAIL).
+        assert!((n - ECDF_TAIL..n).all(|i| s.binary_search(&i).is_ok()));
+        let gap = s.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+        assert!(
+            gap <= n.div_ceil(ECDF_STEPS - ECDF_TAIL - 1),
+            "{n}: gap {gap}"
+        );
+    }
+    // The panel of 10⁶ values: at most ECDF_STEPS + 1 points, each (x, F(x)) exact.
+    let n = 1_000_000;
+    let values: Vec<f64> = (0..n).rev().map(|i| i as f64 * 0.5).collect();
+    let p = ecdf_panel("e", "x", &values, None);
+    let s = &p.series[0];
+    assert!(s.xs.len() <= ECDF_STEPS + 1);
+    for (x, y) in s.xs.iter().zip(&s.ys).skip(1) {
+        assert_eq!(*y, (x / 0.5 + 1.0) / n as f64);
+    }
+    assert_eq!(*s.ys.last().unwrap(), 1.0);
+}

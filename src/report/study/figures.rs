@@ -40,13 +40,20 @@ pub(crate) fn slug(ci: usize, name: &str) -> String {
 
 /// Non-diverged run ids of controller `ci` and their values of `metric` (SI).
 fn alive_values(run: &dyn RunData, ci: usize, metric: &str) -> (Vec<usize>, Vec<f64>) {
-    let mut ids = Vec::new();
-    let mut vals = Vec::new();
     let col = run
         .column(ci, metric)
         .unwrap_or_else(|_| vec![f64::NAN; run.runs()]);
+    let alive = |k: usize, v: f64| v.is_finite() && !run.diverged(ci, k);
+    // Sized first: at 10⁷ runs a vector grown by doubling would hold 134 MB for 80.
+    let n = col
+        .iter()
+        .enumerate()
+        .filter(|&(k, &v)| alive(k, v))
+        .count();
+    let mut ids = Vec::with_capacity(n);
+    let mut vals = Vec::with_capacity(n);
     for (k, v) in col.into_iter().enumerate() {
-        if v.is_finite() && !run.diverged(ci, k) {
+        if alive(k, v) {
             ids.push(k);
             vals.push(v);
         }
