@@ -226,6 +226,10 @@ fn a_run_and_a_merge_that_spill_write_what_those_that_do_not_write() {
     // Two shards merged.
     run("shard0", &["--shard", "0/2"], None);
     run("shard1", &["--shard", "1/2"], None);
+    // What a merge killed by a signal leaves: the next merge into that output replaces it.
+    let stale = dir.join(".merged-kept.spill");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("c0-m0.f64"), b"left by a killed merge").unwrap();
     for (t, spill) in [("merged-kept", None), ("merged-spilled", Some("0"))] {
         let a = [
             "merge".to_owned(),

@@ -284,12 +284,14 @@ pub fn merge(
     }
     let staged = Staged::begin(out)?;
     // A large merge keeps only what its statistics read in memory, the rest beside the
-    // output folder (removed when done).
-    let spill = outdir::sibling(
-        &outdir::resolve_out(out)?,
-        ".",
-        &format!(".spill-{}", std::process::id()),
-    )?;
+    // output folder, removed when done. One name per output, used under its lock: a merge
+    // killed by a signal (which exits at once) leaves it, and the next merge into the same
+    // output replaces it.
+    let spill = outdir::sibling(&outdir::resolve_out(out)?, ".", ".spill")?;
+    if spill.exists() {
+        std::fs::remove_dir_all(&spill)
+            .with_context(|| format!("removing a killed merge's {}", spill.display()))?;
+    }
     let keep = |s: &Study, records: u64| Keep::for_records(s, records, spill.clone());
     let joined = shard::combine(&dirs, None, &keep).map_err(anyhow::Error::msg)?;
     let what = shard::describe(&joined);
