@@ -70,7 +70,7 @@ fn the_store_estimate_is_what_a_store_holds() {
 #[test]
 fn the_peak_of_a_long_run_is_bounded_by_its_chunk_and_its_store() {
     // paper-mc at 100 steps: 10⁷ samples hold a chunk of 2¹⁸ records and the resident
-    // columns, not 10⁷ records whole (measured: 0.74 GB at 10⁶, 2.39 GB at 10⁷, where the
+    // columns, not 10⁷ records whole (measured: 0.74 GB at 10⁶, 2.02 GB at 10⁷, where the
     // records whole took 2.52 GB at 10⁶).
     let s = Study::from_toml(
         &include_str!("../studies/paper-mc.toml").replace("horizon = 10.0", "horizon = 0.01"),
@@ -79,7 +79,7 @@ fn the_peak_of_a_long_run_is_bounded_by_its_chunk_and_its_store() {
     let (p6, p7) = (peak_bytes(&s, 1_000_000), peak_bytes(&s, 10_000_000));
     println!("paper-mc at 100 steps: peak about {p6:.3e} B at 10⁶ samples, {p7:.3e} B at 10⁷");
     assert!((p6 / 0.74e9 - 1.0).abs() < 0.1, "{p6}");
-    assert!((p7 / 2.39e9 - 1.0).abs() < 0.1, "{p7}");
+    assert!((p7 / 2.02e9 - 1.0).abs() < 0.1, "{p7}");
     // Ten times the samples, well under ten times the memory: the chunk does not grow.
     assert!(p7 - BASE_BYTES < 5.0 * (p6 - BASE_BYTES), "{p6} {p7}");
     assert!(store_bytes(&s, 10_000_000) < p7);

@@ -12,16 +12,16 @@ pub const ESTIMATE_ABOVE: u64 = 1_000_000;
 
 /// Resident memory of a checkpoint chunk's batch per record (run × controller) while it
 /// steps and is written (its plants, metrics and rows), bytes.
-pub const BATCH_BYTES_PER_RECORD: f64 = 520.0;
+pub const BATCH_BYTES_PER_RECORD: f64 = 700.0;
 
 /// Resident memory per record of the summary's working columns at their largest (a metric's
-/// column, its non-diverged values and their order, the sensitivities' ranks), bytes.
-pub const SUMMARY_BYTES_PER_RECORD: f64 = 87.0;
+/// column, its non-diverged values, the sensitivities' ranks, the figures' values), bytes.
+pub const SUMMARY_BYTES_PER_RECORD: f64 = 44.0;
 
 /// Resident memory of a run besides its batch, its store and its summary: the program, the
 /// thread pool, the report's figures, bytes. With [`BATCH_BYTES_PER_RECORD`] and
 /// [`SUMMARY_BYTES_PER_RECORD`] fitted to `afsmc run` of paper-mc at 100 steps, which
-/// peaked at 0.74 GB with 10⁶ samples and 2.39 GB with 10⁷ (BENCHMARKS.md, "Bounded
+/// peaked at 0.74 GB with 10⁶ samples and 2.02 GB with 10⁷ (BENCHMARKS.md, "Bounded
 /// memory at 10⁶ and 10⁷ samples").
 pub const BASE_BYTES: f64 = 100e6;
 
