@@ -10,7 +10,7 @@ use crate::study::{Study, PARAMS};
 /// `samples.csv`: one row per (controller, sample) with the parameters and every metric.
 pub fn samples_csv(study: &Study, run: &dyn RunData) -> String {
     let mut v = Vec::new();
-    write_samples_csv(study, run, &mut v).expect("writing to a Vec cannot fail");
+    write_samples_csv(study, run, 0, &mut v).expect("writing to a Vec cannot fail");
     String::from_utf8(v).expect("the csv is UTF-8")
 }
 
@@ -35,15 +35,17 @@ pub fn samples_csv_header(study: &Study) -> String {
     s
 }
 
-/// [`samples_csv`] streamed to `w` (a few MB buffered at a time, not the whole text).
+/// [`samples_csv`] streamed to `w` (a few MB buffered at a time, not the whole text), sample
+/// ids counted from `first` (a shard's ids in the whole study).
 pub fn write_samples_csv(
     study: &Study,
     run: &dyn RunData,
+    first: usize,
     w: &mut dyn std::io::Write,
 ) -> std::io::Result<()> {
     let mut s = samples_csv_header(study);
     for ci in 0..study.controllers.len() {
-        samples_csv_rows(study, run, ci, 0, &mut s, &mut |s| {
+        samples_csv_rows(study, run, ci, first, &mut s, &mut |s| {
             if s.len() > 1 << 22 {
                 w.write_all(s.as_bytes())?;
                 s.clear();

@@ -124,12 +124,9 @@ pub fn from_calibration(
     per_record: f64,
 ) -> Estimate {
     let records = records(study, samples);
-    let mut csv = String::new();
-    for ci in 0..study.controllers.len() {
-        crate::results::samples::samples_csv_rows(study, cal, ci, 0, &mut csv, &mut |_| Ok(()))
-            .expect("a batch's records are in memory");
-    }
-    let per_row = csv.len() as f64 / (cal.runs() * study.controllers.len()).max(1) as f64;
+    use crate::results::samples::{samples_csv, samples_csv_header};
+    let body = samples_csv(study, cal).len() - samples_csv_header(study).len();
+    let per_row = body as f64 / (cal.runs() * study.controllers.len()).max(1) as f64;
     let plant_steps = records as f64 * study.sim.steps as f64;
     let seconds = per_step * plant_steps + per_record * records as f64;
     Estimate {

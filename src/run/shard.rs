@@ -17,7 +17,7 @@
 
 use crate::atomic::write_atomic_str;
 use crate::mc::store::{Keep, RunData, StoredRun};
-use crate::results::samples::{samples_csv_header, samples_csv_rows};
+use crate::results::samples::{samples_csv_header, write_samples_csv};
 use crate::run::plan::{fingerprint, Fnv1a64, ShardId};
 use crate::sim::metrics::METRIC_NAMES;
 use crate::study::{Study, PARAMS};
@@ -78,6 +78,26 @@ pub fn precision_of(backend: &str) -> String {
     backend.strip_prefix("cpu-").unwrap_or("f32").to_string()
 }
 
+/// A writer that counts the bytes through it and hashes them (a shard's manifest records
+/// both for its streamed `samples.csv`).
+struct Counted<'a> {
+    w: &'a mut dyn Write,
+    bytes: &'a mut u64,
+    hash: &'a mut Fnv1a64,
+}
+
+impl Write for Counted<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.w.write(buf)?;
+        *self.bytes += n as u64;
+        self.hash.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.w.flush()
+    }
+}
+
 /// Write samples `first..first + run.samples()` of `study` (of `study.samples`) as a shard
 /// folder into `dir` (created if needed). `log` gets one line per file. `samples.csv` is
 /// streamed (its size and hash counted on the way).
@@ -100,23 +120,12 @@ pub fn write_shard(
     let (mut bytes, mut hash) = (0u64, Fnv1a64::default());
     let p = dir.join("samples.csv");
     crate::atomic::write_atomic_with(&p, &mut |w| {
-        let mut out = |text: &str| -> std::io::Result<()> {
-            bytes += text.len() as u64;
-            hash.update(text.as_bytes());
-            w.write_all(text.as_bytes())
+        let mut counted = Counted {
+            w,
+            bytes: &mut bytes,
+            hash: &mut hash,
         };
-        out(&samples_csv_header(study))?;
-        let mut csv = String::new();
-        for ci in 0..study.controllers.len() {
-            samples_csv_rows(study, run, ci, first, &mut csv, &mut |s| {
-                if s.len() > 1 << 22 {
-                    out(s)?;
-                    s.clear();
-                }
-                Ok(())
-            })?;
-        }
-        out(&csv)
+        write_samples_csv(study, run, first, &mut counted)
     })
     .with_context(|| format!("writing {}", p.display()))?;
     log(&format!("wrote {}", p.display()));

@@ -111,7 +111,7 @@ pub fn write_all_as(
     if format.csv() {
         // Streamed: at 10⁶ samples the text is about 1 GB.
         let p = out.join("samples.csv");
-        crate::atomic::write_atomic_with(&p, &mut |w| write_samples_csv(study, run, w))
+        crate::atomic::write_atomic_with(&p, &mut |w| write_samples_csv(study, run, 0, w))
             .with_context(|| format!("writing {}", p.display()))?;
         log(&format!("wrote {}", p.display()));
     }
